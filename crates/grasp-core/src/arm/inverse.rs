@@ -1,0 +1,452 @@
+//! Analytic inverse kinematics of the S-R-S arm parametrised by the arm angle psi
+//! (Shimizu et al. 2008; thesis eqs. 4.3.5 to 4.3.32).
+//!
+//! For a fixed flange pose and configuration set, the shoulder rotation is
+//! `R_0^3(psi) = A_s sin psi + B_s cos psi + C_s` and the wrist rotation is
+//! `R_4^7(psi) = A_w sin psi + B_w cos psi + C_w`, so every joint is either an atan2 ("pivot")
+//! or an acos ("hinge") of sinusoids in psi. [`PsiParametrisation`] holds those coefficients;
+//! the IK at a given psi and the feasible-psi analysis both read them.
+
+use nalgebra::{Isometry3, Matrix3, Vector3};
+
+use super::config_set::ConfigurationSet;
+use super::error::{ensure_finite, KinematicsError};
+use super::forward::dh_rotation;
+use super::model::{ArmModel, Joints};
+
+/// Below this |sin q2| (or |sin q6|) joints 1 and 3 (5 and 7) are treated as aligned.
+pub const SINGULARITY_TOLERANCE: f64 = 1e-12;
+
+/// Relative slack on the reach check, so that a pose computed from a stretched arm by forward
+/// kinematics is not refused for rounding.
+const REACH_TOLERANCE: f64 = 1e-12;
+
+/// `a sin psi + b cos psi + c`: how one rotation-matrix element depends on the arm angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sinusoid {
+    /// Coefficient of sin psi.
+    pub a: f64,
+    /// Coefficient of cos psi.
+    pub b: f64,
+    /// Constant term.
+    pub c: f64,
+}
+
+impl Sinusoid {
+    /// Value at `psi` given its sine and cosine.
+    #[inline]
+    pub fn at(&self, sin: f64, cos: f64) -> f64 {
+        self.a * sin + self.b * cos + self.c
+    }
+
+    /// Scaled copy.
+    #[inline]
+    pub fn scaled(&self, k: f64) -> Sinusoid {
+        Sinusoid {
+            a: k * self.a,
+            b: k * self.b,
+            c: k * self.c,
+        }
+    }
+
+    /// Amplitude of the oscillating part.
+    #[inline]
+    pub fn amplitude(&self) -> f64 {
+        self.a.hypot(self.b)
+    }
+
+    /// Arm angle at which the oscillating part is largest, `a sin + b cos = amplitude`.
+    #[inline]
+    pub fn argmax(&self) -> f64 {
+        self.a.atan2(self.b)
+    }
+
+    /// Solutions in [-pi, pi) of `value(psi) = level`, appended to `out`.
+    pub fn solve_into(&self, level: f64, out: &mut Vec<f64>) {
+        let amplitude = self.amplitude();
+        if amplitude < 1e-300 {
+            return;
+        }
+        // a sin + b cos = R sin(psi + phi) with phi = atan2(b, a).
+        let ratio = (level - self.c) / amplitude;
+        if !(-1.0..=1.0).contains(&ratio) {
+            return;
+        }
+        let phi = self.b.atan2(self.a);
+        let x = ratio.asin();
+        out.push(wrap_angle(x - phi));
+        out.push(wrap_angle(std::f64::consts::PI - x - phi));
+    }
+}
+
+/// Wraps an angle into [-pi, pi).
+#[inline]
+pub fn wrap_angle(angle: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    let mut a = angle % TAU;
+    if a >= PI {
+        a -= TAU;
+    } else if a < -PI {
+        a += TAU;
+    }
+    a
+}
+
+/// Elementwise `A sin + B cos + C` of three matrices.
+#[derive(Debug, Clone, Copy)]
+struct MatrixSinusoid {
+    sin: Matrix3<f64>,
+    cos: Matrix3<f64>,
+    constant: Matrix3<f64>,
+}
+
+impl MatrixSinusoid {
+    #[inline]
+    fn at(&self, sin: f64, cos: f64) -> Matrix3<f64> {
+        self.sin * sin + self.cos * cos + self.constant
+    }
+
+    #[inline]
+    fn element(&self, row: usize, col: usize) -> Sinusoid {
+        Sinusoid {
+            a: self.sin[(row, col)],
+            b: self.cos[(row, col)],
+            c: self.constant[(row, col)],
+        }
+    }
+}
+
+/// How one joint angle depends on the arm angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum JointFunction {
+    /// `q = atan2(numerator(psi), denominator(psi))` (joints 1, 3, 5, 7).
+    Pivot {
+        /// Sine-like part.
+        numerator: Sinusoid,
+        /// Cosine-like part.
+        denominator: Sinusoid,
+    },
+    /// `q = sign * acos(cosine(psi))` (joints 2 and 6).
+    Hinge {
+        /// cos q as a function of psi.
+        cosine: Sinusoid,
+        /// Sign of the joint fixed by the configuration set.
+        sign: f64,
+    },
+}
+
+impl JointFunction {
+    /// Joint angle at `psi`.
+    pub fn angle(&self, psi: f64) -> f64 {
+        let (s, c) = psi.sin_cos();
+        match self {
+            JointFunction::Pivot {
+                numerator,
+                denominator,
+            } => numerator.at(s, c).atan2(denominator.at(s, c)),
+            JointFunction::Hinge { cosine, sign } => sign * cosine.at(s, c).clamp(-1.0, 1.0).acos(),
+        }
+    }
+}
+
+/// The arm-angle parametrisation of the IK for one flange pose and one configuration set.
+#[derive(Debug, Clone)]
+pub struct PsiParametrisation {
+    cs: ConfigurationSet,
+    q4: f64,
+    shoulder: MatrixSinusoid,
+    wrist: MatrixSinusoid,
+}
+
+/// Skew-symmetric cross-product matrix of `u`.
+fn skew(u: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -u.z, u.y, u.z, 0.0, -u.x, -u.y, u.x, 0.0)
+}
+
+/// Shoulder rotation `R_0^3` of the reference plane (q3 = 0) that places the wrist at `x_sw`
+/// from the shoulder with elbow angle `q4`.
+fn reference_shoulder(arm: &ArmModel, x_sw: &Vector3<f64>, q4: f64) -> Matrix3<f64> {
+    let p = arm.parameters();
+    let alpha = arm.dh_twists();
+    // In frame 3 the wrist is at (a, b, 0) with a = -d_ew sin q4, b = d_se + d_ew cos q4.
+    let a = -p.elbow_to_wrist * q4.sin();
+    let b = p.shoulder_to_elbow + p.elbow_to_wrist * q4.cos();
+    let horizontal = x_sw.x.hypot(x_sw.y);
+    // With the wrist straight above the shoulder the reference plane is not unique; q1 = 0
+    // picks one, and arm_angle() makes the same choice, so psi stays well defined.
+    let q1 = if horizontal > 1e-12 {
+        x_sw.y.atan2(x_sw.x)
+    } else {
+        0.0
+    };
+    let r = x_sw.x * q1.cos() + x_sw.y * q1.sin();
+    let q2 = r.atan2(x_sw.z) - a.atan2(b);
+    dh_rotation(q1, alpha[0]) * dh_rotation(q2, alpha[1]) * dh_rotation(0.0, alpha[2])
+}
+
+/// Shoulder-wrist vector and elbow angle magnitude for a flange pose.
+fn shoulder_wrist(
+    arm: &ArmModel,
+    flange_rotation: &Matrix3<f64>,
+    flange_position: &Vector3<f64>,
+) -> Result<(Vector3<f64>, f64), KinematicsError> {
+    let p = arm.parameters();
+    let wrist = flange_position - flange_rotation.column(2) * p.wrist_to_flange;
+    let x_sw = wrist - arm.shoulder_position();
+    let distance = x_sw.norm();
+    let min = (p.shoulder_to_elbow - p.elbow_to_wrist).abs();
+    let max = p.shoulder_to_elbow + p.elbow_to_wrist;
+    if distance > max * (1.0 + REACH_TOLERANCE) || distance < min * (1.0 - REACH_TOLERANCE) {
+        return Err(KinematicsError::OutOfReach { distance, min, max });
+    }
+    let cos_q4 = (distance * distance
+        - p.shoulder_to_elbow * p.shoulder_to_elbow
+        - p.elbow_to_wrist * p.elbow_to_wrist)
+        / (2.0 * p.shoulder_to_elbow * p.elbow_to_wrist);
+    Ok((x_sw, cos_q4.clamp(-1.0, 1.0).acos()))
+}
+
+impl PsiParametrisation {
+    /// Coefficients for a flange pose (not the tool pose) and a configuration set.
+    pub fn new(
+        arm: &ArmModel,
+        flange_pose: &Isometry3<f64>,
+        cs: ConfigurationSet,
+    ) -> Result<Self, KinematicsError> {
+        let rotation = flange_pose.rotation.to_rotation_matrix().into_inner();
+        let position = flange_pose.translation.vector;
+        ensure_finite("pose.translation", position.as_slice())?;
+        ensure_finite("pose.rotation", rotation.as_slice())?;
+        Self::from_flange(arm, &rotation, &position, cs)
+    }
+
+    pub(crate) fn from_flange(
+        arm: &ArmModel,
+        rotation: &Matrix3<f64>,
+        position: &Vector3<f64>,
+        cs: ConfigurationSet,
+    ) -> Result<Self, KinematicsError> {
+        let (x_sw, q4_magnitude) = shoulder_wrist(arm, rotation, position)?;
+        let q4 = cs.elbow() * q4_magnitude;
+        let reference = reference_shoulder(arm, &x_sw, q4);
+        let u = x_sw / x_sw.norm();
+        let k = skew(&u);
+        // Rodrigues: Rot(u, psi) = u u^T + sin psi [u]x - cos psi [u]x^2.
+        let shoulder = MatrixSinusoid {
+            sin: k * reference,
+            cos: -(k * k) * reference,
+            constant: (u * u.transpose()) * reference,
+        };
+        let r34_t = dh_rotation(q4, arm.dh_twists()[3]).transpose();
+        let wrist = MatrixSinusoid {
+            sin: r34_t * shoulder.sin.transpose() * rotation,
+            cos: r34_t * shoulder.cos.transpose() * rotation,
+            constant: r34_t * shoulder.constant.transpose() * rotation,
+        };
+        Ok(PsiParametrisation {
+            cs,
+            q4,
+            shoulder,
+            wrist,
+        })
+    }
+
+    /// Configuration set of this parametrisation.
+    pub fn configuration_set(&self) -> ConfigurationSet {
+        self.cs
+    }
+
+    /// The elbow angle, which does not depend on psi.
+    pub fn elbow(&self) -> f64 {
+        self.q4
+    }
+
+    /// All seven joints at arm angle `psi`, without any limit check.
+    pub fn joints_at(&self, psi: f64) -> Result<Joints, KinematicsError> {
+        if !psi.is_finite() {
+            return Err(KinematicsError::not_finite("psi", psi));
+        }
+        let (s, c) = psi.sin_cos();
+        let r03 = self.shoulder.at(s, c);
+        let r47 = self.wrist.at(s, c);
+        let gc2 = self.cs.shoulder();
+        let gc6 = self.cs.wrist();
+        // sin q2 from the two other elements of the column keeps q2 accurate near 0 and pi.
+        let s2 = r03[(0, 1)].hypot(r03[(1, 1)]);
+        if s2 < SINGULARITY_TOLERANCE {
+            return Err(KinematicsError::ShoulderSingularity {
+                psi,
+                joint2: s2.atan2(r03[(2, 1)]),
+                tolerance: SINGULARITY_TOLERANCE,
+            });
+        }
+        let s6 = r47[(0, 2)].hypot(r47[(1, 2)]);
+        if s6 < SINGULARITY_TOLERANCE {
+            return Err(KinematicsError::WristSingularity {
+                psi,
+                joint6: s6.atan2(r47[(2, 2)]),
+                tolerance: SINGULARITY_TOLERANCE,
+            });
+        }
+        Ok([
+            (gc2 * r03[(1, 1)]).atan2(gc2 * r03[(0, 1)]),
+            gc2 * s2.atan2(r03[(2, 1)]),
+            (-gc2 * r03[(2, 2)]).atan2(-gc2 * r03[(2, 0)]),
+            self.q4,
+            (gc6 * r47[(1, 2)]).atan2(gc6 * r47[(0, 2)]),
+            gc6 * s6.atan2(r47[(2, 2)]),
+            (gc6 * r47[(2, 1)]).atan2(-gc6 * r47[(2, 0)]),
+        ])
+    }
+
+    /// Each psi-dependent joint as a function of psi: indices 0, 1, 2, 4, 5, 6 of the joint
+    /// vector (joint 4 is constant, see [`PsiParametrisation::elbow`]).
+    pub fn joint_functions(&self) -> [(usize, JointFunction); 6] {
+        let gc2 = self.cs.shoulder();
+        let gc6 = self.cs.wrist();
+        let s = &self.shoulder;
+        let w = &self.wrist;
+        let pivot = |n: Sinusoid, d: Sinusoid| JointFunction::Pivot {
+            numerator: n,
+            denominator: d,
+        };
+        [
+            (
+                0,
+                pivot(s.element(1, 1).scaled(gc2), s.element(0, 1).scaled(gc2)),
+            ),
+            (
+                1,
+                JointFunction::Hinge {
+                    cosine: s.element(2, 1),
+                    sign: gc2,
+                },
+            ),
+            (
+                2,
+                pivot(s.element(2, 2).scaled(-gc2), s.element(2, 0).scaled(-gc2)),
+            ),
+            (
+                4,
+                pivot(w.element(1, 2).scaled(gc6), w.element(0, 2).scaled(gc6)),
+            ),
+            (
+                5,
+                JointFunction::Hinge {
+                    cosine: w.element(2, 2),
+                    sign: gc6,
+                },
+            ),
+            (
+                6,
+                pivot(w.element(2, 1).scaled(gc6), w.element(2, 0).scaled(-gc6)),
+            ),
+        ]
+    }
+}
+
+impl ArmModel {
+    /// Configuration set and arm angle psi of a joint vector (thesis eqs. 4.3.5 to 4.3.13).
+    pub fn arm_angle(&self, q: &Joints) -> Result<(ConfigurationSet, f64), KinematicsError> {
+        ensure_finite("joints", q)?;
+        let frames = self.joint_frames_unchecked(q);
+        let x_sw = frames.origins[4] - self.shoulder_position();
+        let norm = x_sw.norm();
+        if norm < 1e-12 {
+            return Err(KinematicsError::InvalidInput {
+                field: "joints".into(),
+                value: format!("{q:?}"),
+                expected: "a configuration with the wrist away from the shoulder".into(),
+            });
+        }
+        let u = x_sw / norm;
+        let reference = reference_shoulder(self, &x_sw, q[3]);
+        let rotation = frames.rotations[2] * reference.transpose();
+        // Rot(u, psi): the skew part is sin psi [u]x, the trace is 1 + 2 cos psi.
+        let skew_part = Vector3::new(
+            rotation[(2, 1)] - rotation[(1, 2)],
+            rotation[(0, 2)] - rotation[(2, 0)],
+            rotation[(1, 0)] - rotation[(0, 1)],
+        ) * 0.5;
+        let sin = u.dot(&skew_part);
+        let cos = (rotation.trace() - 1.0) * 0.5;
+        Ok((ConfigurationSet::of_joints(q), sin.atan2(cos)))
+    }
+
+    /// All joints for a tool pose, configuration set and arm angle, ignoring joint limits.
+    pub fn ik_unbounded(
+        &self,
+        tool_pose: &Isometry3<f64>,
+        cs: ConfigurationSet,
+        psi: f64,
+    ) -> Result<Joints, KinematicsError> {
+        let flange = self.flange_from_tool(tool_pose);
+        PsiParametrisation::new(self, &flange, cs)?.joints_at(psi)
+    }
+
+    /// All joints for a tool pose, configuration set and arm angle (thesis eqs. 4.3.14 to
+    /// 4.3.32), or why there is no such solution inside the joint limits.
+    pub fn ik(
+        &self,
+        tool_pose: &Isometry3<f64>,
+        cs: ConfigurationSet,
+        psi: f64,
+    ) -> Result<Joints, KinematicsError> {
+        let q = self.ik_unbounded(tool_pose, cs, psi)?;
+        self.check_joints(&q, 0.0)?;
+        Ok(q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sinusoid_roots_solve_the_equation() {
+        let f = Sinusoid {
+            a: 0.3,
+            b: -0.8,
+            c: 0.1,
+        };
+        let mut roots = Vec::new();
+        f.solve_into(0.4, &mut roots);
+        assert_eq!(roots.len(), 2);
+        for psi in roots {
+            let (s, c) = psi.sin_cos();
+            assert!((f.at(s, c) - 0.4).abs() < 1e-14);
+            assert!((-std::f64::consts::PI..std::f64::consts::PI).contains(&psi));
+        }
+        let mut none = Vec::new();
+        f.solve_into(2.0, &mut none);
+        assert!(none.is_empty());
+    }
+
+    #[test]
+    fn wrap_angle_range() {
+        use std::f64::consts::PI;
+        assert_eq!(wrap_angle(PI), -PI);
+        assert!((wrap_angle(3.0 * PI + 0.1) - (-PI + 0.1)).abs() < 1e-12);
+        assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn ik_inverts_fk_for_one_configuration() {
+        let arm = ArmModel::iiwa14();
+        let q = [0.3, 0.7, -0.4, -1.2, 0.5, 0.9, -0.6];
+        let (cs, psi) = arm.arm_angle(&q).unwrap();
+        let pose = arm.tool_pose(&q).unwrap();
+        let back = arm.ik(&pose, cs, psi).unwrap();
+        for (a, b) in q.iter().zip(back) {
+            assert!((a - b).abs() < 1e-10, "{q:?} vs {back:?}");
+        }
+    }
+
+    #[test]
+    fn unreachable_pose_is_out_of_reach() {
+        let arm = ArmModel::iiwa14();
+        let pose = super::super::pose::tool_down_pose(Vector3::new(2.0, 0.0, 0.5), 0.0);
+        let err = arm.ik(&pose, ConfigurationSet::default(), 0.0).unwrap_err();
+        assert!(matches!(err, KinematicsError::OutOfReach { .. }), "{err}");
+    }
+}

@@ -1,0 +1,1 @@
+//! Generic numerical IK (baseline for benchmarks).

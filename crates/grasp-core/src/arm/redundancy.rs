@@ -1,0 +1,567 @@
+//! Redundancy resolution: which arm angles keep every joint inside its limits, and which one
+//! to use (thesis eqs. 4.3.33 to 4.3.44).
+//!
+//! Each joint is a pivot (atan2) or hinge (acos) function of psi. Its value crosses a limit
+//! only where a sinusoid in psi vanishes, which is solved in closed form; pivots can also jump
+//! where their hinge neighbour passes through zero (the shoulder or wrist singularity), so
+//! those arm angles are split points too. Between consecutive split points a joint's
+//! feasibility cannot change, so one evaluation per segment classifies it exactly. The
+//! feasible set of the arm is the intersection over joints (eq. 4.3.35). This gives the same
+//! sets as the stationary-point case analysis of the thesis with far fewer cases to get wrong.
+
+use std::f64::consts::{PI, TAU};
+
+use nalgebra::Isometry3;
+use serde::{Deserialize, Serialize};
+
+use super::config_set::ConfigurationSet;
+use super::error::{ensure_finite, KinematicsError};
+use super::inverse::{wrap_angle, JointFunction, PsiParametrisation, Sinusoid};
+use super::model::{ArmModel, Joints, JOINT_COUNT};
+
+/// Safety margins of the feasible-psi analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Margins {
+    /// Every joint range is shrunk by this on both sides, radians.
+    pub joint_limit: f64,
+    /// Smallest |q2|, |q4| and |q6| accepted, radians. Joints 2 and 6 at zero are the shoulder
+    /// and wrist singularities (joints 1 and 3, or 5 and 7, align and the pivot joints spin
+    /// arbitrarily fast in psi); joint 4 at zero is the stretched-elbow singularity. Keeping
+    /// the hinges this far from zero is the margin around the singular arm angles.
+    pub singularity: f64,
+}
+
+impl Margins {
+    /// Default singularity margin: one degree.
+    pub const DEFAULT_SINGULARITY: f64 = PI / 180.0;
+
+    fn validate(&self) -> Result<(), KinematicsError> {
+        for (field, value, max) in [
+            ("margins.joint_limit", self.joint_limit, 0.5),
+            ("margins.singularity", self.singularity, 0.5),
+        ] {
+            if !(value.is_finite() && (0.0..=max).contains(&value)) {
+                return Err(KinematicsError::InvalidInput {
+                    field: field.into(),
+                    value: format!("{value}"),
+                    expected: format!("an angle in [0, {max}] rad"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for Margins {
+    fn default() -> Self {
+        Margins {
+            joint_limit: 0.0,
+            singularity: Self::DEFAULT_SINGULARITY,
+        }
+    }
+}
+
+/// An arc of arm angles `[lower, upper]`, with `lower` in [-pi, pi) and
+/// `lower < upper <= lower + 2 pi`; an arc across +-pi has `upper > pi`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PsiInterval {
+    /// Start of the arc.
+    pub lower: f64,
+    /// End of the arc (may exceed pi when the arc wraps).
+    pub upper: f64,
+}
+
+impl PsiInterval {
+    /// Length of the arc, radians.
+    pub fn width(&self) -> f64 {
+        self.upper - self.lower
+    }
+
+    /// Centre of the arc, wrapped into [-pi, pi) (thesis eq. 4.3.44 with the sum).
+    pub fn midpoint(&self) -> f64 {
+        wrap_angle(0.5 * (self.lower + self.upper))
+    }
+
+    /// Whether the arc contains `psi` (any real angle).
+    pub fn contains(&self, psi: f64) -> bool {
+        let offset = (psi - self.lower).rem_euclid(TAU);
+        offset <= self.width()
+    }
+
+    /// Angular distance from `psi` to the arc (0 inside).
+    pub fn distance(&self, psi: f64) -> f64 {
+        if self.contains(psi) {
+            return 0.0;
+        }
+        let to_lower = wrap_angle(self.lower - psi).abs();
+        let to_upper = wrap_angle(self.upper - psi).abs();
+        to_lower.min(to_upper)
+    }
+
+    /// The point of the arc nearest to `psi`, at least `inset` inside its ends (for arcs wider
+    /// than twice the inset).
+    pub fn nearest(&self, psi: f64, inset: f64) -> f64 {
+        let inset = inset.min(0.25 * self.width());
+        let lo = self.lower + inset;
+        let hi = self.upper - inset;
+        let offset = (psi - lo).rem_euclid(TAU);
+        if offset <= hi - lo {
+            return wrap_angle(psi);
+        }
+        let to_lo = wrap_angle(lo - psi).abs();
+        let to_hi = wrap_angle(hi - psi).abs();
+        if to_lo <= to_hi {
+            wrap_angle(lo)
+        } else {
+            wrap_angle(hi)
+        }
+    }
+}
+
+/// The feasible arm angles for one pose and configuration set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeasiblePsi {
+    /// Disjoint arcs, sorted by `lower`.
+    pub intervals: Vec<PsiInterval>,
+    /// When empty: which constraint ruled the pose out.
+    pub infeasible_reason: Option<String>,
+}
+
+impl FeasiblePsi {
+    /// Whether no arm angle is feasible.
+    pub fn is_empty(&self) -> bool {
+        self.intervals.is_empty()
+    }
+
+    /// Whether every arm angle is feasible.
+    pub fn is_full_circle(&self) -> bool {
+        self.intervals.len() == 1 && self.intervals[0].width() >= TAU
+    }
+
+    /// Whether `psi` is feasible.
+    pub fn contains(&self, psi: f64) -> bool {
+        self.intervals.iter().any(|i| i.contains(psi))
+    }
+
+    /// The arc containing `psi`, or else the nearest one.
+    pub fn interval_for(&self, psi: f64) -> Option<&PsiInterval> {
+        self.intervals
+            .iter()
+            .min_by(|a, b| a.distance(psi).total_cmp(&b.distance(psi)))
+    }
+
+    /// Total feasible angle, radians.
+    pub fn total_width(&self) -> f64 {
+        self.intervals.iter().map(PsiInterval::width).sum()
+    }
+}
+
+/// A segment list on [-pi, pi] without wrap-around: sorted, disjoint `[a, b]` pairs.
+type Segments = Vec<(f64, f64)>;
+
+/// Feasible segments of one joint: split [-pi, pi] at `cuts` and keep the pieces whose
+/// midpoint satisfies `feasible`.
+fn classify(cuts: &mut [f64], feasible: impl Fn(f64) -> bool) -> Segments {
+    cuts.sort_unstable_by(f64::total_cmp);
+    let mut segments: Segments = Vec::with_capacity(cuts.len() + 1);
+    let mut start = -PI;
+    for end in cuts.iter().copied().chain(std::iter::once(PI)) {
+        if end > start {
+            if feasible(0.5 * (start + end)) {
+                match segments.last_mut() {
+                    Some(last) if last.1 == start => last.1 = end,
+                    _ => segments.push((start, end)),
+                }
+            }
+            start = end;
+        }
+    }
+    segments
+}
+
+/// Intersection of two segment lists.
+fn intersect(a: &Segments, b: &Segments) -> Segments {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        let lo = a[i].0.max(b[j].0);
+        let hi = a[i].1.min(b[j].1);
+        if hi > lo {
+            out.push((lo, hi));
+        }
+        if a[i].1 < b[j].1 {
+            i += 1;
+        } else {
+            j += 1;
+        }
+    }
+    out
+}
+
+/// Allowed range of |q| for a hinge joint of the given sign.
+fn hinge_magnitude_range(lower: f64, upper: f64, sign: f64, singularity: f64) -> (f64, f64) {
+    let (min, max) = if sign > 0.0 {
+        (lower.max(0.0), upper)
+    } else {
+        ((-upper).max(0.0), -lower)
+    };
+    (min.max(singularity), max.min(PI))
+}
+
+/// Feasible segments of one psi-dependent joint.
+fn joint_segments(
+    function: &JointFunction,
+    lower: f64,
+    upper: f64,
+    singular_cosine: &Sinusoid,
+    singularity: f64,
+) -> Segments {
+    let mut cuts: Vec<f64> = Vec::with_capacity(8);
+    match function {
+        JointFunction::Pivot {
+            numerator,
+            denominator,
+        } => {
+            for level in [lower, upper] {
+                // atan2(N, D) = level (or level + pi) where N cos(level) - D sin(level) = 0.
+                let (s, c) = level.sin_cos();
+                let crossing = Sinusoid {
+                    a: numerator.a * c - denominator.a * s,
+                    b: numerator.b * c - denominator.b * s,
+                    c: numerator.c * c - denominator.c * s,
+                };
+                crossing.solve_into(0.0, &mut cuts);
+            }
+            // A pivot can jump where its hinge neighbour is at 0 or pi: split there too.
+            let peak = singular_cosine.argmax();
+            cuts.push(wrap_angle(peak));
+            cuts.push(wrap_angle(peak + PI));
+            let (n, d) = (*numerator, *denominator);
+            classify(&mut cuts, |psi| {
+                let (s, c) = psi.sin_cos();
+                let q = n.at(s, c).atan2(d.at(s, c));
+                q >= lower && q <= upper
+            })
+        }
+        JointFunction::Hinge { cosine, sign } => {
+            let (min, max) = hinge_magnitude_range(lower, upper, *sign, singularity);
+            if min > max {
+                return Vec::new();
+            }
+            let (cos_max, cos_min) = (min.cos(), max.cos());
+            cosine.solve_into(cos_max, &mut cuts);
+            cosine.solve_into(cos_min, &mut cuts);
+            let h = *cosine;
+            classify(&mut cuts, |psi| {
+                let (s, c) = psi.sin_cos();
+                let value = h.at(s, c);
+                value >= cos_min && value <= cos_max
+            })
+        }
+    }
+}
+
+/// Turns segments on [-pi, pi] into arcs, joining the pieces that meet at +-pi.
+fn into_arcs(mut segments: Segments) -> Vec<PsiInterval> {
+    if segments.len() >= 2 {
+        let first = segments[0];
+        let last = segments[segments.len() - 1];
+        if first.0 <= -PI && last.1 >= PI {
+            segments.remove(0);
+            if let Some(end) = segments.last_mut() {
+                end.1 = first.1 + TAU;
+            }
+        }
+    }
+    segments
+        .into_iter()
+        .map(|(lower, upper)| PsiInterval { lower, upper })
+        .collect()
+}
+
+impl PsiParametrisation {
+    /// Feasible arm angles of this pose and configuration set for `arm`'s limits.
+    pub fn feasible_psi(&self, arm: &ArmModel, margins: &Margins) -> FeasiblePsi {
+        let limits = arm.joint_limits();
+        let empty = |reason: String| FeasiblePsi {
+            intervals: Vec::new(),
+            infeasible_reason: Some(reason),
+        };
+        let q4 = self.elbow();
+        let l4 = limits[3];
+        if q4.abs() < margins.singularity {
+            return empty(format!(
+                "elbow singularity: |q4| = {:.6} rad is below the margin {:.6} rad",
+                q4.abs(),
+                margins.singularity
+            ));
+        }
+        if !l4.contains(q4, margins.joint_limit) {
+            return empty(format!(
+                "joint 4 = {q4:.6} rad is outside [{:.6}, {:.6}] rad for every psi",
+                l4.lower + margins.joint_limit,
+                l4.upper - margins.joint_limit
+            ));
+        }
+        let functions = self.joint_functions();
+        let hinge_cosine = |joint: usize| match functions.iter().find(|(j, _)| *j == joint) {
+            Some((_, JointFunction::Hinge { cosine, .. })) => *cosine,
+            _ => Sinusoid {
+                a: 0.0,
+                b: 0.0,
+                c: 0.0,
+            },
+        };
+        let shoulder_hinge = hinge_cosine(1);
+        let wrist_hinge = hinge_cosine(5);
+        let mut feasible: Segments = vec![(-PI, PI)];
+        for (joint, function) in &functions {
+            let range = limits[*joint];
+            let neighbour = if *joint < 3 {
+                &shoulder_hinge
+            } else {
+                &wrist_hinge
+            };
+            let segments = joint_segments(
+                function,
+                range.lower + margins.joint_limit,
+                range.upper - margins.joint_limit,
+                neighbour,
+                margins.singularity,
+            );
+            feasible = intersect(&feasible, &segments);
+            if feasible.is_empty() {
+                return empty(if segments.is_empty() {
+                    format!("joint {} is outside its limits for every psi", joint + 1)
+                } else {
+                    format!(
+                        "joint {} limits leave no psi that the joints before it allow",
+                        joint + 1
+                    )
+                });
+            }
+        }
+        FeasiblePsi {
+            intervals: into_arcs(feasible),
+            infeasible_reason: None,
+        }
+    }
+
+    /// Whether `q` (the joints at some psi) satisfies the limits and margins the analysis uses.
+    pub fn joints_feasible(arm: &ArmModel, q: &Joints, margins: &Margins) -> bool {
+        let inside = q
+            .iter()
+            .zip(arm.joint_limits())
+            .all(|(v, r)| r.contains(*v, margins.joint_limit));
+        inside
+            && [q[1], q[3], q[5]]
+                .iter()
+                .all(|v| v.abs() >= margins.singularity)
+    }
+}
+
+/// How to choose the arm angle for a new pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum PsiPolicy {
+    /// The thesis's rule: the midpoint of the feasible interval that contains the previous psi
+    /// (or of the nearest one).
+    #[default]
+    Midpoint,
+    /// The feasible psi nearest to the previous one: psi stays put whenever it can.
+    NearestFeasible,
+}
+
+/// Options of [`ArmModel::solve`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SolveOptions {
+    /// Arm-angle selection rule.
+    pub policy: PsiPolicy,
+    /// Safety margins.
+    pub margins: Margins,
+    /// Try the other seven configuration sets when the previous one has no feasible psi.
+    pub allow_cs_switch: bool,
+}
+
+impl Default for SolveOptions {
+    fn default() -> Self {
+        SolveOptions {
+            policy: PsiPolicy::Midpoint,
+            margins: Margins::default(),
+            allow_cs_switch: true,
+        }
+    }
+}
+
+/// Result of [`ArmModel::solve`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Solution {
+    /// The joints to command.
+    pub joints: Joints,
+    /// Their arm angle.
+    pub psi: f64,
+    /// Their configuration set.
+    pub cs: ConfigurationSet,
+    /// Arm angle of the previous joints.
+    pub previous_psi: f64,
+    /// Whether psi differs from the previous one (or the configuration set changed).
+    pub psi_changed: bool,
+    /// Whether the configuration set differs from the previous joints'.
+    pub cs_switched: bool,
+}
+
+/// How far inside an arc's end the nearest-feasible rule puts psi, so that the joint at its
+/// limit is not pushed over it by rounding.
+const ARC_END_INSET: f64 = 1e-9;
+
+fn choose_psi(feasible: &FeasiblePsi, previous: f64, policy: PsiPolicy) -> Option<f64> {
+    if feasible.is_full_circle() {
+        return Some(previous);
+    }
+    let interval = feasible.interval_for(previous)?;
+    Some(match policy {
+        PsiPolicy::Midpoint => interval.midpoint(),
+        PsiPolicy::NearestFeasible => interval.nearest(previous, ARC_END_INSET),
+    })
+}
+
+impl ArmModel {
+    /// Feasible arm angles for a tool pose and configuration set.
+    pub fn feasible_psi(
+        &self,
+        tool_pose: &Isometry3<f64>,
+        cs: ConfigurationSet,
+        margins: &Margins,
+    ) -> Result<FeasiblePsi, KinematicsError> {
+        margins.validate()?;
+        let flange = self.flange_from_tool(tool_pose);
+        Ok(PsiParametrisation::new(self, &flange, cs)?.feasible_psi(self, margins))
+    }
+
+    /// Joints for `tool_pose` that a controller coming from `previous` would command: same
+    /// configuration set where possible, psi by `options.policy`, limits and margins respected.
+    pub fn solve(
+        &self,
+        tool_pose: &Isometry3<f64>,
+        previous: &Joints,
+        options: &SolveOptions,
+    ) -> Result<Solution, KinematicsError> {
+        options.margins.validate()?;
+        ensure_finite("previous", previous)?;
+        let (previous_cs, previous_psi) = self.arm_angle(previous)?;
+        let flange = self.flange_from_tool(tool_pose);
+        let candidate = |cs: ConfigurationSet| -> Result<Option<(Joints, f64)>, KinematicsError> {
+            let param = PsiParametrisation::new(self, &flange, cs)?;
+            let feasible = param.feasible_psi(self, &options.margins);
+            let Some(psi) = choose_psi(&feasible, previous_psi, options.policy) else {
+                return Ok(None);
+            };
+            let q = param.joints_at(psi)?;
+            self.check_joints(&q, 0.0)?;
+            Ok(Some((q, psi)))
+        };
+        let finish = |joints: Joints, psi: f64, cs: ConfigurationSet| {
+            let cs_switched = cs != previous_cs;
+            Solution {
+                joints,
+                psi,
+                cs,
+                previous_psi,
+                psi_changed: cs_switched || wrap_angle(psi - previous_psi).abs() > 1e-12,
+                cs_switched,
+            }
+        };
+        if let Some((q, psi)) = candidate(previous_cs)? {
+            return Ok(finish(q, psi, previous_cs));
+        }
+        if !options.allow_cs_switch {
+            let reason = PsiParametrisation::new(self, &flange, previous_cs)?
+                .feasible_psi(self, &options.margins)
+                .infeasible_reason
+                .unwrap_or_default();
+            return Err(KinematicsError::NoFeasiblePsi {
+                cs: previous_cs.to_string(),
+                reason,
+            });
+        }
+        let speed = self.max_joint_speed();
+        let mut best: Option<(f64, Joints, f64, ConfigurationSet)> = None;
+        for cs in ConfigurationSet::all() {
+            if cs == previous_cs {
+                continue;
+            }
+            // A singular candidate is simply not a candidate.
+            let Ok(Some((q, psi))) = candidate(cs) else {
+                continue;
+            };
+            // Rank by the time the slowest joint needs to get there.
+            let motion_time = (0..JOINT_COUNT)
+                .map(|i| (q[i] - previous[i]).abs() / speed[i])
+                .fold(0.0, f64::max);
+            if best.as_ref().is_none_or(|b| motion_time < b.0) {
+                best = Some((motion_time, q, psi, cs));
+            }
+        }
+        match best {
+            Some((_, q, psi, cs)) => Ok(finish(q, psi, cs)),
+            None => Err(KinematicsError::NoFeasiblePsi {
+                cs: "all 8".into(),
+                reason: "every configuration set leaves a joint outside its limits or too close to a singularity".into(),
+            }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interval_geometry_wraps() {
+        let arc = PsiInterval {
+            lower: 3.0,
+            upper: 3.0 + 0.5,
+        };
+        assert!(arc.contains(3.2));
+        assert!(arc.contains(3.4 - TAU));
+        assert!(!arc.contains(0.0));
+        assert!((arc.midpoint() - wrap_angle(3.25)).abs() < 1e-15);
+        assert!((arc.distance(2.9) - 0.1).abs() < 1e-12);
+        assert!((arc.nearest(2.0, 0.0) - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn segments_join_across_pi() {
+        let arcs = into_arcs(vec![(-PI, -2.0), (0.0, 1.0), (2.5, PI)]);
+        assert_eq!(arcs.len(), 2);
+        assert_eq!(arcs[0].lower, 0.0);
+        assert!((arcs[1].lower - 2.5).abs() < 1e-15);
+        assert!((arcs[1].upper - (-2.0 + TAU)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn intersection_of_segment_lists() {
+        let a = vec![(-3.0, -1.0), (0.0, 2.0)];
+        let b = vec![(-2.0, 0.5), (1.5, 3.0)];
+        assert_eq!(
+            intersect(&a, &b),
+            vec![(-2.0, -1.0), (0.0, 0.5), (1.5, 2.0)]
+        );
+    }
+
+    #[test]
+    fn bad_margins_are_refused() {
+        let arm = ArmModel::iiwa14();
+        let pose = arm
+            .tool_pose(&[0.1, 0.5, 0.0, -1.0, 0.0, 1.0, 0.0])
+            .unwrap();
+        let margins = Margins {
+            joint_limit: f64::NAN,
+            singularity: 0.0,
+        };
+        let err = arm
+            .feasible_psi(&pose, ConfigurationSet::default(), &margins)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("margins.joint_limit"), "{err}");
+    }
+}

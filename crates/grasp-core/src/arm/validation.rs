@@ -1,0 +1,1 @@
+//! Validation paths and reports.

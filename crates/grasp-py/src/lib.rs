@@ -1,1 +1,536 @@
+//! Python bindings of grasp-core: a thin layer that checks array shapes, releases the GIL
+//! while the core computes, and maps core errors to Python exceptions.
 
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use grasp_core::arm::{
+    self, validation, ArmModel, ConfigurationSet, Joints, KinematicsError as CoreError, Margins,
+    PsiPolicy, SolveOptions, ToolTransform, TrajectoryLimits,
+};
+use nalgebra::{Isometry3, Matrix4};
+use numpy::ndarray::{Array1, Array2, Array3, ArrayViewD};
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArrayDyn};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+create_exception!(
+    _native,
+    TriGraspError,
+    PyValueError,
+    "Base class of every error raised by trigrasp's native core."
+);
+create_exception!(
+    _native,
+    KinematicsError,
+    TriGraspError,
+    "A kinematic computation has no valid result."
+);
+create_exception!(
+    _native,
+    InvalidInputError,
+    KinematicsError,
+    "An input is NaN, infinite, of the wrong shape or out of its allowed range."
+);
+create_exception!(
+    _native,
+    OutOfReachError,
+    KinematicsError,
+    "The target is farther from (or nearer to) the shoulder than the arm reaches."
+);
+create_exception!(
+    _native,
+    SingularityError,
+    KinematicsError,
+    "The requested arm angle puts the shoulder or the wrist in a singularity."
+);
+create_exception!(
+    _native,
+    JointLimitError,
+    KinematicsError,
+    "The solution needs a joint outside its limits."
+);
+create_exception!(
+    _native,
+    NoFeasiblePsiError,
+    KinematicsError,
+    "No arm angle keeps every joint inside its limits."
+);
+create_exception!(
+    _native,
+    InternalError,
+    PyRuntimeError,
+    "A bug inside the native core (a Rust panic), caught before it could abort Python."
+);
+
+/// Maps a core error to the matching Python exception, prefixed with where it happened.
+fn to_py(error: CoreError, context: &str) -> PyErr {
+    let message = if context.is_empty() {
+        error.to_string()
+    } else {
+        format!("{context}: {error}")
+    };
+    match error {
+        CoreError::InvalidInput { .. } | CoreError::Model(_) => InvalidInputError::new_err(message),
+        CoreError::OutOfReach { .. } => OutOfReachError::new_err(message),
+        CoreError::ShoulderSingularity { .. } | CoreError::WristSingularity { .. } => {
+            SingularityError::new_err(message)
+        }
+        CoreError::JointLimit { .. } => JointLimitError::new_err(message),
+        CoreError::NoFeasiblePsi { .. } => NoFeasiblePsiError::new_err(message),
+    }
+}
+
+fn invalid(field: &str, value: impl std::fmt::Display, expected: &str) -> PyErr {
+    InvalidInputError::new_err(format!(
+        "invalid input: {field} = {value}; expected {expected}"
+    ))
+}
+
+/// Runs `work` without the GIL and turns a panic into `InternalError`.
+fn compute<T: Send>(py: Python<'_>, work: impl FnOnce() -> PyResult<T> + Send) -> PyResult<T> {
+    py.detach(|| catch_unwind(AssertUnwindSafe(work)))
+        .unwrap_or_else(|panic| {
+            let what = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(InternalError::new_err(format!(
+                "internal error in the native core (please report): {what}"
+            )))
+        })
+}
+
+/// Checks that `array` has shape `(n, tail...)` and returns `n`.
+fn batch_len(name: &str, array: &ArrayViewD<'_, f64>, tail: &[usize]) -> PyResult<usize> {
+    let shape = array.shape();
+    if shape.len() != tail.len() + 1 || shape[1..] != *tail {
+        let expected = tail
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(", ");
+        return Err(invalid(
+            &format!("{name}.shape"),
+            format!("{shape:?}"),
+            &format!("(N, {expected})"),
+        ));
+    }
+    Ok(shape[0])
+}
+
+fn joints_row(array: &ArrayViewD<'_, f64>, i: usize) -> Joints {
+    std::array::from_fn(|j| array[[i, j]])
+}
+
+fn pose_at(array: &ArrayViewD<'_, f64>, i: usize) -> Result<Isometry3<f64>, CoreError> {
+    let m = Matrix4::from_fn(|r, c| array[[i, r, c]]);
+    arm::pose_from_matrix(&m)
+}
+
+fn policy_from(name: &str) -> PyResult<PsiPolicy> {
+    match name {
+        "midpoint" => Ok(PsiPolicy::Midpoint),
+        "nearest" => Ok(PsiPolicy::NearestFeasible),
+        other => Err(invalid(
+            "policy",
+            format!("{other:?}"),
+            "\"midpoint\" or \"nearest\"",
+        )),
+    }
+}
+
+fn configuration_set(signs: [f64; 3], context: &str) -> PyResult<ConfigurationSet> {
+    let as_sign = |v: f64| {
+        if v == 1.0 {
+            1
+        } else if v == -1.0 {
+            -1
+        } else {
+            0
+        }
+    };
+    let [a, b, c] = signs.map(as_sign);
+    ConfigurationSet::new(a, b, c).map_err(|e| to_py(e, context))
+}
+
+fn cs_row(cs: &ConfigurationSet) -> [f64; 3] {
+    cs.signs().map(f64::from)
+}
+
+/// The iiwa 14 R820 with a tool on its flange: forward and inverse kinematics, batched.
+#[pyclass(frozen, module = "trigrasp._native")]
+struct Arm {
+    model: ArmModel,
+}
+
+#[pymethods]
+impl Arm {
+    /// Builds the arm with the flange-to-tool transform of thesis eq. 4.8.1.
+    #[new]
+    #[pyo3(signature = (tool_offset = ToolTransform::THESIS_TOOL_POINT.offset_z, tool_rotation = 0.0))]
+    fn new(tool_offset: f64, tool_rotation: f64) -> PyResult<Self> {
+        let model = ArmModel::iiwa14()
+            .with_tool(ToolTransform {
+                rotation_about_x: tool_rotation,
+                offset_z: tool_offset,
+            })
+            .map_err(|e| to_py(e, ""))?;
+        Ok(Arm { model })
+    }
+
+    /// Joint limits as an array of shape (7, 2), radians.
+    #[getter]
+    fn joint_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let limits = self.model.joint_limits();
+        Array2::from_shape_fn((7, 2), |(i, k)| {
+            if k == 0 {
+                limits[i].lower
+            } else {
+                limits[i].upper
+            }
+        })
+        .into_pyarray(py)
+    }
+
+    /// Maximum joint speeds, rad/s.
+    #[getter]
+    fn max_joint_speed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        Array1::from(self.model.max_joint_speed().to_vec()).into_pyarray(py)
+    }
+
+    /// Tool poses (N, 4, 4) of joint vectors (N, 7).
+    fn fk<'py>(
+        &self,
+        py: Python<'py>,
+        joints: PyReadonlyArrayDyn<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let q = joints.as_array();
+        let n = batch_len("joints", &q, &[7])?;
+        let out = compute(py, || {
+            let mut out = Array3::<f64>::zeros((n, 4, 4));
+            for i in 0..n {
+                let pose = self
+                    .model
+                    .tool_pose(&joints_row(&q, i))
+                    .map_err(|e| to_py(e, &format!("item {i}")))?;
+                let m = pose.to_homogeneous();
+                for r in 0..4 {
+                    for c in 0..4 {
+                        out[[i, r, c]] = m[(r, c)];
+                    }
+                }
+            }
+            Ok(out)
+        })?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// Configuration sets (N, 3) of signs and arm angles (N,) of joint vectors (N, 7).
+    fn arm_angle<'py>(
+        &self,
+        py: Python<'py>,
+        joints: PyReadonlyArrayDyn<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let q = joints.as_array();
+        let n = batch_len("joints", &q, &[7])?;
+        let (cs, psi) = compute(py, || {
+            let mut cs = Array2::<f64>::zeros((n, 3));
+            let mut psi = Array1::<f64>::zeros(n);
+            for i in 0..n {
+                let (set, angle) = self
+                    .model
+                    .arm_angle(&joints_row(&q, i))
+                    .map_err(|e| to_py(e, &format!("item {i}")))?;
+                for (k, s) in cs_row(&set).into_iter().enumerate() {
+                    cs[[i, k]] = s;
+                }
+                psi[i] = angle;
+            }
+            Ok((cs, psi))
+        })?;
+        Ok((cs.into_pyarray(py), psi.into_pyarray(py)))
+    }
+
+    /// Joints (N, 7) for tool poses (N, 4, 4), configuration sets (N, 3) and arm angles (N,).
+    #[pyo3(signature = (poses, cs, psi, check_limits = true))]
+    fn ik<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArrayDyn<'py, f64>,
+        cs: PyReadonlyArrayDyn<'py, f64>,
+        psi: PyReadonlyArrayDyn<'py, f64>,
+        check_limits: bool,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let poses = poses.as_array();
+        let cs = cs.as_array();
+        let psi = psi.as_array();
+        let n = batch_len("poses", &poses, &[4, 4])?;
+        if batch_len("cs", &cs, &[3])? != n {
+            return Err(invalid(
+                "cs.shape",
+                format!("{:?}", cs.shape()),
+                &format!("({n}, 3)"),
+            ));
+        }
+        if psi.shape() != [n] {
+            return Err(invalid(
+                "psi.shape",
+                format!("{:?}", psi.shape()),
+                &format!("({n},)"),
+            ));
+        }
+        let out = compute(py, || {
+            let mut out = Array2::<f64>::zeros((n, 7));
+            for i in 0..n {
+                let context = format!("item {i}");
+                let set = configuration_set([cs[[i, 0]], cs[[i, 1]], cs[[i, 2]]], &context)?;
+                let pose = pose_at(&poses, i).map_err(|e| to_py(e, &context))?;
+                let q = if check_limits {
+                    self.model.ik(&pose, set, psi[[i]])
+                } else {
+                    self.model.ik_unbounded(&pose, set, psi[[i]])
+                }
+                .map_err(|e| to_py(e, &context))?;
+                for (j, v) in q.into_iter().enumerate() {
+                    out[[i, j]] = v;
+                }
+            }
+            Ok(out)
+        })?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// Feasible arm-angle arcs for each tool pose (N, 4, 4) and configuration set (N, 3):
+    /// a list of (K, 2) arrays of [lower, upper] (upper may exceed pi for an arc across pi).
+    #[pyo3(signature = (poses, cs, joint_limit_margin = 0.0, singularity_margin = Margins::DEFAULT_SINGULARITY))]
+    fn feasible_psi<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArrayDyn<'py, f64>,
+        cs: PyReadonlyArrayDyn<'py, f64>,
+        joint_limit_margin: f64,
+        singularity_margin: f64,
+    ) -> PyResult<Vec<Bound<'py, PyArray2<f64>>>> {
+        let poses = poses.as_array();
+        let cs = cs.as_array();
+        let n = batch_len("poses", &poses, &[4, 4])?;
+        if batch_len("cs", &cs, &[3])? != n {
+            return Err(invalid(
+                "cs.shape",
+                format!("{:?}", cs.shape()),
+                &format!("({n}, 3)"),
+            ));
+        }
+        let margins = Margins {
+            joint_limit: joint_limit_margin,
+            singularity: singularity_margin,
+        };
+        let arcs = compute(py, || {
+            (0..n)
+                .map(|i| {
+                    let context = format!("item {i}");
+                    let set = configuration_set([cs[[i, 0]], cs[[i, 1]], cs[[i, 2]]], &context)?;
+                    let pose = pose_at(&poses, i).map_err(|e| to_py(e, &context))?;
+                    let feasible = self
+                        .model
+                        .feasible_psi(&pose, set, &margins)
+                        .map_err(|e| to_py(e, &context))?;
+                    Ok(Array2::from_shape_fn(
+                        (feasible.intervals.len(), 2),
+                        |(k, e)| {
+                            let arc = feasible.intervals[k];
+                            if e == 0 {
+                                arc.lower
+                            } else {
+                                arc.upper
+                            }
+                        },
+                    ))
+                })
+                .collect::<PyResult<Vec<_>>>()
+        })?;
+        Ok(arcs.into_iter().map(|a| a.into_pyarray(py)).collect())
+    }
+
+    /// Redundancy-resolved IK: for each tool pose (N, 4, 4) and the joints it starts from
+    /// (N, 7), the joints to command. Returns a dict of arrays: joints (N, 7), psi (N,),
+    /// cs (N, 3), previous_psi (N,), psi_changed (N,), cs_switched (N,).
+    #[pyo3(signature = (poses, previous, policy = "midpoint", allow_cs_switch = true, joint_limit_margin = 0.0, singularity_margin = Margins::DEFAULT_SINGULARITY))]
+    #[allow(clippy::too_many_arguments)]
+    fn solve<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArrayDyn<'py, f64>,
+        previous: PyReadonlyArrayDyn<'py, f64>,
+        policy: &str,
+        allow_cs_switch: bool,
+        joint_limit_margin: f64,
+        singularity_margin: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let poses = poses.as_array();
+        let previous = previous.as_array();
+        let n = batch_len("poses", &poses, &[4, 4])?;
+        if batch_len("previous", &previous, &[7])? != n {
+            return Err(invalid(
+                "previous.shape",
+                format!("{:?}", previous.shape()),
+                &format!("({n}, 7)"),
+            ));
+        }
+        let options = SolveOptions {
+            policy: policy_from(policy)?,
+            margins: Margins {
+                joint_limit: joint_limit_margin,
+                singularity: singularity_margin,
+            },
+            allow_cs_switch,
+        };
+        let solutions = compute(py, || {
+            (0..n)
+                .map(|i| {
+                    let context = format!("item {i}");
+                    let pose = pose_at(&poses, i).map_err(|e| to_py(e, &context))?;
+                    self.model
+                        .solve(&pose, &joints_row(&previous, i), &options)
+                        .map_err(|e| to_py(e, &context))
+                })
+                .collect::<PyResult<Vec<_>>>()
+        })?;
+        let joints = Array2::from_shape_fn((n, 7), |(i, j)| solutions[i].joints[j]);
+        let cs = Array2::from_shape_fn((n, 3), |(i, k)| cs_row(&solutions[i].cs)[k]);
+        let out = PyDict::new(py);
+        out.set_item("joints", joints.into_pyarray(py))?;
+        out.set_item(
+            "psi",
+            Array1::from_iter(solutions.iter().map(|s| s.psi)).into_pyarray(py),
+        )?;
+        out.set_item("cs", cs.into_pyarray(py))?;
+        out.set_item(
+            "previous_psi",
+            Array1::from_iter(solutions.iter().map(|s| s.previous_psi)).into_pyarray(py),
+        )?;
+        out.set_item(
+            "psi_changed",
+            Array1::from_iter(solutions.iter().map(|s| s.psi_changed)).into_pyarray(py),
+        )?;
+        out.set_item(
+            "cs_switched",
+            Array1::from_iter(solutions.iter().map(|s| s.cs_switched)).into_pyarray(py),
+        )?;
+        Ok(out)
+    }
+
+    /// Cubic PTP motion from `start` (7,) to `end` (7,) within the joint speed limits scaled by
+    /// `speed_scale`, sampled at `rate_hz`: returns times (M,) and joints (M, 7).
+    #[pyo3(signature = (start, end, rate_hz, speed_scale = 1.0))]
+    fn ptp<'py>(
+        &self,
+        py: Python<'py>,
+        start: PyReadonlyArrayDyn<'py, f64>,
+        end: PyReadonlyArrayDyn<'py, f64>,
+        rate_hz: f64,
+        speed_scale: f64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+        let read = |name: &str, a: &ArrayViewD<'_, f64>| -> PyResult<Joints> {
+            if a.shape() != [7] {
+                return Err(invalid(
+                    &format!("{name}.shape"),
+                    format!("{:?}", a.shape()),
+                    "(7,)",
+                ));
+            }
+            Ok(std::array::from_fn(|j| a[[j]]))
+        };
+        let start = read("start", &start.as_array())?;
+        let end = read("end", &end.as_array())?;
+        let limits = TrajectoryLimits {
+            speed_scale,
+            ..TrajectoryLimits::default()
+        };
+        let samples = compute(py, || {
+            let segment = arm::JointTrajectory::ptp(&self.model, &start, &end, &limits)
+                .map_err(|e| to_py(e, ""))?;
+            arm::PtpPath {
+                segments: vec![segment],
+            }
+            .sample(rate_hz)
+            .map_err(|e| to_py(e, ""))
+        })?;
+        let times = Array1::from_iter(samples.iter().map(|s| s.0));
+        let joints = Array2::from_shape_fn((samples.len(), 7), |(i, j)| samples[i].1[j]);
+        Ok((times.into_pyarray(py), joints.into_pyarray(py)))
+    }
+
+    /// The home joints used by the validation paths (tool pointing down above the workspace).
+    fn home<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = validation::home_joints(&self.model).map_err(|e| to_py(e, "home"))?;
+        Ok(Array1::from(q.to_vec()).into_pyarray(py))
+    }
+}
+
+/// A tool pose (4, 4) pointing straight down at (x, y, z), turned by `yaw` about base Z.
+#[pyfunction]
+#[pyo3(signature = (x, y, z, yaw = 0.0))]
+fn tool_down_pose<'py>(
+    py: Python<'py>,
+    x: f64,
+    y: f64,
+    z: f64,
+    yaw: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    for (name, v) in [("x", x), ("y", y), ("z", z), ("yaw", yaw)] {
+        if !v.is_finite() {
+            return Err(invalid(name, v, "a finite number"));
+        }
+    }
+    let m = arm::tool_down_pose(nalgebra::Vector3::new(x, y, z), yaw).to_homogeneous();
+    Ok(Array2::from_shape_fn((4, 4), |(r, c)| m[(r, c)]).into_pyarray(py))
+}
+
+/// Runs the arm validation (both thesis paths) and returns the report as JSON.
+#[pyfunction]
+#[pyo3(signature = (sample_rate_hz = 100.0, policy = "midpoint", speed_scale = 1.0))]
+fn validate_arm_json(
+    py: Python<'_>,
+    sample_rate_hz: f64,
+    policy: &str,
+    speed_scale: f64,
+) -> PyResult<String> {
+    let policy = policy_from(policy)?;
+    compute(py, || {
+        let model = ArmModel::iiwa14();
+        let mut config =
+            validation::ValidationConfig::for_arm(&model).map_err(|e| to_py(e, "config"))?;
+        config.sample_rate_hz = sample_rate_hz;
+        config.solve.policy = policy;
+        config.trajectory.speed_scale = speed_scale;
+        let mut replay = validation::KinematicReplay::dh(&model);
+        let report = validation::validate_arm(&model, &config, &mut replay)
+            .map_err(|e| to_py(e, "validation"))?;
+        serde_json::to_string(&report)
+            .map_err(|e| InternalError::new_err(format!("report serialisation: {e}")))
+    })
+}
+
+/// Native core of trigrasp.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add_class::<Arm>()?;
+    m.add_function(wrap_pyfunction!(validate_arm_json, m)?)?;
+    m.add_function(wrap_pyfunction!(tool_down_pose, m)?)?;
+    m.add("TriGraspError", py.get_type::<TriGraspError>())?;
+    m.add("KinematicsError", py.get_type::<KinematicsError>())?;
+    m.add("InvalidInputError", py.get_type::<InvalidInputError>())?;
+    m.add("OutOfReachError", py.get_type::<OutOfReachError>())?;
+    m.add("SingularityError", py.get_type::<SingularityError>())?;
+    m.add("JointLimitError", py.get_type::<JointLimitError>())?;
+    m.add("NoFeasiblePsiError", py.get_type::<NoFeasiblePsiError>())?;
+    m.add("InternalError", py.get_type::<InternalError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

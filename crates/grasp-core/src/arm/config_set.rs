@@ -54,7 +54,7 @@ impl ConfigurationSet {
 
     /// All eight sets, in index order.
     pub fn all() -> [ConfigurationSet; 8] {
-        std::array::from_fn(|i| Self::from_index(i as u8).unwrap_or(Self::default()))
+        std::array::from_fn(|i| Self::from_index(i as u8).unwrap_or_default())
     }
 
     /// Set number `index` in 0..8: bit 0 is the shoulder (set = negative), bit 1 the elbow,

@@ -8,7 +8,7 @@ pub const ORTHONORMALITY_TOLERANCE: f64 = 1e-6;
 /// Converts a homogeneous 4x4 matrix into a pose, checking that it is one.
 ///
 /// The rotation block must be orthonormal with determinant +1 (to
-/// [`ORTHONORMALITY_TOLERANCE`]), the bottom row must be `[0, 0, 0, 1]` and every element finite.
+/// `ORTHONORMALITY_TOLERANCE`), the bottom row must be `[0, 0, 0, 1]` and every element finite.
 /// The rotation is re-orthonormalised, so rounding in the input does not leak into the result.
 pub fn pose_from_matrix(m: &Matrix4<f64>) -> Result<Isometry3<f64>, KinematicsError> {
     if let Some(i) = m.iter().position(|v| !v.is_finite()) {
@@ -66,8 +66,11 @@ pub fn roll_pitch_yaw(pose: &Isometry3<f64>) -> [f64; 3] {
 /// A tool pose pointing straight down (tool Z along world -Z), turned by `yaw` about world Z.
 ///
 /// This is the only orientation the grasping task uses: the gripper always looks at the table.
+/// Yaw 0 is the orientation the arm reaches in its own vertical plane with q1 = q3 = q5 =
+/// q7 = 0 (the down-pointing tool turned half a turn about base Y), so that yaw 0 keeps joint
+/// 7 in the middle of its range.
 pub fn tool_down_pose(position: Vector3<f64>, yaw: f64) -> Isometry3<f64> {
-    let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let down = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI);
     let spin = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw);
     Isometry3::from_parts(Translation3::from(position), spin * down)
 }

@@ -142,8 +142,8 @@ impl PtpPath {
         self.segments.iter().map(|s| s.duration).sum()
     }
 
-    /// Index of the segment active at `t` and the time within it.
-    fn locate(&self, t: f64) -> Option<(usize, f64)> {
+    /// Index of the segment active at `t` and the time within it (`None` for an empty path).
+    pub fn segment_at(&self, t: f64) -> Option<(usize, f64)> {
         let mut start = 0.0;
         for (i, segment) in self.segments.iter().enumerate() {
             if t <= start + segment.duration || i + 1 == self.segments.len() {
@@ -156,7 +156,7 @@ impl PtpPath {
 
     /// Joints at time `t`, or `None` for an empty path.
     pub fn position(&self, t: f64) -> Option<Joints> {
-        self.locate(t)
+        self.segment_at(t)
             .map(|(i, local)| self.segments[i].position(local))
     }
 

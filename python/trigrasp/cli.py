@@ -1,0 +1,86 @@
+"""The ``trigrasp`` command line.
+
+Every command that reports figures prints a readable summary, or the full result as JSON
+with ``--json``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from typing import Any
+
+import click
+
+from trigrasp import TriGraspError, __version__, reports
+
+
+def _emit(result: dict[str, Any], as_json: bool, render: reports.Renderer) -> None:
+    """Print ``result`` as JSON or through ``render``."""
+    if as_json:
+        click.echo(json.dumps(result, indent=2))
+    else:
+        click.echo(render(result))
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="trigrasp")
+def main() -> None:
+    """TriGrasp: learn to grasp unknown objects with a Robotiq 3F gripper on a KUKA iiwa."""
+
+
+@main.group()
+def validate() -> None:
+    """Validation reports of the simulation models against their references."""
+
+
+@validate.command("arm")
+@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@click.option(
+    "--rate",
+    "rate_hz",
+    type=click.FloatRange(min=0.0, min_open=True, max=100_000.0),
+    default=100.0,
+    show_default=True,
+    help="Rate at which plan and replay are compared, Hz.",
+)
+@click.option(
+    "--policy",
+    type=click.Choice(["midpoint", "nearest"]),
+    default="midpoint",
+    show_default=True,
+    help="Arm-angle selection: the thesis's midpoint rule or the nearest feasible arm angle.",
+)
+@click.option(
+    "--speed-scale",
+    type=click.FloatRange(min=0.0, min_open=True, max=1.0),
+    default=1.0,
+    show_default=True,
+    help="Fraction of the joint speed limits used by the PTP motions.",
+)
+def validate_arm(as_json: bool, rate_hz: float, policy: str, speed_scale: float) -> None:
+    """Plan the thesis's two validation paths and compare plan and replay (Tables 5.1, 5.2).
+
+    The grid through the action space and the planar circle are planned through the
+    redundancy-resolved analytic IK and cubic PTP motions; the report gives, for the 13
+    quantities of Table 4.7, the RMSE and largest error between the plan and its replay at
+    the sampled times, and the share of waypoints that needed an arm-angle change or a
+    configuration-set switch.
+    """
+    from trigrasp import _native
+
+    result = json.loads(_native.validate_arm_json(rate_hz, policy, speed_scale))
+    _emit(result, as_json, reports.render_arm_validation)
+
+
+def run() -> None:
+    """Entry point that turns TriGrasp errors into a one-line message and exit code 2."""
+    try:
+        main(standalone_mode=True)
+    except TriGraspError as error:
+        click.echo(f"error: {error}", err=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    run()

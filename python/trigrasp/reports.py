@@ -1,0 +1,51 @@
+"""Plain-text rendering of the reports the native core produces."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+Renderer = Callable[[dict[str, Any]], str]
+
+
+def _format_value(value: float, unit: str) -> str:
+    """Format an error value with its unit."""
+    return f"{value:.3e} {unit}"
+
+
+def render_arm_validation(report: dict[str, Any]) -> str:
+    """Render the arm validation report as text tables, one per path."""
+    lines: list[str] = []
+    config = report["config"]
+    lines.append("Arm validation: plan (analytic IK + cubic PTP) against its replay")
+    lines.append(
+        f"  sample rate {config['sample_rate_hz']:g} Hz, psi policy {config['solve']['policy']},"
+        f" speed scale {config['trajectory']['speed_scale']:g}"
+    )
+    for path in report["paths"]:
+        lines.append("")
+        lines.append(f"Path: {path['path']}  ({path['waypoints']} waypoints)")
+        lines.append(f"  replay: {path['replay']}")
+        lines.append(
+            f"  samples {path['samples']}, duration {path['duration_s']:.2f} s,"
+            f" psi changes {100 * path['psi_change_share']:.1f} %,"
+            f" CS switches {100 * path['cs_switch_share']:.1f} %"
+        )
+        if path["unsolved"]:
+            for index, reason in path["unsolved"]:
+                lines.append(f"  UNSOLVED waypoint {index}: {reason}")
+        lines.append(f"  {'quantity':<8} {'RMSE':>16} {'max |error|':>16}")
+        for q in path["quantities"]:
+            lines.append(
+                f"  {q['name']:<8} {_format_value(q['rmse'], q['unit']):>16}"
+                f" {_format_value(q['max_abs'], q['unit']):>16}"
+            )
+        lines.append(
+            f"  plan at waypoints: position error {path['waypoint_position_error_m']:.3e} m,"
+            f" orientation error {path['waypoint_rotation_error_rad']:.3e} rad"
+        )
+        lines.append(
+            "  largest PTP deviation from the straight line between waypoints:"
+            f" {path['max_deviation_from_line_m'] * 1000:.1f} mm"
+        )
+    return "\n".join(lines)

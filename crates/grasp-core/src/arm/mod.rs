@@ -5,6 +5,7 @@
 //! all `a_i = 0`; lengths in metres, angles in radians, poses in the robot base frame.
 //! The "tool" is the flange pose composed with a configurable flange-to-tool transform.
 
+pub mod benchmark;
 mod config_set;
 mod error;
 mod forward;
@@ -17,11 +18,13 @@ mod trajectory;
 pub mod urdf;
 pub mod validation;
 
+pub use benchmark::{reachable_poses, run_ik_benchmark, IkBenchmarkConfig, IkBenchmarkReport};
 pub use config_set::ConfigurationSet;
 pub use error::KinematicsError;
 pub use forward::JointFrames;
 pub use inverse::PsiParametrisation;
 pub use model::{ArmModel, ArmParameters, JointRange, Joints, ToolTransform, JOINT_COUNT};
+pub use numeric_ik::{LmOptions, LmResult};
 pub use pose::{pose_from_matrix, pose_to_matrix, roll_pitch_yaw, tool_down_pose};
 pub use redundancy::{FeasiblePsi, Margins, PsiInterval, PsiPolicy, Solution, SolveOptions};
 pub use trajectory::{JointTrajectory, PtpPath, TrajectoryLimits};

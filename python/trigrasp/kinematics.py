@@ -49,7 +49,9 @@ def _batch(value: ArrayLike, tail: tuple[int, ...], name: str) -> tuple[NDArray[
     )
 
 
-def _broadcast(value: ArrayLike, count: int, tail: tuple[int, ...], name: str) -> NDArray[np.float64]:
+def _broadcast(
+    value: ArrayLike, count: int, tail: tuple[int, ...], name: str
+) -> NDArray[np.float64]:
     """Stack ``value`` to ``(count, *tail)``, repeating a single item."""
     array, single = _batch(value, tail, name)
     if single and count != 1:
@@ -86,6 +88,7 @@ class Arm:
         tool_offset: distance from the flange to the tool point along the flange Z axis, m
             (default 0.150: the thesis's tool point, 0.276 m past the wrist centre).
         tool_rotation: rotation of the tool about its X axis, rad (thesis eq. 4.8.1).
+
     """
 
     def __init__(self, tool_offset: float = 0.150, tool_rotation: float = 0.0) -> None:
@@ -196,7 +199,9 @@ def fk(joints: ArrayLike) -> NDArray[np.float64]:
     return _DEFAULT.fk(joints)
 
 
-def ik(pose: ArrayLike, cs: ArrayLike, psi: ArrayLike, check_limits: bool = True) -> NDArray[np.float64]:
+def ik(
+    pose: ArrayLike, cs: ArrayLike, psi: ArrayLike, check_limits: bool = True
+) -> NDArray[np.float64]:
     """Joints of the default arm; see :meth:`Arm.ik`."""
     return _DEFAULT.ik(pose, cs, psi, check_limits)
 

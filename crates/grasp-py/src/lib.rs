@@ -161,6 +161,11 @@ fn cs_row(cs: &ConfigurationSet) -> [f64; 3] {
     cs.signs().map(f64::from)
 }
 
+/// A (N, k) array with a (N,) array.
+type MatrixAndVector<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+/// A (M,) array with a (M, k) array.
+type VectorAndMatrix<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
 /// The iiwa 14 R820 with a tool on its flange: forward and inverse kinematics, batched.
 #[pyclass(frozen, module = "trigrasp._native")]
 struct Arm {
@@ -234,7 +239,7 @@ impl Arm {
         &self,
         py: Python<'py>,
         joints: PyReadonlyArrayDyn<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<MatrixAndVector<'py>> {
         let q = joints.as_array();
         let n = batch_len("joints", &q, &[7])?;
         let (cs, psi) = compute(py, || {
@@ -434,7 +439,7 @@ impl Arm {
         end: PyReadonlyArrayDyn<'py, f64>,
         rate_hz: f64,
         speed_scale: f64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    ) -> PyResult<VectorAndMatrix<'py>> {
         let read = |name: &str, a: &ArrayViewD<'_, f64>| -> PyResult<Joints> {
             if a.shape() != [7] {
                 return Err(invalid(
@@ -508,7 +513,8 @@ fn validate_arm_json(
         config.sample_rate_hz = sample_rate_hz;
         config.solve.policy = policy;
         config.trajectory.speed_scale = speed_scale;
-        let mut replay = validation::KinematicReplay::dh(&model);
+        let mut replay =
+            validation::KinematicReplay::urdf(&model).map_err(|e| to_py(e, "replay"))?;
         let report = validation::validate_arm(&model, &config, &mut replay)
             .map_err(|e| to_py(e, "validation"))?;
         serde_json::to_string(&report)

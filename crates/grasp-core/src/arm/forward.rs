@@ -77,6 +77,12 @@ impl ArmModel {
         JointFrames { origins, rotations }
     }
 
+    /// Flange rotation and position for `q`, without validation (hot paths).
+    pub(crate) fn flange_unchecked(&self, q: &Joints) -> (Matrix3<f64>, Vector3<f64>) {
+        let frames = self.joint_frames_unchecked(q);
+        (frames.rotations[6], frames.origins[6])
+    }
+
     /// Flange pose in the base frame (thesis eqs. 4.3.3 and 4.3.4).
     pub fn flange_pose(&self, q: &Joints) -> Result<Isometry3<f64>, KinematicsError> {
         Ok(self.joint_frames(q)?.flange())

@@ -173,10 +173,8 @@ impl ArmModel {
                 });
             }
         }
-        ensure_finite(
-            "tool",
-            &[params.tool.rotation_about_x, params.tool.offset_z],
-        )?;
+        ensure_finite("tool.rotation_about_x", &[params.tool.rotation_about_x])?;
+        ensure_finite("tool.offset_z", &[params.tool.offset_z])?;
         if params.tool.offset_z.abs() > 2.0 {
             return Err(KinematicsError::InvalidInput {
                 field: "tool.offset_z".into(),

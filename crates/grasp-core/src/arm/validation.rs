@@ -16,6 +16,7 @@ use super::model::{ArmModel, Joints, JOINT_COUNT};
 use super::pose::{roll_pitch_yaw, tool_down_pose};
 use super::redundancy::SolveOptions;
 use super::trajectory::{JointTrajectory, PtpPath, TrajectoryLimits};
+use super::urdf::UrdfChain;
 
 /// Box of tool-point positions above the table, in the robot base frame (metres).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -113,7 +114,7 @@ pub fn action_space_grid(
             };
             let y = axis_value(workspace.y, counts[1], iy);
             for col in 0..counts[0] {
-                let forward = (iz * counts[1] + row) % 2 == 0;
+                let forward = (iz * counts[1] + row).is_multiple_of(2);
                 let ix = if forward { col } else { counts[0] - 1 - col };
                 let x = axis_value(workspace.x, counts[0], ix);
                 waypoints.push(tool_down_pose(Vector3::new(x, y, z), yaw));
@@ -182,8 +183,11 @@ pub trait ArmReplay {
 pub struct KinematicReplay<'a> {
     arm: &'a ArmModel,
     name: String,
-    forward: Box<dyn Fn(&Joints) -> Result<Isometry3<f64>, KinematicsError> + 'a>,
+    forward: Box<ForwardModel<'a>>,
 }
+
+/// A forward-kinematics function from joints to the tool pose.
+pub type ForwardModel<'a> = dyn Fn(&Joints) -> Result<Isometry3<f64>, KinematicsError> + 'a;
 
 impl<'a> KinematicReplay<'a> {
     /// Replay through the DH model's own forward kinematics.
@@ -195,7 +199,24 @@ impl<'a> KinematicReplay<'a> {
         }
     }
 
-    /// Replay through another forward model (for example the URDF chain).
+    /// Replay through the bundled URDF of the arm (an independent description of the same
+    /// chain, loaded with urdf-rs), with the arm's tool on its flange.
+    pub fn urdf(arm: &'a ArmModel) -> Result<Self, KinematicsError> {
+        let chain = UrdfChain::iiwa14().map_err(|e| KinematicsError::Model(e.to_string()))?;
+        let tool = *arm.tool();
+        Ok(KinematicReplay {
+            arm,
+            name: "kinematic replay (URDF forward kinematics, analytic IK read-back)".into(),
+            forward: Box::new(move |q| {
+                chain
+                    .forward(q)
+                    .map(|flange| flange * tool)
+                    .map_err(|e| KinematicsError::Model(e.to_string()))
+            }),
+        })
+    }
+
+    /// Replay through another forward model.
     pub fn with_forward(
         arm: &'a ArmModel,
         name: impl Into<String>,
@@ -555,9 +576,10 @@ mod tests {
     fn kinematic_validation_has_round_off_errors_only() {
         let arm = ArmModel::iiwa14();
         let config = ValidationConfig::for_arm(&arm).unwrap();
-        let mut replay = KinematicReplay::dh(&arm);
+        let mut replay = KinematicReplay::urdf(&arm).unwrap();
         let report = validate_arm(&arm, &config, &mut replay).unwrap();
         assert_eq!(report.paths.len(), 2);
+        assert!(report.paths[0].replay.contains("URDF"));
         for path in &report.paths {
             assert!(path.unsolved.is_empty(), "{:?}", path.unsolved);
             assert!(path.samples > 100);

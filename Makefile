@@ -1,0 +1,39 @@
+# Set-up and checks. `make demo` and `make test` are the two commands of the README: each
+# creates the virtual environment, builds and installs the native wheel, then runs.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+
+.PHONY: demo test setup lint rust-test py-test bench
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+
+# Builds the wheel from the Rust crates through maturin (pyproject.toml) and installs it
+# with the test tools; cargo's incremental build keeps re-runs short.
+setup: $(PY)
+	$(PY) -m pip install --quiet ".[test]"
+
+demo: setup
+	$(VENV)/bin/trigrasp validate arm
+
+lint: setup
+	cargo fmt --all -- --check
+	cargo clippy --release --workspace --all-targets -- -D warnings
+	$(VENV)/bin/ruff check python tests
+	$(VENV)/bin/ruff format --check python tests
+
+# Release mode: the kinematics tests scan millions of arm angles, and the wheel build above
+# already compiled the dependencies with this profile.
+rust-test:
+	cargo test --release -p grasp-core
+
+py-test: setup
+	$(PY) -m pytest
+
+test: lint rust-test py-test
+
+bench:
+	cargo bench -p grasp-core

@@ -1,0 +1,62 @@
+"""The trigrasp command line."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from click.testing import CliRunner
+from trigrasp.cli import main
+
+
+@pytest.mark.parametrize("args", [[], ["validate"], ["validate", "arm"]])
+def test_every_command_has_help(args):
+    result = CliRunner().invoke(main, [*args, "--help"])
+    assert result.exit_code == 0, result.output
+    assert "Usage" in result.output
+
+
+def test_validate_arm_json_report():
+    result = CliRunner().invoke(main, ["validate", "arm", "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    names = [p["path"] for p in report["paths"]]
+    assert names == ["action_space_grid", "planar_circle"]
+    for path in report["paths"]:
+        assert path["unsolved"] == []
+        quantities = {q["name"]: q for q in path["quantities"]}
+        assert list(quantities) == [
+            "q1",
+            "q2",
+            "q3",
+            "q4",
+            "q5",
+            "q6",
+            "q7",
+            "x",
+            "y",
+            "z",
+            "roll",
+            "pitch",
+            "yaw",
+        ]
+        assert max(q["rmse"] for q in path["quantities"]) < 1e-9
+        assert 0.0 <= path["psi_change_share"] <= 1.0
+        assert 0.0 <= path["cs_switch_share"] <= 1.0
+        assert path["samples"] > 100
+
+
+def test_validate_arm_text_and_bad_option():
+    runner = CliRunner()
+    result = runner.invoke(main, ["validate", "arm", "--policy", "nearest", "--rate", "50"])
+    assert result.exit_code == 0, result.output
+    assert "planar_circle" in result.output and "RMSE" in result.output
+    result = runner.invoke(main, ["validate", "arm", "--rate", "-1"])
+    assert result.exit_code == 2
+    assert "--rate" in result.output
+
+
+def test_installed_entry_point_runs():
+    exe = [sys.executable, "-m", "trigrasp.cli", "--version"]
+    out = subprocess.run(exe, capture_output=True, text=True, check=True)
+    assert "trigrasp" in out.stdout

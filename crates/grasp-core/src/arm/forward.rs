@@ -3,10 +3,10 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use super::error::{ensure_finite, KinematicsError};
 use super::model::{ArmModel, Joints, JOINT_COUNT};
 
-/// Rotation part of one DH transform, `Rz(q) Rx(alpha)`.
-pub(crate) fn dh_rotation(q: f64, alpha: f64) -> Matrix3<f64> {
-    let (sq, cq) = q.sin_cos();
-    let (sa, ca) = alpha.sin_cos();
+/// Rotation part of one DH transform, `Rz(q) Rx(alpha)`, given `(sin q, cos q)` and
+/// `(sin alpha, cos alpha)`.
+#[inline]
+pub(crate) fn dh_rotation_sc((sq, cq): (f64, f64), (sa, ca): (f64, f64)) -> Matrix3<f64> {
     Matrix3::new(cq, -sq * ca, sq * sa, sq, cq * ca, -cq * sa, 0.0, sa, ca)
 }
 
@@ -62,7 +62,6 @@ impl ArmModel {
 
     pub(crate) fn joint_frames_unchecked(&self, q: &Joints) -> JointFrames {
         let d = self.dh_offsets();
-        let alpha = self.dh_twists();
         let mut origins = [Vector3::zeros(); JOINT_COUNT];
         let mut rotations = [Matrix3::identity(); JOINT_COUNT];
         let mut r = Matrix3::identity();
@@ -70,7 +69,7 @@ impl ArmModel {
         for i in 0..JOINT_COUNT {
             // T_i = Rz(q) Tz(d) Rx(alpha): the offset is along the z axis before the twist.
             p += r.column(2) * d[i];
-            r *= dh_rotation(q[i], alpha[i]);
+            r *= dh_rotation_sc(q[i].sin_cos(), self.twist_trig(i));
             origins[i] = p;
             rotations[i] = r;
         }

@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
-use super::forward::dh_rotation;
+use super::forward::dh_rotation_sc;
 use super::model::{ArmModel, Joints};
 
 /// Below this |sin q2| (or |sin q6|) joints 1 and 3 (5 and 7) are treated as aligned.
@@ -164,27 +164,36 @@ fn skew(u: &Vector3<f64>) -> Matrix3<f64> {
 }
 
 /// Shoulder rotation `R_0^3` of the reference plane (q3 = 0) that places the wrist at `x_sw`
-/// from the shoulder with elbow angle `q4`.
-fn reference_shoulder(arm: &ArmModel, x_sw: &Vector3<f64>, q4: f64) -> Matrix3<f64> {
+/// from the shoulder with elbow angle q4 given as `(sin q4, cos q4)`.
+///
+/// Built from normalised vectors instead of angles: no trigonometric call on this hot path.
+fn reference_shoulder(arm: &ArmModel, x_sw: &Vector3<f64>, (s4, c4): (f64, f64)) -> Matrix3<f64> {
     let p = arm.parameters();
-    let alpha = arm.dh_twists();
     // In frame 3 the wrist is at (a, b, 0) with a = -d_ew sin q4, b = d_se + d_ew cos q4.
-    let a = -p.elbow_to_wrist * q4.sin();
-    let b = p.shoulder_to_elbow + p.elbow_to_wrist * q4.cos();
-    let horizontal = x_sw.x.hypot(x_sw.y);
+    let a = -p.elbow_to_wrist * s4;
+    let b = p.shoulder_to_elbow + p.elbow_to_wrist * c4;
+    let horizontal = (x_sw.x * x_sw.x + x_sw.y * x_sw.y).sqrt();
     // With the wrist straight above the shoulder the reference plane is not unique; q1 = 0
     // picks one, and arm_angle() makes the same choice, so psi stays well defined.
-    let q1 = if horizontal > 1e-12 {
-        x_sw.y.atan2(x_sw.x)
+    let (s1, c1) = if horizontal > 1e-12 {
+        (x_sw.y / horizontal, x_sw.x / horizontal)
     } else {
-        0.0
+        (0.0, 1.0)
     };
-    let r = x_sw.x * q1.cos() + x_sw.y * q1.sin();
-    let q2 = r.atan2(x_sw.z) - a.atan2(b);
-    dh_rotation(q1, alpha[0]) * dh_rotation(q2, alpha[1]) * dh_rotation(0.0, alpha[2])
+    let r = x_sw.x * c1 + x_sw.y * s1;
+    // q2 = atan2(r, z) - atan2(a, b), by the angle-difference identities.
+    let n_wrist = (r * r + x_sw.z * x_sw.z).sqrt();
+    let n_plane = (a * a + b * b).sqrt();
+    let (s_w, c_w) = (r / n_wrist, x_sw.z / n_wrist);
+    let (s_p, c_p) = (a / n_plane, b / n_plane);
+    let s2 = s_w * c_p - c_w * s_p;
+    let c2 = c_w * c_p + s_w * s_p;
+    dh_rotation_sc((s1, c1), arm.twist_trig(0))
+        * dh_rotation_sc((s2, c2), arm.twist_trig(1))
+        * dh_rotation_sc((0.0, 1.0), arm.twist_trig(2))
 }
 
-/// Shoulder-wrist vector and elbow angle magnitude for a flange pose.
+/// Shoulder-wrist vector and cos q4 for a flange pose.
 fn shoulder_wrist(
     arm: &ArmModel,
     flange_rotation: &Matrix3<f64>,
@@ -203,7 +212,7 @@ fn shoulder_wrist(
         - p.shoulder_to_elbow * p.shoulder_to_elbow
         - p.elbow_to_wrist * p.elbow_to_wrist)
         / (2.0 * p.shoulder_to_elbow * p.elbow_to_wrist);
-    Ok((x_sw, cos_q4.clamp(-1.0, 1.0).acos()))
+    Ok((x_sw, cos_q4.clamp(-1.0, 1.0)))
 }
 
 impl PsiParametrisation {
@@ -226,9 +235,10 @@ impl PsiParametrisation {
         position: &Vector3<f64>,
         cs: ConfigurationSet,
     ) -> Result<Self, KinematicsError> {
-        let (x_sw, q4_magnitude) = shoulder_wrist(arm, rotation, position)?;
-        let q4 = cs.elbow() * q4_magnitude;
-        let reference = reference_shoulder(arm, &x_sw, q4);
+        let (x_sw, c4) = shoulder_wrist(arm, rotation, position)?;
+        let q4 = cs.elbow() * c4.acos();
+        let s4 = cs.elbow() * (1.0 - c4 * c4).max(0.0).sqrt();
+        let reference = reference_shoulder(arm, &x_sw, (s4, c4));
         let u = x_sw / x_sw.norm();
         let k = skew(&u);
         // Rodrigues: Rot(u, psi) = u u^T + sin psi [u]x - cos psi [u]x^2.
@@ -237,7 +247,7 @@ impl PsiParametrisation {
             cos: -(k * k) * reference,
             constant: (u * u.transpose()) * reference,
         };
-        let r34_t = dh_rotation(q4, arm.dh_twists()[3]).transpose();
+        let r34_t = dh_rotation_sc((s4, c4), arm.twist_trig(3)).transpose();
         let wrist = MatrixSinusoid {
             sin: r34_t * shoulder.sin.transpose() * rotation,
             cos: r34_t * shoulder.cos.transpose() * rotation,
@@ -272,7 +282,7 @@ impl PsiParametrisation {
         let gc2 = self.cs.shoulder();
         let gc6 = self.cs.wrist();
         // sin q2 from the two other elements of the column keeps q2 accurate near 0 and pi.
-        let s2 = r03[(0, 1)].hypot(r03[(1, 1)]);
+        let s2 = (r03[(0, 1)] * r03[(0, 1)] + r03[(1, 1)] * r03[(1, 1)]).sqrt();
         if s2 < SINGULARITY_TOLERANCE {
             return Err(KinematicsError::ShoulderSingularity {
                 psi,
@@ -280,7 +290,7 @@ impl PsiParametrisation {
                 tolerance: SINGULARITY_TOLERANCE,
             });
         }
-        let s6 = r47[(0, 2)].hypot(r47[(1, 2)]);
+        let s6 = (r47[(0, 2)] * r47[(0, 2)] + r47[(1, 2)] * r47[(1, 2)]).sqrt();
         if s6 < SINGULARITY_TOLERANCE {
             return Err(KinematicsError::WristSingularity {
                 psi,
@@ -349,8 +359,20 @@ impl ArmModel {
     /// Configuration set and arm angle psi of a joint vector (thesis eqs. 4.3.5 to 4.3.13).
     pub fn arm_angle(&self, q: &Joints) -> Result<(ConfigurationSet, f64), KinematicsError> {
         ensure_finite("joints", q)?;
-        let frames = self.joint_frames_unchecked(q);
-        let x_sw = frames.origins[4] - self.shoulder_position();
+        // Only the shoulder rotation and the wrist position matter: the first four joints.
+        let d = self.dh_offsets();
+        let mut r = Matrix3::identity();
+        let mut p = Vector3::zeros();
+        let mut r03 = Matrix3::identity();
+        for (i, (qi, di)) in q.iter().zip(d).take(4).enumerate() {
+            p += r.column(2) * di;
+            r *= dh_rotation_sc(qi.sin_cos(), self.twist_trig(i));
+            if i == 2 {
+                r03 = r;
+            }
+        }
+        let wrist = p + r.column(2) * d[4];
+        let x_sw = wrist - self.shoulder_position();
         let norm = x_sw.norm();
         if norm < 1e-12 {
             return Err(KinematicsError::InvalidInput {
@@ -360,8 +382,8 @@ impl ArmModel {
             });
         }
         let u = x_sw / norm;
-        let reference = reference_shoulder(self, &x_sw, q[3]);
-        let rotation = frames.rotations[2] * reference.transpose();
+        let reference = reference_shoulder(self, &x_sw, q[3].sin_cos());
+        let rotation = r03 * reference.transpose();
         // Rot(u, psi): the skew part is sin psi [u]x, the trace is 1 + 2 cos psi.
         let skew_part = Vector3::new(
             rotation[(2, 1)] - rotation[(1, 2)],

@@ -124,6 +124,10 @@ impl Default for ArmParameters {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmModel {
     params: ArmParameters,
+    /// (sin, cos) of each DH twist, computed once: every kinematic function needs them.
+    twist_trig: [(f64, f64); JOINT_COUNT],
+    /// (sin, cos) of each joint's lower and upper limit, for the feasible-psi analysis.
+    limit_trig: [[(f64, f64); 2]; JOINT_COUNT],
     tool: Isometry3<f64>,
     tool_inverse: Isometry3<f64>,
 }
@@ -184,6 +188,10 @@ impl ArmModel {
         }
         let tool = params.tool.isometry();
         Ok(ArmModel {
+            twist_trig: Self::TWISTS.map(f64::sin_cos),
+            limit_trig: params
+                .joint_limits
+                .map(|r| [r.lower.sin_cos(), r.upper.sin_cos()]),
             tool_inverse: tool.inverse(),
             tool,
             params,
@@ -222,12 +230,29 @@ impl ArmModel {
         ]
     }
 
-    /// DH twists alpha1..alpha7 (radians).
-    pub fn dh_twists(&self) -> [f64; JOINT_COUNT] {
+    /// DH twists of the S-R-S chain (SPEC section 2), radians.
+    const TWISTS: [f64; JOINT_COUNT] = {
         use std::f64::consts::FRAC_PI_2;
         [
             -FRAC_PI_2, FRAC_PI_2, FRAC_PI_2, -FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, 0.0,
         ]
+    };
+
+    /// DH twists alpha1..alpha7 (radians).
+    pub fn dh_twists(&self) -> [f64; JOINT_COUNT] {
+        Self::TWISTS
+    }
+
+    /// (sin, cos) of the lower and upper limit of joint `i` (0-based).
+    #[inline]
+    pub(crate) fn limit_trig(&self, i: usize) -> [(f64, f64); 2] {
+        self.limit_trig[i]
+    }
+
+    /// (sin, cos) of the twist of joint `i` (0-based).
+    #[inline]
+    pub(crate) fn twist_trig(&self, i: usize) -> (f64, f64) {
+        self.twist_trig[i]
     }
 
     /// Joint ranges.

@@ -11,6 +11,7 @@
 
 use std::f64::consts::{PI, TAU};
 
+use arrayvec::ArrayVec;
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
@@ -156,18 +157,109 @@ impl FeasiblePsi {
     }
 }
 
-/// A segment list on [-pi, pi] without wrap-around: sorted, disjoint `[a, b]` pairs.
-type Segments = Vec<(f64, f64)>;
+/// A point on the arm-angle circle, kept as its sine and cosine plus a pseudo-angle `key`: a
+/// cheap monotone stand-in for the angle, in [-2, 2] for [-pi, pi]. The whole analysis sorts
+/// and compares keys, so it needs no trigonometry; angles are computed once, for the ends of
+/// the resulting arcs.
+#[derive(Debug, Clone, Copy)]
+struct CirclePoint {
+    key: f64,
+    sin: f64,
+    cos: f64,
+}
 
-/// Feasible segments of one joint: split [-pi, pi] at `cuts` and keep the pieces whose
-/// midpoint satisfies `feasible`.
-fn classify(cuts: &mut [f64], feasible: impl Fn(f64) -> bool) -> Segments {
+impl CirclePoint {
+    /// psi = -pi, the start of the unwrapped circle.
+    const START: CirclePoint = CirclePoint {
+        key: -2.0,
+        sin: 0.0,
+        cos: -1.0,
+    };
+    /// psi = +pi, the end of the unwrapped circle.
+    const END: CirclePoint = CirclePoint {
+        key: 2.0,
+        sin: 0.0,
+        cos: -1.0,
+    };
+
+    #[inline]
+    fn from_unit(sin: f64, cos: f64) -> Self {
+        let t = cos / (sin.abs() + cos.abs());
+        let key = if sin >= 0.0 { 1.0 - t } else { t - 1.0 };
+        CirclePoint { key, sin, cos }
+    }
+
+    /// The point with pseudo-angle `key` (any point strictly inside a segment will do for
+    /// classifying it, so the midpoint of the keys is used).
+    #[inline]
+    fn from_key(key: f64) -> Self {
+        let (sin, cos) = if key >= 0.0 {
+            let t = 1.0 - key;
+            (1.0 - t.abs(), t)
+        } else {
+            let t = key + 1.0;
+            (t.abs() - 1.0, t)
+        };
+        let norm = (sin * sin + cos * cos).sqrt();
+        CirclePoint {
+            key,
+            sin: sin / norm,
+            cos: cos / norm,
+        }
+    }
+
+    #[inline]
+    fn angle(&self) -> f64 {
+        if self.key <= -2.0 {
+            -PI
+        } else if self.key >= 2.0 {
+            PI
+        } else {
+            self.sin.atan2(self.cos)
+        }
+    }
+}
+
+/// Split points of one joint (pseudo-angle keys): at most two per limit level and two
+/// singular points.
+type Cuts = ArrayVec<f64, 8>;
+/// Sorted, disjoint, non-touching arcs of the unwrapped circle [-pi, pi], as key pairs.
+type Segments<const N: usize> = ArrayVec<(f64, f64), N>;
+/// Capacity of the running intersection: the six joints contribute at most 32 split points,
+/// so at most 17 disjoint arcs can survive.
+const MAX_ARCS: usize = 40;
+
+/// Points where `f(psi) = level`: the unit circle cut by the line `a s + b c + (c - level) = 0`.
+#[inline]
+fn push_roots(f: &Sinusoid, level: f64, out: &mut Cuts) {
+    let r2 = f.a * f.a + f.b * f.b;
+    if r2 < 1e-300 {
+        return;
+    }
+    let k = f.c - level;
+    let discriminant = r2 - k * k;
+    if discriminant < 0.0 {
+        return;
+    }
+    let along = discriminant.sqrt() / r2;
+    let (s0, c0) = (-k * f.a / r2, -k * f.b / r2);
+    out.push(CirclePoint::from_unit(s0 + along * f.b, c0 - along * f.a).key);
+    out.push(CirclePoint::from_unit(s0 - along * f.b, c0 + along * f.a).key);
+}
+
+/// Splits the circle at `cuts` and keeps the pieces whose inner point satisfies `feasible`.
+fn classify(cuts: &mut Cuts, feasible: impl Fn(f64, f64) -> bool) -> Segments<9> {
     cuts.sort_unstable_by(f64::total_cmp);
-    let mut segments: Segments = Vec::with_capacity(cuts.len() + 1);
-    let mut start = -PI;
-    for end in cuts.iter().copied().chain(std::iter::once(PI)) {
+    let mut segments = Segments::<9>::new();
+    let mut start = CirclePoint::START.key;
+    for end in cuts
+        .iter()
+        .copied()
+        .chain(std::iter::once(CirclePoint::END.key))
+    {
         if end > start {
-            if feasible(0.5 * (start + end)) {
+            let inner = CirclePoint::from_key(0.5 * (start + end));
+            if feasible(inner.sin, inner.cos) {
                 match segments.last_mut() {
                     Some(last) if last.1 == start => last.1 = end,
                     _ => segments.push((start, end)),
@@ -179,9 +271,13 @@ fn classify(cuts: &mut [f64], feasible: impl Fn(f64) -> bool) -> Segments {
     segments
 }
 
-/// Intersection of two segment lists.
-fn intersect(a: &Segments, b: &Segments) -> Segments {
-    let mut out = Vec::with_capacity(a.len() + b.len());
+/// Intersection of two segment lists, written into `out`.
+fn intersect_into<const N: usize>(
+    a: &Segments<MAX_ARCS>,
+    b: &Segments<N>,
+    out: &mut Segments<MAX_ARCS>,
+) {
+    out.clear();
     let (mut i, mut j) = (0, 0);
     while i < a.len() && j < b.len() {
         let lo = a[i].0.max(b[j].0);
@@ -195,7 +291,6 @@ fn intersect(a: &Segments, b: &Segments) -> Segments {
             j += 1;
         }
     }
-    out
 }
 
 /// Allowed range of |q| for a hinge joint of the given sign.
@@ -208,75 +303,101 @@ fn hinge_magnitude_range(lower: f64, upper: f64, sign: f64, singularity: f64) ->
     (min.max(singularity), max.min(PI))
 }
 
-/// Feasible segments of one psi-dependent joint.
-fn joint_segments(
-    function: &JointFunction,
-    lower: f64,
-    upper: f64,
-    singular_cosine: &Sinusoid,
-    singularity: f64,
-) -> Segments {
-    let mut cuts: Vec<f64> = Vec::with_capacity(8);
-    match function {
-        JointFunction::Pivot {
-            numerator,
-            denominator,
-        } => {
-            for level in [lower, upper] {
-                // atan2(N, D) = level (or level + pi) where N cos(level) - D sin(level) = 0.
-                let (s, c) = level.sin_cos();
-                let crossing = Sinusoid {
-                    a: numerator.a * c - denominator.a * s,
-                    b: numerator.b * c - denominator.b * s,
-                    c: numerator.c * c - denominator.c * s,
-                };
-                crossing.solve_into(0.0, &mut cuts);
-            }
-            // A pivot can jump where its hinge neighbour is at 0 or pi: split there too.
-            let peak = singular_cosine.argmax();
-            cuts.push(wrap_angle(peak));
-            cuts.push(wrap_angle(peak + PI));
-            let (n, d) = (*numerator, *denominator);
-            classify(&mut cuts, |psi| {
-                let (s, c) = psi.sin_cos();
-                let q = n.at(s, c).atan2(d.at(s, c));
-                q >= lower && q <= upper
-            })
+/// `x1 y2 - y1 x2` for unit vectors given as (cos, sin).
+#[inline]
+fn cross(a: (f64, f64), b: (f64, f64)) -> f64 {
+    a.0 * b.1 - a.1 * b.0
+}
+
+/// A pivot joint's range as two unit vectors (cos, sin) and the width of the arc between them.
+#[derive(Clone, Copy)]
+struct PivotRange {
+    lower: (f64, f64),
+    upper: (f64, f64),
+    width: f64,
+}
+
+impl PivotRange {
+    /// The range of joint `joint` shrunk by `margin`, whose (sin, cos) is `margin_trig`.
+    fn new(arm: &ArmModel, joint: usize, margin: f64, (sm, cm): (f64, f64)) -> Self {
+        let range = arm.joint_limits()[joint];
+        let [(sl, cl), (su, cu)] = arm.limit_trig(joint);
+        PivotRange {
+            lower: (cl * cm - sl * sm, sl * cm + cl * sm),
+            upper: (cu * cm + su * sm, su * cm - cu * sm),
+            width: range.upper - range.lower - 2.0 * margin,
         }
-        JointFunction::Hinge { cosine, sign } => {
-            let (min, max) = hinge_magnitude_range(lower, upper, *sign, singularity);
-            if min > max {
-                return Vec::new();
-            }
-            let (cos_max, cos_min) = (min.cos(), max.cos());
-            cosine.solve_into(cos_max, &mut cuts);
-            cosine.solve_into(cos_min, &mut cuts);
-            let h = *cosine;
-            classify(&mut cuts, |psi| {
-                let (s, c) = psi.sin_cos();
-                let value = h.at(s, c);
-                value >= cos_min && value <= cos_max
-            })
+    }
+
+    /// Whether the direction (cos, sin) = `v` lies on the arc from `lower` to `upper`.
+    #[inline]
+    fn contains(&self, v: (f64, f64)) -> bool {
+        if self.width >= TAU {
+            true
+        } else if self.width <= PI {
+            cross(self.lower, v) >= 0.0 && cross(v, self.upper) >= 0.0
+        } else {
+            // A wide range: test against the excluded arc, which is narrower than pi.
+            !(cross(self.upper, v) > 0.0 && cross(v, self.lower) > 0.0)
         }
     }
 }
 
-/// Turns segments on [-pi, pi] into arcs, joining the pieces that meet at +-pi.
-fn into_arcs(mut segments: Segments) -> Vec<PsiInterval> {
-    if segments.len() >= 2 {
-        let first = segments[0];
-        let last = segments[segments.len() - 1];
-        if first.0 <= -PI && last.1 >= PI {
-            segments.remove(0);
-            if let Some(end) = segments.last_mut() {
-                end.1 = first.1 + TAU;
-            }
+/// How close to +-1 the hinge cosine must come for its pivot neighbours to be split at the
+/// singular arm angles.
+const SINGULAR_SPLIT_BAND: f64 = 1e-6;
+
+/// Feasible segments of one pivot joint `atan2(n, d)` whose hinge neighbour is `hinge`.
+fn pivot_segments(n: &Sinusoid, d: &Sinusoid, range: &PivotRange, hinge: &Sinusoid) -> Segments<9> {
+    let mut cuts = Cuts::new();
+    for (cos_l, sin_l) in [range.lower, range.upper] {
+        // atan2(n, d) = level (or level + pi) where n cos(level) - d sin(level) = 0.
+        let crossing = Sinusoid {
+            a: n.a * cos_l - d.a * sin_l,
+            b: n.b * cos_l - d.b * sin_l,
+            c: n.c * cos_l - d.c * sin_l,
+        };
+        push_roots(&crossing, 0.0, &mut cuts);
+    }
+    // The pivot can jump where its hinge neighbour passes 0 or pi (|cos| = 1): split there
+    // too. Where the hinge stays clear of +-1 for every psi the pivot is continuous and the
+    // limit crossings alone decide.
+    let amplitude = hinge.amplitude();
+    if amplitude > 1e-300 && amplitude + hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND {
+        let (s, c) = (hinge.a / amplitude, hinge.b / amplitude);
+        cuts.push(CirclePoint::from_unit(s, c).key);
+        cuts.push(CirclePoint::from_unit(-s, -c).key);
+    }
+    classify(&mut cuts, |s, c| range.contains((d.at(s, c), n.at(s, c))))
+}
+
+/// Feasible segments of one hinge joint `sign acos(h)`.
+fn hinge_segments(h: &Sinusoid, cos_min: f64, cos_max: f64) -> Segments<9> {
+    let mut cuts = Cuts::new();
+    push_roots(h, cos_max, &mut cuts);
+    push_roots(h, cos_min, &mut cuts);
+    classify(&mut cuts, |s, c| {
+        let value = h.at(s, c);
+        value >= cos_min && value <= cos_max
+    })
+}
+
+/// Turns segments of [-pi, pi] into arcs, joining the pieces that meet at +-pi.
+fn into_arcs(segments: &Segments<MAX_ARCS>) -> Vec<PsiInterval> {
+    let mut arcs: Vec<PsiInterval> = segments
+        .iter()
+        .map(|&(lo, hi)| PsiInterval {
+            lower: CirclePoint::from_key(lo).angle(),
+            upper: CirclePoint::from_key(hi).angle(),
+        })
+        .collect();
+    if arcs.len() >= 2 && arcs[0].lower <= -PI && arcs[arcs.len() - 1].upper >= PI {
+        let first = arcs.remove(0);
+        if let Some(last) = arcs.last_mut() {
+            last.upper = first.upper + TAU;
         }
     }
-    segments
-        .into_iter()
-        .map(|(lower, upper)| PsiInterval { lower, upper })
-        .collect()
+    arcs
 }
 
 impl PsiParametrisation {
@@ -304,7 +425,7 @@ impl PsiParametrisation {
             ));
         }
         let functions = self.joint_functions();
-        let hinge_cosine = |joint: usize| match functions.iter().find(|(j, _)| *j == joint) {
+        let hinge_of = |joint: usize| match functions.iter().find(|(j, _)| *j == joint) {
             Some((_, JointFunction::Hinge { cosine, .. })) => *cosine,
             _ => Sinusoid {
                 a: 0.0,
@@ -312,24 +433,50 @@ impl PsiParametrisation {
                 c: 0.0,
             },
         };
-        let shoulder_hinge = hinge_cosine(1);
-        let wrist_hinge = hinge_cosine(5);
-        let mut feasible: Segments = vec![(-PI, PI)];
+        let (shoulder_hinge, wrist_hinge) = (hinge_of(1), hinge_of(5));
+        let margin_trig = if margins.joint_limit == 0.0 {
+            (0.0, 1.0)
+        } else {
+            margins.joint_limit.sin_cos()
+        };
+        let mut feasible = Segments::<MAX_ARCS>::new();
+        let mut scratch = Segments::<MAX_ARCS>::new();
+        feasible.push((CirclePoint::START.key, CirclePoint::END.key));
         for (joint, function) in &functions {
-            let range = limits[*joint];
-            let neighbour = if *joint < 3 {
-                &shoulder_hinge
-            } else {
-                &wrist_hinge
+            let segments = match function {
+                JointFunction::Pivot {
+                    numerator,
+                    denominator,
+                } => {
+                    let range = PivotRange::new(arm, *joint, margins.joint_limit, margin_trig);
+                    if range.width <= 0.0 {
+                        Segments::<9>::new()
+                    } else {
+                        let hinge = if *joint < 3 {
+                            &shoulder_hinge
+                        } else {
+                            &wrist_hinge
+                        };
+                        pivot_segments(numerator, denominator, &range, hinge)
+                    }
+                }
+                JointFunction::Hinge { cosine, sign } => {
+                    let range = limits[*joint];
+                    let (min, max) = hinge_magnitude_range(
+                        range.lower + margins.joint_limit,
+                        range.upper - margins.joint_limit,
+                        *sign,
+                        margins.singularity,
+                    );
+                    if min > max {
+                        Segments::<9>::new()
+                    } else {
+                        hinge_segments(cosine, max.cos(), min.cos())
+                    }
+                }
             };
-            let segments = joint_segments(
-                function,
-                range.lower + margins.joint_limit,
-                range.upper - margins.joint_limit,
-                neighbour,
-                margins.singularity,
-            );
-            feasible = intersect(&feasible, &segments);
+            intersect_into(&feasible, &segments, &mut scratch);
+            std::mem::swap(&mut feasible, &mut scratch);
             if feasible.is_empty() {
                 return empty(if segments.is_empty() {
                     format!("joint {} is outside its limits for every psi", joint + 1)
@@ -342,7 +489,7 @@ impl PsiParametrisation {
             }
         }
         FeasiblePsi {
-            intervals: into_arcs(feasible),
+            intervals: into_arcs(&feasible),
             infeasible_reason: None,
         }
     }
@@ -529,23 +676,69 @@ mod tests {
         assert!((arc.nearest(2.0, 0.0) - 3.0).abs() < 1e-12);
     }
 
+    fn segments(pairs: &[(f64, f64)]) -> Segments<MAX_ARCS> {
+        let point = |psi: f64| {
+            if psi <= -PI {
+                CirclePoint::START.key
+            } else if psi >= PI {
+                CirclePoint::END.key
+            } else {
+                CirclePoint::from_unit(psi.sin(), psi.cos()).key
+            }
+        };
+        pairs.iter().map(|&(a, b)| (point(a), point(b))).collect()
+    }
+
+    #[test]
+    fn pseudo_angle_is_monotone_and_invertible() {
+        let mut previous = -2.0;
+        for k in 1..1000 {
+            let psi = -PI + TAU * k as f64 / 1000.0;
+            let p = CirclePoint::from_unit(psi.sin(), psi.cos());
+            assert!(p.key > previous, "key not increasing at psi {psi}");
+            previous = p.key;
+            assert!((p.angle() - psi).abs() < 1e-12);
+            let back = CirclePoint::from_key(p.key);
+            assert!((back.angle() - psi).abs() < 1e-12);
+        }
+    }
+
     #[test]
     fn segments_join_across_pi() {
-        let arcs = into_arcs(vec![(-PI, -2.0), (0.0, 1.0), (2.5, PI)]);
+        let arcs = into_arcs(&segments(&[(-PI, -2.0), (0.0, 1.0), (2.5, PI)]));
         assert_eq!(arcs.len(), 2);
-        assert_eq!(arcs[0].lower, 0.0);
+        assert!(arcs[0].lower.abs() < 1e-15);
         assert!((arcs[1].lower - 2.5).abs() < 1e-15);
         assert!((arcs[1].upper - (-2.0 + TAU)).abs() < 1e-15);
     }
 
     #[test]
     fn intersection_of_segment_lists() {
-        let a = vec![(-3.0, -1.0), (0.0, 2.0)];
-        let b = vec![(-2.0, 0.5), (1.5, 3.0)];
-        assert_eq!(
-            intersect(&a, &b),
-            vec![(-2.0, -1.0), (0.0, 0.5), (1.5, 2.0)]
-        );
+        let a = segments(&[(-3.0, -1.0), (0.0, 2.0)]);
+        let b = segments(&[(-2.0, 0.5), (1.5, 3.0)]);
+        let mut out = Segments::<MAX_ARCS>::new();
+        intersect_into(&a, &b, &mut out);
+        let arcs = into_arcs(&out);
+        let expected = [(-2.0, -1.0), (0.0, 0.5), (1.5, 2.0)];
+        assert_eq!(arcs.len(), 3);
+        for (arc, (lo, hi)) in arcs.iter().zip(expected) {
+            assert!((arc.lower - lo).abs() < 1e-12 && (arc.upper - hi).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn pivot_range_membership() {
+        let arm = ArmModel::iiwa14();
+        let range = PivotRange::new(&arm, 0, 0.0, (0.0, 1.0));
+        for q in [-2.96, -1.0, 0.0, 2.9] {
+            assert!(range.contains((f64::cos(q), f64::sin(q))), "{q}");
+        }
+        for q in [-3.0, 3.0, PI] {
+            assert!(!range.contains((f64::cos(q), f64::sin(q))), "{q}");
+        }
+        let narrow = PivotRange::new(&arm, 0, 2.8, 2.8f64.sin_cos());
+        assert!(narrow.contains((1.0, 0.0)));
+        assert!(!narrow.contains((f64::cos(0.3), f64::sin(0.3))));
     }
 
     #[test]

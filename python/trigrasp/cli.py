@@ -73,6 +73,48 @@ def validate_arm(as_json: bool, rate_hz: float, policy: str, speed_scale: float)
     _emit(result, as_json, reports.render_arm_validation)
 
 
+@main.group()
+def bench() -> None:
+    """Benchmarks of the native core, each measured against its peer in the same run."""
+
+
+@bench.command("ik")
+@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@click.option(
+    "--poses",
+    type=click.IntRange(1, 10_000_000),
+    default=10_000,
+    show_default=True,
+    help="Number of random reachable tool poses.",
+)
+@click.option("--seed", type=click.IntRange(0, 2**64 - 1), default=None, help="Pose seed.")
+@click.option(
+    "--repeats",
+    type=click.IntRange(1, 1000),
+    default=5,
+    show_default=True,
+    help="Timed passes per method; the fastest is reported.",
+)
+def bench_ik(as_json: bool, poses: int, seed: int | None, repeats: int) -> None:
+    """Time the analytic IK full solve against a numerical Levenberg-Marquardt IK.
+
+    Both solve the same random reachable poses in the same run: the analytic solver does the
+    feasible-psi analysis, the psi choice and the IK; the numerical one iterates to 1e-10
+    from the same home configuration (and, as a second figure, from the true joints moved by
+    0.1 rad). Reports time per pose, the ratio and each method's success rate.
+    """
+    from trigrasp import _native
+
+    args = {"poses": poses, "repeats": repeats}
+    if seed is not None:
+        args["seed"] = seed
+    report_json, report_text = _native.bench_ik(**args)
+    if as_json:
+        click.echo(json.dumps(json.loads(report_json), indent=2))
+    else:
+        click.echo(report_text)
+
+
 def run() -> None:
     """Entry point that turns TriGrasp errors into a one-line message and exit code 2."""
     try:

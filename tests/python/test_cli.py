@@ -9,7 +9,9 @@ from click.testing import CliRunner
 from trigrasp.cli import main
 
 
-@pytest.mark.parametrize("args", [[], ["validate"], ["validate", "arm"]])
+@pytest.mark.parametrize(
+    "args", [[], ["validate"], ["validate", "arm"], ["bench"], ["bench", "ik"]]
+)
 def test_every_command_has_help(args):
     result = CliRunner().invoke(main, [*args, "--help"])
     assert result.exit_code == 0, result.output
@@ -60,3 +62,20 @@ def test_installed_entry_point_runs():
     exe = [sys.executable, "-m", "trigrasp.cli", "--version"]
     out = subprocess.run(exe, capture_output=True, text=True, check=True)
     assert "trigrasp" in out.stdout
+
+
+def test_bench_ik_small_json():
+    result = CliRunner().invoke(main, ["bench", "ik", "--json", "--poses", "200", "--repeats", "1"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert report["pose_count"] == 200
+    assert report["analytic"]["success_rate"] == 1.0
+    for method in ("analytic", "numerical", "numerical_warm_start"):
+        assert report[method]["mean_ns_per_pose"] > 0
+    assert report["ratio_numerical_over_analytic"] > 0
+
+
+def test_bench_ik_rejects_bad_counts():
+    result = CliRunner().invoke(main, ["bench", "ik", "--poses", "0"])
+    assert result.exit_code == 2
+    assert "--poses" in result.output

@@ -522,6 +522,26 @@ fn validate_arm_json(
     })
 }
 
+/// Times the analytic full solve against a numerical Levenberg-Marquardt IK on the same
+/// reachable poses, in the same run. Returns the report as JSON and as text.
+#[pyfunction]
+#[pyo3(signature = (poses = 10_000, seed = arm::benchmark::DEFAULT_SEED, repeats = 5))]
+fn bench_ik(py: Python<'_>, poses: usize, seed: u64, repeats: usize) -> PyResult<(String, String)> {
+    compute(py, || {
+        let model = ArmModel::iiwa14();
+        let config = arm::IkBenchmarkConfig {
+            poses,
+            seed,
+            repeats,
+            ..arm::IkBenchmarkConfig::default()
+        };
+        let report = arm::run_ik_benchmark(&model, &config).map_err(|e| to_py(e, "bench ik"))?;
+        let json = serde_json::to_string(&report)
+            .map_err(|e| InternalError::new_err(format!("report serialisation: {e}")))?;
+        Ok((json, report.to_string()))
+    })
+}
+
 /// Native core of trigrasp.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -529,6 +549,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Arm>()?;
     m.add_function(wrap_pyfunction!(validate_arm_json, m)?)?;
     m.add_function(wrap_pyfunction!(tool_down_pose, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_ik, m)?)?;
     m.add("TriGraspError", py.get_type::<TriGraspError>())?;
     m.add("KinematicsError", py.get_type::<KinematicsError>())?;
     m.add("InvalidInputError", py.get_type::<InvalidInputError>())?;

@@ -52,7 +52,9 @@ impl Sinusoid {
     /// Amplitude of the oscillating part.
     #[inline]
     pub fn amplitude(&self) -> f64 {
-        self.a.hypot(self.b)
+        // The coefficients are rotation-matrix entries (|.| <= 1): no overflow to guard
+        // against, so plain sqrt instead of the much slower hypot.
+        (self.a * self.a + self.b * self.b).sqrt()
     }
 
     /// Arm angle at which the oscillating part is largest, `a sin + b cos = amplitude`.

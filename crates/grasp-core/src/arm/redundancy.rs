@@ -329,6 +329,29 @@ impl PivotRange {
         }
     }
 
+    /// Whether `atan2(n, d)` is inside the range for every psi, by a cheap sufficient test:
+    /// the vector (d, n) never leaves the half-plane facing the middle of a range wider than
+    /// pi. Such a joint needs no analysis.
+    fn always_contains(&self, n: &Sinusoid, d: &Sinusoid) -> bool {
+        if self.width < PI {
+            return false;
+        }
+        // Unit vector to the middle of the range: the normalised sum of its two ends, or its
+        // negation when the range is wider than pi.
+        let (x, y) = (self.lower.0 + self.upper.0, self.lower.1 + self.upper.1);
+        let norm = (x * x + y * y).sqrt();
+        if norm < 1e-12 {
+            return false;
+        }
+        let (mx, my) = (-x / norm, -y / norm);
+        let towards_middle = Sinusoid {
+            a: d.a * mx + n.a * my,
+            b: d.b * mx + n.b * my,
+            c: d.c * mx + n.c * my,
+        };
+        towards_middle.c - towards_middle.amplitude() > 0.0
+    }
+
     /// Whether the direction (cos, sin) = `v` lies on the arc from `lower` to `upper`.
     #[inline]
     fn contains(&self, v: (f64, f64)) -> bool {
@@ -382,6 +405,215 @@ fn hinge_segments(h: &Sinusoid, cos_min: f64, cos_max: f64) -> Segments<9> {
     })
 }
 
+/// What one psi-dependent joint demands of the arm angle.
+#[derive(Clone, Copy)]
+enum Constraint {
+    /// No arm angle works (the range is empty).
+    Never,
+    /// Every arm angle works.
+    Always,
+    /// `atan2(numerator, denominator)` inside `range`; `hinge` is the neighbouring hinge's
+    /// cosine, whose +-1 crossings are the pivot's singular arm angles.
+    Pivot {
+        numerator: Sinusoid,
+        denominator: Sinusoid,
+        range: PivotRange,
+        hinge: Sinusoid,
+    },
+    /// `cos_min <= cosine(psi) <= cos_max`.
+    Hinge {
+        cosine: Sinusoid,
+        cos_min: f64,
+        cos_max: f64,
+    },
+}
+
+impl Constraint {
+    /// Whether the constraint holds at the arm angle with sine `s` and cosine `c`.
+    #[inline]
+    fn holds(&self, s: f64, c: f64) -> bool {
+        match self {
+            Constraint::Never => false,
+            Constraint::Always => true,
+            Constraint::Pivot {
+                numerator,
+                denominator,
+                range,
+                ..
+            } => range.contains((denominator.at(s, c), numerator.at(s, c))),
+            Constraint::Hinge {
+                cosine,
+                cos_min,
+                cos_max,
+            } => {
+                let value = cosine.at(s, c);
+                value >= *cos_min && value <= *cos_max
+            }
+        }
+    }
+}
+
+/// One boundary crossing met when psi increases: `delta` is +1 where a joint leaves its
+/// range and -1 where it enters it.
+type Events = ArrayVec<(f64, i8), 32>;
+
+/// Roots of `f = level` as events, or `None` when a root is too degenerate to classify by
+/// its slope (a tangency, or a root at +-pi). `entering_when_rising` tells whether `f`
+/// increasing through the level brings the joint into its range; `keep` filters roots.
+fn push_crossings(
+    f: &Sinusoid,
+    level: f64,
+    entering_when_rising: bool,
+    keep: impl Fn(f64, f64) -> bool,
+    events: &mut Events,
+) -> Option<()> {
+    let r2 = f.a * f.a + f.b * f.b;
+    if r2 < 1e-300 {
+        return Some(());
+    }
+    let k = f.c - level;
+    let discriminant = r2 - k * k;
+    if discriminant < 0.0 {
+        return Some(());
+    }
+    if discriminant < TANGENCY_BAND * r2 {
+        return None;
+    }
+    let along = discriminant.sqrt() / r2;
+    let (s0, c0) = (-k * f.a / r2, -k * f.b / r2);
+    for sign in [1.0, -1.0] {
+        let (s, c) = (s0 + sign * along * f.b, c0 - sign * along * f.a);
+        if !keep(s, c) {
+            continue;
+        }
+        let point = CirclePoint::from_unit(s, c);
+        if point.key.abs() > 2.0 - 1e-12 {
+            return None;
+        }
+        let rising = f.a * c - f.b * s > 0.0;
+        let delta = if rising == entering_when_rising {
+            -1
+        } else {
+            1
+        };
+        events.push((point.key, delta));
+    }
+    Some(())
+}
+
+/// Below this share of `a^2 + b^2`, `a^2 + b^2 - c^2` marks a near-tangency whose two roots
+/// the sweep cannot order reliably; the segment analysis handles those.
+const TANGENCY_BAND: f64 = 1e-12;
+
+/// The fast analysis: every joint's boundary crossings become events on one sorted sweep
+/// over psi, with a running count of joints outside their range. Returns `None` where it
+/// cannot be trusted (a pivot near its singularity, a tangency, an inconsistent count).
+fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
+    let mut events = Events::new();
+    for (_, constraint) in constraints {
+        match constraint {
+            Constraint::Never => return Some(Segments::new()),
+            Constraint::Always => {}
+            Constraint::Pivot {
+                numerator: n,
+                denominator: d,
+                range,
+                hinge,
+            } => {
+                if hinge.amplitude() + hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND {
+                    return None;
+                }
+                for ((cos_l, sin_l), lower) in [(range.lower, true), (range.upper, false)] {
+                    // n cos l - d sin l = rho sin(q - l): rising means q increases through l.
+                    let crossing = Sinusoid {
+                        a: n.a * cos_l - d.a * sin_l,
+                        b: n.b * cos_l - d.b * sin_l,
+                        c: n.c * cos_l - d.c * sin_l,
+                    };
+                    // Only roots where (d, n) points along the limit, not against it.
+                    let along_limit =
+                        |s: f64, c: f64| n.at(s, c) * sin_l + d.at(s, c) * cos_l > 0.0;
+                    push_crossings(&crossing, 0.0, lower, along_limit, &mut events)?;
+                }
+            }
+            Constraint::Hinge {
+                cosine,
+                cos_min,
+                cos_max,
+            } => {
+                push_crossings(cosine, *cos_min, true, |_, _| true, &mut events)?;
+                push_crossings(cosine, *cos_max, false, |_, _| true, &mut events)?;
+            }
+        }
+    }
+    events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    let start = CirclePoint::START;
+    let initial = constraints
+        .iter()
+        .filter(|(_, c)| !c.holds(start.sin, start.cos))
+        .count() as i32;
+    let mut violated = initial;
+    let mut arcs = Segments::<MAX_ARCS>::new();
+    let mut arc_start = start.key;
+    for &(key, delta) in &events {
+        let before = violated;
+        violated += i32::from(delta);
+        if violated < 0 {
+            return None;
+        }
+        if before == 0 && violated > 0 && key > arc_start {
+            arcs.push((arc_start, key));
+        } else if before > 0 && violated == 0 {
+            arc_start = key;
+        }
+    }
+    if violated != initial {
+        return None;
+    }
+    if violated == 0 && CirclePoint::END.key > arc_start {
+        arcs.push((arc_start, CirclePoint::END.key));
+    }
+    Some(arcs)
+}
+
+/// The robust analysis: per-joint segments, classified one evaluation each, intersected.
+/// Gives the joint that empties the set when it does.
+fn intersect_joints(constraints: &[(usize, Constraint); 6]) -> Result<Segments<MAX_ARCS>, String> {
+    let mut feasible = Segments::<MAX_ARCS>::new();
+    let mut scratch = Segments::<MAX_ARCS>::new();
+    feasible.push((CirclePoint::START.key, CirclePoint::END.key));
+    for (joint, constraint) in constraints {
+        let segments = match constraint {
+            Constraint::Always => continue,
+            Constraint::Never => Segments::<9>::new(),
+            Constraint::Pivot {
+                numerator,
+                denominator,
+                range,
+                hinge,
+            } => pivot_segments(numerator, denominator, range, hinge),
+            Constraint::Hinge {
+                cosine,
+                cos_min,
+                cos_max,
+            } => hinge_segments(cosine, *cos_min, *cos_max),
+        };
+        intersect_into(&feasible, &segments, &mut scratch);
+        std::mem::swap(&mut feasible, &mut scratch);
+        if feasible.is_empty() {
+            return Err(if segments.is_empty() {
+                format!("joint {} is outside its limits for every psi", joint + 1)
+            } else {
+                format!(
+                    "joint {} limits leave no psi that the joints before it allow",
+                    joint + 1
+                )
+            });
+        }
+    }
+    Ok(feasible)
+}
+
 /// Turns segments of [-pi, pi] into arcs, joining the pieces that meet at +-pi.
 fn into_arcs(segments: &Segments<MAX_ARCS>) -> Vec<PsiInterval> {
     let mut arcs: Vec<PsiInterval> = segments
@@ -424,6 +656,28 @@ impl PsiParametrisation {
                 l4.upper - margins.joint_limit
             ));
         }
+        let constraints = self.joint_constraints(arm, margins);
+        if let Some(segments) = sweep(&constraints) {
+            if !segments.is_empty() {
+                return FeasiblePsi {
+                    intervals: into_arcs(&segments),
+                    infeasible_reason: None,
+                };
+            }
+        }
+        // Near-singular or degenerate cases, and the reason for an empty set.
+        match intersect_joints(&constraints) {
+            Ok(segments) => FeasiblePsi {
+                intervals: into_arcs(&segments),
+                infeasible_reason: None,
+            },
+            Err(reason) => empty(reason),
+        }
+    }
+
+    /// What each psi-dependent joint demands, in the form both analyses read.
+    fn joint_constraints(&self, arm: &ArmModel, margins: &Margins) -> [(usize, Constraint); 6] {
+        let limits = arm.joint_limits();
         let functions = self.joint_functions();
         let hinge_of = |joint: usize| match functions.iter().find(|(j, _)| *j == joint) {
             Some((_, JointFunction::Hinge { cosine, .. })) => *cosine,
@@ -439,59 +693,56 @@ impl PsiParametrisation {
         } else {
             margins.joint_limit.sin_cos()
         };
-        let mut feasible = Segments::<MAX_ARCS>::new();
-        let mut scratch = Segments::<MAX_ARCS>::new();
-        feasible.push((CirclePoint::START.key, CirclePoint::END.key));
-        for (joint, function) in &functions {
-            let segments = match function {
+        functions.map(|(joint, function)| {
+            let constraint = match function {
                 JointFunction::Pivot {
                     numerator,
                     denominator,
                 } => {
-                    let range = PivotRange::new(arm, *joint, margins.joint_limit, margin_trig);
+                    let range = PivotRange::new(arm, joint, margins.joint_limit, margin_trig);
                     if range.width <= 0.0 {
-                        Segments::<9>::new()
+                        Constraint::Never
+                    } else if range.always_contains(&numerator, &denominator) {
+                        Constraint::Always
                     } else {
-                        let hinge = if *joint < 3 {
-                            &shoulder_hinge
+                        let hinge = if joint < 3 {
+                            shoulder_hinge
                         } else {
-                            &wrist_hinge
+                            wrist_hinge
                         };
-                        pivot_segments(numerator, denominator, &range, hinge)
+                        Constraint::Pivot {
+                            numerator,
+                            denominator,
+                            range,
+                            hinge,
+                        }
                     }
                 }
                 JointFunction::Hinge { cosine, sign } => {
-                    let range = limits[*joint];
+                    let range = limits[joint];
                     let (min, max) = hinge_magnitude_range(
                         range.lower + margins.joint_limit,
                         range.upper - margins.joint_limit,
-                        *sign,
+                        sign,
                         margins.singularity,
                     );
+                    let (cos_min, cos_max) = (max.cos(), min.cos());
+                    let amplitude = cosine.amplitude();
                     if min > max {
-                        Segments::<9>::new()
+                        Constraint::Never
+                    } else if cosine.c - amplitude >= cos_min && cosine.c + amplitude <= cos_max {
+                        Constraint::Always
                     } else {
-                        hinge_segments(cosine, max.cos(), min.cos())
+                        Constraint::Hinge {
+                            cosine,
+                            cos_min,
+                            cos_max,
+                        }
                     }
                 }
             };
-            intersect_into(&feasible, &segments, &mut scratch);
-            std::mem::swap(&mut feasible, &mut scratch);
-            if feasible.is_empty() {
-                return empty(if segments.is_empty() {
-                    format!("joint {} is outside its limits for every psi", joint + 1)
-                } else {
-                    format!(
-                        "joint {} limits leave no psi that the joints before it allow",
-                        joint + 1
-                    )
-                });
-            }
-        }
-        FeasiblePsi {
-            intervals: into_arcs(&feasible),
-            infeasible_reason: None,
-        }
+            (joint, constraint)
+        })
     }
 
     /// Whether `q` (the joints at some psi) satisfies the limits and margins the analysis uses.
@@ -739,6 +990,48 @@ mod tests {
         let narrow = PivotRange::new(&arm, 0, 2.8, 2.8f64.sin_cos());
         assert!(narrow.contains((1.0, 0.0)));
         assert!(!narrow.contains((f64::cos(0.3), f64::sin(0.3))));
+    }
+
+    #[test]
+    fn sweep_and_segment_analysis_agree() {
+        use rand::{RngExt, SeedableRng};
+        let arm = ArmModel::iiwa14();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let margins = [
+            Margins::default(),
+            Margins {
+                joint_limit: 0.1,
+                singularity: 0.2,
+            },
+        ];
+        let (mut compared, mut fell_back) = (0, 0);
+        for i in 0..20_000 {
+            let q: Joints = std::array::from_fn(|j| {
+                let r = arm.joint_limits()[j];
+                rng.random_range(r.lower..r.upper)
+            });
+            let cs = ConfigurationSet::of_joints(&q);
+            let flange = arm.flange_pose(&q).unwrap();
+            let param = PsiParametrisation::new(&arm, &flange, cs).unwrap();
+            let constraints = param.joint_constraints(&arm, &margins[i % 2]);
+            let robust = intersect_joints(&constraints).unwrap_or_default();
+            let Some(fast) = sweep(&constraints) else {
+                fell_back += 1;
+                continue;
+            };
+            assert_eq!(fast.len(), robust.len(), "pose {i}: {fast:?} vs {robust:?}");
+            for (a, b) in fast.iter().zip(&robust) {
+                assert!(
+                    (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12,
+                    "pose {i}"
+                );
+            }
+            compared += 1;
+        }
+        assert!(
+            compared > 15_000,
+            "only {compared} compared, {fell_back} fell back"
+        );
     }
 
     #[test]

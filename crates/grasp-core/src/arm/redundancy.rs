@@ -303,6 +303,36 @@ fn hinge_magnitude_range(lower: f64, upper: f64, sign: f64, singularity: f64) ->
     (min.max(singularity), max.min(PI))
 }
 
+/// cos of the default singularity margin (one degree).
+const COS_DEFAULT_SINGULARITY: f64 = 0.999_847_695_156_391_3;
+
+/// `(cos |q|max, cos |q|min)` of a hinge joint: the bounds on cos q that keep `sign * q`
+/// inside the limits shrunk by the margin whose (sin, cos) is `margin_trig`, and |q| at
+/// least the singularity margin. Derived from the precomputed limit trigonometry: cos is
+/// even and decreasing on [0, pi], so the bounds of clipped ranges are minima and maxima.
+fn hinge_cosine_bounds(
+    arm: &ArmModel,
+    joint: usize,
+    sign: f64,
+    m: f64,
+    (sm, cm): (f64, f64),
+    cos_singularity: f64,
+) -> (f64, f64) {
+    let range = arm.joint_limits()[joint];
+    let [(sl, cl), (su, cu)] = arm.limit_trig(joint);
+    // cos(lower + m) and cos(upper - m).
+    let cos_lower = cl * cm - sl * sm;
+    let cos_upper = cu * cm + su * sm;
+    // |q| runs over [max(start, 0, singularity), end] with start/end from the signed range.
+    let (start, cos_start, cos_end) = if sign > 0.0 {
+        (range.lower + m, cos_lower, cos_upper)
+    } else {
+        (-(range.upper - m), cos_upper, cos_lower)
+    };
+    let cos_min_magnitude = if start > 0.0 { cos_start } else { 1.0 };
+    (cos_end, cos_min_magnitude.min(cos_singularity))
+}
+
 /// `x1 y2 - y1 x2` for unit vectors given as (cos, sin).
 #[inline]
 fn cross(a: (f64, f64), b: (f64, f64)) -> f64 {
@@ -693,6 +723,11 @@ impl PsiParametrisation {
         } else {
             margins.joint_limit.sin_cos()
         };
+        let cos_singularity = if margins.singularity == Margins::DEFAULT_SINGULARITY {
+            COS_DEFAULT_SINGULARITY
+        } else {
+            margins.singularity.cos()
+        };
         functions.map(|(joint, function)| {
             let constraint = match function {
                 JointFunction::Pivot {
@@ -726,7 +761,14 @@ impl PsiParametrisation {
                         sign,
                         margins.singularity,
                     );
-                    let (cos_min, cos_max) = (max.cos(), min.cos());
+                    let (cos_min, cos_max) = hinge_cosine_bounds(
+                        arm,
+                        joint,
+                        sign,
+                        margins.joint_limit,
+                        margin_trig,
+                        cos_singularity,
+                    );
                     let amplitude = cosine.amplitude();
                     if min > max {
                         Constraint::Never

@@ -311,6 +311,12 @@ impl PsiParametrisation {
         ])
     }
 
+    /// cos q2 and cos q6 as functions of psi: the hinges whose +-1 crossings are the shoulder
+    /// and wrist singularities.
+    pub fn hinge_cosines(&self) -> (Sinusoid, Sinusoid) {
+        (self.shoulder.element(2, 1), self.wrist.element(2, 2))
+    }
+
     /// Each psi-dependent joint as a function of psi: indices 0, 1, 2, 4, 5, 6 of the joint
     /// vector (joint 4 is constant, see [`PsiParametrisation::elbow`]).
     pub fn joint_functions(&self) -> [(usize, JointFunction); 6] {

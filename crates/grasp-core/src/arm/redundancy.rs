@@ -200,11 +200,11 @@ impl CirclePoint {
             let t = key + 1.0;
             (t.abs() - 1.0, t)
         };
-        let norm = (sin * sin + cos * cos).sqrt();
+        let inverse_norm = 1.0 / (sin * sin + cos * cos).sqrt();
         CirclePoint {
             key,
-            sin: sin / norm,
-            cos: cos / norm,
+            sin: sin * inverse_norm,
+            cos: cos * inverse_norm,
         }
     }
 
@@ -241,8 +241,9 @@ fn push_roots(f: &Sinusoid, level: f64, out: &mut Cuts) {
     if discriminant < 0.0 {
         return;
     }
-    let along = discriminant.sqrt() / r2;
-    let (s0, c0) = (-k * f.a / r2, -k * f.b / r2);
+    let inverse = 1.0 / r2;
+    let along = discriminant.sqrt() * inverse;
+    let (s0, c0) = (-k * f.a * inverse, -k * f.b * inverse);
     out.push(CirclePoint::from_unit(s0 + along * f.b, c0 - along * f.a).key);
     out.push(CirclePoint::from_unit(s0 - along * f.b, c0 + along * f.a).key);
 }
@@ -509,8 +510,10 @@ fn push_crossings(
     if discriminant < TANGENCY_BAND * r2 {
         return None;
     }
-    let along = discriminant.sqrt() / r2;
-    let (s0, c0) = (-k * f.a / r2, -k * f.b / r2);
+    // Divisions dominate this hot loop: one reciprocal instead of three quotients.
+    let inverse = 1.0 / r2;
+    let along = discriminant.sqrt() * inverse;
+    let (s0, c0) = (-k * f.a * inverse, -k * f.b * inverse);
     for sign in [1.0, -1.0] {
         let (s, c) = (s0 + sign * along * f.b, c0 - sign * along * f.a);
         if !keep(s, c) {
@@ -709,15 +712,7 @@ impl PsiParametrisation {
     fn joint_constraints(&self, arm: &ArmModel, margins: &Margins) -> [(usize, Constraint); 6] {
         let limits = arm.joint_limits();
         let functions = self.joint_functions();
-        let hinge_of = |joint: usize| match functions.iter().find(|(j, _)| *j == joint) {
-            Some((_, JointFunction::Hinge { cosine, .. })) => *cosine,
-            _ => Sinusoid {
-                a: 0.0,
-                b: 0.0,
-                c: 0.0,
-            },
-        };
-        let (shoulder_hinge, wrist_hinge) = (hinge_of(1), hinge_of(5));
+        let (shoulder_hinge, wrist_hinge) = self.hinge_cosines();
         let margin_trig = if margins.joint_limit == 0.0 {
             (0.0, 1.0)
         } else {

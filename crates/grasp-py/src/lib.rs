@@ -122,6 +122,34 @@ fn batch_len(name: &str, array: &ArrayViewD<'_, f64>, tail: &[usize]) -> PyResul
     Ok(shape[0])
 }
 
+/// Checks that `array` has shape `(n, tail...)` for the batch size `n` of the poses.
+fn same_batch(name: &str, array: &ArrayViewD<'_, f64>, tail: &[usize], n: usize) -> PyResult<()> {
+    if batch_len(name, array, tail)? != n {
+        let dims: Vec<String> = std::iter::once(n)
+            .chain(tail.iter().copied())
+            .map(|d| d.to_string())
+            .collect();
+        return Err(invalid(
+            &format!("{name}.shape"),
+            format!("{:?}", array.shape()),
+            &format!("({})", dims.join(", ")),
+        ));
+    }
+    Ok(())
+}
+
+/// Pose and configuration set of batch item `i`, with errors naming the item.
+fn pose_and_cs(
+    poses: &ArrayViewD<'_, f64>,
+    cs: &ArrayViewD<'_, f64>,
+    i: usize,
+) -> PyResult<(Isometry3<f64>, ConfigurationSet, String)> {
+    let context = format!("item {i}");
+    let set = configuration_set([cs[[i, 0]], cs[[i, 1]], cs[[i, 2]]], &context)?;
+    let pose = pose_at(poses, i).map_err(|e| to_py(e, &context))?;
+    Ok((pose, set, context))
+}
+
 fn joints_row(array: &ArrayViewD<'_, f64>, i: usize) -> Joints {
     std::array::from_fn(|j| array[[i, j]])
 }
@@ -274,13 +302,7 @@ impl Arm {
         let cs = cs.as_array();
         let psi = psi.as_array();
         let n = batch_len("poses", &poses, &[4, 4])?;
-        if batch_len("cs", &cs, &[3])? != n {
-            return Err(invalid(
-                "cs.shape",
-                format!("{:?}", cs.shape()),
-                &format!("({n}, 3)"),
-            ));
-        }
+        same_batch("cs", &cs, &[3], n)?;
         if psi.shape() != [n] {
             return Err(invalid(
                 "psi.shape",
@@ -291,9 +313,7 @@ impl Arm {
         let out = compute(py, || {
             let mut out = Array2::<f64>::zeros((n, 7));
             for i in 0..n {
-                let context = format!("item {i}");
-                let set = configuration_set([cs[[i, 0]], cs[[i, 1]], cs[[i, 2]]], &context)?;
-                let pose = pose_at(&poses, i).map_err(|e| to_py(e, &context))?;
+                let (pose, set, context) = pose_and_cs(&poses, &cs, i)?;
                 let q = if check_limits {
                     self.model.ik(&pose, set, psi[[i]])
                 } else {
@@ -323,13 +343,7 @@ impl Arm {
         let poses = poses.as_array();
         let cs = cs.as_array();
         let n = batch_len("poses", &poses, &[4, 4])?;
-        if batch_len("cs", &cs, &[3])? != n {
-            return Err(invalid(
-                "cs.shape",
-                format!("{:?}", cs.shape()),
-                &format!("({n}, 3)"),
-            ));
-        }
+        same_batch("cs", &cs, &[3], n)?;
         let margins = Margins {
             joint_limit: joint_limit_margin,
             singularity: singularity_margin,
@@ -337,9 +351,7 @@ impl Arm {
         let arcs = compute(py, || {
             (0..n)
                 .map(|i| {
-                    let context = format!("item {i}");
-                    let set = configuration_set([cs[[i, 0]], cs[[i, 1]], cs[[i, 2]]], &context)?;
-                    let pose = pose_at(&poses, i).map_err(|e| to_py(e, &context))?;
+                    let (pose, set, context) = pose_and_cs(&poses, &cs, i)?;
                     let feasible = self
                         .model
                         .feasible_psi(&pose, set, &margins)
@@ -379,13 +391,7 @@ impl Arm {
         let poses = poses.as_array();
         let previous = previous.as_array();
         let n = batch_len("poses", &poses, &[4, 4])?;
-        if batch_len("previous", &previous, &[7])? != n {
-            return Err(invalid(
-                "previous.shape",
-                format!("{:?}", previous.shape()),
-                &format!("({n}, 7)"),
-            ));
-        }
+        same_batch("previous", &previous, &[7], n)?;
         let options = SolveOptions {
             policy: policy_from(policy)?,
             margins: Margins {

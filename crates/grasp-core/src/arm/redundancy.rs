@@ -668,22 +668,35 @@ fn into_arcs(segments: &Segments<MAX_ARCS>) -> Vec<PsiInterval> {
 impl PsiParametrisation {
     /// Feasible arm angles of this pose and configuration set for `arm`'s limits.
     pub fn feasible_psi(&self, arm: &ArmModel, margins: &Margins) -> FeasiblePsi {
-        let limits = arm.joint_limits();
-        let empty = |reason: String| FeasiblePsi {
-            intervals: Vec::new(),
-            infeasible_reason: Some(reason),
-        };
+        match self.feasible_segments(arm, margins) {
+            Ok(segments) => FeasiblePsi {
+                intervals: into_arcs(&segments),
+                infeasible_reason: None,
+            },
+            Err(reason) => FeasiblePsi {
+                intervals: Vec::new(),
+                infeasible_reason: Some(reason),
+            },
+        }
+    }
+
+    /// The feasible set as pseudo-angle segments, or why it is empty.
+    fn feasible_segments(
+        &self,
+        arm: &ArmModel,
+        margins: &Margins,
+    ) -> Result<Segments<MAX_ARCS>, String> {
         let q4 = self.elbow();
-        let l4 = limits[3];
+        let l4 = arm.joint_limits()[3];
         if q4.abs() < margins.singularity {
-            return empty(format!(
+            return Err(format!(
                 "elbow singularity: |q4| = {:.6} rad is below the margin {:.6} rad",
                 q4.abs(),
                 margins.singularity
             ));
         }
         if !l4.contains(q4, margins.joint_limit) {
-            return empty(format!(
+            return Err(format!(
                 "joint 4 = {q4:.6} rad is outside [{:.6}, {:.6}] rad for every psi",
                 l4.lower + margins.joint_limit,
                 l4.upper - margins.joint_limit
@@ -692,20 +705,11 @@ impl PsiParametrisation {
         let constraints = self.joint_constraints(arm, margins);
         if let Some(segments) = sweep(&constraints) {
             if !segments.is_empty() {
-                return FeasiblePsi {
-                    intervals: into_arcs(&segments),
-                    infeasible_reason: None,
-                };
+                return Ok(segments);
             }
         }
         // Near-singular or degenerate cases, and the reason for an empty set.
-        match intersect_joints(&constraints) {
-            Ok(segments) => FeasiblePsi {
-                intervals: into_arcs(&segments),
-                infeasible_reason: None,
-            },
-            Err(reason) => empty(reason),
-        }
+        intersect_joints(&constraints)
     }
 
     /// What each psi-dependent joint demands, in the form both analyses read.
@@ -848,6 +852,52 @@ pub struct Solution {
 /// limit is not pushed over it by rounding.
 const ARC_END_INSET: f64 = 1e-9;
 
+/// [`choose_psi`] straight from the segments: when the previous arm angle lies inside one,
+/// only that arc's ends are turned into angles.
+fn choose_psi_from_segments(
+    segments: &Segments<MAX_ARCS>,
+    previous: f64,
+    policy: PsiPolicy,
+) -> Option<f64> {
+    let (first, last) = (*segments.first()?, *segments.last()?);
+    if segments.len() == 1 && first.0 <= CirclePoint::START.key && first.1 >= CirclePoint::END.key {
+        return Some(previous);
+    }
+    let (s, c) = previous.sin_cos();
+    let key = CirclePoint::from_unit(s, c).key;
+    let Some(index) = segments
+        .iter()
+        .position(|(lo, hi)| *lo <= key && key <= *hi)
+    else {
+        let feasible = FeasiblePsi {
+            intervals: into_arcs(segments),
+            infeasible_reason: None,
+        };
+        return choose_psi(&feasible, previous, policy);
+    };
+    let angle = |k: f64| CirclePoint::from_key(k).angle();
+    let wraps = segments.len() >= 2
+        && first.0 <= CirclePoint::START.key
+        && last.1 >= CirclePoint::END.key
+        && (index == 0 || index + 1 == segments.len());
+    let interval = if wraps {
+        PsiInterval {
+            lower: angle(last.0),
+            upper: angle(first.1) + TAU,
+        }
+    } else {
+        let (lo, hi) = segments[index];
+        PsiInterval {
+            lower: angle(lo),
+            upper: angle(hi),
+        }
+    };
+    Some(match policy {
+        PsiPolicy::Midpoint => interval.midpoint(),
+        PsiPolicy::NearestFeasible => interval.nearest(previous, ARC_END_INSET),
+    })
+}
+
 fn choose_psi(feasible: &FeasiblePsi, previous: f64, policy: PsiPolicy) -> Option<f64> {
     if feasible.is_full_circle() {
         return Some(previous);
@@ -886,8 +936,11 @@ impl ArmModel {
         let flange = self.flange_from_tool(tool_pose);
         let candidate = |cs: ConfigurationSet| -> Result<Option<(Joints, f64)>, KinematicsError> {
             let param = PsiParametrisation::new(self, &flange, cs)?;
-            let feasible = param.feasible_psi(self, &options.margins);
-            let Some(psi) = choose_psi(&feasible, previous_psi, options.policy) else {
+            let Ok(segments) = param.feasible_segments(self, &options.margins) else {
+                return Ok(None);
+            };
+            let Some(psi) = choose_psi_from_segments(&segments, previous_psi, options.policy)
+            else {
                 return Ok(None);
             };
             let q = param.joints_at(psi)?;
@@ -1069,6 +1122,38 @@ mod tests {
             compared > 15_000,
             "only {compared} compared, {fell_back} fell back"
         );
+    }
+
+    #[test]
+    fn psi_choice_from_segments_equals_choice_from_arcs() {
+        use rand::{RngExt, SeedableRng};
+        let arm = ArmModel::iiwa14();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let mut checked = 0;
+        for _ in 0..20_000 {
+            let q: Joints = std::array::from_fn(|j| {
+                let r = arm.joint_limits()[j];
+                rng.random_range(r.lower..r.upper)
+            });
+            let flange = arm.flange_pose(&q).unwrap();
+            let param =
+                PsiParametrisation::new(&arm, &flange, ConfigurationSet::of_joints(&q)).unwrap();
+            let Ok(segments) = param.feasible_segments(&arm, &Margins::default()) else {
+                continue;
+            };
+            let arcs = FeasiblePsi {
+                intervals: into_arcs(&segments),
+                infeasible_reason: None,
+            };
+            let previous = rng.random_range(-PI..PI);
+            for policy in [PsiPolicy::Midpoint, PsiPolicy::NearestFeasible] {
+                let fast = choose_psi_from_segments(&segments, previous, policy).unwrap();
+                let slow = choose_psi(&arcs, previous, policy).unwrap();
+                assert!(wrap_angle(fast - slow).abs() < 1e-12, "{fast} vs {slow}");
+            }
+            checked += 1;
+        }
+        assert!(checked > 15_000);
     }
 
     #[test]

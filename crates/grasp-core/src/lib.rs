@@ -10,3 +10,5 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod gripper;
+pub mod objects;

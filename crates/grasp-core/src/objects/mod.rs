@@ -1,0 +1,1 @@
+//! Graspable objects: primitives, meshes, convex decomposition and the built-in set.

@@ -2,8 +2,9 @@
 //!
 //! The crate is organised after the physical system: [`arm`] holds the KUKA LBR iiwa 14 R820
 //! (its Denavit-Hartenberg model, the analytic arm-angle inverse kinematics with redundancy
-//! resolution, joint-space motion and the validation paths). Later modules add the gripper,
-//! the camera, the objects and the grasping task on top of it.
+//! resolution, joint-space motion and the validation paths), [`gripper`] the Robotiq
+//! 3-Finger gripper and [`objects`] the things to grasp. Later modules add the camera and the
+//! grasping task on top of them.
 //!
 //! All kinematics is computed in `f64`.
 

@@ -360,29 +360,6 @@ impl PivotRange {
         }
     }
 
-    /// Whether `atan2(n, d)` is inside the range for every psi, by a cheap sufficient test:
-    /// the vector (d, n) never leaves the half-plane facing the middle of a range wider than
-    /// pi. Such a joint needs no analysis.
-    fn always_contains(&self, n: &Sinusoid, d: &Sinusoid) -> bool {
-        if self.width < PI {
-            return false;
-        }
-        // Unit vector to the middle of the range: the normalised sum of its two ends, or its
-        // negation when the range is wider than pi.
-        let (x, y) = (self.lower.0 + self.upper.0, self.lower.1 + self.upper.1);
-        let norm = (x * x + y * y).sqrt();
-        if norm < 1e-12 {
-            return false;
-        }
-        let (mx, my) = (-x / norm, -y / norm);
-        let towards_middle = Sinusoid {
-            a: d.a * mx + n.a * my,
-            b: d.b * mx + n.b * my,
-            c: d.c * mx + n.c * my,
-        };
-        towards_middle.c - towards_middle.amplitude() > 0.0
-    }
-
     /// Whether the direction (cos, sin) = `v` lies on the arc from `lower` to `upper`.
     #[inline]
     fn contains(&self, v: (f64, f64)) -> bool {
@@ -450,6 +427,7 @@ enum Constraint {
         denominator: Sinusoid,
         range: PivotRange,
         hinge: Sinusoid,
+        near_singular: bool,
     },
     /// `cos_min <= cosine(psi) <= cos_max`.
     Hinge {
@@ -551,9 +529,10 @@ fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
                 numerator: n,
                 denominator: d,
                 range,
-                hinge,
+                near_singular,
+                ..
             } => {
-                if hinge.amplitude() + hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND {
+                if *near_singular {
                     return None;
                 }
                 for ((cos_l, sin_l), lower) in [(range.lower, true), (range.upper, false)] {
@@ -624,6 +603,7 @@ fn intersect_joints(constraints: &[(usize, Constraint); 6]) -> Result<Segments<M
                 denominator,
                 range,
                 hinge,
+                ..
             } => pivot_segments(numerator, denominator, range, hinge),
             Constraint::Hinge {
                 cosine,
@@ -717,6 +697,10 @@ impl PsiParametrisation {
         let limits = arm.joint_limits();
         let functions = self.joint_functions();
         let (shoulder_hinge, wrist_hinge) = self.hinge_cosines();
+        // A hinge whose cosine reaches +-1 for some psi makes its pivots jump there.
+        let near_singular = |h: &Sinusoid| h.amplitude() + h.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND;
+        let shoulder_near_singular = near_singular(&shoulder_hinge);
+        let wrist_near_singular = near_singular(&wrist_hinge);
         let margin_trig = if margins.joint_limit == 0.0 {
             (0.0, 1.0)
         } else {
@@ -736,19 +720,18 @@ impl PsiParametrisation {
                     let range = PivotRange::new(arm, joint, margins.joint_limit, margin_trig);
                     if range.width <= 0.0 {
                         Constraint::Never
-                    } else if range.always_contains(&numerator, &denominator) {
-                        Constraint::Always
                     } else {
-                        let hinge = if joint < 3 {
-                            shoulder_hinge
+                        let (hinge, near_singular) = if joint < 3 {
+                            (shoulder_hinge, shoulder_near_singular)
                         } else {
-                            wrist_hinge
+                            (wrist_hinge, wrist_near_singular)
                         };
                         Constraint::Pivot {
                             numerator,
                             denominator,
                             range,
                             hinge,
+                            near_singular,
                         }
                     }
                 }

@@ -474,7 +474,7 @@ fn push_crossings(
     level: f64,
     entering_when_rising: bool,
     keep: impl Fn(f64, f64) -> bool,
-    events: &mut Events,
+    visit: &mut impl FnMut(f64, i8),
 ) -> Option<()> {
     let r2 = f.a * f.a + f.b * f.b;
     if r2 < 1e-300 {
@@ -507,7 +507,7 @@ fn push_crossings(
         } else {
             1
         };
-        events.push((point.key, delta));
+        visit(point.key, delta);
     }
     Some(())
 }
@@ -516,14 +516,16 @@ fn push_crossings(
 /// the sweep cannot order reliably; the segment analysis handles those.
 const TANGENCY_BAND: f64 = 1e-12;
 
-/// The fast analysis: every joint's boundary crossings become events on one sorted sweep
-/// over psi, with a running count of joints outside their range. Returns `None` where it
-/// cannot be trusted (a pivot near its singularity, a tangency, an inconsistent count).
-fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
-    let mut events = Events::new();
+/// Calls `visit(key, delta)` for every boundary crossing of every joint. Returns
+/// `Some(false)` when a joint can never be satisfied, `None` where the crossings cannot be
+/// trusted (a pivot near its singularity, a tangency, a root at +-pi).
+fn for_each_crossing(
+    constraints: &[(usize, Constraint); 6],
+    visit: &mut impl FnMut(f64, i8),
+) -> Option<bool> {
     for (_, constraint) in constraints {
         match constraint {
-            Constraint::Never => return Some(Segments::new()),
+            Constraint::Never => return Some(false),
             Constraint::Always => {}
             Constraint::Pivot {
                 numerator: n,
@@ -545,7 +547,7 @@ fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
                     // Only roots where (d, n) points along the limit, not against it.
                     let along_limit =
                         |s: f64, c: f64| n.at(s, c) * sin_l + d.at(s, c) * cos_l > 0.0;
-                    push_crossings(&crossing, 0.0, lower, along_limit, &mut events)?;
+                    push_crossings(&crossing, 0.0, lower, along_limit, visit)?;
                 }
             }
             Constraint::Hinge {
@@ -553,10 +555,63 @@ fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
                 cos_min,
                 cos_max,
             } => {
-                push_crossings(cosine, *cos_min, true, |_, _| true, &mut events)?;
-                push_crossings(cosine, *cos_max, false, |_, _| true, &mut events)?;
+                push_crossings(cosine, *cos_min, true, |_, _| true, visit)?;
+                push_crossings(cosine, *cos_max, false, |_, _| true, visit)?;
             }
         }
+    }
+    Some(true)
+}
+
+/// The feasible arc around a feasible arm angle, found without building the whole set:
+/// walking forward from a feasible psi the first crossing met must be a joint leaving its
+/// range, walking backward the first must be one entering it. Returns the arc as
+/// `(lower, upper)` keys (upper below lower when the arc crosses +-pi), `Some(None)` for the
+/// whole circle, and `None` when `psi` is infeasible or the case is degenerate - the caller
+/// then runs the full analysis.
+fn arc_around(
+    constraints: &[(usize, Constraint); 6],
+    (sin, cos): (f64, f64),
+) -> Option<Option<(f64, f64)>> {
+    if !constraints.iter().all(|(_, c)| c.holds(sin, cos)) {
+        return None;
+    }
+    let key = CirclePoint::from_unit(sin, cos).key;
+    // Nearest crossing ahead and behind, of any kind, with its direction.
+    let (mut ahead, mut behind) = ((f64::INFINITY, 0i8, key), (f64::INFINITY, 0i8, key));
+    let complete = for_each_crossing(constraints, &mut |k, delta| {
+        let forward = (k - key).rem_euclid(4.0);
+        let backward = (key - k).rem_euclid(4.0);
+        if forward < ahead.0 {
+            ahead = (forward, delta, k);
+        }
+        if backward < behind.0 {
+            behind = (backward, delta, k);
+        }
+    })?;
+    // From a feasible psi the first crossing ahead must take a joint out of its range and the
+    // first behind must bring one in; anything else (or a crossing at psi itself) means the
+    // bookkeeping cannot be trusted here.
+    let trusted = ahead.0.is_infinite()
+        || (ahead.1 > 0 && behind.1 < 0 && ahead.0 > 1e-12 && behind.0 > 1e-12);
+    if !complete || !trusted {
+        return None;
+    }
+    let (upper, lower) = (ahead.2, behind.2);
+    if ahead.0.is_infinite() {
+        Some(None)
+    } else {
+        Some(Some((lower, upper)))
+    }
+}
+
+/// The fast analysis: every joint's boundary crossings become events on one sorted sweep
+/// over psi, with a running count of joints outside their range. Returns `None` where it
+/// cannot be trusted (a pivot near its singularity, a tangency, an inconsistent count).
+fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
+    let mut events = Events::new();
+    if !for_each_crossing(constraints, &mut |key, delta| events.push((key, delta)))? {
+        return Some(Segments::new());
     }
     events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let start = CirclePoint::START;
@@ -586,6 +641,42 @@ fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
         arcs.push((arc_start, CirclePoint::END.key));
     }
     Some(arcs)
+}
+
+/// Both analyses on the same constraints: the sweep, and the segment analysis where the
+/// sweep cannot be trusted or finds nothing (it then also names the joint at fault).
+fn segments_of(constraints: &[(usize, Constraint); 6]) -> Result<Segments<MAX_ARCS>, String> {
+    if let Some(segments) = sweep(constraints) {
+        if !segments.is_empty() {
+            return Ok(segments);
+        }
+    }
+    intersect_joints(constraints)
+}
+
+/// The arm angle `policy` picks when `previous` is itself feasible, found from the arc
+/// around it alone; `None` sends the caller to the full analysis.
+fn psi_near(
+    constraints: &[(usize, Constraint); 6],
+    previous: f64,
+    policy: PsiPolicy,
+) -> Option<f64> {
+    let Some((lower, upper)) = arc_around(constraints, previous.sin_cos())? else {
+        return Some(previous);
+    };
+    let lower = CirclePoint::from_key(lower).angle();
+    let mut upper = CirclePoint::from_key(upper).angle();
+    if upper <= lower {
+        upper += TAU;
+    }
+    let arc = PsiInterval {
+        lower: wrap_angle(lower),
+        upper: wrap_angle(lower) + (upper - lower),
+    };
+    Some(match policy {
+        PsiPolicy::Midpoint => arc.midpoint(),
+        PsiPolicy::NearestFeasible => arc.nearest(previous, ARC_END_INSET),
+    })
 }
 
 /// The robust analysis: per-joint segments, classified one evaluation each, intersected.
@@ -666,6 +757,12 @@ impl PsiParametrisation {
         arm: &ArmModel,
         margins: &Margins,
     ) -> Result<Segments<MAX_ARCS>, String> {
+        self.check_elbow(arm, margins)?;
+        segments_of(&self.joint_constraints(arm, margins))
+    }
+
+    /// Joint 4 does not depend on psi: it alone can rule a pose out.
+    fn check_elbow(&self, arm: &ArmModel, margins: &Margins) -> Result<(), String> {
         let q4 = self.elbow();
         let l4 = arm.joint_limits()[3];
         if q4.abs() < margins.singularity {
@@ -682,14 +779,25 @@ impl PsiParametrisation {
                 l4.upper - margins.joint_limit
             ));
         }
+        Ok(())
+    }
+
+    /// The arm angle `policy` picks coming from `previous`, or `None` when no arm angle is
+    /// feasible. When `previous` is feasible only the arc around it is computed.
+    fn choose_psi(
+        &self,
+        arm: &ArmModel,
+        margins: &Margins,
+        previous: f64,
+        policy: PsiPolicy,
+    ) -> Option<f64> {
+        self.check_elbow(arm, margins).ok()?;
         let constraints = self.joint_constraints(arm, margins);
-        if let Some(segments) = sweep(&constraints) {
-            if !segments.is_empty() {
-                return Ok(segments);
-            }
+        if let Some(psi) = psi_near(&constraints, previous, policy) {
+            return Some(psi);
         }
-        // Near-singular or degenerate cases, and the reason for an empty set.
-        intersect_joints(&constraints)
+        let segments = segments_of(&constraints).ok()?;
+        choose_psi_from_segments(&segments, previous, policy)
     }
 
     /// What each psi-dependent joint demands, in the form both analyses read.
@@ -919,10 +1027,7 @@ impl ArmModel {
         let flange = self.flange_from_tool(tool_pose);
         let candidate = |cs: ConfigurationSet| -> Result<Option<(Joints, f64)>, KinematicsError> {
             let param = PsiParametrisation::new(self, &flange, cs)?;
-            let Ok(segments) = param.feasible_segments(self, &options.margins) else {
-                return Ok(None);
-            };
-            let Some(psi) = choose_psi_from_segments(&segments, previous_psi, options.policy)
+            let Some(psi) = param.choose_psi(self, &options.margins, previous_psi, options.policy)
             else {
                 return Ok(None);
             };
@@ -1137,6 +1242,52 @@ mod tests {
             checked += 1;
         }
         assert!(checked > 15_000);
+    }
+
+    #[test]
+    fn psi_near_previous_equals_the_full_analysis() {
+        use rand::{RngExt, SeedableRng};
+        let arm = ArmModel::iiwa14();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
+        let (mut fast_paths, mut total) = (0, 0);
+        for i in 0..40_000 {
+            let q: Joints = std::array::from_fn(|j| {
+                let r = arm.joint_limits()[j];
+                rng.random_range(r.lower..r.upper)
+            });
+            let flange = arm.flange_pose(&q).unwrap();
+            let param =
+                PsiParametrisation::new(&arm, &flange, ConfigurationSet::of_joints(&q)).unwrap();
+            let margins = if i % 2 == 0 {
+                Margins::default()
+            } else {
+                Margins {
+                    joint_limit: 0.1,
+                    singularity: 0.2,
+                }
+            };
+            let previous = rng.random_range(-PI..PI);
+            let Ok(segments) = param.feasible_segments(&arm, &margins) else {
+                continue;
+            };
+            total += 1;
+            for policy in [PsiPolicy::Midpoint, PsiPolicy::NearestFeasible] {
+                let constraints = param.joint_constraints(&arm, &margins);
+                let Some(fast) = psi_near(&constraints, previous, policy) else {
+                    continue;
+                };
+                let full = choose_psi_from_segments(&segments, previous, policy).unwrap();
+                assert!(
+                    wrap_angle(fast - full).abs() < 1e-12,
+                    "pose {i}: {fast} vs {full}"
+                );
+                fast_paths += 1;
+            }
+        }
+        assert!(
+            fast_paths > total / 2,
+            "fast path taken {fast_paths} times of {total}"
+        );
     }
 
     #[test]

@@ -1,1 +1,31 @@
 //! Graspable objects: primitives, meshes, convex decomposition and the built-in set.
+//!
+//! Everything is in SI units (m, kg, s) and `f64`. The physics engine turns an
+//! [`ObjectModel`]'s convex [`Piece`]s into colliders (primitives map to exact Rapier shapes,
+//! hulls to convex polyhedra) and uses its [`MassProperties`] and [`Material`] as they are.
+//!
+//! - [`shape`]: primitives (box, cylinder, sphere, capsule) with closed-form mass properties,
+//!   convex hulls and compounds of placed pieces;
+//! - [`mesh`] and [`io`]: triangle meshes, OBJ/STL loading that turns hostile input into typed
+//!   errors, divergence-theorem volume and watertightness;
+//! - [`decompose`]: parry's V-HACD with exposed parameters and an on-disk cache;
+//! - [`builtin`]: the 24 built-in objects and the [`ObjectSpec`] -> [`ObjectModel`] build.
+
+pub mod builtin;
+pub mod decompose;
+pub mod io;
+pub mod mass;
+pub mod material;
+pub mod mesh;
+pub mod shape;
+
+pub use builtin::{builtin_objects, Family, ObjectError, ObjectGeometry, ObjectModel, ObjectSpec};
+pub use decompose::{
+    decompose, CacheOutcome, Decomposition, DecompositionCache, DecompositionError, VhacdParams,
+    VoxelFill,
+};
+pub use io::{load_mesh, load_obj, load_stl, parse_obj, parse_stl};
+pub use mass::MassProperties;
+pub use material::Material;
+pub use mesh::{LoadOptions, MeshError, Topology, TriangleMesh};
+pub use shape::{Aabb, Compound, ConvexHull, ConvexShape, GeometryError, Piece, Primitive};

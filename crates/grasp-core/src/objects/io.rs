@@ -1,0 +1,510 @@
+//! Loading triangle meshes from Wavefront OBJ (`tobj`) and STL (`stl_io`) files, and writing
+//! them back.
+//!
+//! The parsers are wrapped so that hostile input ends in a [`MeshError`]: sizes and counts are
+//! capped before the parsers allocate, non-finite coordinates are located by line (OBJ) or
+//! triangle (STL), and a panic inside a parser is caught and reported.
+
+use std::collections::HashMap;
+use std::io::{BufRead, Cursor, Read};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+use nalgebra::Point3;
+
+use super::mesh::{LoadOptions, MeshError, TriangleMesh};
+
+/// Loads an OBJ or STL file, chosen by extension (case-insensitive), scaled to metres and
+/// validated with `options`.
+pub fn load_mesh(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, MeshError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("obj") => load_obj(path, options),
+        Some("stl") => load_stl(path, options),
+        _ => Err(MeshError::UnsupportedFormat {
+            file: path.display().to_string(),
+        }),
+    }
+}
+
+/// Loads a Wavefront OBJ file (all objects and groups merged, polygons fan-triangulated).
+pub fn load_obj(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, MeshError> {
+    let bytes = read_capped(path, options)?;
+    parse_obj(&path.display().to_string(), &bytes, options)
+}
+
+/// Loads an ASCII or binary STL file; identical vertex positions are welded so that the
+/// watertightness check sees shared edges.
+pub fn load_stl(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, MeshError> {
+    let bytes = read_capped(path, options)?;
+    parse_stl(&path.display().to_string(), &bytes, options)
+}
+
+fn read_capped(path: &Path, options: &LoadOptions) -> Result<Vec<u8>, MeshError> {
+    let file = path.display().to_string();
+    let io = |source| MeshError::Io {
+        file: file.clone(),
+        source,
+    };
+    let f = std::fs::File::open(path).map_err(io)?;
+    let bytes = f.metadata().map_err(io)?.len();
+    if bytes > options.max_file_bytes {
+        return Err(MeshError::FileTooLarge {
+            file: file.clone(),
+            bytes,
+            limit: options.max_file_bytes,
+        });
+    }
+    let mut data = Vec::new();
+    // `take` guards against a file that grows between the size check and the read.
+    f.take(options.max_file_bytes.saturating_add(1))
+        .read_to_end(&mut data)
+        .map_err(io)?;
+    if data.len() as u64 > options.max_file_bytes {
+        return Err(MeshError::FileTooLarge {
+            file,
+            bytes: data.len() as u64,
+            limit: options.max_file_bytes,
+        });
+    }
+    Ok(data)
+}
+
+/// A `BufRead` that counts the lines handed out, so that a parser error can be located.
+struct LineCounter<R> {
+    inner: R,
+    newlines: usize,
+    mid_line: bool,
+}
+
+impl<R: BufRead> LineCounter<R> {
+    /// The 1-based line the parser is on (the one it consumed last).
+    fn line(&self) -> usize {
+        self.newlines + usize::from(self.mid_line)
+    }
+}
+
+impl<R: BufRead> Read for LineCounter<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.count(&buf[..n]);
+        Ok(n)
+    }
+}
+
+impl<R: BufRead> LineCounter<R> {
+    fn count(&mut self, consumed: &[u8]) {
+        if let Some(&last) = consumed.last() {
+            self.newlines += consumed.iter().filter(|&&b| b == b'\n').count();
+            self.mid_line = last != b'\n';
+        }
+    }
+}
+
+impl<R: BufRead> BufRead for LineCounter<R> {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        self.inner.fill_buf()
+    }
+
+    fn consume(&mut self, amt: usize) {
+        let consumed: Vec<u8> = match self.inner.fill_buf() {
+            Ok(buf) => buf[..amt.min(buf.len())].to_vec(),
+            Err(_) => Vec::new(),
+        };
+        self.count(&consumed);
+        self.inner.consume(amt);
+    }
+}
+
+/// Cheap pass over OBJ text before `tobj` runs: caps the counts, finds non-finite vertex
+/// coordinates and faces that refer to undefined vertices, each with its line.
+fn prescan_obj(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<(), MeshError> {
+    let mut vertices = 0usize;
+    let mut triangles = 0usize;
+    for (i, raw) in bytes.split(|&b| b == b'\n').enumerate() {
+        let line = i + 1;
+        let text = String::from_utf8_lossy(raw);
+        let mut tokens = text.split_whitespace();
+        match tokens.next() {
+            Some("v") => {
+                vertices += 1;
+                if vertices > options.max_vertices {
+                    return Err(MeshError::TooManyVertices {
+                        file: file.to_owned(),
+                        limit: options.max_vertices,
+                    });
+                }
+                for tok in tokens.take(3) {
+                    // Unparsable tokens are left to tobj, which reports them as parse errors.
+                    if let Ok(v) = tok.parse::<f64>() {
+                        if !v.is_finite() {
+                            return Err(MeshError::NonFiniteVertex {
+                                file: file.to_owned(),
+                                line: Some(line),
+                                triangle: None,
+                            });
+                        }
+                    }
+                }
+            }
+            Some("f") => {
+                let mut corners = 0usize;
+                for tok in tokens {
+                    corners += 1;
+                    let index = tok.split('/').next().unwrap_or("");
+                    let Ok(k) = index.parse::<i64>() else {
+                        return Err(MeshError::Parse {
+                            file: file.to_owned(),
+                            line: Some(line),
+                            message: format!("invalid face vertex index {index:?}"),
+                        });
+                    };
+                    let defined = vertices as i64;
+                    let ok = (k > 0 && k <= defined) || (k < 0 && -k <= defined);
+                    if !ok {
+                        return Err(MeshError::Parse {
+                            file: file.to_owned(),
+                            line: Some(line),
+                            message: format!(
+                                "face refers to vertex {k}, but {defined} vertices are defined before it"
+                            ),
+                        });
+                    }
+                }
+                if corners < 3 {
+                    return Err(MeshError::Parse {
+                        file: file.to_owned(),
+                        line: Some(line),
+                        message: format!("face with {corners} vertices"),
+                    });
+                }
+                triangles += corners - 2;
+                if triangles > options.max_triangles {
+                    return Err(MeshError::TooManyTriangles {
+                        file: file.to_owned(),
+                        limit: options.max_triangles,
+                    });
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Parses OBJ text held in memory; `file` labels the errors.
+pub fn parse_obj(
+    file: &str,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<TriangleMesh, MeshError> {
+    check_scale(file, options)?;
+    prescan_obj(file, bytes, options)?;
+    // The struct update stays: tobj's `merging`/`reordering` features (enabled by any other
+    // crate in a build) add fields.
+    #[allow(clippy::needless_update)]
+    let load_options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    let mut reader = LineCounter {
+        inner: Cursor::new(bytes),
+        newlines: 0,
+        mid_line: false,
+    };
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        // Materials are irrelevant to collision geometry; never open files the OBJ names.
+        tobj::load_obj_buf(&mut reader, &load_options, |_| {
+            Err(tobj::LoadError::OpenFileFailed)
+        })
+    }));
+    let (models, _materials) = match result {
+        Err(_) => {
+            return Err(MeshError::ParserPanic {
+                file: file.to_owned(),
+                parser: "tobj",
+            })
+        }
+        Ok(Err(e)) => {
+            return Err(MeshError::Parse {
+                file: file.to_owned(),
+                line: Some(reader.line()),
+                message: e.to_string(),
+            })
+        }
+        Ok(Ok(v)) => v,
+    };
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    for model in &models {
+        let m = &model.mesh;
+        let offset = vertices.len();
+        vertices.extend(
+            m.positions
+                .chunks_exact(3)
+                .map(|c| Point3::new(c[0], c[1], c[2])),
+        );
+        for t in m.indices.chunks_exact(3) {
+            let idx = |i: u32| -> Result<u32, MeshError> {
+                u32::try_from(offset + i as usize).map_err(|_| MeshError::TooManyVertices {
+                    file: file.to_owned(),
+                    limit: options.max_vertices,
+                })
+            };
+            triangles.push([idx(t[0])?, idx(t[1])?, idx(t[2])?]);
+        }
+    }
+    finish(file, vertices, triangles, options)
+}
+
+/// Parses STL (ASCII or binary) held in memory; `file` labels the errors.
+pub fn parse_stl(
+    file: &str,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<TriangleMesh, MeshError> {
+    check_scale(file, options)?;
+    if bytes.is_empty() {
+        return Err(MeshError::Empty {
+            file: file.to_owned(),
+        });
+    }
+    let announced = (bytes.len() >= 84)
+        .then(|| u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as u64);
+    // Many binary exporters start the 80-byte header with "solid", so the size rule decides
+    // first: a binary STL is exactly 84 + 50 n bytes.
+    let exact_binary = announced.is_some_and(|n| 84 + 50 * n == bytes.len() as u64);
+    let looks_ascii = bytes.trim_ascii_start().starts_with(b"solid");
+    let data: Vec<u8> = if exact_binary || !looks_ascii {
+        let Some(n) = announced else {
+            return Err(MeshError::Truncated {
+                file: file.to_owned(),
+                triangles: 0,
+                expected: 84,
+                actual: bytes.len() as u64,
+            });
+        };
+        if n > options.max_triangles as u64 {
+            return Err(MeshError::TooManyTriangles {
+                file: file.to_owned(),
+                limit: options.max_triangles,
+            });
+        }
+        let expected = 84 + 50 * n;
+        if (bytes.len() as u64) < expected {
+            return Err(MeshError::Truncated {
+                file: file.to_owned(),
+                triangles: n,
+                expected,
+                actual: bytes.len() as u64,
+            });
+        }
+        let mut d = bytes.to_vec();
+        // stl_io probes for "solid " to pick its ASCII reader; the header carries no data, so
+        // blank it to force the binary reader.
+        d[..80].fill(b' ');
+        d
+    } else {
+        // stl_io wants "solid " with a space; "solid\n" (no name) is common and valid.
+        let start = bytes.len() - bytes.trim_ascii_start().len();
+        let mut d = b"solid ".to_vec();
+        d.extend_from_slice(&bytes[start + 5..]);
+        d
+    };
+    let mut cursor = Cursor::new(data);
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        read_stl_triangles(file, &mut cursor, options)
+    }));
+    let (vertices, triangles) = match result {
+        Err(_) => {
+            return Err(MeshError::ParserPanic {
+                file: file.to_owned(),
+                parser: "stl_io",
+            })
+        }
+        Ok(r) => r?,
+    };
+    finish(file, vertices, triangles, options)
+}
+
+type RawMesh = (Vec<Point3<f64>>, Vec<[u32; 3]>);
+
+fn read_stl_triangles(
+    file: &str,
+    cursor: &mut Cursor<Vec<u8>>,
+    options: &LoadOptions,
+) -> Result<RawMesh, MeshError> {
+    let parse = |message: String| MeshError::Parse {
+        file: file.to_owned(),
+        line: None,
+        message,
+    };
+    let reader = stl_io::create_stl_reader(cursor).map_err(|e| parse(e.to_string()))?;
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    let mut welded: HashMap<[u32; 3], u32> = HashMap::new();
+    for (ti, tri) in reader.enumerate() {
+        if ti >= options.max_triangles {
+            return Err(MeshError::TooManyTriangles {
+                file: file.to_owned(),
+                limit: options.max_triangles,
+            });
+        }
+        let tri = tri.map_err(|e| parse(format!("triangle {ti}: {e}")))?;
+        let mut idx = [0u32; 3];
+        for (k, v) in tri.vertices.iter().enumerate() {
+            let c = [v[0], v[1], v[2]];
+            if !c.iter().all(|x| x.is_finite()) {
+                return Err(MeshError::NonFiniteVertex {
+                    file: file.to_owned(),
+                    line: None,
+                    triangle: Some(ti),
+                });
+            }
+            // Weld on exact bits (after mapping -0 to +0): STL repeats every shared corner.
+            let key = c.map(|x| (x + 0.0).to_bits());
+            let next = vertices.len();
+            let i = *welded.entry(key).or_insert_with(|| next as u32);
+            if i as usize == next {
+                if next >= options.max_vertices {
+                    return Err(MeshError::TooManyVertices {
+                        file: file.to_owned(),
+                        limit: options.max_vertices,
+                    });
+                }
+                vertices.push(Point3::new(
+                    f64::from(c[0]),
+                    f64::from(c[1]),
+                    f64::from(c[2]),
+                ));
+            }
+            idx[k] = i;
+        }
+        triangles.push(idx);
+    }
+    Ok((vertices, triangles))
+}
+
+fn check_scale(file: &str, options: &LoadOptions) -> Result<(), MeshError> {
+    let s = options.unit_scale;
+    if s.is_finite() && s > 0.0 {
+        Ok(())
+    } else {
+        Err(MeshError::InvalidScale {
+            file: file.to_owned(),
+            scale: s,
+        })
+    }
+}
+
+fn finish(
+    file: &str,
+    vertices: Vec<Point3<f64>>,
+    triangles: Vec<[u32; 3]>,
+    options: &LoadOptions,
+) -> Result<TriangleMesh, MeshError> {
+    let mut mesh = TriangleMesh {
+        vertices,
+        triangles,
+    };
+    mesh.scale(options.unit_scale);
+    mesh.validate(file, options)?;
+    // Only a closed surface has a meaningful sign; inside-out exports are common.
+    if mesh.is_watertight() {
+        mesh.orient_outward();
+    }
+    Ok(mesh)
+}
+
+impl TriangleMesh {
+    /// The mesh as Wavefront OBJ text (full precision, 1-based indices).
+    pub fn to_obj_string(&self) -> String {
+        let mut s = String::with_capacity(self.vertices.len() * 40 + self.triangles.len() * 20);
+        s.push_str("# TriGrasp mesh\n");
+        for v in &self.vertices {
+            s.push_str(&format!("v {:?} {:?} {:?}\n", v.x, v.y, v.z));
+        }
+        for t in &self.triangles {
+            s.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
+        }
+        s
+    }
+
+    /// The mesh as binary STL bytes (coordinates rounded to f32, as the format stores them).
+    pub fn to_binary_stl(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(84 + 50 * self.triangles.len());
+        let mut header = [b' '; 80];
+        header[..13].copy_from_slice(b"TriGrasp mesh");
+        out.extend_from_slice(&header);
+        out.extend_from_slice(&(self.triangles.len() as u32).to_le_bytes());
+        for t in &self.triangles {
+            let [a, b, c] = t.map(|i| {
+                self.vertices
+                    .get(i as usize)
+                    .copied()
+                    .unwrap_or_else(Point3::origin)
+            });
+            let n = (b - a)
+                .cross(&(c - a))
+                .try_normalize(0.0)
+                .unwrap_or_default();
+            for v in [n.x, n.y, n.z, a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y, c.z] {
+                out.extend_from_slice(&(v as f32).to_le_bytes());
+            }
+            out.extend_from_slice(&[0, 0]);
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn obj_text_round_trips_exactly() {
+        let m = TriangleMesh::cuboid(Vector3::new(0.1, 0.05, 0.02));
+        let back = parse_obj(
+            "mem.obj",
+            m.to_obj_string().as_bytes(),
+            &LoadOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(back.triangles.len(), 12);
+        assert!((back.signed_volume() - m.signed_volume()).abs() < 1e-18);
+    }
+
+    #[test]
+    fn obj_errors_carry_the_line() {
+        let text = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 nan\nf 1 2 3\n";
+        let e = parse_obj("a.obj", text, &LoadOptions::default()).unwrap_err();
+        assert!(
+            matches!(e, MeshError::NonFiniteVertex { line: Some(4), .. }),
+            "{e}"
+        );
+        assert!(e.to_string().starts_with("a.obj: line 4:"), "{e}");
+        let text = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n";
+        let e = parse_obj("a.obj", text, &LoadOptions::default()).unwrap_err();
+        assert!(matches!(e, MeshError::Parse { line: Some(4), .. }), "{e}");
+        let text = b"v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n";
+        let e = parse_obj("a.obj", text, &LoadOptions::default()).unwrap_err();
+        assert!(matches!(e, MeshError::Parse { line: Some(2), .. }), "{e}");
+    }
+
+    #[test]
+    fn binary_stl_with_a_solid_header_is_read_as_binary() {
+        let m = TriangleMesh::cuboid(Vector3::new(0.1, 0.05, 0.02));
+        let mut bytes = m.to_binary_stl();
+        bytes[..6].copy_from_slice(b"solid ");
+        let back = parse_stl("b.stl", &bytes, &LoadOptions::default()).unwrap();
+        assert_eq!(back.vertices.len(), 8);
+        assert!(back.is_watertight());
+    }
+}

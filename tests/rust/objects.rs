@@ -1,1 +1,685 @@
+//! Objects: primitive and mesh mass properties against closed forms, OBJ/STL round trips,
+//! hostile mesh files, V-HACD on concave meshes, the decomposition cache and the built-in set.
 
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use grasp_core::objects::builtin::{LOW_HEIGHT, MAX_GRASP_WIDTH, MAX_MASS};
+use grasp_core::objects::*;
+use nalgebra::{Point3, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).expect("write test file");
+    p
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// A closed prism over a counter-clockwise polygon that is star-shaped from vertex `apex`.
+fn extrude(polygon: &[(f64, f64)], apex: usize, height: f64) -> TriangleMesh {
+    let n = polygon.len() as u32;
+    let mut vertices = Vec::new();
+    for z in [0.0, height] {
+        vertices.extend(polygon.iter().map(|&(x, y)| Point3::new(x, y, z)));
+    }
+    let mut triangles = Vec::new();
+    let a = apex as u32;
+    for k in 0..n {
+        let (i, j) = ((a + k) % n, (a + k + 1) % n);
+        if i != a && j != a {
+            triangles.push([a, j, i]); // bottom faces down
+            triangles.push([a + n, i + n, j + n]); // top faces up
+        }
+        let (p, q) = (k, (k + 1) % n);
+        triangles.push([p, q, q + n]);
+        triangles.push([p, q + n, p + n]);
+    }
+    TriangleMesh {
+        vertices,
+        triangles,
+    }
+}
+
+fn l_shape() -> TriangleMesh {
+    let s = 0.04;
+    let poly = [
+        (0.0, 0.0),
+        (2.0 * s, 0.0),
+        (2.0 * s, s),
+        (s, s),
+        (s, 2.0 * s),
+        (0.0, 2.0 * s),
+    ];
+    extrude(&poly, 3, 0.03)
+}
+
+fn coarse() -> VhacdParams {
+    VhacdParams {
+        resolution: 32,
+        concavity: 0.01,
+        max_convex_hulls: 16,
+        ..VhacdParams::default()
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Closed forms
+
+#[test]
+fn primitive_mass_properties_match_closed_forms() {
+    let rho = 700.0;
+    let b = Primitive::cuboid(0.04, 0.06, 0.08).unwrap();
+    let mp = b.unit_mass_properties().scaled(rho);
+    let m = rho * 0.04 * 0.06 * 0.08;
+    assert!(rel(mp.mass, m) < 1e-14);
+    assert!(
+        rel(
+            mp.inertia[(2, 2)],
+            m * (0.04f64.powi(2) + 0.06f64.powi(2)) / 12.0
+        ) < 1e-13
+    );
+
+    let c = Primitive::cylinder(0.03, 0.1)
+        .unwrap()
+        .unit_mass_properties();
+    assert!(rel(c.mass, PI * 0.0009 * 0.1) < 1e-14);
+    assert!(rel(c.inertia[(0, 0)], c.mass * (3.0 * 0.0009 + 0.01) / 12.0) < 1e-13);
+
+    let s = Primitive::sphere(0.05).unwrap().unit_mass_properties();
+    assert!(rel(s.inertia[(0, 0)], 0.4 * s.mass * 0.0025) < 1e-13);
+
+    // Capsule = cylinder + sphere split in two hemispheres moved to the ends.
+    let (r, len) = (0.02, 0.06);
+    let k = Primitive::capsule(r, len).unwrap().unit_mass_properties();
+    let cyl = Primitive::cylinder(r, len).unwrap().unit_mass_properties();
+    let sph = Primitive::sphere(r).unwrap().unit_mass_properties();
+    assert!(rel(k.mass, cyl.mass + sph.mass) < 1e-14);
+    assert!(rel(k.inertia[(2, 2)], cyl.inertia[(2, 2)] + sph.inertia[(2, 2)]) < 1e-13);
+    let hemi_com = len / 2.0 + 3.0 * r / 8.0;
+    let hemi_own = 83.0 / 320.0 * (sph.mass / 2.0) * r * r;
+    let side = cyl.inertia[(0, 0)] + 2.0 * (hemi_own + sph.mass / 2.0 * hemi_com * hemi_com);
+    assert!(rel(k.inertia[(0, 0)], side) < 1e-13);
+}
+
+#[test]
+fn tessellated_box_and_sphere_match_analytic_volume_and_inertia() {
+    let size = Vector3::new(0.05, 0.07, 0.11);
+    let mut mesh = TriangleMesh::cuboid(size);
+    mesh.translate(Vector3::new(0.3, -0.2, 0.1));
+    assert!(mesh.is_watertight());
+    let exact = Primitive::cuboid(size.x, size.y, size.z)
+        .unwrap()
+        .unit_mass_properties();
+    let mp = mesh.unit_mass_properties();
+    assert!(rel(mesh.signed_volume(), exact.mass) < 1e-12);
+    assert!((mp.center_of_mass - Point3::new(0.3, -0.2, 0.1)).norm() < 1e-15);
+    assert!((mp.inertia - exact.inertia).abs().max() < 1e-12 * exact.inertia.max());
+
+    let r = 0.04;
+    let sphere = Primitive::sphere(r).unwrap().unit_mass_properties();
+    let mut last_err = f64::INFINITY;
+    for (seg, rings) in [(16, 8), (64, 32), (256, 128)] {
+        let m = TriangleMesh::uv_sphere(r, seg, rings);
+        assert!(m.is_watertight(), "{:?}", m.topology());
+        let err = rel(m.signed_volume(), sphere.mass);
+        assert!(err < last_err, "error shrinks with resolution");
+        last_err = err;
+        let mp = m.unit_mass_properties();
+        let ierr = rel(mp.inertia[(0, 0)], sphere.inertia[(0, 0)]);
+        assert!(ierr < 4.0 * err + 1e-12, "inertia {ierr} vs volume {err}");
+    }
+    assert!(last_err < 5e-4, "256 x 128 sphere volume error {last_err}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Round trips
+
+#[test]
+fn obj_and_stl_round_trips_through_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = TriangleMesh::uv_sphere(0.03, 24, 12);
+    let volume = mesh.signed_volume();
+    let opts = LoadOptions::default();
+
+    let obj = write(dir.path(), "sphere.obj", mesh.to_obj_string().as_bytes());
+    let back = load_mesh(&obj, &opts).unwrap();
+    assert_eq!(back.vertices.len(), mesh.vertices.len());
+    assert_eq!(back.triangles.len(), mesh.triangles.len());
+    assert!(back.is_watertight());
+    assert!(rel(back.signed_volume(), volume) < 1e-14);
+
+    let stl = write(dir.path(), "SPHERE.STL", &mesh.to_binary_stl());
+    let back = load_mesh(&stl, &opts).unwrap();
+    assert_eq!(back.vertices.len(), mesh.vertices.len(), "welded");
+    assert!(back.is_watertight());
+    assert!(rel(back.signed_volume(), volume) < 1e-6, "f32 storage");
+
+    // ASCII STL written by hand, in millimetres, read with a unit scale.
+    let cube = TriangleMesh::cuboid(Vector3::new(20.0, 10.0, 5.0));
+    let mut text = String::from("solid cube\n");
+    for t in &cube.triangles {
+        text.push_str("  facet normal 0 0 0\n    outer loop\n");
+        for &i in t {
+            let v = cube.vertices[i as usize];
+            text.push_str(&format!("      vertex {} {} {}\n", v.x, v.y, v.z));
+        }
+        text.push_str("    endloop\n  endfacet\n");
+    }
+    text.push_str("endsolid cube\n");
+    let ascii = write(dir.path(), "cube_mm.stl", text.as_bytes());
+    let mm = LoadOptions {
+        unit_scale: 0.001,
+        ..LoadOptions::default()
+    };
+    let back = load_mesh(&ascii, &mm).unwrap();
+    assert_eq!(back.vertices.len(), 8);
+    assert!(rel(back.signed_volume(), 1e-6) < 1e-12);
+
+    // Quads and an inside-out OBJ are triangulated and re-oriented.
+    let quads = "v 0 0 0\nv 0.1 0 0\nv 0.1 0.1 0\nv 0 0.1 0\nv 0 0 0.1\nv 0.1 0 0.1\nv 0.1 0.1 0.1\nv 0 0.1 0.1\n\
+                 f 1 2 3 4\nf 5 8 7 6\nf 1 5 6 2\nf 2 6 7 3\nf 3 7 8 4\nf 4 8 5 1\n";
+    let q = write(dir.path(), "inside_out.obj", quads.as_bytes());
+    let back = load_mesh(&q, &opts).unwrap();
+    assert_eq!(back.triangles.len(), 12);
+    assert!(
+        rel(back.signed_volume(), 1e-3) < 1e-12,
+        "{}",
+        back.signed_volume()
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Hostile input
+
+fn load_err(dir: &Path, name: &str, bytes: &[u8], opts: &LoadOptions) -> MeshError {
+    let p = write(dir, name, bytes);
+    match load_mesh(&p, opts) {
+        Ok(m) => panic!("{name} loaded ({} triangles)", m.triangles.len()),
+        Err(e) => {
+            assert!(e.to_string().contains(name), "message names the file: {e}");
+            e
+        }
+    }
+}
+
+#[test]
+fn hostile_files_give_typed_errors_naming_file_line_or_triangle() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let opts = LoadOptions::default();
+    let tri = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\n";
+
+    assert!(matches!(
+        load_err(d, "empty.obj", b"", &opts),
+        MeshError::Empty { .. }
+    ));
+    assert!(matches!(
+        load_err(d, "empty.stl", b"", &opts),
+        MeshError::Empty { .. }
+    ));
+    assert!(matches!(
+        load_err(d, "comments.obj", b"# nothing\nv 0 0 0\n", &opts),
+        MeshError::Empty { .. }
+    ));
+
+    let e = load_err(
+        d,
+        "nan.obj",
+        format!("{tri}v nan 0 1\nf 1 2 3\n").as_bytes(),
+        &opts,
+    );
+    assert!(
+        matches!(e, MeshError::NonFiniteVertex { line: Some(4), .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("line 4"), "{e}");
+    let e = load_err(
+        d,
+        "inf.obj",
+        format!("v 0 0 inf\n{tri}f 2 3 4\n").as_bytes(),
+        &opts,
+    );
+    assert!(
+        matches!(e, MeshError::NonFiniteVertex { line: Some(1), .. }),
+        "{e}"
+    );
+    // 1e39 is finite in f64, so it passes the scan but the size check catches it.
+    let e = load_err(
+        d,
+        "huge_coord.obj",
+        format!("{tri}v 1e300 0 0\nf 1 2 4\n").as_bytes(),
+        &opts,
+    );
+    assert!(matches!(e, MeshError::AbsurdSize { .. }), "{e}");
+
+    let e = load_err(
+        d,
+        "badface.obj",
+        format!("{tri}f 1 2 9\n").as_bytes(),
+        &opts,
+    );
+    assert!(matches!(e, MeshError::Parse { line: Some(4), .. }), "{e}");
+    let e = load_err(
+        d,
+        "zeroface.obj",
+        format!("{tri}f 0 1 2\n").as_bytes(),
+        &opts,
+    );
+    assert!(matches!(e, MeshError::Parse { line: Some(4), .. }), "{e}");
+    let e = load_err(
+        d,
+        "garbage.obj",
+        format!("{tri}v 1 two 3\nf 1 2 3\n").as_bytes(),
+        &opts,
+    );
+    assert!(matches!(e, MeshError::Parse { line: Some(4), .. }), "{e}");
+    assert!(e.to_string().contains("line 4"), "{e}");
+
+    let e = load_err(
+        d,
+        "degenerate.obj",
+        format!("{tri}v 0.2 0 0\nf 1 2 3\nf 1 2 4\n").as_bytes(),
+        &opts,
+    );
+    assert!(
+        matches!(e, MeshError::DegenerateTriangle { triangle: 1, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("triangle 1"), "{e}");
+    let lenient = LoadOptions {
+        drop_degenerate: true,
+        ..LoadOptions::default()
+    };
+    let p = write(
+        d,
+        "degenerate2.obj",
+        format!("{tri}v 0.2 0 0\nf 1 2 3\nf 1 2 4\n").as_bytes(),
+    );
+    assert_eq!(load_mesh(&p, &lenient).unwrap().triangles.len(), 1);
+
+    let fan = format!("{tri}v 0 0 0.1\nv 0 0 -0.1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n");
+    let e = load_err(d, "fan.obj", fan.as_bytes(), &opts);
+    assert!(
+        matches!(e, MeshError::NonManifoldEdge { triangle: 2, .. }),
+        "{e}"
+    );
+
+    let watertight = LoadOptions {
+        require_watertight: true,
+        ..LoadOptions::default()
+    };
+    let e = load_err(
+        d,
+        "open.obj",
+        format!("{tri}f 1 2 3\n").as_bytes(),
+        &watertight,
+    );
+    assert!(
+        matches!(e, MeshError::NotWatertight { open_edges: 3, .. }),
+        "{e}"
+    );
+
+    // A 100 mm cube exported in millimetres and read as metres.
+    let big = TriangleMesh::cuboid(Vector3::new(100.0, 100.0, 100.0)).to_obj_string();
+    let e = load_err(d, "millimetres.obj", big.as_bytes(), &opts);
+    assert!(matches!(e, MeshError::AbsurdSize { .. }), "{e}");
+    assert!(e.to_string().contains("unit scale"), "{e}");
+    let tiny = LoadOptions {
+        unit_scale: 1e-6,
+        ..LoadOptions::default()
+    };
+    let e = load_err(
+        d,
+        "micro.obj",
+        TriangleMesh::cuboid(Vector3::repeat(0.1))
+            .to_obj_string()
+            .as_bytes(),
+        &tiny,
+    );
+    assert!(matches!(e, MeshError::AbsurdSize { .. }), "{e}");
+    let zero_scale = LoadOptions {
+        unit_scale: 0.0,
+        ..LoadOptions::default()
+    };
+    let e = load_err(d, "scale.obj", big.as_bytes(), &zero_scale);
+    assert!(matches!(e, MeshError::InvalidScale { .. }), "{e}");
+
+    // Caps.
+    let cube = TriangleMesh::cuboid(Vector3::repeat(0.05));
+    let small = LoadOptions {
+        max_file_bytes: 64,
+        ..LoadOptions::default()
+    };
+    let e = load_err(d, "toolarge.obj", cube.to_obj_string().as_bytes(), &small);
+    assert!(
+        matches!(e, MeshError::FileTooLarge { limit: 64, .. }),
+        "{e}"
+    );
+    let few = LoadOptions {
+        max_vertices: 5,
+        max_triangles: 10,
+        ..LoadOptions::default()
+    };
+    let e = load_err(d, "manyverts.obj", cube.to_obj_string().as_bytes(), &few);
+    assert!(
+        matches!(e, MeshError::TooManyVertices { limit: 5, .. }),
+        "{e}"
+    );
+    let e = load_err(d, "manyverts.stl", &cube.to_binary_stl(), &few);
+    assert!(
+        matches!(e, MeshError::TooManyTriangles { limit: 10, .. }),
+        "{e}"
+    );
+
+    // Binary STL headers that lie.
+    let mut liar = cube.to_binary_stl();
+    liar[80..84].copy_from_slice(&u32::MAX.to_le_bytes());
+    let e = load_err(d, "liar.stl", &liar, &opts);
+    assert!(matches!(e, MeshError::TooManyTriangles { .. }), "{e}");
+    let mut short = cube.to_binary_stl();
+    short.truncate(84 + 50 * 7 + 20);
+    let e = load_err(d, "truncated.stl", &short, &opts);
+    assert!(
+        matches!(e, MeshError::Truncated { triangles: 12, .. }),
+        "{e}"
+    );
+    let e = load_err(d, "stub.stl", b"\x01\x02\x03", &opts);
+    assert!(matches!(e, MeshError::Truncated { .. }), "{e}");
+
+    // NaN in a binary STL is located by triangle.
+    let mut nan = cube.to_binary_stl();
+    let off = 84 + 50 * 5 + 12 + 4;
+    nan[off..off + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    let e = load_err(d, "nan.stl", &nan, &opts);
+    assert!(
+        matches!(
+            e,
+            MeshError::NonFiniteVertex {
+                triangle: Some(5),
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("triangle 5"), "{e}");
+
+    // Broken ASCII STL.
+    let e = load_err(
+        d,
+        "broken_ascii.stl",
+        b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0\n",
+        &opts,
+    );
+    assert!(matches!(e, MeshError::Parse { .. }), "{e}");
+
+    let e = load_err(d, "mesh.ply", b"ply\n", &opts);
+    assert!(matches!(e, MeshError::UnsupportedFormat { .. }), "{e}");
+    let missing = d.join("missing.obj");
+    assert!(matches!(
+        load_mesh(&missing, &opts),
+        Err(MeshError::Io { .. })
+    ));
+}
+
+#[test]
+fn random_and_mutated_files_never_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let cube = TriangleMesh::uv_sphere(0.03, 8, 4);
+    let seeds: [(&str, Vec<u8>); 2] = [
+        ("m.obj", cube.to_obj_string().into_bytes()),
+        ("m.stl", cube.to_binary_stl()),
+    ];
+    let mut outcomes = [0usize; 2];
+    for round in 0..300 {
+        for (name, base) in &seeds {
+            let mut bytes = base.clone();
+            match round % 3 {
+                0 => bytes.truncate(rng.random_range(0..bytes.len())),
+                1 => {
+                    for _ in 0..8 {
+                        let i = rng.random_range(0..bytes.len());
+                        bytes[i] = rng.random();
+                    }
+                }
+                _ => {
+                    let n = rng.random_range(0..400);
+                    bytes = (0..n).map(|_| rng.random()).collect();
+                }
+            }
+            let p = write(dir.path(), name, &bytes);
+            let r = std::panic::catch_unwind(|| load_mesh(&p, &LoadOptions::default()));
+            let r = r.unwrap_or_else(|_| panic!("{name} round {round} panicked"));
+            outcomes[usize::from(r.is_err())] += 1;
+        }
+    }
+    assert!(
+        outcomes[1] > 0,
+        "some inputs must be rejected: {outcomes:?}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Decomposition and cache
+
+#[test]
+fn vhacd_splits_an_l_shape_and_a_hollow_bowl() {
+    let l = l_shape();
+    assert!(l.is_watertight(), "{:?}", l.topology());
+    let t = Instant::now();
+    let d = decompose("l_shape", &l, &coarse()).unwrap();
+    let l_time = t.elapsed();
+    assert!(d.hulls.len() >= 2, "{} hulls", d.hulls.len());
+    assert!(d.volume_error < 0.10, "volume error {}", d.volume_error);
+    println!(
+        "L-shape: {} hulls, volume error {:.4}, {:.1} ms",
+        d.hulls.len(),
+        d.volume_error,
+        l_time.as_secs_f64() * 1e3
+    );
+
+    let bowl = builtin_objects()
+        .into_iter()
+        .find(|s| s.name == "bowl")
+        .unwrap();
+    let ObjectGeometry::Mesh { mesh, params } = &bowl.geometry else {
+        panic!("bowl is a mesh object");
+    };
+    assert!(mesh.is_watertight(), "{:?}", mesh.topology());
+    let t = Instant::now();
+    let d = decompose("bowl", mesh, params).unwrap();
+    let bowl_time = t.elapsed();
+    println!(
+        "bowl: {} hulls, volume error {:.4}, {:.1} ms (resolution {})",
+        d.hulls.len(),
+        d.volume_error,
+        bowl_time.as_secs_f64() * 1e3,
+        params.resolution
+    );
+    assert!(d.hulls.len() >= 4, "{} hulls", d.hulls.len());
+    assert!(d.volume_error < 0.5, "volume error {}", d.volume_error);
+    // The cavity stays empty: a single hull would be the filled bowl.
+    let filled = ConvexHull::from_points(&mesh.vertices).unwrap().volume();
+    println!(
+        "bowl: filled hull {filled:.3e} m^3, wall {:.3e}, pieces {:.3e}",
+        d.mesh_volume, d.hull_volume
+    );
+    assert!(d.hull_volume < 0.5 * filled, "pieces fill the cavity");
+}
+
+#[test]
+fn cache_hits_identically_and_recomputes_corrupted_entries() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = DecompositionCache::new(dir.path().join("vhacd"));
+    let mesh = l_shape();
+    let params = coarse();
+
+    let (first, o1) = cache.get_or_compute("l", &mesh, &params).unwrap();
+    assert_eq!(o1, CacheOutcome::Miss);
+    let t = Instant::now();
+    let (second, o2) = cache.get_or_compute("l", &mesh, &params).unwrap();
+    let hit_time = t.elapsed();
+    assert_eq!(o2, CacheOutcome::Hit);
+    assert_eq!(first, second, "bit-identical hulls from the cache");
+    println!("cache hit: {:.2} ms", hit_time.as_secs_f64() * 1e3);
+
+    let path = cache.entry_path(&DecompositionCache::key(&mesh, &params));
+    let good = std::fs::read(&path).unwrap();
+
+    // Truncated file.
+    std::fs::write(&path, &good[..good.len() / 2]).unwrap();
+    let (third, o3) = cache.get_or_compute("l", &mesh, &params).unwrap();
+    assert!(
+        matches!(o3, CacheOutcome::Recomputed(ref r) if r.contains("parse")),
+        "{o3:?}"
+    );
+    assert_eq!(third, first);
+    assert_eq!(std::fs::read(&path).unwrap(), good, "entry rewritten");
+
+    // Valid JSON with a tampered coordinate: the digest catches it.
+    let text = String::from_utf8(good.clone()).unwrap();
+    let at = text.find("\"vertices\":[[").unwrap() + 13;
+    let mut tampered = text.clone();
+    let digit = if &text[at..at + 1] == "1" { "2" } else { "1" };
+    tampered.replace_range(at..at + 1, digit);
+    std::fs::write(&path, tampered).unwrap();
+    let (fourth, o4) = cache.get_or_compute("l", &mesh, &params).unwrap();
+    assert!(
+        matches!(o4, CacheOutcome::Recomputed(ref r) if r.contains("digest")),
+        "{o4:?}"
+    );
+    assert_eq!(fourth, first);
+
+    // Another parameter set is another entry.
+    let other = VhacdParams {
+        concavity: 0.05,
+        ..params.clone()
+    };
+    let (_, o5) = cache.get_or_compute("l", &mesh, &other).unwrap();
+    assert_eq!(o5, CacheOutcome::Miss);
+    let leftovers: Vec<_> = std::fs::read_dir(cache.dir())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "no temp files left behind");
+
+    // Invalid parameters never reach V-HACD or the disk.
+    let bad = VhacdParams {
+        resolution: 2,
+        ..params
+    };
+    assert!(matches!(
+        cache.get_or_compute("l", &mesh, &bad),
+        Err(DecompositionError::InvalidParameter {
+            name: "resolution",
+            ..
+        })
+    ));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Built-in set
+
+#[test]
+fn all_builtins_build_fit_the_envelope_and_are_unique() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = DecompositionCache::new(dir.path());
+    let specs = builtin_objects();
+    assert_eq!(specs.len(), 24);
+    let mut names = std::collections::HashSet::new();
+    let mut low = 0;
+    println!("| # | name | family | size x × y × z (m) | mass (kg) | pieces |");
+    for (i, s) in specs.iter().enumerate() {
+        assert!(names.insert(s.name.clone()), "duplicate name {}", s.name);
+        let m = s
+            .build(Some(&cache))
+            .unwrap_or_else(|e| panic!("{}: {e}", s.name));
+        let e = m.aabb.extents();
+        println!(
+            "| {} | {} | {} | {:.3} × {:.3} × {:.3} | {:.3} | {} |",
+            i + 1,
+            m.name,
+            m.family.tag(),
+            e.x,
+            e.y,
+            e.z,
+            m.mass_properties.mass,
+            m.pieces.len()
+        );
+        assert!(
+            m.mass_properties.mass > 0.0 && m.mass_properties.mass <= MAX_MASS,
+            "{}",
+            s.name
+        );
+        assert!(
+            m.mass_properties.is_physical(),
+            "{}: {:?}",
+            s.name,
+            m.mass_properties
+        );
+        assert!(
+            m.grasp_width() <= MAX_GRASP_WIDTH,
+            "{}: {}",
+            s.name,
+            m.grasp_width()
+        );
+        m.check_envelope().unwrap();
+        assert!(m.aabb.min.z.abs() < 1e-12, "{} rests on z = 0", s.name);
+        assert!(m.aabb.center().x.abs() < 1e-12 && m.aabb.center().y.abs() < 1e-12);
+        // The centre of mass lies inside the bounding box, above the table.
+        let c = m.mass_properties.center_of_mass;
+        assert!(c.z > 0.0 && c.z < m.aabb.max.z, "{}", s.name);
+        let density = m.material.density;
+        assert!(
+            (50.0..=3000.0).contains(&density),
+            "{}: density {density}",
+            s.name
+        );
+        if let Some(d) = &m.decomposition {
+            assert_eq!(d.cache, Some(CacheOutcome::Miss));
+        }
+        if m.is_low() {
+            low += 1;
+        }
+    }
+    assert!(low >= 4, "only {low} low objects (<= {LOW_HEIGHT} m)");
+    assert_eq!(
+        specs
+            .iter()
+            .filter(|s| s.family == Family::Primitive)
+            .count(),
+        10
+    );
+    // A second build of the bowl comes from the cache.
+    let bowl = specs.iter().find(|s| s.name == "bowl").unwrap();
+    let again = bowl.build(Some(&cache)).unwrap();
+    assert_eq!(again.decomposition.unwrap().cache, Some(CacheOutcome::Hit));
+}
+
+#[test]
+fn imported_mesh_objects_take_mass_from_density() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(
+        dir.path(),
+        "l_part.obj",
+        l_shape().to_obj_string().as_bytes(),
+    );
+    let spec = ObjectSpec::from_mesh_file(&p, &LoadOptions::default(), Material::wood(), coarse())
+        .unwrap();
+    assert_eq!(spec.name, "l_part");
+    let model = spec.build(None).unwrap();
+    let exact = 3.0 * 0.04 * 0.04 * 0.03 * 700.0;
+    assert!(
+        rel(model.mass_properties.mass, exact) < 0.10,
+        "{}",
+        model.mass_properties.mass
+    );
+    assert!(model.decomposition.unwrap().pieces >= 2);
+}

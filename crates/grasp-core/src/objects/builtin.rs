@@ -22,8 +22,8 @@
 //! | 13 | `bottle` | everyday | 0.066 × 0.066 × 0.205 | 0.520 | compound: cylinders, hull shoulder |
 //! | 14 | `can` | everyday | 0.066 × 0.066 × 0.122 | 0.350 | cylinder |
 //! | 15 | `mug` | everyday | 0.112 × 0.082 × 0.095 | 0.320 | compound: hollow wall, handle |
-//! | 16 | `bowl` | everyday | 0.130 × 0.130 × 0.060 | 0.280 | revolved mesh, V-HACD |
-//! | 17 | `banana` | everyday | ≈ 0.16 × 0.05 × 0.036 | 0.120 | compound: curved hull chain (low) |
+//! | 16 | `bowl` | everyday | 0.130 × 0.130 × 0.060 | 0.280 | revolved mesh, V-HACD (32 hulls) |
+//! | 17 | `banana` | everyday | 0.155 × 0.048 × 0.036 | 0.120 | compound: curved hull chain (low) |
 //! | 18 | `computer_mouse` | everyday | 0.110 × 0.062 × 0.037 | 0.090 | convex hull |
 //! | 19 | `tennis_ball` | everyday | 0.067 × 0.067 × 0.067 | 0.058 | sphere |
 //! | 20 | `glue_stick` | everyday | 0.110 × 0.029 × 0.029 | 0.040 | cylinders, lying (low) |
@@ -541,12 +541,17 @@ fn bowl_mesh() -> TriangleMesh {
     TriangleMesh::revolve(&profile, 32)
 }
 
-/// V-HACD settings for the bowl: fine enough to resolve its 5 mm wall.
+/// V-HACD settings for the bowl: 2.7 mm voxels resolve its 5 mm wall.
+///
+/// Measured on the 2-core machine: 32 hulls, hull volume 34 % above the wall's (convex pieces
+/// bridge the chords of the curved wall and neighbours overlap a little), about 0.25 s. Coarser
+/// settings (resolution 32, concavity 0.05) give 10 hulls but double the volume; resolution 56
+/// with concavity 0.0025 gives 47 hulls at 24 %; 32 pieces is the compromise for contact cost.
 pub fn bowl_params() -> VhacdParams {
     VhacdParams {
-        resolution: 64,
+        resolution: 48,
         concavity: 0.005,
-        max_convex_hulls: 24,
+        max_convex_hulls: 32,
         ..VhacdParams::default()
     }
 }

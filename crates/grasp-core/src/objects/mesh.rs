@@ -527,11 +527,15 @@ impl TriangleMesh {
     /// angular resolution.
     pub fn revolve(profile: &[(f64, f64)], segments: usize) -> Self {
         let segments = segments.max(3);
+        // Radii within round-off of zero (sin(pi) is 1.2e-16, not 0) are poles too, or they
+        // would become rings of coincident vertices and degenerate triangles.
+        let r_max = profile.iter().fold(0.0f64, |m, p| m.max(p.0));
+        let pole = |r: f64| r <= 1e-12 * r_max;
         let mut vertices = Vec::new();
         // Ring of vertex indices per profile point (all equal for a pole).
         let mut rings: Vec<Vec<u32>> = Vec::with_capacity(profile.len());
         for &(r, z) in profile {
-            if r <= 0.0 {
+            if pole(r) {
                 let i = vertices.len() as u32;
                 vertices.push(Point3::new(0.0, 0.0, z));
                 rings.push(vec![i; segments]);
@@ -548,7 +552,7 @@ impl TriangleMesh {
         let n = profile.len();
         for k in 0..n {
             let (p, q) = (k, (k + 1) % n);
-            let both_poles = profile[p].0 <= 0.0 && profile[q].0 <= 0.0;
+            let both_poles = pole(profile[p].0) && pole(profile[q].0);
             if both_poles {
                 continue;
             }
@@ -582,7 +586,12 @@ impl TriangleMesh {
             .map(|i| {
                 let polar = PI * i as f64 / rings as f64;
                 // From the south pole up the outer side: counter-clockwise in (r, z).
-                (radius * polar.sin(), -radius * polar.cos())
+                let r = if i == 0 || i == rings {
+                    0.0
+                } else {
+                    radius * polar.sin()
+                };
+                (r, -radius * polar.cos())
             })
             .collect();
         Self::revolve(&profile, segments)

@@ -19,7 +19,10 @@ pub mod material;
 pub mod mesh;
 pub mod shape;
 
-pub use builtin::{builtin_objects, Family, ObjectError, ObjectGeometry, ObjectModel, ObjectSpec};
+pub use builtin::{
+    builtin_objects, DecompositionSummary, Family, ObjectError, ObjectGeometry, ObjectModel,
+    ObjectSpec,
+};
 pub use decompose::{
     decompose, CacheOutcome, Decomposition, DecompositionCache, DecompositionError, VhacdParams,
     VoxelFill,

@@ -37,6 +37,15 @@ pub enum DecompositionError {
         /// Label of the mesh.
         mesh: String,
     },
+    /// The mesh refers to missing vertices or holds non-finite coordinates (meshes built by
+    /// hand rather than loaded and validated).
+    #[error("{mesh}: invalid mesh for decomposition: {reason}")]
+    InvalidMesh {
+        /// Label of the mesh.
+        mesh: String,
+        /// What is wrong.
+        reason: &'static str,
+    },
     /// V-HACD produced no usable hull (for example a mesh thinner than one voxel).
     #[error("{mesh}: V-HACD produced no convex hull with volume (try a finer resolution)")]
     NoHulls {
@@ -226,6 +235,28 @@ pub fn decompose(
     if mesh.triangles.is_empty() || mesh.vertices.is_empty() {
         return Err(DecompositionError::EmptyMesh {
             mesh: name.to_owned(),
+        });
+    }
+    // parry indexes without checks; a bad index would panic deep inside V-HACD.
+    let n = mesh.vertices.len();
+    if mesh
+        .triangles
+        .iter()
+        .any(|t| t.iter().any(|&i| i as usize >= n))
+    {
+        return Err(DecompositionError::InvalidMesh {
+            mesh: name.to_owned(),
+            reason: "vertex index out of range",
+        });
+    }
+    if !mesh
+        .vertices
+        .iter()
+        .all(|p| p.coords.iter().all(|c| c.is_finite()))
+    {
+        return Err(DecompositionError::InvalidMesh {
+            mesh: name.to_owned(),
+            reason: "non-finite vertex",
         });
     }
     let points: Vec<_> = mesh.vertices.iter().map(to_parry).collect();
@@ -553,6 +584,21 @@ mod tests {
             "{}",
             voxel.volume_error
         );
+    }
+
+    #[test]
+    fn hand_built_bad_meshes_are_rejected_before_vhacd() {
+        let mut m = TriangleMesh::cuboid(nalgebra::Vector3::new(0.1, 0.06, 0.04));
+        m.triangles[2][0] = 8;
+        let e = decompose("bad", &m, &VhacdParams::default()).unwrap_err();
+        assert!(matches!(e, DecompositionError::InvalidMesh { .. }), "{e}");
+        let mut m = TriangleMesh::cuboid(nalgebra::Vector3::new(0.1, 0.06, 0.04));
+        m.vertices[1].z = f64::NAN;
+        let e = decompose("bad", &m, &VhacdParams::default()).unwrap_err();
+        assert!(matches!(e, DecompositionError::InvalidMesh { .. }), "{e}");
+        assert!(m.signed_volume().is_nan());
+        m.triangles[0][0] = 99;
+        let _ = m.signed_volume(); // must not panic
     }
 
     #[test]

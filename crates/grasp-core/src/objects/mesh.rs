@@ -425,11 +425,12 @@ impl TriangleMesh {
             .first()
             .copied()
             .unwrap_or_else(Point3::origin);
+        // Triangles with missing vertices (unvalidated meshes) are skipped, not a panic.
         self.triangles
             .iter()
-            .map(|t| {
-                let [a, b, c] = t.map(|i| self.vertices[i as usize] - o);
-                a.dot(&b.cross(&c))
+            .filter_map(|t| {
+                let v = |k: usize| self.vertices.get(t[k] as usize).map(|p| p - o);
+                Some(v(0)?.dot(&v(1)?.cross(&v(2)?)))
             })
             .sum::<f64>()
             / 6.0

@@ -8,7 +8,7 @@
 //!   convex hulls and compounds of placed pieces;
 //! - [`mesh`] and [`io`]: triangle meshes, OBJ/STL loading that turns hostile input into typed
 //!   errors, divergence-theorem volume and watertightness;
-//! - [`decompose`]: parry's V-HACD with exposed parameters and an on-disk cache;
+//! - [`decompose`](mod@decompose): parry's V-HACD with exposed parameters and an on-disk cache;
 //! - [`builtin`]: the 24 built-in objects and the [`ObjectSpec`] -> [`ObjectModel`] build.
 
 pub mod builtin;

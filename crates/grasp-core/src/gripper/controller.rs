@@ -200,6 +200,9 @@ pub struct Gripper {
     scissor: ScissorAxis,
     previous_auto_release: bool,
     requests: [u8; 4],
+    /// Whether the last step drove the axes with the go-to requests: only then can gSTA say
+    /// they are at (or short of) them.
+    go_to_applied: bool,
     status: GripperStatus,
 }
 
@@ -224,6 +227,7 @@ impl Gripper {
             scissor,
             previous_auto_release: false,
             requests: [0; 4],
+            go_to_applied: false,
             status: GripperStatus::default(),
         };
         gripper.status = gripper.compute_status();
@@ -311,6 +315,7 @@ impl Gripper {
         let plan = self.plan();
 
         let echo = self.lifecycle == Lifecycle::Ready && self.command.go_to;
+        self.go_to_applied = echo;
         let model = &self.model;
         let fingers = &mut self.fingers;
         let requests = &mut self.requests;
@@ -362,12 +367,12 @@ impl Gripper {
         self.previous_auto_release = command.auto_release;
         if let Lifecycle::Booting { remaining } = self.lifecycle {
             let remaining = remaining - dt;
-            self.lifecycle = if remaining <= 0.0 {
-                Lifecycle::Reset
-            } else {
-                Lifecycle::Booting { remaining }
-            };
-            return;
+            if remaining > 0.0 {
+                self.lifecycle = Lifecycle::Booting { remaining };
+                return;
+            }
+            // Booted during this step: the command is read from now on.
+            self.lifecycle = Lifecycle::Reset;
         }
         // The emergency release overrides everything but a reset, which is how it is left.
         if release_edge && !matches!(self.lifecycle, Lifecycle::Faulted { .. }) {
@@ -378,7 +383,8 @@ impl Gripper {
             return;
         }
         self.lifecycle = match self.lifecycle {
-            Lifecycle::Reset => Lifecycle::Activating { elapsed: 0.0 },
+            // The activation routine runs from this step on, so this step counts.
+            Lifecycle::Reset => Lifecycle::Activating { elapsed: dt },
             Lifecycle::Activating { elapsed } => {
                 if contacts.scissor_blocked && !self.scissor.at_target() {
                     Lifecycle::Faulted {
@@ -587,16 +593,19 @@ impl Gripper {
     ) -> GripperStatus {
         let ready = self.lifecycle == Lifecycle::Ready;
         let executing = ready && self.command.go_to;
-        let motion =
-            if !executing || fingers.iter().any(|f| f.state.is_moving()) || self.scissor.moving {
-                MotionStatus::Moving
-            } else {
-                match fingers.iter().filter(|f| f.state.stopped_early()).count() {
-                    0 => MotionStatus::AllAtRequest,
-                    n if n == fingers.len() => MotionStatus::AllStoppedEarly,
-                    _ => MotionStatus::SomeStoppedEarly,
-                }
-            };
+        let motion = if !executing
+            || !self.go_to_applied
+            || fingers.iter().any(|f| f.state.is_moving())
+            || self.scissor.moving
+        {
+            MotionStatus::Moving
+        } else {
+            match fingers.iter().filter(|f| f.state.stopped_early()).count() {
+                0 => MotionStatus::AllAtRequest,
+                n if n == fingers.len() => MotionStatus::AllStoppedEarly,
+                _ => MotionStatus::SomeStoppedEarly,
+            }
+        };
         let detection = |k: usize| {
             fingers
                 .get(k)

@@ -5,6 +5,8 @@
 //! Finger joint angles follow the thesis: `theta1` (proximal), `theta2` (middle) and `theta3`
 //! (distal), zero with the finger straight, positive towards closing.
 
+use std::sync::OnceLock;
+
 use serde::{Deserialize, Serialize};
 
 use super::registers::GripMode;
@@ -240,8 +242,6 @@ pub struct GripperModel {
     /// How long the scissor may be blocked during a mode change before the minor fault 0x0A
     /// becomes the major fault 0x0E, seconds. Default 20 s (Robotiq manual).
     pub scissor_interference_limit: f64,
-    /// Fingertip path length per motor count along the empty close, metres (derived).
-    tip_path_per_count: f64,
 }
 
 impl Default for GripperModel {
@@ -255,7 +255,6 @@ impl Default for GripperModel {
             free_motion_current: 0.1,
             current_per_newton: 0.01,
             scissor_interference_limit: 20.0,
-            tip_path_per_count: empty_close_tip_path() / MOTOR_MAX,
         }
     }
 }
@@ -267,12 +266,14 @@ impl GripperModel {
     /// that the fingertip's mean speed along the empty close equals it (about 2.1 s for a full
     /// close at speed 255, 10.6 s at speed 0).
     pub fn motor_rate(&self, speed_byte: u8) -> f64 {
-        fingertip_speed(speed_byte) / self.tip_path_per_count
+        fingertip_speed(speed_byte) / self.tip_path_per_count()
     }
 
     /// Fingertip path length per motor count of the empty close, metres.
     pub fn tip_path_per_count(&self) -> f64 {
-        self.tip_path_per_count
+        // The geometry is fixed, so the path is measured once per process.
+        static TIP_PATH: OnceLock<f64> = OnceLock::new();
+        *TIP_PATH.get_or_init(empty_close_tip_path) / MOTOR_MAX
     }
 
     /// Time of a full empty close (motor 0 to 255) at a speed byte, seconds.

@@ -656,3 +656,115 @@ struct Plan {
 fn scissor_degrees_per_count() -> f64 {
     scissor_angle_deg(1.0) - scissor_angle_deg(0.0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 0.002;
+
+    fn steps(gripper: &mut Gripper, seconds: f64, contacts: &GripperContacts) {
+        for _ in 0..(seconds / DT).round() as usize {
+            gripper.step(DT, contacts);
+        }
+    }
+
+    #[test]
+    fn lifecycle_walks_reset_activating_ready_changing_ready() {
+        let model = GripperModel {
+            activation_time: 0.5,
+            ..GripperModel::default()
+        };
+        let mut gripper = Gripper::new(model);
+        let none = GripperContacts::default();
+        assert_eq!(gripper.lifecycle(), Lifecycle::Reset);
+        gripper.command(&GripperCommand {
+            activate: true,
+            ..GripperCommand::default()
+        });
+        gripper.step(DT, &none);
+        assert!(matches!(gripper.lifecycle(), Lifecycle::Activating { .. }));
+        assert_eq!(gripper.status().init, InitStatus::Activating);
+        steps(&mut gripper, 0.5, &none);
+        assert_eq!(gripper.lifecycle(), Lifecycle::Ready);
+        assert_eq!(gripper.status().init, InitStatus::Done);
+        gripper.command(&GripperCommand {
+            activate: true,
+            mode: GripMode::Wide,
+            ..GripperCommand::default()
+        });
+        gripper.step(DT, &none);
+        assert!(matches!(
+            gripper.lifecycle(),
+            Lifecycle::ChangingMode {
+                target: GripMode::Wide,
+                ..
+            }
+        ));
+        // No go-to pending: a mode change alone is not a fault.
+        assert_eq!(gripper.status().fault, Fault::None);
+        steps(&mut gripper, 1.0, &none);
+        assert_eq!(gripper.lifecycle(), Lifecycle::Ready);
+        assert_eq!(gripper.status().mode, GripMode::Wide);
+    }
+
+    #[test]
+    fn mode_written_during_a_change_redirects_it() {
+        let mut gripper = Gripper::activated(GripperModel::default(), GripMode::Basic);
+        let none = GripperContacts::default();
+        let wide = GripperCommand {
+            activate: true,
+            mode: GripMode::Wide,
+            ..GripperCommand::default()
+        };
+        gripper.command(&wide);
+        steps(&mut gripper, 0.1, &none);
+        gripper.command(&GripperCommand {
+            mode: GripMode::Pinch,
+            ..wide
+        });
+        steps(&mut gripper, 2.0, &none);
+        assert_eq!(gripper.status().mode, GripMode::Pinch);
+        assert!((gripper.scissor_angle().to_degrees() - 11.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn scissor_rotations_are_opposite_for_b_and_c() {
+        let out = ScissorOutput {
+            angle: 0.2,
+            velocity: 0.0,
+            max_torque: 0.0,
+            position_byte: 0,
+            detection: ObjectDetection::AtRequest,
+        };
+        assert_eq!(out.rotation(FingerId::A), 0.0);
+        assert_eq!(out.rotation(FingerId::B), 0.2);
+        assert_eq!(out.rotation(FingerId::C), -0.2);
+        assert_eq!(FingerId::ALL.map(FingerId::index), [0, 1, 2]);
+    }
+
+    #[test]
+    fn blocked_scissor_reports_its_direction() {
+        let mut axis = ScissorAxis::at(100.0);
+        axis.step(Some(200.0), 100.0, true, DT);
+        assert_eq!(axis.detection(), ObjectDetection::ContactClosing);
+        axis.step(Some(0.0), 100.0, true, DT);
+        assert_eq!(axis.detection(), ObjectDetection::ContactOpening);
+        assert_eq!(axis.position, 100.0);
+        axis.step(Some(0.0), 100.0, false, 0.5);
+        assert_eq!(axis.detection(), ObjectDetection::Moving);
+        axis.step(Some(0.0), 100.0, false, 0.5);
+        assert_eq!(axis.detection(), ObjectDetection::AtRequest);
+        assert_eq!(axis.position, 0.0);
+    }
+
+    #[test]
+    fn gripper_state_round_trips_through_serde() {
+        let mut gripper = Gripper::activated(GripperModel::default(), GripMode::Basic);
+        gripper.command(&GripperCommand::go(GripMode::Basic, 200, 255, 0));
+        steps(&mut gripper, 0.7, &GripperContacts::default());
+        let json = serde_json::to_string(&gripper).unwrap_or_default();
+        let back: Result<Gripper, _> = serde_json::from_str(&json);
+        assert_eq!(back.ok().as_ref(), Some(&gripper));
+    }
+}

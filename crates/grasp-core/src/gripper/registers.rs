@@ -80,7 +80,7 @@ fn check_reserved(bytes: &[u8; BYTE_COUNT], byte: usize, used: u8) -> Result<(),
     }
 }
 
-/// Pack 15 bytes into 8 big-endian registers: register n = byte[2n] << 8 | byte[2n+1], the
+/// Pack 15 bytes into 8 big-endian registers: register n = `byte[2n] << 8 | byte[2n+1]`, the
 /// missing 16th byte is 0.
 pub fn bytes_to_registers(bytes: &[u8; BYTE_COUNT]) -> [u16; REGISTER_COUNT] {
     let mut registers = [0u16; REGISTER_COUNT];

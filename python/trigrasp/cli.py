@@ -115,6 +115,82 @@ def bench_ik(as_json: bool, poses: int, seed: int | None, repeats: int) -> None:
         click.echo(report_text)
 
 
+@main.group()
+def objects() -> None:
+    """The objects to grasp: the built-in set and imported meshes."""
+
+
+@objects.command("list")
+@click.option("--json", "as_json", is_flag=True, help="Print the full list as JSON.")
+@click.option(
+    "--cache-dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Convex-decomposition cache (default: $TRIGRASP_CACHE_DIR or ~/.cache/trigrasp).",
+)
+def objects_list(as_json: bool, cache_dir: str | None) -> None:
+    """List the 24 built-in objects with size, mass, collision pieces and material."""
+    from trigrasp import _native
+
+    listing = json.loads(_native.objects_list_json(cache_dir))
+    if as_json:
+        click.echo(json.dumps(listing, indent=2))
+    else:
+        click.echo(reports.render_object_list(listing))
+
+
+@objects.command("import")
+@click.argument("file", type=click.Path(exists=True, dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@click.option(
+    "--scale",
+    type=click.FloatRange(min=0.0, min_open=True),
+    default=1.0,
+    show_default=True,
+    help="Unit scale applied to the file's coordinates (0.001 for millimetres).",
+)
+@click.option("--material", default="plastic", show_default=True, help="Material preset.")
+@click.option("--resolution", type=click.IntRange(1, 1024), help="V-HACD voxel resolution.")
+@click.option("--concavity", type=click.FloatRange(min=0.0), help="V-HACD concavity.")
+@click.option("--max-hulls", type=click.IntRange(1, 1024), help="Most convex pieces.")
+@click.option("--cache-dir", type=click.Path(file_okay=False), default=None, help="Cache dir.")
+def objects_import(
+    file: str,
+    as_json: bool,
+    scale: float,
+    material: str,
+    resolution: int | None,
+    concavity: float | None,
+    max_hulls: int | None,
+    cache_dir: str | None,
+) -> None:
+    """Import an OBJ or STL mesh: validate, convex-decompose (cached), report.
+
+    Reports the pieces, the volume error of the decomposition against the mesh, the mass
+    from the material's density, and whether the object fits the gripper.
+    """
+    from trigrasp import _native
+
+    overrides = {
+        key: value
+        for key, value in (
+            ("resolution", resolution),
+            ("concavity", concavity),
+            ("max_convex_hulls", max_hulls),
+        )
+        if value is not None
+    }
+    params = json.dumps(overrides) if overrides else None
+    if params is not None:
+        # Fill in the defaults the core does not take partially.
+        params = _native.vhacd_params_json(params)
+    report = json.loads(_native.objects_import_json(file, scale, material, params, cache_dir))
+    if as_json:
+        click.echo(json.dumps(report, indent=2))
+    else:
+        click.echo(reports.render_object_import(report))
+
+
 def run() -> None:
     """Entry point that turns TriGrasp errors into a one-line message and exit code 2."""
     try:

@@ -49,3 +49,40 @@ def render_arm_validation(report: dict[str, Any]) -> str:
             f" {path['max_deviation_from_line_m'] * 1000:.1f} mm"
         )
     return "\n".join(lines)
+
+
+def render_object_list(listing: list[dict[str, Any]]) -> str:
+    """Render the object listing as a table."""
+    header = (
+        f"{'name':<16} {'family':<9} {'size x*y*z (mm)':<18} {'mass (g)':>8}"
+        f" {'pieces':>6} {'material':<10} low"
+    )
+    lines = [header, "-" * len(header)]
+    for o in listing:
+        size = "x".join(f"{1000 * v:.0f}" for v in o["size_m"])
+        lines.append(
+            f"{o['name']:<16} {o['family']:<9} {size:<18} {1000 * o['mass_kg']:>8.0f}"
+            f" {o['pieces']:>6} {o['material']:<10} {'yes' if o['low'] else ''}"
+        )
+    lines.append(f"{len(listing)} objects, {sum(o['low'] for o in listing)} low")
+    return "\n".join(lines)
+
+
+def render_object_import(report: dict[str, Any]) -> str:
+    """Render a mesh import report."""
+    o = report["object"]
+    size = " x ".join(f"{1000 * v:.1f}" for v in o["size_m"])
+    lines = [
+        f"Imported {report['file']} as '{o['name']}'",
+        f"  mesh: {report['vertices']} vertices, {report['triangles']} triangles,"
+        f" {'watertight' if report['watertight'] else 'NOT watertight'},"
+        f" volume {1e6 * report['mesh_volume_m3']:.2f} cm^3",
+        f"  convex pieces: {o['pieces']}, volume error {100 * report['volume_error']:.1f} %,"
+        f" cache {report['cache']}, {report['build_seconds']:.2f} s",
+        f"  size {size} mm, mass {1000 * o['mass_kg']:.1f} g ({o['material']})",
+    ]
+    if report["envelope_problem"]:
+        lines.append(f"  does not fit the gripper: {report['envelope_problem']}")
+    else:
+        lines.append("  fits the gripper's envelope")
+    return "\n".join(lines)

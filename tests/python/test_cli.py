@@ -6,11 +6,22 @@ import sys
 
 import pytest
 from click.testing import CliRunner
+
 from trigrasp.cli import main
 
 
 @pytest.mark.parametrize(
-    "args", [[], ["validate"], ["validate", "arm"], ["bench"], ["bench", "ik"]]
+    "args",
+    [
+        [],
+        ["validate"],
+        ["validate", "arm"],
+        ["bench"],
+        ["bench", "ik"],
+        ["objects"],
+        ["objects", "list"],
+        ["objects", "import"],
+    ],
 )
 def test_every_command_has_help(args):
     result = CliRunner().invoke(main, [*args, "--help"])

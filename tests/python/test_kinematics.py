@@ -4,6 +4,7 @@ import threading
 
 import numpy as np
 import pytest
+
 import trigrasp
 from trigrasp import kinematics as k
 

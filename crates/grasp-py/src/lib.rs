@@ -7,6 +7,7 @@ use grasp_core::arm::{
     self, validation, ArmModel, ConfigurationSet, Joints, KinematicsError as CoreError, Margins,
     PsiPolicy, SolveOptions, ToolTransform, TrajectoryLimits,
 };
+use grasp_core::objects;
 use nalgebra::{Isometry3, Matrix4};
 use numpy::ndarray::{Array1, Array2, Array3, ArrayViewD};
 use numpy::prelude::*;
@@ -57,6 +58,12 @@ create_exception!(
     NoFeasiblePsiError,
     KinematicsError,
     "No arm angle keeps every joint inside its limits."
+);
+create_exception!(
+    _native,
+    ObjectError,
+    TriGraspError,
+    "An object or mesh file could not be loaded, decomposed or used."
 );
 create_exception!(
     _native,
@@ -548,6 +555,116 @@ fn bench_ik(py: Python<'_>, poses: usize, seed: u64, repeats: usize) -> PyResult
     })
 }
 
+fn object_cache(cache_dir: Option<&str>) -> objects::DecompositionCache {
+    match cache_dir {
+        Some(dir) => objects::DecompositionCache::new(dir),
+        None => objects::DecompositionCache::default_location(),
+    }
+}
+
+fn object_err(error: objects::ObjectError) -> PyErr {
+    ObjectError::new_err(error.to_string())
+}
+
+/// The built-in objects as a JSON list of summaries (mesh objects go through the cache).
+#[pyfunction]
+#[pyo3(signature = (cache_dir = None))]
+fn objects_list_json(py: Python<'_>, cache_dir: Option<&str>) -> PyResult<String> {
+    compute(py, || {
+        let cache = object_cache(cache_dir);
+        let list = objects::report::list_builtin(Some(&cache)).map_err(object_err)?;
+        serde_json::to_string(&list)
+            .map_err(|e| InternalError::new_err(format!("report serialisation: {e}")))
+    })
+}
+
+/// Imports a mesh file (OBJ or STL): load, validate, decompose (cached) and summarise.
+/// `params_json` holds V-HACD parameters to override (unknown keys are refused).
+#[pyfunction]
+#[pyo3(signature = (path, unit_scale = 1.0, material = "plastic", params_json = None, cache_dir = None))]
+fn objects_import_json(
+    py: Python<'_>,
+    path: &str,
+    unit_scale: f64,
+    material: &str,
+    params_json: Option<&str>,
+    cache_dir: Option<&str>,
+) -> PyResult<String> {
+    let material = objects::Material::by_name(material).ok_or_else(|| {
+        let names: Vec<String> = objects::Material::presets()
+            .into_iter()
+            .map(|m| m.name)
+            .collect();
+        invalid(
+            "material",
+            format!("{material:?}"),
+            &format!("one of {}", names.join(", ")),
+        )
+    })?;
+    let params: objects::VhacdParams = match params_json {
+        Some(text) => serde_json::from_str(text)
+            .map_err(|e| invalid("vhacd parameters", text, &format!("valid parameters ({e})")))?,
+        None => objects::VhacdParams::default(),
+    };
+    let options = objects::LoadOptions {
+        unit_scale,
+        ..objects::LoadOptions::default()
+    };
+    compute(py, || {
+        let cache = object_cache(cache_dir);
+        let report = objects::report::import_mesh(
+            std::path::Path::new(path),
+            &options,
+            material,
+            params,
+            Some(&cache),
+        )
+        .map_err(object_err)?;
+        serde_json::to_string(&report)
+            .map_err(|e| InternalError::new_err(format!("report serialisation: {e}")))
+    })
+}
+
+/// Complete V-HACD parameters from a JSON object of overrides (the defaults fill the rest);
+/// unknown keys and out-of-range values are refused, naming the key.
+#[pyfunction]
+fn vhacd_params_json(overrides: &str) -> PyResult<String> {
+    let mut value = serde_json::to_value(objects::VhacdParams::default())
+        .map_err(|e| InternalError::new_err(e.to_string()))?;
+    let given: serde_json::Map<String, serde_json::Value> = serde_json::from_str(overrides)
+        .map_err(|e| {
+            invalid(
+                "vhacd parameters",
+                overrides,
+                &format!("a JSON object ({e})"),
+            )
+        })?;
+    if let Some(target) = value.as_object_mut() {
+        for (key, v) in given {
+            if !target.contains_key(&key) {
+                let known: Vec<&String> = target.keys().collect();
+                return Err(invalid(
+                    "vhacd parameter",
+                    format!("{key:?}"),
+                    &format!("one of {known:?}"),
+                ));
+            }
+            target.insert(key, v);
+        }
+    }
+    let params: objects::VhacdParams = serde_json::from_value(value).map_err(|e| {
+        invalid(
+            "vhacd parameters",
+            overrides,
+            &format!("valid values ({e})"),
+        )
+    })?;
+    params
+        .validate()
+        .map_err(|e| invalid("vhacd parameters", overrides, &e.to_string()))?;
+    serde_json::to_string(&params).map_err(|e| InternalError::new_err(e.to_string()))
+}
+
 /// Native core of trigrasp.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -556,6 +673,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate_arm_json, m)?)?;
     m.add_function(wrap_pyfunction!(tool_down_pose, m)?)?;
     m.add_function(wrap_pyfunction!(bench_ik, m)?)?;
+    m.add_function(wrap_pyfunction!(objects_list_json, m)?)?;
+    m.add_function(wrap_pyfunction!(objects_import_json, m)?)?;
+    m.add_function(wrap_pyfunction!(vhacd_params_json, m)?)?;
+    m.add("ObjectError", py.get_type::<ObjectError>())?;
     m.add("TriGraspError", py.get_type::<TriGraspError>())?;
     m.add("KinematicsError", py.get_type::<KinematicsError>())?;
     m.add("InvalidInputError", py.get_type::<InvalidInputError>())?;

@@ -17,6 +17,7 @@ pub mod io;
 pub mod mass;
 pub mod material;
 pub mod mesh;
+pub mod report;
 pub mod shape;
 
 pub use builtin::{

@@ -1,0 +1,141 @@
+//! Summaries of objects for listings and import reports (`trigrasp objects ...`).
+
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::builtin::{builtin_objects, ObjectError, ObjectGeometry, ObjectModel, ObjectSpec};
+use super::decompose::{CacheOutcome, DecompositionCache, VhacdParams};
+use super::material::Material;
+use super::mesh::LoadOptions;
+
+/// One object as a listing shows it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObjectSummary {
+    /// Unique name.
+    pub name: String,
+    /// `primitive` or `everyday`.
+    pub family: String,
+    /// One line of description.
+    pub description: String,
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Bounding-box size x, y, z in the resting frame, m.
+    pub size_m: [f64; 3],
+    /// Narrower horizontal extent: the width a top-down grasp closes across, m.
+    pub grasp_width_m: f64,
+    /// Whether the object counts as low (hard for the thesis's agent).
+    pub low: bool,
+    /// Convex collision pieces.
+    pub pieces: usize,
+    /// Collision volume, m^3.
+    pub volume_m3: f64,
+    /// Material preset name.
+    pub material: String,
+    /// Friction coefficient.
+    pub friction: f64,
+}
+
+impl ObjectSummary {
+    /// Summary of a built object; `description` comes from its spec.
+    pub fn of(model: &ObjectModel, description: &str) -> Self {
+        let e = model.aabb.extents();
+        ObjectSummary {
+            name: model.name.clone(),
+            family: model.family.tag().into(),
+            description: description.into(),
+            mass_kg: model.mass_properties.mass,
+            size_m: [e.x, e.y, e.z],
+            grasp_width_m: model.grasp_width(),
+            low: model.is_low(),
+            pieces: model.pieces.len(),
+            volume_m3: model.volume,
+            material: model.material.name.clone(),
+            friction: model.material.friction,
+        }
+    }
+}
+
+/// Builds and summarises the built-in object set, in its stable order.
+pub fn list_builtin(cache: Option<&DecompositionCache>) -> Result<Vec<ObjectSummary>, ObjectError> {
+    builtin_objects()
+        .iter()
+        .map(|spec| Ok(ObjectSummary::of(&spec.build(cache)?, &spec.description)))
+        .collect()
+}
+
+/// What importing a mesh file produced.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ImportReport {
+    /// The file.
+    pub file: String,
+    /// The object as a listing would show it.
+    pub object: ObjectSummary,
+    /// Mesh vertices and triangles.
+    pub vertices: usize,
+    /// Mesh triangles.
+    pub triangles: usize,
+    /// Whether every edge is shared by exactly two triangles.
+    pub watertight: bool,
+    /// Volume enclosed by the mesh, m^3.
+    pub mesh_volume_m3: f64,
+    /// Relative volume error of the convex pieces against the mesh.
+    pub volume_error: f64,
+    /// `hit`, `miss` or `recomputed: <why>`.
+    pub cache: String,
+    /// Wall-clock time of the build (decomposition or cache read), s.
+    pub build_seconds: f64,
+    /// Decomposition parameters used.
+    pub params: VhacdParams,
+    /// Why the object does not fit the gripper, if it does not.
+    pub envelope_problem: Option<String>,
+}
+
+/// Loads, decomposes (through `cache`) and summarises a mesh file.
+pub fn import_mesh(
+    path: &Path,
+    options: &LoadOptions,
+    material: Material,
+    params: VhacdParams,
+    cache: Option<&DecompositionCache>,
+) -> Result<ImportReport, ObjectError> {
+    let spec = ObjectSpec::from_mesh_file(path, options, material, params.clone())?;
+    let (vertices, triangles, watertight, mesh_volume) = match &spec.geometry {
+        ObjectGeometry::Mesh { mesh, .. } => (
+            mesh.vertices.len(),
+            mesh.triangles.len(),
+            mesh.is_watertight(),
+            mesh.signed_volume().abs(),
+        ),
+        ObjectGeometry::Compound(_) => (0, 0, true, 0.0),
+    };
+    let started = Instant::now();
+    let model = spec.build(cache)?;
+    let build_seconds = started.elapsed().as_secs_f64();
+    let (volume_error, cache_outcome) = match &model.decomposition {
+        Some(d) => (
+            d.volume_error,
+            match &d.cache {
+                Some(CacheOutcome::Hit) => "hit".to_string(),
+                Some(CacheOutcome::Miss) => "miss".to_string(),
+                Some(CacheOutcome::Recomputed(why)) => format!("recomputed: {why}"),
+                None => "not used".to_string(),
+            },
+        ),
+        None => (0.0, "not used".to_string()),
+    };
+    Ok(ImportReport {
+        file: path.display().to_string(),
+        envelope_problem: model.check_envelope().err().map(|e| e.to_string()),
+        object: ObjectSummary::of(&model, &spec.description),
+        vertices,
+        triangles,
+        watertight,
+        mesh_volume_m3: mesh_volume,
+        volume_error,
+        cache: cache_outcome,
+        build_seconds,
+        params,
+    })
+}

@@ -2,12 +2,23 @@
 //! to use (thesis eqs. 4.3.33 to 4.3.44).
 //!
 //! Each joint is a pivot (atan2) or hinge (acos) function of psi. Its value crosses a limit
-//! only where a sinusoid in psi vanishes, which is solved in closed form; pivots can also jump
-//! where their hinge neighbour passes through zero (the shoulder or wrist singularity), so
-//! those arm angles are split points too. Between consecutive split points a joint's
-//! feasibility cannot change, so one evaluation per segment classifies it exactly. The
-//! feasible set of the arm is the intersection over joints (eq. 4.3.35). This gives the same
-//! sets as the stationary-point case analysis of the thesis with far fewer cases to get wrong.
+//! only where a sinusoid in psi vanishes, which is solved in closed form (a line cutting the
+//! unit circle, no trigonometry); pivots can also jump where their hinge neighbour passes
+//! through zero (the shoulder or wrist singularity). This gives the same sets as the
+//! stationary-point case analysis of the thesis with far fewer cases to get wrong. Three
+//! analyses share these crossings, fastest first:
+//!
+//! - `arc_around`: when the previous psi is feasible, the nearest crossing ahead and behind it
+//!   bound its arc - all that the psi policies need;
+//! - `sweep`: all crossings sorted once, with a running count of joints outside their range
+//!   (the slope at a crossing says whether a joint leaves or enters), gives the whole set;
+//! - `intersect_joints`: per-joint segments classified by one evaluation each and intersected
+//!   over joints (eq. 4.3.35) - robust near singularities and tangencies, where the others
+//!   decline, and able to name the joint that empties the set.
+//!
+//! Angles on the circle are handled as pseudo-angle keys (see `CirclePoint`) and turned into
+//! radians only for the ends of the arcs that are returned. Unit tests check the three against
+//! each other; the integration tests check them against a brute-force scan.
 
 use std::f64::consts::{PI, TAU};
 

@@ -13,3 +13,4 @@
 pub mod arm;
 pub mod gripper;
 pub mod objects;
+pub mod sim;

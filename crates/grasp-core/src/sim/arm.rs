@@ -1,0 +1,509 @@
+//! The iiwa 14 in the physics world: a Rapier reduced-coordinate multibody built from the
+//! bundled URDF, in one of two [`ArmMode`]s, with a flange mount for the gripper.
+//!
+//! Why one multibody for both modes: Rapier can mark multibody joints *kinematic* (the solver
+//! never changes their velocities, the user sets them), so the kinematic mode is the same
+//! chain with its seven joints driven by velocity commands that land exactly on the plan at
+//! the end of each step. The alternatives were worse: kinematic rigid bodies per link placed
+//! by forward kinematics cannot carry the gripper (a kinematic body as the root of a
+//! multibody did not follow `set_next_kinematic_translation`, issue 3), while here the gripper
+//! is appended to the same multibody under the flange link in both modes, and its dynamics
+//! stay real. The links are dynamic bodies either way, so they collide with the environment
+//! (objects are pushed; a kinematic-mode arm is not pushed back).
+
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::{
+    ColliderBuilder, GenericJoint, GenericJointBuilder, JointAxesMask, JointAxis, MassProperties,
+    Matrix, MotorModel, MultibodyJointHandle, Pose, RigidBodyBuilder, RigidBodyHandle, Rotation,
+    Vector,
+};
+
+use super::config::ArmDriveConfig;
+use super::convert::{pose_from_rapier, pose_to_rapier, vector_to_rapier};
+use super::error::SimError;
+use super::world::{groups, World};
+use crate::arm::urdf::{iiwa14_urdf_str, IIWA14_BASE_LINK, IIWA14_FLANGE_LINK};
+use crate::arm::{Joints, JOINT_COUNT};
+
+/// How the arm's joints are driven.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum ArmMode {
+    /// Joint position motors (stiffness, damping and torque limits of
+    /// [`ArmDriveConfig`]) track the commanded joints: the arm has its dynamics, lags under
+    /// load and can be stopped by a contact.
+    Dynamic,
+    /// The joints follow the commands exactly (Rapier kinematic multibody joints); contacts
+    /// act on the environment but never on the arm.
+    Kinematic,
+}
+
+/// Rigid-body data of one URDF link: mass properties and collision shapes in the link frame.
+struct LinkModel {
+    name: String,
+    mass: MassProperties,
+    colliders: Vec<ColliderBuilder>,
+}
+
+/// Joint from the parent link frame to the child link frame: fixed origin, then a rotation
+/// about `axis`.
+struct JointModel {
+    origin: Isometry3<f64>,
+    axis: Vector3<f64>,
+    limits: [f64; 2],
+}
+
+/// The iiwa 14 built in a [`World`].
+#[derive(Debug, Clone)]
+pub struct SimArm {
+    mode: ArmMode,
+    drive: ArmDriveConfig,
+    dt: f64,
+    base_pose: Isometry3<f64>,
+    /// Link 0 (fixed) to link 7.
+    links: Vec<RigidBodyHandle>,
+    joints: Vec<MultibodyJointHandle>,
+    /// Flange frame in the link-7 frame (the URDF's fixed flange joint).
+    flange_in_link7: Isometry3<f64>,
+}
+
+fn origin_of(pose: &urdf_rs::Pose) -> Isometry3<f64> {
+    let [x, y, z] = pose.xyz.0;
+    let [r, p, yaw] = pose.rpy.0;
+    Isometry3::from_parts(
+        Translation3::new(x, y, z),
+        UnitQuaternion::from_euler_angles(r, p, yaw),
+    )
+}
+
+fn link_model(link: &urdf_rs::Link) -> Result<LinkModel, SimError> {
+    let inertial = &link.inertial;
+    let frame = origin_of(&inertial.origin);
+    let i = &inertial.inertia;
+    let local = Matrix3::new(
+        i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
+    );
+    // URDF gives the inertia in the inertial frame; Rapier wants it in the link frame.
+    let r = frame.rotation.to_rotation_matrix();
+    let inertia = r.matrix() * local * r.matrix().transpose();
+    let mass = inertial.mass.value;
+    if !(mass.is_finite() && mass > 0.0) || inertia.iter().any(|v| !v.is_finite()) {
+        return Err(SimError::Model(format!(
+            "link '{}' has mass {mass} or a non-finite inertia; the physics needs a positive mass",
+            link.name
+        )));
+    }
+    let c = |row: usize| {
+        Vector::new(
+            inertia[(0, row)] as f32,
+            inertia[(1, row)] as f32,
+            inertia[(2, row)] as f32,
+        )
+    };
+    let mass = MassProperties::with_inertia_matrix(
+        vector_to_rapier(&frame.translation.vector),
+        mass as f32,
+        Matrix::from_cols(c(0), c(1), c(2)),
+    );
+    let mut colliders = Vec::new();
+    for collision in &link.collision {
+        let origin = pose_to_rapier(&origin_of(&collision.origin));
+        // Rapier's cylinders and capsules run along y, the URDF's along z.
+        let y_to_z = Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
+        let (builder, pose) = match &collision.geometry {
+            urdf_rs::Geometry::Cylinder { radius, length } => (
+                ColliderBuilder::cylinder(0.5 * *length as f32, *radius as f32),
+                origin * y_to_z,
+            ),
+            urdf_rs::Geometry::Capsule { radius, length } => (
+                ColliderBuilder::capsule_y(0.5 * *length as f32, *radius as f32),
+                origin * y_to_z,
+            ),
+            urdf_rs::Geometry::Sphere { radius } => (ColliderBuilder::ball(*radius as f32), origin),
+            urdf_rs::Geometry::Box { size } => (
+                ColliderBuilder::cuboid(
+                    0.5 * size.0[0] as f32,
+                    0.5 * size.0[1] as f32,
+                    0.5 * size.0[2] as f32,
+                ),
+                origin,
+            ),
+            other => {
+                return Err(SimError::Model(format!(
+                    "link '{}': collision geometry {other:?} is not supported (use primitives)",
+                    link.name
+                )))
+            }
+        };
+        // Density 0: the link's mass comes from its URDF inertial alone.
+        colliders.push(
+            builder
+                .position(pose)
+                .density(0.0)
+                .collision_groups(groups::ROBOT),
+        );
+    }
+    Ok(LinkModel {
+        name: link.name.clone(),
+        mass,
+        colliders,
+    })
+}
+
+/// The arm as read from the URDF.
+struct IiwaModel {
+    links: Vec<LinkModel>,
+    joints: Vec<JointModel>,
+    flange_in_link7: Isometry3<f64>,
+}
+
+/// Reads the bundled URDF: the 8 link models (link 0..7), the 7 revolute joints and the
+/// flange offset in link 7.
+fn iiwa_model() -> Result<IiwaModel, SimError> {
+    let robot = urdf_rs::read_from_string(iiwa14_urdf_str())
+        .map_err(|e| SimError::Model(format!("bundled iiwa URDF: {e}")))?;
+    let link = |name: &str| {
+        robot
+            .links
+            .iter()
+            .find(|l| l.name == name)
+            .ok_or_else(|| SimError::Model(format!("bundled iiwa URDF has no link '{name}'")))
+    };
+    let mut links = vec![link_model(link(IIWA14_BASE_LINK)?)?];
+    let mut joints = Vec::new();
+    let mut current = IIWA14_BASE_LINK.to_string();
+    let mut flange = None;
+    // Walk down from the base: every link of the arm has exactly one child joint.
+    while flange.is_none() {
+        let joint = robot
+            .joints
+            .iter()
+            .find(|j| j.parent.link == current)
+            .ok_or_else(|| SimError::Model(format!("no joint below link '{current}'")))?;
+        match joint.joint_type {
+            urdf_rs::JointType::Revolute => {
+                let axis = Vector3::from(joint.axis.xyz.0);
+                if !axis.norm().is_finite() || axis.norm() < 0.5 {
+                    return Err(SimError::Model(format!(
+                        "joint '{}' has no axis",
+                        joint.name
+                    )));
+                }
+                joints.push(JointModel {
+                    origin: origin_of(&joint.origin),
+                    axis: axis.normalize(),
+                    limits: [joint.limit.lower, joint.limit.upper],
+                });
+                links.push(link_model(link(&joint.child.link)?)?);
+            }
+            urdf_rs::JointType::Fixed if joint.child.link == IIWA14_FLANGE_LINK => {
+                flange = Some(origin_of(&joint.origin));
+            }
+            _ => {
+                return Err(SimError::Model(format!(
+                    "joint '{}' of type {:?} is not expected in the iiwa chain",
+                    joint.name, joint.joint_type
+                )))
+            }
+        }
+        current = joint.child.link.clone();
+    }
+    if joints.len() != JOINT_COUNT {
+        return Err(SimError::Model(format!(
+            "the iiwa chain has {} revolute joints, expected {JOINT_COUNT}",
+            joints.len()
+        )));
+    }
+    Ok(IiwaModel {
+        links,
+        joints,
+        flange_in_link7: flange.unwrap_or_else(Isometry3::identity),
+    })
+}
+
+/// The joint frame rotation that maps Rapier's revolute axis (local x) onto `axis`.
+fn x_to(axis: &Vector3<f64>) -> Rotation {
+    Rotation::from_rotation_arc(Vector::X, vector_to_rapier(axis).normalize())
+}
+
+impl SimArm {
+    /// Builds the arm in `world` with its base at `base_pose` (world frame) and its joints at
+    /// `joints`, driven in `mode` with the world's [`ArmDriveConfig`].
+    pub fn build(
+        world: &mut World,
+        mode: ArmMode,
+        base_pose: &Isometry3<f64>,
+        joints: &Joints,
+    ) -> Result<SimArm, SimError> {
+        check_joints("joints", joints)?;
+        let IiwaModel {
+            links: link_models,
+            joints: joint_models,
+            flange_in_link7,
+        } = iiwa_model()?;
+        let drive = world.config().arm.clone();
+        let dt = world.config().timestep_s;
+        let base = pose_to_rapier(base_pose);
+        let gravity_scale = if drive.gravity_compensation { 0.0 } else { 1.0 };
+        let built = world.guarded("building the arm", |physics| {
+            let mut links = Vec::with_capacity(link_models.len());
+            let mut handles = Vec::with_capacity(JOINT_COUNT);
+            // Place every link at its zero-joint pose first; the multibody then sets them.
+            let mut pose = base;
+            for (index, model) in link_models.into_iter().enumerate() {
+                if index > 0 {
+                    pose *= pose_to_rapier(&joint_models[index - 1].origin);
+                }
+                let builder = if index == 0 {
+                    RigidBodyBuilder::fixed()
+                } else {
+                    RigidBodyBuilder::dynamic().gravity_scale(gravity_scale)
+                };
+                // Sleeping would freeze the kinematic drive and distort timings.
+                let body = builder
+                    .pose(pose)
+                    .additional_mass_properties(model.mass)
+                    .can_sleep(false)
+                    .user_data(index as u128)
+                    .build();
+                let handle = physics.bodies.insert(body);
+                for collider in model.colliders {
+                    physics
+                        .colliders
+                        .insert_with_parent(collider, handle, &mut physics.bodies);
+                }
+                let _ = model.name;
+                links.push(handle);
+            }
+            for (i, joint) in joint_models.iter().enumerate() {
+                let q = x_to(&joint.axis);
+                let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                    .local_frame1(pose_to_rapier(&joint.origin) * Pose::from_rotation(q))
+                    .local_frame2(Pose::from_rotation(q))
+                    .contacts_enabled(false);
+                if mode == ArmMode::Dynamic {
+                    builder = builder
+                        .limits(
+                            JointAxis::AngX,
+                            [joint.limits[0] as f32, joint.limits[1] as f32],
+                        )
+                        .motor_model(JointAxis::AngX, MotorModel::ForceBased)
+                        .set_motor(
+                            JointAxis::AngX,
+                            0.0,
+                            0.0,
+                            drive.stiffness[i] as f32,
+                            drive.damping[i] as f32,
+                        )
+                        .motor_max_force(JointAxis::AngX, drive.max_torque[i] as f32);
+                }
+                let data: GenericJoint = builder.build();
+                let handle = match mode {
+                    ArmMode::Dynamic => {
+                        physics
+                            .multibody_joints
+                            .insert(links[i], links[i + 1], data, true)
+                    }
+                    ArmMode::Kinematic => physics.multibody_joints.insert_kinematic(
+                        links[i],
+                        links[i + 1],
+                        data,
+                        true,
+                    ),
+                };
+                handles.push(handle);
+            }
+            (links, handles)
+        })?;
+        let (links, handles) = built;
+        let joints_handles = handles
+            .into_iter()
+            .collect::<Option<Vec<_>>>()
+            .ok_or_else(|| SimError::Model("Rapier refused an arm joint".into()))?;
+        let mut arm = SimArm {
+            mode,
+            drive,
+            dt,
+            base_pose: *base_pose,
+            links,
+            joints: joints_handles,
+            flange_in_link7,
+        };
+        world.guarded("configuring the arm multibody", |physics| {
+            if let Some((mb, _)) = physics.multibody_joints.get_mut(arm.joints[0]) {
+                mb.set_self_contacts_enabled(false);
+            }
+        })?;
+        arm.reset(world, joints)?;
+        Ok(arm)
+    }
+
+    /// The drive mode.
+    pub fn mode(&self) -> ArmMode {
+        self.mode
+    }
+
+    /// Base pose in the world frame.
+    pub fn base_pose(&self) -> &Isometry3<f64> {
+        &self.base_pose
+    }
+
+    /// Body handles of link 0 (fixed base) to link 7.
+    pub fn link_bodies(&self) -> &[RigidBodyHandle] {
+        &self.links
+    }
+
+    /// The body that carries the flange (link 7): attach the gripper to it.
+    pub fn flange_body(&self) -> RigidBodyHandle {
+        self.links[JOINT_COUNT]
+    }
+
+    /// The flange frame in the frame of [`SimArm::flange_body`].
+    pub fn flange_in_body(&self) -> &Isometry3<f64> {
+        &self.flange_in_link7
+    }
+
+    /// Joint positions (rad) read back from the multibody.
+    pub fn joints(&self, world: &World) -> Result<Joints, SimError> {
+        let mut q = [0.0; JOINT_COUNT];
+        for (i, handle) in self.joints.iter().enumerate() {
+            let (mb, link) = world
+                .physics()
+                .multibody_joints
+                .get(*handle)
+                .ok_or_else(|| unknown("arm joint"))?;
+            let link = mb.link(link).ok_or_else(|| unknown("arm link"))?;
+            q[i] = f64::from(link.joint.coords()[3]);
+        }
+        Ok(q)
+    }
+
+    /// Flange pose in the world frame.
+    pub fn flange_pose(&self, world: &World) -> Result<Isometry3<f64>, SimError> {
+        let body = world
+            .physics()
+            .bodies
+            .get(self.flange_body())
+            .ok_or_else(|| unknown("flange body"))?;
+        Ok(pose_from_rapier(body.position()) * self.flange_in_link7)
+    }
+
+    /// Flange pose in the arm's base frame (the frame of the kinematics).
+    pub fn flange_pose_in_base(&self, world: &World) -> Result<Isometry3<f64>, SimError> {
+        Ok(self.base_pose.inverse() * self.flange_pose(world)?)
+    }
+
+    /// Attaches `body` (a dynamic body not yet in a multibody, e.g. the gripper palm) to the
+    /// flange with `joint` (a fixed joint for a rigid mount, or any joint with motors). The
+    /// joint's first frame is `mount` in the flange frame (e.g. the flange-to-palm transform);
+    /// the body then becomes a link of the arm multibody, so it follows the arm in both modes
+    /// and never collides with the arm's links.
+    pub fn attach_to_flange(
+        &self,
+        world: &mut World,
+        body: RigidBodyHandle,
+        mount: &Isometry3<f64>,
+        mut joint: GenericJoint,
+    ) -> Result<MultibodyJointHandle, SimError> {
+        if world.physics().bodies.get(body).is_none() {
+            return Err(unknown("body"));
+        }
+        joint.set_local_frame1(pose_to_rapier(&(self.flange_in_link7 * mount)));
+        let parent = self.flange_body();
+        let handle = world.guarded("attaching to the flange", |physics| {
+            let handle = physics.multibody_joints.insert(parent, body, joint, true);
+            if let Some(h) = handle {
+                if let Some((mb, _)) = physics.multibody_joints.get_mut(h) {
+                    mb.set_self_contacts_enabled(false);
+                }
+            }
+            handle
+        })?;
+        handle.ok_or_else(|| {
+            SimError::Model("Rapier refused the flange joint (is the body already linked?)".into())
+        })
+    }
+
+    /// Puts the arm at rest at `joints`: positions set, velocities zeroed, link poses updated.
+    pub fn reset(&mut self, world: &mut World, joints: &Joints) -> Result<(), SimError> {
+        check_joints("joints", joints)?;
+        let current = self.joints(world)?;
+        let first = self.joints[0];
+        let ok = world.guarded("resetting the arm", |physics| {
+            let Some((mb, _)) = physics.multibody_joints.get_mut(first) else {
+                return false;
+            };
+            let mut disp = vec![0.0f32; mb.ndofs()];
+            mb.generalized_velocity_mut().fill(0.0);
+            // The arm's links come first in the multibody (ids 1..7, one dof each); a gripper
+            // appended later keeps its own coordinates.
+            for (i, link) in mb.links().skip(1).take(JOINT_COUNT).enumerate() {
+                if let Some(d) = disp.get_mut(link.assembly_id()) {
+                    *d = (joints[i] - current[i]) as f32;
+                }
+            }
+            mb.apply_displacements(&disp);
+            mb.forward_kinematics(&physics.bodies, false);
+            mb.update_rigid_bodies(&mut physics.bodies, true);
+            true
+        })?;
+        if !ok {
+            return Err(unknown("arm multibody"));
+        }
+        Ok(())
+    }
+
+    /// Commands the joints for the next step: in [`ArmMode::Dynamic`] the motors' target
+    /// positions `q` and velocities `qd`; in [`ArmMode::Kinematic`] the joints reach `q` at the
+    /// end of the next step exactly (`qd` is ignored; the velocity that lands on `q` is used).
+    pub fn command(&self, world: &mut World, q: &Joints, qd: &Joints) -> Result<(), SimError> {
+        check_joints("q", q)?;
+        check_joints("qd", qd)?;
+        let current = self.joints(world)?;
+        let (mode, dt, drive) = (self.mode, self.dt, &self.drive);
+        let handles = &self.joints;
+        world.guarded("commanding the arm", |physics| {
+            for (i, handle) in handles.iter().enumerate() {
+                let Some((mb, link_id)) = physics.multibody_joints.get_mut(*handle) else {
+                    continue;
+                };
+                match mode {
+                    ArmMode::Dynamic => {
+                        if let Some(link) = mb.link_mut(link_id) {
+                            link.joint.data.set_motor(
+                                JointAxis::AngX,
+                                q[i] as f32,
+                                qd[i] as f32,
+                                drive.stiffness[i] as f32,
+                                drive.damping[i] as f32,
+                            );
+                        }
+                    }
+                    ArmMode::Kinematic => {
+                        let dof = mb.link(link_id).map(|l| l.assembly_id());
+                        if let Some(dof) = dof {
+                            let mut v = mb.generalized_velocity_mut();
+                            if dof < v.len() {
+                                v[dof] = ((q[i] - current[i]) / dt) as f32;
+                            }
+                        }
+                    }
+                }
+            }
+        })
+    }
+}
+
+fn check_joints(field: &str, q: &Joints) -> Result<(), SimError> {
+    match q.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(SimError::invalid(
+            format!("{field}[{i}]"),
+            q[i],
+            "a finite number",
+        )),
+        None => Ok(()),
+    }
+}
+
+fn unknown(what: &str) -> SimError {
+    SimError::UnknownHandle { what: what.into() }
+}

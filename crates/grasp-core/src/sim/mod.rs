@@ -1,0 +1,27 @@
+//! Physics simulation on Rapier (f32, reduced-coordinate multibodies).
+//!
+//! - [`PhysicsConfig`]: every physics parameter, with the measurement behind its default;
+//! - [`World`]: the Rapier state of one scene, stepped at a fixed timestep, with fault checks
+//!   and panics caught at the boundary;
+//! - [`groups`]: the collision groups and who collides with whom;
+//! - [`convert`]: f64 nalgebra to f32 glam conversions, the only place where precision changes;
+//! - [`SimArm`]: the iiwa 14 as a multibody from the bundled URDF, dynamic or kinematic, with a
+//!   flange mount for the gripper;
+//! - [`SimulatedArmReplay`]: the arm validation executed by the simulated arm.
+//!
+//! The kinematics and planning of [`crate::arm`] stay in f64; the physics runs in f32.
+
+pub mod arm;
+/// The Rapier version this module is built on, so dependent code uses the same types.
+pub use rapier3d;
+pub mod config;
+pub mod convert;
+mod error;
+pub mod replay;
+pub mod world;
+
+pub use arm::{ArmMode, SimArm};
+pub use config::{ArmDriveConfig, PhysicsConfig};
+pub use error::SimError;
+pub use replay::SimulatedArmReplay;
+pub use world::{groups, World};

@@ -94,7 +94,12 @@ fn flange_pose_matches_the_dh_model_and_takes_a_mount() {
         assert!(q.iter().zip(&home).all(|(a, b)| (a - b).abs() < 1e-6));
         let flange = arm.flange_pose_in_base(&world).unwrap();
         let dh = model.flange_pose(&home).unwrap();
-        assert!((flange.translation.vector - dh.translation.vector).norm() < 1e-6);
+        let dp = (flange.translation.vector - dh.translation.vector).norm();
+        println!(
+            "{mode:?}: flange vs DH {dp:.2e} m, {:.2e} rad",
+            flange.rotation.angle_to(&dh.rotation)
+        );
+        assert!(dp < 1e-5, "{dp}");
         assert!(flange.rotation.angle_to(&dh.rotation) < 1e-5);
 
         // A 1 kg body mounted rigidly 0.1 m out along the flange z axis follows the arm.

@@ -442,7 +442,9 @@ impl SimArm {
                 }
             }
             mb.apply_displacements(&disp);
-            mb.forward_kinematics(&physics.bodies, false);
+            // `true`: the root's fixed joint takes the base body's pose (Rapier starts every
+            // multibody root at the origin).
+            mb.forward_kinematics(&physics.bodies, true);
             mb.update_rigid_bodies(&mut physics.bodies, true);
             true
         })?;

@@ -24,9 +24,10 @@ use crate::arm::JOINT_COUNT;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ArmDriveConfig {
-    /// Position gain per joint, N m/rad. Stiff because the real iiwa's position controller
-    /// holds its joints to about 1e-4 rad under gravity; measured by `sim_arm` (joint RMSE on
-    /// both validation paths at most 0.003 rad, the thesis's sim-versus-real figure).
+    /// Position gain per joint, N m/rad. Stiff, like the real iiwa's position controller;
+    /// measured by `sim_arm` (largest joint RMSE on the grid / circle paths, target 0.003 rad):
+    /// these gains 1.06e-3 / 1.20e-3 rad, half of them 1.30e-3 / 1.62e-3, twice 1.06e-3 /
+    /// 1.08e-3 - past this point the error no longer falls with the gain.
     pub stiffness: [f64; JOINT_COUNT],
     /// Velocity gain per joint, N m s/rad; near-critical damping of the link inertias at the
     /// stiffness above, measured by `sim_arm` (no overshoot visible in the RMSE).
@@ -62,8 +63,11 @@ pub struct PhysicsConfig {
     /// `physics` (cost per step).
     pub timestep_s: f64,
     /// Solver substeps per step (Rapier's `num_solver_iterations`: its TGS-soft solver takes
-    /// one small step per iteration). 4 is Rapier's default; `sim_arm` meets its targets with
-    /// it and `physics` shows the cost grows linearly with it.
+    /// one small step per iteration). 4 is Rapier's default, kept for contacts and grasps.
+    /// Measured on the `sim_arm` validation (dynamic arm, largest joint RMSE grid / circle):
+    /// 1 substep 1.70e-3 / 1.73e-3 rad, 2: 1.27e-3 / 1.30e-3, 4: 1.06e-3 / 1.20e-3,
+    /// 8: 0.96e-3 / 1.18e-3; the cost per step grows about linearly (1 substep is about 3x
+    /// faster than 4), so an arm-only task may lower it.
     pub substeps: usize,
     /// Projected Gauss-Seidel iterations inside each substep (Rapier default 1).
     pub pgs_iterations: usize,

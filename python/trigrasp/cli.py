@@ -58,7 +58,17 @@ def validate() -> None:
     show_default=True,
     help="Fraction of the joint speed limits used by the PTP motions.",
 )
-def validate_arm(as_json: bool, rate_hz: float, policy: str, speed_scale: float) -> None:
+@click.option(
+    "--replay",
+    type=click.Choice(["kinematic", "sim-dynamic", "sim-kinematic"]),
+    default="kinematic",
+    show_default=True,
+    help="Second model: URDF kinematics, or the simulated arm with joint motors, or driven"
+    " exactly along the plan.",
+)
+def validate_arm(
+    as_json: bool, rate_hz: float, policy: str, speed_scale: float, replay: str
+) -> None:
     """Plan the thesis's two validation paths and compare plan and replay (Tables 5.1, 5.2).
 
     The grid through the action space and the planar circle are planned through the
@@ -69,7 +79,7 @@ def validate_arm(as_json: bool, rate_hz: float, policy: str, speed_scale: float)
     """
     from trigrasp import _native
 
-    result = json.loads(_native.validate_arm_json(rate_hz, policy, speed_scale))
+    result = json.loads(_native.validate_arm_json(rate_hz, policy, speed_scale, replay))
     _emit(result, as_json, reports.render_arm_validation)
 
 

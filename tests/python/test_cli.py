@@ -90,3 +90,17 @@ def test_bench_ik_rejects_bad_counts():
     result = CliRunner().invoke(main, ["bench", "ik", "--poses", "0"])
     assert result.exit_code == 2
     assert "--poses" in result.output
+
+
+@pytest.mark.parametrize("replay", ["sim-dynamic", "sim-kinematic"])
+def test_validate_arm_against_the_simulated_arm(replay):
+    result = CliRunner().invoke(main, ["validate", "arm", "--json", "--replay", replay])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    for path in report["paths"]:
+        assert "simulated" in path["replay"].lower() or "sim" in path["replay"].lower()
+        joints = [q["rmse"] for q in path["quantities"] if q["unit"] == "rad"]
+        positions = [q["rmse"] for q in path["quantities"] if q["unit"] == "m"]
+        # The thesis's sim-versus-real figures are the bar: 0.003 rad and 0.002 m.
+        assert max(joints) <= 0.003
+        assert max(positions) <= 0.002

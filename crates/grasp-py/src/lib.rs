@@ -8,6 +8,7 @@ use grasp_core::arm::{
     PsiPolicy, SolveOptions, ToolTransform, TrajectoryLimits,
 };
 use grasp_core::objects;
+use grasp_core::sim;
 use nalgebra::{Isometry3, Matrix4};
 use numpy::ndarray::{Array1, Array2, Array3, ArrayViewD};
 use numpy::prelude::*;
@@ -509,16 +510,32 @@ fn tool_down_pose<'py>(
     Ok(Array2::from_shape_fn((4, 4), |(r, c)| m[(r, c)]).into_pyarray(py))
 }
 
-/// Runs the arm validation (both thesis paths) and returns the report as JSON.
+/// Runs the arm validation (both thesis paths) and returns the report as JSON. `replay`
+/// chooses the second model: `kinematic` (URDF forward kinematics and IK read-back),
+/// `sim-dynamic` (the simulated arm with joint motors) or `sim-kinematic` (the simulated arm
+/// driven exactly along the plan).
 #[pyfunction]
-#[pyo3(signature = (sample_rate_hz = 100.0, policy = "midpoint", speed_scale = 1.0))]
+#[pyo3(signature = (sample_rate_hz = 100.0, policy = "midpoint", speed_scale = 1.0, replay = "kinematic"))]
 fn validate_arm_json(
     py: Python<'_>,
     sample_rate_hz: f64,
     policy: &str,
     speed_scale: f64,
+    replay: &str,
 ) -> PyResult<String> {
     let policy = policy_from(policy)?;
+    let mode = match replay {
+        "kinematic" => None,
+        "sim-dynamic" => Some(sim::ArmMode::Dynamic),
+        "sim-kinematic" => Some(sim::ArmMode::Kinematic),
+        other => {
+            return Err(invalid(
+                "replay",
+                format!("{other:?}"),
+                "\"kinematic\", \"sim-dynamic\" or \"sim-kinematic\"",
+            ))
+        }
+    };
     compute(py, || {
         let model = ArmModel::iiwa14();
         let mut config =
@@ -526,10 +543,20 @@ fn validate_arm_json(
         config.sample_rate_hz = sample_rate_hz;
         config.solve.policy = policy;
         config.trajectory.speed_scale = speed_scale;
-        let mut replay =
-            validation::KinematicReplay::urdf(&model).map_err(|e| to_py(e, "replay"))?;
-        let report = validation::validate_arm(&model, &config, &mut replay)
-            .map_err(|e| to_py(e, "validation"))?;
+        let report = match mode {
+            None => {
+                let mut replay =
+                    validation::KinematicReplay::urdf(&model).map_err(|e| to_py(e, "replay"))?;
+                validation::validate_arm(&model, &config, &mut replay)
+            }
+            Some(mode) => {
+                let mut replay =
+                    sim::SimulatedArmReplay::new(&model, &sim::PhysicsConfig::default(), mode)
+                        .map_err(|e| InvalidInputError::new_err(e.to_string()))?;
+                validation::validate_arm(&model, &config, &mut replay)
+            }
+        }
+        .map_err(|e| to_py(e, "validation"))?;
         serde_json::to_string(&report)
             .map_err(|e| InternalError::new_err(format!("report serialisation: {e}")))
     })

@@ -7,7 +7,10 @@
 //! - [`convert`]: f64 nalgebra to f32 glam conversions, the only place where precision changes;
 //! - [`SimArm`]: the iiwa 14 as a multibody from the bundled URDF, dynamic or kinematic, with a
 //!   flange mount for the gripper;
-//! - [`SimulatedArmReplay`]: the arm validation executed by the simulated arm.
+//! - [`SimulatedArmReplay`]: the arm validation executed by the simulated arm;
+//! - [`GripperBody`]: the Robotiq 3F as multibody links driven by the gripper controller, with
+//!   force-based phalanx contacts; [`scene`]: the table and the objects;
+//! - [`hold`]: the grasp-hold report and the empty close in physics.
 //!
 //! The kinematics and planning of [`crate::arm`] stay in f64; the physics runs in f32.
 
@@ -17,11 +20,19 @@ pub use rapier3d;
 pub mod config;
 pub mod convert;
 mod error;
+pub mod gripper_body;
+pub mod hold;
 pub mod replay;
+pub mod scene;
 pub mod world;
 
 pub use arm::{ArmMode, SimArm};
 pub use config::{ArmDriveConfig, PhysicsConfig};
 pub use error::SimError;
+pub use gripper_body::{GripperBody, GripperBodyConfig, PhalanxContacts};
+pub use hold::{
+    run_empty_close, run_hold_validation, EmptyCloseReport, HoldOptions, HoldReport, HoldRow,
+};
 pub use replay::SimulatedArmReplay;
+pub use scene::{SimObject, Table};
 pub use world::{groups, World};

@@ -3,7 +3,7 @@ import math
 def box_inertia(m, sx, sy, sz):
     return (m*(sy*sy+sz*sz)/12, m*(sx*sx+sz*sz)/12, m*(sx*sx+sy*sy)/12)
 T, W = 0.018, 0.022  # phalanx thickness (closing direction), width (along the joint axis)
-SPLAY = 15.0
+SPLAY = 18.0
 out = []
 o = out.append
 o('<?xml version="1.0"?>')
@@ -25,8 +25,8 @@ o('''<!--
   flange) lands on it.
 
   Joint angles are the thesis's theta1..3 (zero open/straight, positive closing). At theta = 0
-  each finger is splayed 15 deg outwards (the fixed rotation in joint 1's origin), which opens
-  the fingertips to about 143 mm between their inner faces (Robotiq: 155 mm aperture).
+  each finger is splayed 18 deg outwards (the fixed rotation in joint 1's origin), which opens
+  the fingertips to about 158 mm between their inner faces (Robotiq: 155 mm aperture).
   Scissor joints turn B by +angle about +y and C by +angle about -y: positive turns them
   towards each other (pinch, +11 deg), negative spreads them (wide, -16.5 deg).
 -->''')

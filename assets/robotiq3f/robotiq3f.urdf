@@ -17,8 +17,8 @@
   flange) lands on it.
 
   Joint angles are the thesis's theta1..3 (zero open/straight, positive closing). At theta = 0
-  each finger is splayed 15 deg outwards (the fixed rotation in joint 1's origin), which opens
-  the fingertips to about 143 mm between their inner faces (Robotiq: 155 mm aperture).
+  each finger is splayed 18 deg outwards (the fixed rotation in joint 1's origin), which opens
+  the fingertips to about 158 mm between their inner faces (Robotiq: 155 mm aperture).
   Scissor joints turn B by +angle about +y and C by +angle about -y: positive turns them
   towards each other (pinch, +11 deg), negative spreads them (wide, -16.5 deg).
 -->
@@ -50,7 +50,7 @@
   </link>
   <joint name="finger_a_joint_1" type="revolute">
     <parent link="finger_a_base"/><child link="finger_a_link_1"/>
-    <origin xyz="0.0000 0.0200 0.0000" rpy="0.0000000000 0.0000000000 -0.2617993878"/>
+    <origin xyz="0.0000 0.0200 0.0000" rpy="0.0000000000 0.0000000000 -0.3141592654"/>
     <axis xyz="0 0 1"/>
     <limit lower="0.0000000000" upper="1.1693705988" effort="10.0" velocity="3.0"/>
   </joint>
@@ -87,7 +87,7 @@
   </link>
   <joint name="finger_b_joint_1" type="revolute">
     <parent link="finger_b_base"/><child link="finger_b_link_1"/>
-    <origin xyz="0.0000 0.0200 0.0000" rpy="0.0000000000 0.0000000000 -0.2617993878"/>
+    <origin xyz="0.0000 0.0200 0.0000" rpy="0.0000000000 0.0000000000 -0.3141592654"/>
     <axis xyz="0 0 1"/>
     <limit lower="0.0000000000" upper="1.1693705988" effort="10.0" velocity="3.0"/>
   </joint>
@@ -124,7 +124,7 @@
   </link>
   <joint name="finger_c_joint_1" type="revolute">
     <parent link="finger_c_base"/><child link="finger_c_link_1"/>
-    <origin xyz="0.0000 0.0200 0.0000" rpy="0.0000000000 0.0000000000 -0.2617993878"/>
+    <origin xyz="0.0000 0.0200 0.0000" rpy="0.0000000000 0.0000000000 -0.3141592654"/>
     <axis xyz="0 0 1"/>
     <limit lower="0.0000000000" upper="1.1693705988" effort="10.0" velocity="3.0"/>
   </joint>

@@ -93,7 +93,7 @@ fn finger_bases_and_lengths_match_spec() {
 #[test]
 fn kinematic_chains_reach_the_documented_points() {
     // Finger A straight (all zero): the tip lies 20 + 57 + 39 + 40 mm from the base, splayed
-    // 15 degrees outwards (towards +x for A).
+    // 18 degrees outwards (towards +x for A).
     let chain = UrdfChain::from_str(URDF, "palm", "finger_a_link_3").expect("chain A");
     assert_eq!(chain.dof(), 3);
     let j3 = chain.forward(&[0.0; 3]).expect("fk");
@@ -102,18 +102,18 @@ fn kinematic_chains_reach_the_documented_points() {
     let along = PHALANX_LENGTHS[0] + PHALANX_LENGTHS[1];
     assert!((d.norm() - along).abs() < 1e-9);
     assert!(
-        (d.x.atan2(d.y).to_degrees() - 15.0).abs() < 1e-9,
+        (d.x.atan2(d.y).to_degrees() - 18.0).abs() < 1e-6,
         "splay {d:?}"
     );
-    // Closing joint 1 by 15 degrees makes the finger parallel to the approach axis.
-    let j3 = chain.forward(&[15f64.to_radians(), 0.0, 0.0]).expect("fk");
+    // Closing joint 1 by 18 degrees makes the finger parallel to the approach axis.
+    let j3 = chain.forward(&[18f64.to_radians(), 0.0, 0.0]).expect("fk");
     assert!((j3.translation.vector - (j1 + Vector3::new(0.0, along, 0.0))).norm() < 1e-9);
     // B's chain includes the scissor joint; C closes towards +x as well (mirrored base).
     for (tip, z) in [("finger_b_link_3", 0.036), ("finger_c_link_3", -0.036)] {
         let chain = UrdfChain::from_str(URDF, "palm", tip).expect("chain B/C");
         assert_eq!(chain.dof(), 4);
         let p = chain
-            .forward(&[0.0, 15f64.to_radians(), 0.0, 0.0])
+            .forward(&[0.0, 18f64.to_radians(), 0.0, 0.0])
             .expect("fk")
             .translation
             .vector;

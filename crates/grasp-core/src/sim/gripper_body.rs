@@ -54,14 +54,17 @@ use crate::gripper::model::{
 use crate::gripper::{Gripper, GripperContacts, GripperOutputs};
 
 /// Outward splay of each finger at `theta1 = 0`, degrees (the fixed rotation in joint 1's
-/// origin in the URDF). Chosen so the open hand spans about 143 mm between the inner faces of
-/// the fingertips (Robotiq quotes a 155 mm aperture): enough for the 130 mm bowl, the widest
-/// built-in object across its grasp width.
-pub const FINGER_SPLAY_DEG: f64 = 15.0;
+/// origin in the URDF). Chosen so the open hand spans about 158 mm between the inner faces of
+/// the fingertips (Robotiq quotes a 155 mm aperture). Measured by `sim_hold`: at 15 degrees
+/// (143 mm) the distal pads already touched the top edge of the 130 mm hardcover book while
+/// the fingertips hung 5 mm above the table, so the close stopped before it began.
+pub const FINGER_SPLAY_DEG: f64 = 18.0;
 /// Thickness of a phalanx in its closing direction, m (box collision shape).
 pub const PHALANX_THICKNESS: f64 = 0.018;
-/// Width of a phalanx along its joint axis, m.
-pub const PHALANX_WIDTH: f64 = 0.022;
+/// Width of a phalanx along its joint axis, m. 32 mm leaves B's and C's inner edges 20 mm
+/// either side of A's plane (A passes between them with 4 mm to spare on each side): with the
+/// 22 mm first tried, a 40 mm cube and the 50 mm sphere slipped between B and C untouched.
+pub const PHALANX_WIDTH: f64 = 0.032;
 /// The mount point (flange coupling face) in the palm frame, m.
 pub const PALM_MOUNT_IN_PALM: [f64; 3] = [0.0, -0.055, 0.0];
 /// The tool point in the palm frame, m: 150 mm past the mount along the approach axis.
@@ -137,7 +140,7 @@ impl Default for GripperBodyConfig {
             finger_damping: 0.2,
             torque_scale: 1.0,
             contact_threshold_n: 0.5,
-            pad_friction: 1.0,
+            pad_friction: 1.5,
             drive_stiffness: 4.0e4,
             drive_damping: 2.0e3,
             drive_max_force: 1.0e3,
@@ -603,6 +606,11 @@ impl GripperBody {
         &self.colliders
     }
 
+    /// Whether `c` is one of the gripper's colliders.
+    pub fn is_own_collider(&self, c: ColliderHandle) -> bool {
+        c == self.palm_collider || self.colliders.iter().flatten().any(|&x| x == c)
+    }
+
     /// The palm pose in the world frame.
     pub fn palm_pose(&self, world: &World) -> Result<Isometry3<f64>, SimError> {
         let body = world
@@ -750,9 +758,19 @@ impl GripperBody {
         for f in 0..3 {
             for k in 0..3 {
                 let c = self.colliders[f][k];
+                // Pairs with the gripper's own colliders are skipped: the multibody's
+                // self-contacts are off, but the narrow phase still lists such pairs.
                 let impulse: f64 = physics
                     .narrow_phase
                     .contact_pairs_with(c)
+                    .filter(|pair| {
+                        let other = if pair.collider1 == c {
+                            pair.collider2
+                        } else {
+                            pair.collider1
+                        };
+                        !self.is_own_collider(other)
+                    })
                     .map(|pair| f64::from(pair.total_impulse_magnitude()))
                     .sum();
                 let force = impulse * inv_dt;

@@ -209,6 +209,9 @@ pub fn run_hold(
     // Close: the palm follows the fingers down until the first finger touches.
     let mut closing_time = f64::NAN;
     let mut touched = false;
+    // The status may read "stopped" before the go-to takes effect; only a stop after motion
+    // ends the close.
+    let mut was_moving = false;
     for i in 0..steps(options.close_timeout) {
         let out = step(&mut world, &mut gripper, z, 0.0)?;
         touched |= out
@@ -223,10 +226,12 @@ pub fn run_hold(
                 .fold(0.0, f64::max);
             z = (clearance + deepest).max(palm_floor);
         }
-        if out.status.motion != MotionStatus::Moving && i > 0 {
+        let moving = out.status.motion == MotionStatus::Moving;
+        if was_moving && !moving {
             closing_time = (i + 1) as f64 * dt;
             break;
         }
+        was_moving |= moving;
     }
     for _ in 0..steps(options.squeeze_time) {
         step(&mut world, &mut gripper, z, 0.0)?;

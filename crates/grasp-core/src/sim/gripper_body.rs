@@ -108,7 +108,8 @@ pub fn top_down_rotation() -> UnitQuaternion<f64> {
 pub struct GripperBodyConfig {
     /// Position gain of the phalanx joint motors, N m/rad (force-based motor model). The
     /// torque stays capped at the controller's `max_torque`, so this only sets how stiffly a
-    /// free link tracks the state machine's angles.
+    /// free link tracks the state machine's angles. Measured by `sim_hold`'s empty close at 20
+    /// (damping 0.2, velocity feed-forward): RMSE 0.28 / 0.28 / 0.14 degrees on links 1 / 2 / 3.
     pub finger_stiffness: f64,
     /// Velocity gain of the phalanx joint motors, N m s/rad.
     pub finger_damping: f64,
@@ -118,7 +119,11 @@ pub struct GripperBodyConfig {
     /// Normal contact force above which a phalanx reports a contact, N.
     pub contact_threshold_n: f64,
     /// Friction coefficient of the phalanx pads (combined with the object's by Rapier's
-    /// average rule).
+    /// average rule). Measured on the hold script with 22 mm phalanges: pad 1.0 held 14 of 24,
+    /// 1.5 held 16 (cube_60 and remote_control recovered); with 32 mm phalanges and 18 degree
+    /// splay, 1.5 holds 15. Doubling the world's substeps (4 -> 8) also recovered the cup, the
+    /// hardcover book and the bowl in one sweep, at about twice the step cost (not adopted:
+    /// PhysicsConfig is shared).
     pub pad_friction: f64,
     /// Position gain of the floating palm's prismatic drives, N/m.
     pub drive_stiffness: f64,

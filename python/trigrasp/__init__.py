@@ -13,6 +13,7 @@ from trigrasp._native import (
     NoFeasiblePsiError,
     ObjectError,
     OutOfReachError,
+    SimulationError,
     SingularityError,
     TriGraspError,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "NoFeasiblePsiError",
     "ObjectError",
     "OutOfReachError",
+    "SimulationError",
     "SingularityError",
     "TriGraspError",
 ]

@@ -83,6 +83,28 @@ def validate_arm(
     _emit(result, as_json, reports.render_arm_validation)
 
 
+@validate.command("gripper")
+@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@click.option("--speed", type=click.IntRange(0, 255), default=255, show_default=True)
+@click.option("--force", type=click.IntRange(0, 255), default=128, show_default=True)
+def validate_gripper(as_json: bool, speed: int, force: int) -> None:
+    """Close the simulated gripper with no object against thesis eq. 4.4.4 (RMSE per link)."""
+    from trigrasp import _native
+
+    report = json.loads(_native.validate_gripper_json(speed, force))
+    _emit(report, as_json, reports.render_empty_close)
+
+
+@validate.command("hold")
+@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+def validate_hold(as_json: bool) -> None:
+    """Grasp, lift 0.20 m and hold 2 s each built-in object; report which stay in the hand."""
+    from trigrasp import _native
+
+    report = json.loads(_native.validate_hold_json())
+    _emit(report, as_json, reports.render_hold)
+
+
 @main.group()
 def bench() -> None:
     """Benchmarks of the native core, each measured against its peer in the same run."""
@@ -199,6 +221,23 @@ def objects_import(
         click.echo(json.dumps(report, indent=2))
     else:
         click.echo(reports.render_object_import(report))
+
+
+@bench.command("physics")
+@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@click.option(
+    "--steps",
+    type=click.IntRange(1, 10_000_000),
+    default=5000,
+    show_default=True,
+    help="Physics steps timed per arm mode.",
+)
+def bench_physics(as_json: bool, steps: int) -> None:
+    """Time the arm scene per physics step, dynamic and kinematic arm, one thread."""
+    from trigrasp import _native
+
+    report = json.loads(_native.bench_physics_json(steps))
+    _emit(report, as_json, reports.render_physics_bench)
 
 
 def run() -> None:

@@ -86,3 +86,44 @@ def render_object_import(report: dict[str, Any]) -> str:
     else:
         lines.append("  fits the gripper's envelope")
     return "\n".join(lines)
+
+
+def render_empty_close(report: dict[str, Any]) -> str:
+    """Render the empty-close validation of the simulated gripper."""
+    rmse = ", ".join(f"{v:.2f}" for v in report["rmse_deg"])
+    worst = ", ".join(f"{v:.2f}" for v in report["max_error_deg"])
+    return "\n".join(
+        [
+            "Gripper empty close against thesis eq. 4.4.4 (links 1, 2, 3)",
+            f"  RMSE {rmse} deg; largest error {worst} deg",
+            f"  closing time {report['closing_time']:.2f} s over {report['samples']} samples",
+        ]
+    )
+
+
+def render_hold(report: dict[str, Any]) -> str:
+    """Render the hold validation table."""
+    lines = [f"{'object':<16} {'held':<5} {'max mm':>7} {'slip mm':>8}  failure"]
+    for row in report["rows"]:
+        lines.append(
+            f"{row['name']:<16} {'yes' if row['held'] else 'NO':<5}"
+            f" {1000 * row['max_displacement']:>7.1f} {1000 * row['slip']:>8.1f}"
+            f"  {row.get('failure') or ''}"
+        )
+    held = sum(r["held"] for r in report["rows"])
+    lines.append(f"{held} of {len(report['rows'])} objects held")
+    return "\n".join(lines)
+
+
+def render_physics_bench(report: dict[str, Any]) -> str:
+    """Render the physics throughput report."""
+    lines = [
+        f"Physics: arm scene, {report['timestep_s'] * 1000:g} ms step,"
+        f" {report['substeps']} substeps, {report['steps']} steps per mode, one thread"
+    ]
+    for m in report["modes"]:
+        lines.append(
+            f"  {m['mode']:<10} {m['us_per_step']:8.1f} us/step  {m['steps_per_second']:8.0f}"
+            f" steps/s  real-time factor {m['real_time_factor']:.0f}"
+        )
+    return "\n".join(lines)

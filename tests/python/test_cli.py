@@ -4,25 +4,34 @@ import json
 import subprocess
 import sys
 
+import click
 import pytest
 from click.testing import CliRunner
 
 from trigrasp.cli import main
 
 
-@pytest.mark.parametrize(
-    "args",
-    [
-        [],
-        ["validate"],
-        ["validate", "arm"],
-        ["bench"],
-        ["bench", "ik"],
-        ["objects"],
-        ["objects", "list"],
-        ["objects", "import"],
-    ],
-)
+def all_command_paths(group: click.Group, prefix: tuple[str, ...] = ()) -> list[list[str]]:
+    """Every command and group below ``group``, as argument lists."""
+    paths = [list(prefix)]
+    for name, command in group.commands.items():
+        if isinstance(command, click.Group):
+            paths += all_command_paths(command, (*prefix, name))
+        else:
+            paths.append([*prefix, name])
+    return paths
+
+
+COMMANDS = all_command_paths(main)
+
+
+def test_the_command_tree_is_complete():
+    names = {" ".join(p) for p in COMMANDS}
+    expected = {"validate arm", "validate gripper", "validate hold", "bench ik", "bench physics"}
+    assert expected | {"objects list", "objects import"} <= names
+
+
+@pytest.mark.parametrize("args", COMMANDS, ids=lambda a: " ".join(a) or "trigrasp")
 def test_every_command_has_help(args):
     result = CliRunner().invoke(main, [*args, "--help"])
     assert result.exit_code == 0, result.output
@@ -104,3 +113,30 @@ def test_validate_arm_against_the_simulated_arm(replay):
         # The thesis's sim-versus-real figures are the bar: 0.003 rad and 0.002 m.
         assert max(joints) <= 0.003
         assert max(positions) <= 0.002
+
+
+def test_validate_gripper_empty_close_follows_the_reference():
+    result = CliRunner().invoke(main, ["validate", "gripper", "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert len(report["rmse_deg"]) == 3
+    assert max(report["rmse_deg"]) <= 3.0
+    assert report["closing_time"] > 0
+
+
+def test_bench_physics_reports_both_arm_modes():
+    result = CliRunner().invoke(main, ["bench", "physics", "--json", "--steps", "200"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert [m["mode"] for m in report["modes"]] == ["dynamic", "kinematic"]
+    assert all(m["us_per_step"] > 0 and m["real_time_factor"] > 0 for m in report["modes"])
+
+
+def test_validate_hold_reports_every_object():
+    result = CliRunner().invoke(main, ["validate", "hold", "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert len(report["rows"]) == 24
+    assert report["held"] == sum(row["held"] for row in report["rows"])
+    for row in report["rows"]:
+        assert row["held"] or row["failure"], row

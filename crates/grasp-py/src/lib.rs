@@ -68,6 +68,12 @@ create_exception!(
 );
 create_exception!(
     _native,
+    SimulationError,
+    TriGraspError,
+    "The physics simulation faulted (non-finite state, explosion, engine panic)."
+);
+create_exception!(
+    _native,
     InternalError,
     PyRuntimeError,
     "A bug inside the native core (a Rust panic), caught before it could abort Python."
@@ -692,6 +698,57 @@ fn vhacd_params_json(overrides: &str) -> PyResult<String> {
     serde_json::to_string(&params).map_err(|e| InternalError::new_err(e.to_string()))
 }
 
+fn sim_err(error: sim::SimError) -> PyErr {
+    match error {
+        sim::SimError::InvalidParameter { .. } => InvalidInputError::new_err(error.to_string()),
+        other => SimulationError::new_err(other.to_string()),
+    }
+}
+
+fn to_json<T: serde::Serialize>(value: &T) -> PyResult<String> {
+    serde_json::to_string(value)
+        .map_err(|e| InternalError::new_err(format!("report serialisation: {e}")))
+}
+
+/// Times the arm scene (both arm modes) for `steps` physics steps; JSON report.
+#[pyfunction]
+#[pyo3(signature = (steps = 5000))]
+fn bench_physics_json(py: Python<'_>, steps: u64) -> PyResult<String> {
+    compute(py, || {
+        let report = sim::benchmark::run_physics_benchmark(&sim::PhysicsConfig::default(), steps)
+            .map_err(sim_err)?;
+        to_json(&report)
+    })
+}
+
+/// The hold validation: scripted top-down grasp, lift and hold of every built-in object;
+/// JSON report with one row per object.
+#[pyfunction]
+fn validate_hold_json(py: Python<'_>) -> PyResult<String> {
+    compute(py, || {
+        let report =
+            sim::run_hold_validation(&sim::PhysicsConfig::default(), &sim::HoldOptions::default());
+        to_json(&report)
+    })
+}
+
+/// The empty close of the simulated gripper against the reference curve of thesis eq. 4.4.4;
+/// JSON report with the RMSE per link.
+#[pyfunction]
+#[pyo3(signature = (speed = 255, force = 128))]
+fn validate_gripper_json(py: Python<'_>, speed: u8, force: u8) -> PyResult<String> {
+    compute(py, || {
+        let report = sim::run_empty_close(
+            &sim::PhysicsConfig::default(),
+            &sim::GripperBodyConfig::default(),
+            speed,
+            force,
+        )
+        .map_err(sim_err)?;
+        to_json(&report)
+    })
+}
+
 /// Native core of trigrasp.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -703,6 +760,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(objects_list_json, m)?)?;
     m.add_function(wrap_pyfunction!(objects_import_json, m)?)?;
     m.add_function(wrap_pyfunction!(vhacd_params_json, m)?)?;
+    m.add_function(wrap_pyfunction!(bench_physics_json, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_hold_json, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_gripper_json, m)?)?;
+    m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("ObjectError", py.get_type::<ObjectError>())?;
     m.add("TriGraspError", py.get_type::<TriGraspError>())?;
     m.add("KinematicsError", py.get_type::<KinematicsError>())?;

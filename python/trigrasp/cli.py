@@ -14,6 +14,11 @@ import click
 
 from trigrasp import TriGraspError, __version__, reports
 
+#: ``--json``: every command that reports figures can print its whole result as JSON.
+json_option = click.option(
+    "--json", "as_json", is_flag=True, help="Print the full result as JSON instead of text."
+)
+
 
 def _emit(result: dict[str, Any], as_json: bool, render: reports.Renderer) -> None:
     """Print ``result`` as JSON or through ``render``."""
@@ -35,7 +40,7 @@ def validate() -> None:
 
 
 @validate.command("arm")
-@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@json_option
 @click.option(
     "--rate",
     "rate_hz",
@@ -84,7 +89,7 @@ def validate_arm(
 
 
 @validate.command("gripper")
-@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@json_option
 @click.option("--speed", type=click.IntRange(0, 255), default=255, show_default=True)
 @click.option("--force", type=click.IntRange(0, 255), default=128, show_default=True)
 def validate_gripper(as_json: bool, speed: int, force: int) -> None:
@@ -96,7 +101,7 @@ def validate_gripper(as_json: bool, speed: int, force: int) -> None:
 
 
 @validate.command("hold")
-@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@json_option
 def validate_hold(as_json: bool) -> None:
     """Grasp, lift 0.20 m and hold 2 s each built-in object; report which stay in the hand."""
     from trigrasp import _native
@@ -111,7 +116,7 @@ def bench() -> None:
 
 
 @bench.command("ik")
-@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@json_option
 @click.option(
     "--poses",
     type=click.IntRange(1, 10_000_000),
@@ -153,7 +158,7 @@ def objects() -> None:
 
 
 @objects.command("list")
-@click.option("--json", "as_json", is_flag=True, help="Print the full list as JSON.")
+@json_option
 @click.option(
     "--cache-dir",
     type=click.Path(file_okay=False),
@@ -173,7 +178,7 @@ def objects_list(as_json: bool, cache_dir: str | None) -> None:
 
 @objects.command("import")
 @click.argument("file", type=click.Path(exists=True, dir_okay=False))
-@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@json_option
 @click.option(
     "--scale",
     type=click.FloatRange(min=0.0, min_open=True),
@@ -224,7 +229,7 @@ def objects_import(
 
 
 @bench.command("physics")
-@click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
+@json_option
 @click.option(
     "--steps",
     type=click.IntRange(1, 10_000_000),

@@ -1181,9 +1181,17 @@ mod tests {
         assert!(!narrow.contains((f64::cos(0.3), f64::sin(0.3))));
     }
 
+    fn random_joints(arm: &ArmModel, rng: &mut rand_chacha::ChaCha8Rng) -> Joints {
+        use rand::RngExt;
+        std::array::from_fn(|j| {
+            let r = arm.joint_limits()[j];
+            rng.random_range(r.lower..r.upper)
+        })
+    }
+
     #[test]
     fn sweep_and_segment_analysis_agree() {
-        use rand::{RngExt, SeedableRng};
+        use rand::SeedableRng;
         let arm = ArmModel::iiwa14();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let margins = [
@@ -1195,10 +1203,7 @@ mod tests {
         ];
         let (mut compared, mut fell_back) = (0, 0);
         for i in 0..20_000 {
-            let q: Joints = std::array::from_fn(|j| {
-                let r = arm.joint_limits()[j];
-                rng.random_range(r.lower..r.upper)
-            });
+            let q = random_joints(&arm, &mut rng);
             let cs = ConfigurationSet::of_joints(&q);
             let flange = arm.flange_pose(&q).unwrap();
             let param = PsiParametrisation::new(&arm, &flange, cs).unwrap();
@@ -1230,10 +1235,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
         let mut checked = 0;
         for _ in 0..20_000 {
-            let q: Joints = std::array::from_fn(|j| {
-                let r = arm.joint_limits()[j];
-                rng.random_range(r.lower..r.upper)
-            });
+            let q = random_joints(&arm, &mut rng);
             let flange = arm.flange_pose(&q).unwrap();
             let param =
                 PsiParametrisation::new(&arm, &flange, ConfigurationSet::of_joints(&q)).unwrap();
@@ -1262,10 +1264,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(13);
         let (mut fast_paths, mut total) = (0, 0);
         for i in 0..40_000 {
-            let q: Joints = std::array::from_fn(|j| {
-                let r = arm.joint_limits()[j];
-                rng.random_range(r.lower..r.upper)
-            });
+            let q = random_joints(&arm, &mut rng);
             let flange = arm.flange_pose(&q).unwrap();
             let param =
                 PsiParametrisation::new(&arm, &flange, ConfigurationSet::of_joints(&q)).unwrap();

@@ -8,8 +8,34 @@
 //! - `benches/physics.rs` (`cargo bench -p grasp-core --bench physics`): time per step and
 //!   real-time factor.
 //!
-//! Contact parameters (friction, restitution, softness) matter for grasping and are kept at
-//! values that are safe for the arm scene; the grasp-hold report is where they get tuned.
+//! - the `hold` report (`sim_hold`'s `hold_report_holds_at_least_22_of_24`; sweeps with
+//!   `PHYS='{..}' HOLD='{..}' OBJ=a,b cargo run --release -p grasp-core --example hold_sweep`):
+//!   objects held of 24 by the scripted grasp, and the step cost of its scenes.
+//!
+//! # The hold report's measurements (solver and contact parameters)
+//!
+//! All 24 objects unless noted; pad friction 1.5, 2 cores; cost = wall time per step of the
+//! floating-gripper + object scene, one thread.
+//!
+//! | substeps | pgs | contact Hz | other               | held  | failures                                          | us/step |
+//! |---------:|----:|-----------:|---------------------|------:|---------------------------------------------------|--------:|
+//! | 4        | 1   | 30         | (old defaults)      | 15/24 | cube_40, sphere, smartphone, bowl dropped; cube_60 11.1, cylinder 28.3, book_hardcover 13.5, tennis_ball 10.9, cup 14.6 mm | 467 |
+//! | 4        | 1   | 30         | squeeze 1.0 s       | 17/24 | + tennis_ball 27.6 mm                             | 518 |
+//! | 4        | 1   | 30         | pad friction 2.0    | 17/24 | cylinder 25.8, book 11.2, cup 14.9 mm ...         | 414 |
+//! | 8        | 1   | 30         |                     | 19/24 | cube_40, disc, sphere, smartphone dropped; cylinder 12.0 mm | 891 |
+//! | 8        | 1   | 60         |                     | 21/24 | cube_40, sphere dropped; bowl 11.6 mm             | 892 |
+//! | 8        | 1   | 60         | pad friction 2.0    | 19/24 | + flat_plate 10.0, smartphone 14.2 mm             | 884 |
+//! | 8        | 1   | 60         | object CCD          | = 21  | identical figures on the failing six              | 902 |
+//! | 8        | 2   | 60         | **defaults**        | 22/24 | cube_40 dropped; flat_plate 10.5 mm               | 885 |
+//! | 4        | 2   | 60         |                     | 20/24 | + cylinder 10.7, cup 11.1 mm                      | 402 |
+//!
+//! On bowl + sphere + cube_40 only, at 8 substeps and 60 Hz: pgs 2 held bowl (3.8 mm) and
+//! sphere (1.0 mm); stabilization iterations 2 held the bowl but dropped the sphere (+35 %
+//! cost); contact damping ratio 5 held neither; static contact frequency 120 Hz held cube_40
+//! and the bowl (9.9 mm) but not the sphere.
+//!
+//! The price is the step cost: 8 substeps cost about twice 4 (467 -> 885 us per step of the
+//! hold scene); an arm-only task may lower `substeps` (the `sim_arm` figures below).
 
 use serde::{Deserialize, Serialize};
 
@@ -63,13 +89,17 @@ pub struct PhysicsConfig {
     /// `physics` (cost per step).
     pub timestep_s: f64,
     /// Solver substeps per step (Rapier's `num_solver_iterations`: its TGS-soft solver takes
-    /// one small step per iteration). 4 is Rapier's default, kept for contacts and grasps.
-    /// Measured on the `sim_arm` validation (dynamic arm, largest joint RMSE grid / circle):
+    /// one small step per iteration). 8, chosen by the `hold` report together with
+    /// `pgs_iterations` and `contact_frequency_hz` (see the table in the module docs): with 4
+    /// the grasped objects creep in the fingers (slips of 10-28 mm). Also measured on the `sim_arm` validation (dynamic arm, largest joint RMSE grid / circle):
     /// 1 substep 1.70e-3 / 1.73e-3 rad, 2: 1.27e-3 / 1.30e-3, 4: 1.06e-3 / 1.20e-3,
     /// 8: 0.96e-3 / 1.18e-3; the cost per step grows about linearly (1 substep is about 3x
     /// faster than 4), so an arm-only task may lower it.
     pub substeps: usize,
-    /// Projected Gauss-Seidel iterations inside each substep (Rapier default 1).
+    /// Projected Gauss-Seidel iterations inside each substep (Rapier default 1). 2, measured
+    /// by the `hold` report: it is what keeps the 50 mm sphere out of the table under the
+    /// fingers' squeeze and stops the bowl's rim sliding (module docs' table), for about 5 %
+    /// more time per step at 8 substeps.
     pub pgs_iterations: usize,
     /// Stabilisation (position correction) iterations inside each substep (Rapier default 1).
     pub stabilization_iterations: usize,
@@ -82,6 +112,8 @@ pub struct PhysicsConfig {
     /// stability.
     pub restitution: f64,
     /// Natural frequency of contact constraints, Hz (Rapier's contact softness; its default 30).
+    /// 60, measured by the `hold` report: stiffer finger contacts recovered the cylinder, the
+    /// disc and the smartphone at 8 substeps (module docs' table), at no step cost.
     pub contact_frequency_hz: f64,
     /// Damping ratio of contact constraints (Rapier default 10: stiff, no bounce).
     pub contact_damping_ratio: f64,
@@ -91,6 +123,11 @@ pub struct PhysicsConfig {
     /// Maximum continuous-collision-detection substeps per step; 0 switches CCD off. 1 keeps
     /// Rapier's CCD for fast bodies at no cost when nothing is fast (`physics`).
     pub max_ccd_substeps: usize,
+    /// Continuous collision detection on the grasped objects' bodies (Rapier's CCD motion
+    /// clamping against the table and the fingers). Off: measured by the `hold` report, it
+    /// changed nothing (the sphere's fall through the table is a slow squeeze through the
+    /// contact, not a fast body tunnelling; `pgs_iterations` 2 is what fixed it).
+    pub object_ccd: bool,
     /// A body faster than this (m/s, linear) or spinning faster than 10x this (rad/s) is
     /// reported as an explosion fault; nothing in the grasping scene moves faster than about
     /// 2 m/s.
@@ -103,16 +140,17 @@ impl Default for PhysicsConfig {
     fn default() -> Self {
         PhysicsConfig {
             timestep_s: 0.002,
-            substeps: 4,
-            pgs_iterations: 1,
+            substeps: 8,
+            pgs_iterations: 2,
             stabilization_iterations: 1,
             gravity: [0.0, 0.0, -9.81],
             friction: 0.8,
             restitution: 0.0,
-            contact_frequency_hz: 30.0,
+            contact_frequency_hz: 60.0,
             contact_damping_ratio: 10.0,
             static_contact_frequency_hz: 60.0,
             max_ccd_substeps: 1,
+            object_ccd: false,
             explosion_speed_m_s: 50.0,
             arm: ArmDriveConfig::default(),
         }

@@ -8,7 +8,7 @@
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::config::PhysicsConfig;
 use super::error::SimError;
@@ -27,7 +27,8 @@ use crate::objects::{builtin_objects, ObjectModel};
 const PALM_FACE_Y: f64 = 0.0214;
 
 /// What the hold script does; the defaults are issue 3's report 3.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct HoldOptions {
     /// Force byte of the grasp (128: half force).
     pub force: u8,

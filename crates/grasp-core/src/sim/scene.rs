@@ -181,6 +181,7 @@ impl SimObject {
             .pose(pose_to_rapier(pose))
             .additional_mass_properties(mass)
             .can_sleep(false)
+            .ccd_enabled(world.config().object_ccd)
             .build();
         let name = model.name.clone();
         world.guarded("adding an object", |physics| {

@@ -59,9 +59,7 @@ fn empty_close_follows_the_reference_within_3_degrees() {
 /// Smoke test of [`GripperBody::build_on_arm`]: the gripper on the kinematic arm's flange closes
 /// on the 60 mm cube (fingertips 20 mm above the table, basic mode, half force, full speed) and
 /// the arm lifts it 0.1 m at 0.1 m/s along IK solutions; the cube must come up with the palm.
-#[test]
-#[ignore = "Rapier panics on the first step: LU solve dimension mismatch 11 vs 18 (kinematic arm links + dynamic gripper links in one multibody)"]
-fn gripper_on_the_kinematic_arm_grasps_and_lifts_a_box() {
+fn grasp_and_lift_on_the_arm(mode: ArmMode) {
     let arm_model = ArmModel::iiwa14();
     let config = PhysicsConfig::default();
     let dt = config.timestep_s;
@@ -139,11 +137,28 @@ fn gripper_on_the_kinematic_arm_grasps_and_lifts_a_box() {
     let moved = (rel(&world) - grasped).norm();
     let contacts = body.sense(&world).count();
     println!(
-        "arm grasp: lifted {:.1} mm, moved {:.1} mm relative to the palm, {contacts} contacts",
+        "{mode:?} arm grasp: lifted {:.1} mm, moved {:.1} mm relative to the palm, {contacts} contacts",
         lifted * 1e3,
         moved * 1e3
     );
     assert!(lifted > 0.095, "lifted {lifted} m");
     assert!(moved < 0.01, "moved {moved} m");
     assert!(contacts >= 3, "{contacts} contacts");
+}
+
+/// Fails like the kinematic one (same panic; building the fingers before the mount did not
+/// change it), so `build_on_arm` is broken in Rapier 0.36 in both arm modes: open finding.
+#[test]
+#[ignore = "Rapier 0.36 panics: LU solve dimension mismatch 11 vs 18 (arm 7 + gripper 11 dofs in one multibody)"]
+fn gripper_on_the_dynamic_arm_grasps_and_lifts_a_box() {
+    grasp_and_lift_on_the_arm(ArmMode::Dynamic);
+}
+
+/// The brief's kinematic-arm version. Rapier 0.36 panics on its first step (LU solve dimension
+/// mismatch, 11 vs 18: the multibody's mass matrix is factored over the gripper's 11 dynamic
+/// dofs while the solve is handed all 18, the arm's 7 kinematic joints included).
+#[test]
+#[ignore = "Rapier 0.36 panics: LU solve dimension mismatch 11 vs 18 with kinematic arm joints + dynamic gripper links in one multibody"]
+fn gripper_on_the_kinematic_arm_grasps_and_lifts_a_box() {
+    grasp_and_lift_on_the_arm(ArmMode::Kinematic);
 }

@@ -5,6 +5,20 @@
 //! the world's z = 0 plane, driven by the [`Gripper`] controller exactly as a user would drive
 //! the device: a go-to command block in, contact flags from the phalanx forces, joint commands
 //! out.
+//!
+//! # Measured result (defaults; the parameter sweep is tabled in [`super::config`])
+//!
+//! 22 of 24 hold (8 substeps, 2 PGS iterations, 60 Hz contacts, pad friction 1.5; about
+//! 0.82-0.89 ms per step of this scene, the test about 23 s on 2 cores). The two failures:
+//!
+//! - `cube_40`, dropped: the 40 mm cube is exactly as wide as the 40 mm gap between B's and
+//!   C's inner pad edges (32 mm phalanges, see `PHALANX_WIDTH`), so A's push slides it between
+//!   B and C with no contact on them (0 contacts at the end). A real basic-mode grasp of so
+//!   small a part would use pinch mode; with static contacts at 120 Hz it happened to hold
+//!   (not adopted: the sphere then fell through the table).
+//! - `flat_plate`, 10.5 mm: the 10 mm plate is held by the fingertip edges only and creeps
+//!   slowly in them through the 4 s lift and hold (0.5 mm past the tolerance; 7.4 mm at the
+//!   old 4-substep defaults, which held it while dropping four other objects).
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use rayon::prelude::*;

@@ -56,7 +56,7 @@ fn empty_close_follows_the_reference_within_3_degrees() {
     assert!(r.closing_time.is_finite());
 }
 
-/// Smoke test of [`GripperBody::build_on_arm`]: the gripper on the kinematic arm's flange closes
+/// Smoke test of [`GripperBody::build_on_arm`]: the gripper on the arm's flange (in `mode`) closes
 /// on the 60 mm cube (fingertips 20 mm above the table, basic mode, half force, full speed) and
 /// the arm lifts it 0.1 m at 0.1 m/s along IK solutions; the cube must come up with the palm.
 fn grasp_and_lift_on_the_arm(mode: ArmMode) {
@@ -84,13 +84,7 @@ fn grasp_and_lift_on_the_arm(mode: ArmMode) {
             .unwrap()
     };
     let q0 = joints_at(palm_z0);
-    let arm = SimArm::build(
-        &mut world,
-        ArmMode::Kinematic,
-        &nalgebra::Isometry3::identity(),
-        &q0,
-    )
-    .unwrap();
+    let arm = SimArm::build(&mut world, mode, &nalgebra::Isometry3::identity(), &q0).unwrap();
     let body = GripperBody::build_on_arm(
         &mut world,
         &arm,
@@ -146,19 +140,17 @@ fn grasp_and_lift_on_the_arm(mode: ArmMode) {
     assert!(contacts >= 3, "{contacts} contacts");
 }
 
-/// Fails like the kinematic one (same panic; building the fingers before the mount did not
-/// change it), so `build_on_arm` is broken in Rapier 0.36 in both arm modes: open finding.
+/// The gripper on the dynamic arm (joint motors carry the gripper's weight through the flange
+/// mount).
 #[test]
-#[ignore = "Rapier 0.36 panics: LU solve dimension mismatch 11 vs 18 (arm 7 + gripper 11 dofs in one multibody)"]
 fn gripper_on_the_dynamic_arm_grasps_and_lifts_a_box() {
     grasp_and_lift_on_the_arm(ArmMode::Dynamic);
 }
 
-/// The brief's kinematic-arm version. Rapier 0.36 panics on its first step (LU solve dimension
-/// mismatch, 11 vs 18: the multibody's mass matrix is factored over the gripper's 11 dynamic
-/// dofs while the solve is handed all 18, the arm's 7 kinematic joints included).
+/// The gripper on the kinematic arm. This used to panic in Rapier 0.36 (LU solve dimension
+/// mismatch 11 vs 18) while the gripper was part of the arm's multibody; it is now its own
+/// multibody on an impulse joint (see `SimArm::fix_to_flange`).
 #[test]
-#[ignore = "Rapier 0.36 panics: LU solve dimension mismatch 11 vs 18 with kinematic arm joints + dynamic gripper links in one multibody"]
 fn gripper_on_the_kinematic_arm_grasps_and_lifts_a_box() {
     grasp_and_lift_on_the_arm(ArmMode::Kinematic);
 }

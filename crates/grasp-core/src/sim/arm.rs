@@ -6,16 +6,16 @@
 //! chain with its seven joints driven by velocity commands that land exactly on the plan at
 //! the end of each step. The alternatives were worse: kinematic rigid bodies per link placed
 //! by forward kinematics cannot carry the gripper (a kinematic body as the root of a
-//! multibody did not follow `set_next_kinematic_translation`, issue 3), while here the gripper
-//! is appended to the same multibody under the flange link in both modes, and its dynamics
-//! stay real. The links are dynamic bodies either way, so they collide with the environment
+//! multibody did not follow `set_next_kinematic_translation`, issue 3), while here the flange
+//! link is a body that a gripper can be fixed to in both modes ([`SimArm::fix_to_flange`],
+//! which explains why the gripper is its own multibody), and the gripper's dynamics stay real. The links are dynamic bodies either way, so they collide with the environment
 //! (objects are pushed; a kinematic-mode arm is not pushed back).
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::{
-    ColliderBuilder, GenericJoint, GenericJointBuilder, JointAxesMask, JointAxis, MassProperties,
-    Matrix, MotorModel, MultibodyJointHandle, Pose, RigidBodyBuilder, RigidBodyHandle, Rotation,
-    Vector,
+    ColliderBuilder, FixedJointBuilder, GenericJoint, GenericJointBuilder, ImpulseJointHandle,
+    JointAxesMask, JointAxis, MassProperties, Matrix, MotorModel, MultibodyJointHandle, Pose,
+    RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
 };
 
 use super::config::ArmDriveConfig;
@@ -397,6 +397,10 @@ impl SimArm {
     /// joint's first frame is `mount` in the flange frame (e.g. the flange-to-palm transform);
     /// the body then becomes a link of the arm multibody, so it follows the arm in both modes
     /// and never collides with the arm's links.
+    ///
+    /// Limitation (Rapier 0.36): in [`ArmMode::Kinematic`] nothing attached this way may have
+    /// joint limits or motors (the first step panics with an LU dimension mismatch); mount such
+    /// a mechanism with [`SimArm::fix_to_flange`] instead.
     pub fn attach_to_flange(
         &self,
         world: &mut World,
@@ -420,6 +424,43 @@ impl SimArm {
         })?;
         handle.ok_or_else(|| {
             SimError::Model("Rapier refused the flange joint (is the body already linked?)".into())
+        })
+    }
+
+    /// Mounts `body` rigidly on the flange with an *impulse* fixed joint (Rapier's
+    /// [`ImpulseJointSet`](rapier3d::prelude::ImpulseJointSet)): `body`'s frame sits at `mount`
+    /// in the flange frame, and `body` stays outside the arm multibody (it may be the root of
+    /// its own multibody, e.g. the gripper palm with its fingers).
+    ///
+    /// Use this instead of [`SimArm::attach_to_flange`] when the attached multibody has joint
+    /// limits or motors and the arm is in [`ArmMode::Kinematic`]: Rapier 0.36 factors a
+    /// multibody's mass matrix over its non-kinematic dofs only, but its joint limit and motor
+    /// constraints (`unit_multibody_joint.rs`) solve that factorisation against vectors of all
+    /// dofs, kinematic ones included, which panics ("LU solve matrix dimension mismatch 11 vs
+    /// 18" for 7 kinematic arm joints + 11 motorised gripper joints). Contacts and impulse
+    /// joints route through the kinematic-reduced ordering correctly, so keeping the kinematic
+    /// joints and the motorised joints in two multibodies joined by an impulse joint avoids the
+    /// bug. A kinematic arm's links have zero inverse mass in that joint (all their dofs are
+    /// kinematic), so the mount acts on `body` alone and makes it follow the flange; a dynamic
+    /// arm carries the body's weight through it. The joint is solved iteratively (not exact like
+    /// a multibody joint), so it lags by a small, load-dependent amount.
+    pub fn fix_to_flange(
+        &self,
+        world: &mut World,
+        body: RigidBodyHandle,
+        mount: &Isometry3<f64>,
+    ) -> Result<ImpulseJointHandle, SimError> {
+        if world.physics().bodies.get(body).is_none() {
+            return Err(unknown("body"));
+        }
+        let joint = FixedJointBuilder::new()
+            .local_frame1(pose_to_rapier(&(self.flange_in_link7 * mount)))
+            .local_frame2(Pose::IDENTITY)
+            .contacts_enabled(false)
+            .build();
+        let parent = self.flange_body();
+        world.guarded("mounting on the flange", |physics| {
+            physics.impulse_joints.insert(parent, body, joint, true)
         })
     }
 

@@ -21,10 +21,17 @@
 //!   kinematic multibody root did not follow `set_next_kinematic_translation` (issue 3), a
 //!   motorised prismatic chain does; [`GripperBody::set_palm_target`] commands it and the
 //!   `sim_hold` test measures how closely it follows.
-//! - [`GripperBody::build_on_arm`]: the palm is attached to the arm's flange link by a fixed
-//!   multibody joint ([`SimArm::attach_to_flange`]), so palm and fingers become links of the
-//!   arm's multibody (self-contacts off, no collision with the arm) and follow it in both arm
-//!   modes.
+//! - [`GripperBody::build_on_arm`]: palm and fingers are their own multibody (the palm its
+//!   dynamic root, self-contacts off), and the palm is held on the arm's flange link by a fixed
+//!   *impulse* joint ([`SimArm::fix_to_flange`]); the collision groups keep gripper and arm
+//!   apart. Making palm and fingers links of the arm's multibody (a fixed multibody joint,
+//!   [`SimArm::attach_to_flange`]) panics in Rapier 0.36 with a kinematic arm: the mass matrix
+//!   is factored over the 11 dynamic gripper dofs, but the finger joints' limit and motor
+//!   constraints solve it with all 18 dofs ("LU solve matrix dimension mismatch 11 vs 18").
+//!   With two multibodies, neither mixes kinematic joints with limits or motors, and impulse
+//!   joints handle kinematic multibody links correctly (zero inverse mass: the palm follows
+//!   the flange exactly in velocity, with position drift corrected each substep). The same
+//!   mount serves the dynamic arm, which then carries the gripper's weight through the joint.
 //!
 //! # Contacts
 //!
@@ -37,9 +44,9 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::{
-    ColliderBuilder, ColliderHandle, FixedJointBuilder, GenericJoint, GenericJointBuilder,
-    JointAxesMask, JointAxis, MassProperties, MotorModel, MultibodyJointHandle, Pose,
-    RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
+    ColliderBuilder, ColliderHandle, GenericJoint, GenericJointBuilder, JointAxesMask, JointAxis,
+    MassProperties, MotorModel, MultibodyJointHandle, Pose, RigidBodyBuilder, RigidBodyHandle,
+    Rotation, Vector,
 };
 use serde::{Deserialize, Serialize};
 
@@ -212,7 +219,7 @@ enum Mount {
         drives: [MultibodyJointHandle; 3],
         origin: Vector3<f64>,
     },
-    /// Fixed joint to the arm's flange.
+    /// Fixed impulse joint to the arm's flange.
     Arm,
 }
 
@@ -522,9 +529,10 @@ impl GripperBody {
     }
 
     /// The gripper mounted on the arm's flange: the palm frame is `palm_in_flange` in the
-    /// flange frame (normally [`palm_in_mount`]: the mount face on the flange) and is held by a
-    /// fixed multibody joint from the flange link, so palm and fingers join the arm's
-    /// multibody and follow it in both arm modes.
+    /// flange frame (normally [`palm_in_mount`]: the mount face on the flange). Palm and
+    /// fingers form their own multibody rooted at the (dynamic, gravity-affected) palm, which
+    /// a fixed impulse joint holds on the flange link ([`SimArm::fix_to_flange`] documents why
+    /// not one multibody with the arm); it follows the arm in both arm modes.
     pub fn build_on_arm(
         world: &mut World,
         arm: &SimArm,
@@ -535,24 +543,25 @@ impl GripperBody {
         check_pose(palm_in_flange)?;
         let palm_pose = pose_to_rapier(&(arm.flange_pose(world)? * palm_in_flange));
         let cfg = config.clone();
-        let (palm, palm_collider) = world.guarded("building the gripper palm", |physics| {
+        let (palm, palm_collider, fingers) = world.guarded("building the gripper", |physics| {
             let palm = physics.bodies.insert(palm_body(palm_pose, 1.0));
             let c = physics.colliders.insert_with_parent(
                 palm_collider(cfg.pad_friction),
                 palm,
                 &mut physics.bodies,
             );
-            (palm, c)
+            let fingers = build_fingers(physics, palm, palm_pose, &cfg);
+            if let Some(h) = fingers.scissors[0] {
+                if let Some((mb, _)) = physics.multibody_joints.get_mut(h) {
+                    mb.set_self_contacts_enabled(false);
+                    // The root's free joint starts at the origin: take the palm's pose.
+                    mb.forward_kinematics(&physics.bodies, true);
+                    mb.update_rigid_bodies(&mut physics.bodies, true);
+                }
+            }
+            (palm, c, fingers)
         })?;
-        arm.attach_to_flange(
-            world,
-            palm,
-            palm_in_flange,
-            FixedJointBuilder::new().build().into(),
-        )?;
-        let fingers = world.guarded("building the gripper fingers", |physics| {
-            build_fingers(physics, palm, palm_pose, &cfg)
-        })?;
+        arm.fix_to_flange(world, palm, palm_in_flange)?;
         Self::assemble(world, config, Mount::Arm, palm, palm_collider, fingers)
     }
 

@@ -22,8 +22,8 @@ demo: setup
 lint: setup
 	cargo fmt --all -- --check
 	cargo clippy --release --workspace --all-targets -- -D warnings
-	$(VENV)/bin/ruff check python tests
-	$(VENV)/bin/ruff format --check python tests
+	$(VENV)/bin/ruff check python tests benches
+	$(VENV)/bin/ruff format --check python tests benches
 
 # Release mode: the kinematics tests scan millions of arm angles, and the wheel build above
 # already compiled the dependencies with this profile.

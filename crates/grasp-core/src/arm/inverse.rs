@@ -63,21 +63,32 @@ impl Sinusoid {
         self.a.atan2(self.b)
     }
 
-    /// Solutions in [-pi, pi) of `value(psi) = level`, appended to `out`.
-    pub fn solve_into(&self, level: f64, out: &mut Vec<f64>) {
-        let amplitude = self.amplitude();
-        if amplitude < 1e-300 {
-            return;
+    /// Where `value(psi) = level`, as points `(sin psi, cos psi)` on the unit circle: the
+    /// circle cut by the line `a s + b c + (c - level) = 0`, with no trigonometry. Also gives
+    /// `(a^2 + b^2 - (c - level)^2) / (a^2 + b^2)`, which is 0 at a tangency and 1 when the
+    /// line passes through the centre. `None` when the level is never reached.
+    #[inline]
+    pub fn unit_roots(&self, level: f64) -> Option<([(f64, f64); 2], f64)> {
+        let r2 = self.a * self.a + self.b * self.b;
+        if r2 < 1e-300 {
+            return None;
         }
-        // a sin + b cos = R sin(psi + phi) with phi = atan2(b, a).
-        let ratio = (level - self.c) / amplitude;
-        if !(-1.0..=1.0).contains(&ratio) {
-            return;
+        let k = self.c - level;
+        let discriminant = r2 - k * k;
+        if discriminant < 0.0 {
+            return None;
         }
-        let phi = self.b.atan2(self.a);
-        let x = ratio.asin();
-        out.push(wrap_angle(x - phi));
-        out.push(wrap_angle(std::f64::consts::PI - x - phi));
+        // Divisions dominate the feasible-psi hot loop: one reciprocal instead of three.
+        let inverse = 1.0 / r2;
+        let along = discriminant.sqrt() * inverse;
+        let (s0, c0) = (-k * self.a * inverse, -k * self.b * inverse);
+        Some((
+            [
+                (s0 + along * self.b, c0 - along * self.a),
+                (s0 - along * self.b, c0 + along * self.a),
+            ],
+            discriminant * inverse,
+        ))
     }
 }
 
@@ -439,17 +450,17 @@ mod tests {
             b: -0.8,
             c: 0.1,
         };
-        let mut roots = Vec::new();
-        f.solve_into(0.4, &mut roots);
-        assert_eq!(roots.len(), 2);
-        for psi in roots {
-            let (s, c) = psi.sin_cos();
+        let (roots, _) = f.unit_roots(0.4).unwrap();
+        for (s, c) in roots {
             assert!((f.at(s, c) - 0.4).abs() < 1e-14);
-            assert!((-std::f64::consts::PI..std::f64::consts::PI).contains(&psi));
+            assert!((s * s + c * c - 1.0).abs() < 1e-14);
         }
-        let mut none = Vec::new();
-        f.solve_into(2.0, &mut none);
-        assert!(none.is_empty());
+        assert!(f.unit_roots(2.0).is_none());
+        // Just inside the peak the two roots nearly coincide: the band is close to 0.
+        let (_, band) = f.unit_roots(f.c + f.amplitude() * (1.0 - 1e-9)).unwrap();
+        assert!(band > 0.0 && band < 1e-8, "tangency band {band}");
+        let (_, centre) = f.unit_roots(f.c).unwrap();
+        assert!((centre - 1.0).abs() < 1e-15);
     }
 
     #[test]

@@ -243,20 +243,11 @@ const MAX_ARCS: usize = 40;
 /// Points where `f(psi) = level`: the unit circle cut by the line `a s + b c + (c - level) = 0`.
 #[inline]
 fn push_roots(f: &Sinusoid, level: f64, out: &mut Cuts) {
-    let r2 = f.a * f.a + f.b * f.b;
-    if r2 < 1e-300 {
-        return;
+    if let Some((roots, _)) = f.unit_roots(level) {
+        for (s, c) in roots {
+            out.push(CirclePoint::from_unit(s, c).key);
+        }
     }
-    let k = f.c - level;
-    let discriminant = r2 - k * k;
-    if discriminant < 0.0 {
-        return;
-    }
-    let inverse = 1.0 / r2;
-    let along = discriminant.sqrt() * inverse;
-    let (s0, c0) = (-k * f.a * inverse, -k * f.b * inverse);
-    out.push(CirclePoint::from_unit(s0 + along * f.b, c0 - along * f.a).key);
-    out.push(CirclePoint::from_unit(s0 - along * f.b, c0 + along * f.a).key);
 }
 
 /// Splits the circle at `cuts` and keeps the pieces whose inner point satisfies `feasible`.
@@ -487,24 +478,13 @@ fn push_crossings(
     keep: impl Fn(f64, f64) -> bool,
     visit: &mut impl FnMut(f64, i8),
 ) -> Option<()> {
-    let r2 = f.a * f.a + f.b * f.b;
-    if r2 < 1e-300 {
+    let Some((roots, band)) = f.unit_roots(level) else {
         return Some(());
-    }
-    let k = f.c - level;
-    let discriminant = r2 - k * k;
-    if discriminant < 0.0 {
-        return Some(());
-    }
-    if discriminant < TANGENCY_BAND * r2 {
+    };
+    if band < TANGENCY_BAND {
         return None;
     }
-    // Divisions dominate this hot loop: one reciprocal instead of three quotients.
-    let inverse = 1.0 / r2;
-    let along = discriminant.sqrt() * inverse;
-    let (s0, c0) = (-k * f.a * inverse, -k * f.b * inverse);
-    for sign in [1.0, -1.0] {
-        let (s, c) = (s0 + sign * along * f.b, c0 - sign * along * f.a);
+    for (s, c) in roots {
         if !keep(s, c) {
             continue;
         }

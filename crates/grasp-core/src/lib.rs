@@ -14,3 +14,4 @@ pub mod arm;
 pub mod gripper;
 pub mod objects;
 pub mod sim;
+pub mod task;

@@ -704,6 +704,60 @@ impl GripperBody {
         })
     }
 
+    /// Puts the gripper of an arm mount at rest with its palm at `palm_pose` (world frame),
+    /// the finger and scissor joints where they are. Used together with
+    /// [`SimArm::reset`](super::SimArm::reset) to place the arm and the hand at once: a reset
+    /// arm alone would leave the hand behind and the flange mount would yank it across.
+    pub fn teleport(&self, world: &mut World, palm_pose: &Isometry3<f64>) -> Result<(), SimError> {
+        check_pose(palm_pose)?;
+        let pose = pose_to_rapier(palm_pose);
+        let (palm, scissor) = (self.palm, self.scissor_joints[0]);
+        let ok = world.guarded("placing the gripper", |physics| {
+            let Some(body) = physics.bodies.get_mut(palm) else {
+                return false;
+            };
+            body.set_position(pose, true);
+            body.set_linvel(Vector::ZERO, true);
+            body.set_angvel(Vector::ZERO, true);
+            let Some((mb, _)) = physics.multibody_joints.get_mut(scissor) else {
+                return false;
+            };
+            mb.generalized_velocity_mut().fill(0.0);
+            mb.forward_kinematics(&physics.bodies, true);
+            mb.update_rigid_bodies(&mut physics.bodies, true);
+            true
+        })?;
+        if ok {
+            Ok(())
+        } else {
+            Err(unknown("gripper multibody"))
+        }
+    }
+
+    /// Every collider of the gripper (palm first, then the phalanges of A, B, C by link) with
+    /// its pose in the palm frame, as it is now: with open fingers, the shape of the hand for
+    /// clearance queries that need no physics step.
+    pub fn colliders_in_palm(
+        &self,
+        world: &World,
+    ) -> Result<Vec<(Isometry3<f64>, rapier3d::parry::shape::SharedShape)>, SimError> {
+        let physics = world.physics();
+        let palm_inv = self.palm_pose(world)?.inverse();
+        std::iter::once(self.palm_collider)
+            .chain(self.colliders.iter().flatten().copied())
+            .map(|h| {
+                let c = physics
+                    .colliders
+                    .get(h)
+                    .ok_or_else(|| unknown("gripper collider"))?;
+                Ok((
+                    palm_inv * pose_from_rapier(c.position()),
+                    c.shared_shape().clone(),
+                ))
+            })
+            .collect()
+    }
+
     /// Applies the controller's joint commands to the phalanx and scissor motors.
     pub fn apply(&self, world: &mut World, outputs: &GripperOutputs) -> Result<(), SimError> {
         let cfg = &self.config;

@@ -37,8 +37,8 @@ use crate::gripper::{
 };
 use crate::objects::{builtin_objects, ObjectModel};
 
-/// Palm y of the finger bases (the palm face), m.
-const PALM_FACE_Y: f64 = 0.0214;
+/// Palm y of the finger bases (the palm face, where the palm proximity sensor looks out), m.
+pub const PALM_FACE_Y: f64 = 0.0214;
 
 /// What the hold script does; the defaults are issue 3's report 3.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

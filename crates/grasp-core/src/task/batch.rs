@@ -1,0 +1,261 @@
+//! A batch of N grasping environments stepped in parallel (rayon), with Gymnasium's or
+//! SB3's autoreset semantics.
+//!
+//! Environment `i` owns its random stream (seed `seed + i`) and its physics world, so its
+//! trajectory depends on neither N nor the thread count nor the scheduling.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::config::TaskConfig;
+use super::env::{GraspEnv, StepInfo, TaskModels};
+use super::error::TaskError;
+
+/// When a finished environment starts its next episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AutoresetMode {
+    /// Gymnasium 1.x default: the step after the one that ended the episode resets the
+    /// environment (its action is ignored) and returns the first observation with reward 0.
+    #[default]
+    NextStep,
+    /// SB3's VecEnv: the ending step resets at once, returns the new episode's first
+    /// observation and keeps the final one in `final_observations`.
+    SameStep,
+}
+
+/// Everything one batch step returns, laid out for zero-copy hand-over to numpy.
+#[derive(Debug, Clone, Default)]
+pub struct BatchStep {
+    /// Observations, N x observation_dim, row-major.
+    pub observations: Vec<f32>,
+    /// Rewards.
+    pub rewards: Vec<f64>,
+    /// Episode ended (success, collision, grasp attempted).
+    pub terminated: Vec<bool>,
+    /// Step limit reached or physics fault.
+    pub truncated: Vec<bool>,
+    /// Per-environment details.
+    pub infos: Vec<StepInfo>,
+    /// Same-step autoreset: the final observation of environments that just finished (zeros
+    /// elsewhere), N x observation_dim.
+    pub final_observations: Vec<f32>,
+    /// Which rows of `final_observations` hold a final observation.
+    pub has_final: Vec<bool>,
+    /// Which environments were reset by this call (next-step mode).
+    pub reset: Vec<bool>,
+}
+
+/// N environments of one configuration.
+pub struct GraspBatch {
+    config: Arc<TaskConfig>,
+    models: Arc<TaskModels>,
+    envs: Vec<GraspEnv>,
+    needs_reset: Vec<bool>,
+    autoreset: AutoresetMode,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl GraspBatch {
+    /// `num_envs` environments seeded `seed + i`; `threads` 0 uses rayon's global pool (all
+    /// cores), otherwise a pool of that many threads.
+    pub fn new(
+        config: TaskConfig,
+        num_envs: usize,
+        seed: u64,
+        autoreset: AutoresetMode,
+        threads: usize,
+    ) -> Result<Self, TaskError> {
+        config.validate()?;
+        if !(1..=4096).contains(&num_envs) {
+            return Err(TaskError::invalid("num_envs", num_envs, "[1, 4096]"));
+        }
+        let models = Arc::new(TaskModels::load(&config)?);
+        let config = Arc::new(config);
+        let envs = (0..num_envs)
+            .map(|i| GraspEnv::new(config.clone(), models.clone(), seed.wrapping_add(i as u64)))
+            .collect();
+        let pool = if threads == 0 {
+            None
+        } else {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| TaskError::invalid("threads", threads, e.to_string()))?,
+            )
+        };
+        Ok(GraspBatch {
+            config,
+            models,
+            envs,
+            needs_reset: vec![true; num_envs],
+            autoreset,
+            pool,
+        })
+    }
+
+    /// Number of environments.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Whether the batch is empty (never: at least one environment).
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TaskConfig {
+        &self.config
+    }
+
+    /// The shared models (object names by index).
+    pub fn models(&self) -> &TaskModels {
+        &self.models
+    }
+
+    /// Observation length.
+    pub fn observation_dim(&self) -> usize {
+        self.config.observation_dim()
+    }
+
+    /// Action length.
+    pub fn action_dim(&self) -> usize {
+        self.config.action_dim()
+    }
+
+    fn run<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(pool) => pool.install(f),
+            None => f(),
+        }
+    }
+
+    /// Resets every environment (environment i re-seeded with `seed + i` when `seed` is
+    /// given) and returns the first observations and the reset infos.
+    pub fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Vec<StepInfo>), TaskError> {
+        let dim = self.observation_dim();
+        let n = self.envs.len();
+        let mut obs = vec![0.0f32; n * dim];
+        let mut envs = std::mem::take(&mut self.envs);
+        let results: Vec<Result<StepInfo, TaskError>> = self.run(|| {
+            envs.par_iter_mut()
+                .zip(obs.par_chunks_mut(dim))
+                .enumerate()
+                .map(|(i, (env, o))| env.reset(seed.map(|s| s.wrapping_add(i as u64)), o))
+                .collect()
+        });
+        self.envs = envs;
+        let infos = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+        self.needs_reset.fill(false);
+        Ok((obs, infos))
+    }
+
+    /// Steps every environment with its row of `actions` (N x action_dim, row-major).
+    /// The whole call is refused, and nothing moves, if any action is malformed.
+    pub fn step(&mut self, actions: &[f32]) -> Result<BatchStep, TaskError> {
+        let (n, adim, odim) = (self.envs.len(), self.action_dim(), self.observation_dim());
+        if actions.len() != n * adim {
+            return Err(TaskError::invalid(
+                "actions",
+                format!("{} values", actions.len()),
+                format!("num_envs x action_dim = {n} x {adim}"),
+            ));
+        }
+        for (i, row) in actions.chunks(adim).enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                if !(v.is_finite() && v.abs() <= 1.0 + 1e-4) {
+                    return Err(TaskError::invalid(
+                        format!("env[{i}].action[{j}]"),
+                        v,
+                        "[-1, 1] (finite)",
+                    ));
+                }
+            }
+        }
+        let mut out = BatchStep {
+            observations: vec![0.0; n * odim],
+            rewards: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            infos: vec![StepInfo::default(); n],
+            final_observations: Vec::new(),
+            has_final: vec![false; n],
+            reset: vec![false; n],
+        };
+        let same_step = self.autoreset == AutoresetMode::SameStep;
+        if same_step {
+            out.final_observations = vec![0.0; n * odim];
+        }
+        let mut envs = std::mem::take(&mut self.envs);
+        let needs_reset = std::mem::take(&mut self.needs_reset);
+        let finals = if same_step {
+            out.final_observations
+                .par_chunks_mut(odim)
+                .map(Some)
+                .collect::<Vec<_>>()
+        } else {
+            (0..n).map(|_| None).collect()
+        };
+        type Row = Result<(f64, bool, bool, StepInfo, bool, bool), TaskError>;
+        let results: Vec<Row> = self.run(|| {
+            envs.par_iter_mut()
+                .zip(out.observations.par_chunks_mut(odim))
+                .zip(actions.par_chunks(adim))
+                .zip(finals.into_par_iter())
+                .zip(needs_reset.par_iter())
+                .enumerate()
+                .map(
+                    |(i, ((((env, obs), action), final_obs), &pending))| -> Row {
+                        if pending {
+                            let info = env.reset(None, obs)?;
+                            return Ok((0.0, false, false, info, false, true));
+                        }
+                        let o = env.step(action, i, obs)?;
+                        let done = o.terminated || o.truncated;
+                        if done {
+                            if let Some(f) = final_obs {
+                                f.copy_from_slice(obs);
+                                env.reset(None, obs)?;
+                                return Ok((
+                                    o.reward,
+                                    o.terminated,
+                                    o.truncated,
+                                    o.info,
+                                    true,
+                                    false,
+                                ));
+                            }
+                        }
+                        Ok((o.reward, o.terminated, o.truncated, o.info, false, false))
+                    },
+                )
+                .collect()
+        });
+        self.envs = envs;
+        let mut next_reset = vec![false; n];
+        for (i, r) in results.into_iter().enumerate() {
+            let (reward, term, trunc, info, has_final, was_reset) = match r {
+                Ok(row) => row,
+                Err(e) => {
+                    // Some environments stepped, this one did not: none of the episodes can be
+                    // trusted to continue, so every environment starts afresh next time.
+                    self.needs_reset = vec![true; n];
+                    return Err(e);
+                }
+            };
+            out.rewards[i] = reward;
+            out.terminated[i] = term;
+            out.truncated[i] = trunc;
+            out.infos[i] = info;
+            out.has_final[i] = has_final;
+            out.reset[i] = was_reset;
+            next_reset[i] = !same_step && (term || trunc);
+        }
+        self.needs_reset = next_reset;
+        Ok(out)
+    }
+}

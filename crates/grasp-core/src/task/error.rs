@@ -1,0 +1,49 @@
+//! Errors of the grasping task.
+
+use thiserror::Error;
+
+use crate::arm::KinematicsError;
+use crate::objects::ObjectError;
+use crate::sim::SimError;
+
+/// What can go wrong when building or stepping the task.
+#[derive(Debug, Error)]
+pub enum TaskError {
+    /// A configuration or input value is out of its allowed range.
+    #[error("invalid task parameter: {field} = {value}; allowed: {allowed}")]
+    InvalidParameter {
+        /// Name of the offending field (dotted path; `env[i].action[j]` for actions).
+        field: String,
+        /// The value that was given, formatted.
+        value: String,
+        /// The allowed range or set of values.
+        allowed: String,
+    },
+    /// The configuration text could not be parsed (unknown key, wrong type).
+    #[error("task configuration: {0}")]
+    Config(String),
+    /// An object could not be built.
+    #[error(transparent)]
+    Object(#[from] ObjectError),
+    /// The physics layer refused or faulted.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The kinematics has no answer where one is required (the home pose).
+    #[error(transparent)]
+    Kinematics(#[from] KinematicsError),
+}
+
+impl TaskError {
+    /// Shorthand for [`TaskError::InvalidParameter`].
+    pub(crate) fn invalid(
+        field: impl Into<String>,
+        value: impl ToString,
+        allowed: impl Into<String>,
+    ) -> Self {
+        TaskError::InvalidParameter {
+            field: field.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}

@@ -1,0 +1,26 @@
+//! The grasping task: a batch of environments in which the agent moves the gripper on the arm
+//! over a table, the hand grasps when its palm sensor sees the object, and success is
+//! verified by lifting (issue 5).
+//!
+//! - [`TaskConfig`]: every setting, validated, serialisable (the `[env]` table of a training
+//!   configuration);
+//! - [`GraspEnv`]: one environment (reset, step, observation, reward, termination);
+//! - [`GraspBatch`]: N environments stepped in parallel with Gymnasium or SB3 autoreset;
+//! - [`observation`]: the observation layout and bounds; [`quality`]: grasp quality measures;
+//!   [`outline`]: the object outline from geometry.
+
+mod batch;
+pub mod config;
+mod env;
+mod error;
+pub mod observation;
+pub mod outline;
+pub mod quality;
+
+pub use batch::{AutoresetMode, BatchStep, GraspBatch};
+pub use config::{
+    ActionConfig, ActionKind, DistanceKernel, GraspConfig, ObjectSource, ObservationConfig,
+    QualityMeasure, RewardConfig, SceneConfig, SuccessCriterion, TaskConfig,
+};
+pub use env::{Failure, GraspEnv, RewardTerms, StepInfo, StepOutcome, TaskModels};
+pub use error::TaskError;

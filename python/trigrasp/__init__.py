@@ -1,8 +1,10 @@
 """TriGrasp: learning to grasp unknown objects with a Robotiq 3-Finger gripper on a KUKA iiwa.
 
 The simulation runs in the native core (``trigrasp._native``, built from the Rust crates);
-this package adapts it to Python users: :mod:`trigrasp.kinematics` for the arm, and the
-``trigrasp`` command line (:mod:`trigrasp.cli`).
+this package adapts it to Python users: :mod:`trigrasp.kinematics` for the arm,
+:mod:`trigrasp.env` for the Gymnasium environments (``trigrasp/Grasp-v0``, registered on
+import), :mod:`trigrasp.sb3` for Stable-Baselines3, and the ``trigrasp`` command line
+(:mod:`trigrasp.cli`).
 """
 
 from trigrasp._native import (
@@ -18,6 +20,9 @@ from trigrasp._native import (
     TriGraspError,
 )
 from trigrasp._native import __version__ as __version__
+from trigrasp.env import register as _register
+
+_register()
 
 __all__ = [
     "InternalError",

@@ -18,6 +18,8 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+mod task;
+
 create_exception!(
     _native,
     TriGraspError,
@@ -754,6 +756,7 @@ fn validate_gripper_json(py: Python<'_>, speed: u8, force: u8) -> PyResult<Strin
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<Arm>()?;
+    m.add_class::<task::PyGraspBatch>()?;
     m.add_function(wrap_pyfunction!(validate_arm_json, m)?)?;
     m.add_function(wrap_pyfunction!(tool_down_pose, m)?)?;
     m.add_function(wrap_pyfunction!(bench_ik, m)?)?;

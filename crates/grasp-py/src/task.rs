@@ -1,0 +1,263 @@
+//! Binding of the native batch of grasping environments ([`grasp_core::task::GraspBatch`]).
+//!
+//! The batch steps without the GIL; observations, rewards and flags come back as numpy
+//! arrays that take over the buffers the core wrote (no copy).
+
+use std::sync::Mutex;
+
+use grasp_core::task::{
+    AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskError,
+};
+use numpy::ndarray::Array2;
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::{compute, sim_err, InternalError, InvalidInputError, ObjectError};
+
+pub(crate) fn task_err(error: TaskError) -> PyErr {
+    match error {
+        TaskError::InvalidParameter { .. } | TaskError::Config(_) => {
+            InvalidInputError::new_err(error.to_string())
+        }
+        TaskError::Object(e) => ObjectError::new_err(e.to_string()),
+        TaskError::Sim(e) => sim_err(e),
+        TaskError::Kinematics(e) => super::to_py(e, "task"),
+    }
+}
+
+/// A batch of grasping environments stepped in parallel in native code.
+///
+/// `config_json` is a JSON task configuration (every key optional; unknown keys are refused);
+/// environment i is seeded `seed + i`. `autoreset` is "next_step" (Gymnasium 1.x) or
+/// "same_step" (SB3). `threads` 0 uses every core.
+#[pyclass(module = "trigrasp._native", name = "GraspBatch")]
+pub(crate) struct PyGraspBatch {
+    inner: Mutex<GraspBatch>,
+    num_envs: usize,
+    observation_dim: usize,
+    action_dim: usize,
+    config_json: String,
+    object_names: Vec<String>,
+}
+
+fn obs_array<'py>(
+    py: Python<'py>,
+    data: Vec<f32>,
+    rows: usize,
+    cols: usize,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let array = Array2::from_shape_vec((rows, cols), data)
+        .map_err(|e| InternalError::new_err(format!("observation buffer: {e}")))?;
+    Ok(array.into_pyarray(py))
+}
+
+/// The infos of a step or reset as a dict of arrays (Gymnasium's vector info layout).
+fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let col_f = |f: &dyn Fn(&StepInfo) -> f64| infos.iter().map(f).collect::<Vec<f64>>();
+    let col_b = |f: &dyn Fn(&StepInfo) -> bool| infos.iter().map(f).collect::<Vec<bool>>();
+    let col_i = |f: &dyn Fn(&StepInfo) -> i64| infos.iter().map(f).collect::<Vec<i64>>();
+    d.set_item("success", col_b(&|i| i.success).into_pyarray(py))?;
+    d.set_item(
+        "grasp_attempted",
+        col_b(&|i| i.grasp_attempted).into_pyarray(py),
+    )?;
+    d.set_item("quality", col_f(&|i| i.quality).into_pyarray(py))?;
+    d.set_item("epsilon", col_f(&|i| i.epsilon).into_pyarray(py))?;
+    d.set_item(
+        "contacts",
+        col_i(&|i| i64::from(i.contacts)).into_pyarray(py),
+    )?;
+    d.set_item(
+        "failure_code",
+        col_i(&|i| i64::from(i.failure.code())).into_pyarray(py),
+    )?;
+    d.set_item("object", col_i(&|i| i64::from(i.object)).into_pyarray(py))?;
+    d.set_item("ik_refused", col_b(&|i| i.ik_refused).into_pyarray(py))?;
+    d.set_item("lifted", col_f(&|i| i.lifted).into_pyarray(py))?;
+    d.set_item("sim_time", col_f(&|i| i.sim_time).into_pyarray(py))?;
+    d.set_item("steps", col_i(&|i| i64::from(i.steps)).into_pyarray(py))?;
+    d.set_item(
+        "physics_steps",
+        col_i(&|i| i.physics_steps as i64).into_pyarray(py),
+    )?;
+    d.set_item(
+        "reward_distance",
+        col_f(&|i| i.reward.distance).into_pyarray(py),
+    )?;
+    d.set_item("reward_time", col_f(&|i| i.reward.time).into_pyarray(py))?;
+    d.set_item(
+        "reward_collision",
+        col_f(&|i| i.reward.collision).into_pyarray(py),
+    )?;
+    d.set_item(
+        "reward_success",
+        col_f(&|i| i.reward.success).into_pyarray(py),
+    )?;
+    d.set_item(
+        "reward_quality",
+        col_f(&|i| i.reward.quality).into_pyarray(py),
+    )?;
+    let faults: Vec<String> = infos
+        .iter()
+        .map(|i| i.fault.clone().unwrap_or_default())
+        .collect();
+    d.set_item("fault", faults)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl PyGraspBatch {
+    #[new]
+    #[pyo3(signature = (config_json = "{}", num_envs = 1, seed = 0, autoreset = "next_step", threads = 0))]
+    fn new(
+        py: Python<'_>,
+        config_json: &str,
+        num_envs: usize,
+        seed: u64,
+        autoreset: &str,
+        threads: usize,
+    ) -> PyResult<Self> {
+        let mode = match autoreset {
+            "next_step" => AutoresetMode::NextStep,
+            "same_step" => AutoresetMode::SameStep,
+            other => {
+                return Err(InvalidInputError::new_err(format!(
+                    "invalid input: autoreset = {other:?}; expected \"next_step\" or \"same_step\""
+                )))
+            }
+        };
+        let config = TaskConfig::from_json(config_json).map_err(task_err)?;
+        let batch = compute(py, move || {
+            GraspBatch::new(config, num_envs, seed, mode, threads).map_err(task_err)
+        })?;
+        let config_json = serde_json::to_string(batch.config())
+            .map_err(|e| InternalError::new_err(e.to_string()))?;
+        Ok(PyGraspBatch {
+            num_envs: batch.len(),
+            observation_dim: batch.observation_dim(),
+            action_dim: batch.action_dim(),
+            object_names: batch.models().object_names(),
+            config_json,
+            inner: Mutex::new(batch),
+        })
+    }
+
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.num_envs
+    }
+
+    /// Length of one observation.
+    #[getter]
+    fn observation_dim(&self) -> usize {
+        self.observation_dim
+    }
+
+    /// Length of one action.
+    #[getter]
+    fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+
+    /// The resolved configuration (every default filled in), JSON.
+    #[getter]
+    fn config_json(&self) -> String {
+        self.config_json.clone()
+    }
+
+    /// Object names by index (the `object` info).
+    #[getter]
+    fn object_names(&self) -> Vec<String> {
+        self.object_names.clone()
+    }
+
+    /// Failure reason names by code (the `failure_code` info).
+    #[staticmethod]
+    fn failure_names() -> Vec<&'static str> {
+        Failure::ALL.iter().map(|f| f.name()).collect()
+    }
+
+    /// Lower and upper observation bounds.
+    fn observation_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        let (lo, hi) = grasp_core::task::observation::observation_bounds(self.observation_dim);
+        (lo.into_pyarray(py), hi.into_pyarray(py))
+    }
+
+    /// Resets every environment; returns (observations [N, D] float32, infos dict).
+    #[pyo3(signature = (seed = None))]
+    fn reset<'py>(
+        &self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyDict>)> {
+        let (obs, infos) = compute(py, || {
+            let mut batch = self
+                .inner
+                .lock()
+                .map_err(|_| InternalError::new_err("the batch is poisoned by an earlier panic"))?;
+            batch.reset(seed).map_err(task_err)
+        })?;
+        let obs = obs_array(py, obs, self.num_envs, self.observation_dim)?;
+        Ok((obs, infos_dict(py, &infos)?))
+    }
+
+    /// Steps every environment with `actions` ([N, action_dim] float32 in [-1, 1]); returns
+    /// (observations, rewards, terminated, truncated, infos).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyDict>,
+    )> {
+        let shape = actions.shape().to_vec();
+        if shape != [self.num_envs, self.action_dim] {
+            return Err(InvalidInputError::new_err(format!(
+                "invalid input: actions.shape = {shape:?}; expected ({}, {})",
+                self.num_envs, self.action_dim
+            )));
+        }
+        let view = actions.as_array();
+        let flat: Vec<f32> = view.iter().copied().collect();
+        let out: BatchStep = compute(py, || {
+            let mut batch = self
+                .inner
+                .lock()
+                .map_err(|_| InternalError::new_err("the batch is poisoned by an earlier panic"))?;
+            batch.step(&flat).map_err(task_err)
+        })?;
+        let infos = infos_dict(py, &out.infos)?;
+        infos.set_item("reset", out.reset.clone().into_pyarray(py))?;
+        if !out.final_observations.is_empty() {
+            infos.set_item(
+                "final_observation",
+                obs_array(
+                    py,
+                    out.final_observations,
+                    self.num_envs,
+                    self.observation_dim,
+                )?,
+            )?;
+            infos.set_item("_final_observation", out.has_final.into_pyarray(py))?;
+        }
+        Ok((
+            obs_array(py, out.observations, self.num_envs, self.observation_dim)?,
+            out.rewards.into_pyarray(py),
+            out.terminated.into_pyarray(py),
+            out.truncated.into_pyarray(py),
+            infos,
+        ))
+    }
+}

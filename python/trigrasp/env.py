@@ -65,11 +65,14 @@ class GraspEnv(gym.Env[np.ndarray, np.ndarray]):
     Args:
         config: task configuration (nested dict, keys of the native ``TaskConfig``).
         render_mode: unused (no renderer yet); accepted for Gymnasium compatibility.
+
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: dict[str, Any] | None = None, render_mode: str | None = None):
+    def __init__(
+        self, config: dict[str, Any] | None = None, render_mode: str | None = None
+    ) -> None:
         self._batch = GraspBatch(json.dumps(config or {}), 1, 0, "next_step")
         self.observation_space, self.action_space = _spaces(self._batch)
         self.render_mode = render_mode
@@ -124,6 +127,7 @@ class GraspVectorEnv(VectorEnv):
         config: task configuration (nested dict).
         threads: worker threads of the native batch (0: every core).
         seed: default seed of the first reset when ``reset`` gets none.
+
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -135,7 +139,7 @@ class GraspVectorEnv(VectorEnv):
         threads: int = 0,
         seed: int = 0,
         render_mode: str | None = None,
-    ):
+    ) -> None:
         self._batch = GraspBatch(json.dumps(config or {}), num_envs, seed, "next_step", threads)
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self._batch)

@@ -32,6 +32,7 @@ class GraspSB3VecEnv(VecEnv):
         config: task configuration (nested dict, keys of the native ``TaskConfig``).
         threads: worker threads of the native batch (0: every core).
         seed: seed of the first reset.
+
     """
 
     def __init__(
@@ -40,7 +41,7 @@ class GraspSB3VecEnv(VecEnv):
         config: dict[str, Any] | None = None,
         threads: int = 0,
         seed: int = 0,
-    ):
+    ) -> None:
         self._batch = GraspBatch(json.dumps(config or {}), num_envs, seed, "same_step", threads)
         observation_space, action_space = _spaces(self._batch)
         super().__init__(num_envs, observation_space, action_space)

@@ -44,10 +44,11 @@ class GraspSB3VecEnv(VecEnv):
     ) -> None:
         self._batch = GraspBatch(json.dumps(config or {}), num_envs, seed, "same_step", threads)
         observation_space, action_space = _spaces(self._batch)
+        # Before the base class asks for it.
+        self.render_mode = None
         super().__init__(num_envs, observation_space, action_space)
         self._pending: np.ndarray | None = None
         self._next_seed: int | None = seed
-        self.render_mode = None
 
     @property
     def object_names(self) -> list[str]:

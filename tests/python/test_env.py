@@ -1,0 +1,140 @@
+"""The Gymnasium and SB3 interfaces of the native grasping task (issue 5)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import trigrasp
+from trigrasp.env import GraspEnv, GraspVectorEnv, default_config
+
+SMALL = {"objects": ["cube_60", "can"], "max_steps": 12}
+
+
+def test_single_env_passes_gymnasium_checker():
+    env = gym.make("trigrasp/Grasp-v0", config=SMALL)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    assert info["object_name"] in ("cube_60", "can")
+
+
+def test_make_vec_returns_the_native_vector_env():
+    envs = gym.make_vec(
+        "trigrasp/Grasp-v0", num_envs=3, vectorization_mode="vector_entry_point", config=SMALL
+    )
+    assert isinstance(envs.unwrapped, GraspVectorEnv)
+    obs, infos = envs.reset(seed=5)
+    assert obs.shape == (3, 14 + 64) and obs.dtype == np.float32
+    assert envs.observation_space.contains(obs)
+    assert set(infos["object_name"]) <= {"cube_60", "can"}
+
+
+def _rollout(envs, seed, steps, rng_seed=0):
+    rng = np.random.default_rng(rng_seed)
+    obs, _ = envs.reset(seed=seed)
+    trace = [obs.copy()]
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, size=(envs.num_envs, 4)).astype(np.float32)
+        obs, r, te, tr, info = envs.step(a)
+        trace.append(np.concatenate([obs, r[:, None], te[:, None], tr[:, None]], axis=1))
+    return trace
+
+
+def test_next_step_autoreset_follows_gymnasium():
+    envs = GraspVectorEnv(num_envs=2, config={**SMALL, "max_steps": 3})
+    envs.reset(seed=0)
+    a = np.zeros((2, 4), np.float32)
+    for _ in range(3):
+        _, _, te, tr, _ = envs.step(a)
+    assert (te | tr).all()
+    obs, r, te, tr, info = envs.step(a)
+    assert info["reset"].all() and not (te | tr).any() and (r == 0).all()
+    assert (info["steps"] == 0).all()
+
+
+def test_same_seed_same_episodes_and_independent_of_batch_size():
+    a = _rollout(GraspVectorEnv(num_envs=3, config=SMALL), seed=11, steps=15)
+    b = _rollout(GraspVectorEnv(num_envs=3, config=SMALL, threads=1), seed=11, steps=15)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    # Environment 0 of a batch of 1 sees the same episodes (its actions are the first row of
+    # the same random stream only when the batch is 1 wide, so use zero actions here).
+    one = GraspVectorEnv(num_envs=1, config=SMALL)
+    three = GraspVectorEnv(num_envs=3, config=SMALL)
+    o1, _ = one.reset(seed=21)
+    o3, _ = three.reset(seed=21)
+    np.testing.assert_array_equal(o1[0], o3[0])
+    for _ in range(8):
+        o1, r1, *_ = one.step(np.full((1, 4), -0.3, np.float32))
+        o3, r3, *_ = three.step(np.full((3, 4), -0.3, np.float32))
+        np.testing.assert_array_equal(o1[0], o3[0])
+        assert r1[0] == r3[0]
+
+
+@pytest.mark.parametrize(
+    ("action", "needle"),
+    [
+        (np.array([[0.0, np.nan, 0.0, 0.0], [0, 0, 0, 0]], np.float32), "env[0].action[1]"),
+        (np.array([[0.0, 0.0, 0.0, 0.0], [0, 0, 3.0, 0]], np.float32), "env[1].action[2]"),
+        (np.zeros((2, 5), np.float32), "actions.shape"),
+        (np.array([["a"] * 4] * 2), "actions.dtype"),
+    ],
+)
+def test_bad_actions_are_refused_with_the_field_named(action, needle):
+    envs = GraspVectorEnv(num_envs=2, config=SMALL)
+    envs.reset(seed=0)
+    with pytest.raises(trigrasp.InvalidInputError, match=needle.replace("[", r"\[")):
+        envs.step(action)
+    # The batch is still usable.
+    envs.step(np.zeros((2, 4), np.float32))
+
+
+def test_bad_configuration_names_the_key():
+    with pytest.raises(trigrasp.InvalidInputError, match="max_step"):
+        GraspEnv(config={"max_step": 3})
+    with pytest.raises(trigrasp.InvalidInputError, match=r"reward\.distance_gain"):
+        GraspEnv(config={"reward": {"distance_gain": -2}})
+    assert default_config()["reward"]["distance_weight"] == 7.5
+
+
+def test_scripted_descent_grasps_and_reports_quality():
+    env = GraspEnv(config={"objects": ["cube_60"]})
+    obs, _ = env.reset(seed=2)
+    for _ in range(40):
+        dx, dy = obs[7], obs[8]
+        aligned = np.hypot(dx, dy) < 0.01
+        a = np.array(
+            [np.clip(dx / 0.05, -1, 1), np.clip(dy / 0.05, -1, 1), -1.0 if aligned else 0.0, 0.0],
+            np.float32,
+        )
+        obs, r, te, tr, info = env.step(a)
+        if te or tr:
+            break
+    assert te and info["grasp_attempted"]
+    assert info["success"], info
+    assert info["lifted"] >= 0.10 and info["contacts"] >= 3
+    assert 0.0 < info["quality"] <= 1.0 and info["epsilon"] > 0.0
+
+
+@pytest.mark.torch
+def test_sb3_vecenv_trains_td3_without_subprocesses():
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor
+
+    from trigrasp.sb3 import GraspSB3VecEnv
+
+    venv = VecCheckNan(VecMonitor(GraspSB3VecEnv(num_envs=2, config={**SMALL, "max_steps": 5})))
+    obs = venv.reset()
+    assert obs.shape == (2, 78)
+    model = TD3("MlpPolicy", venv, learning_starts=20, train_freq=1, seed=0, verbose=0)
+    model.learn(total_timesteps=60)
+    # Finished environments report their terminal observation and reset in the same step.
+    saw_done = False
+    for _ in range(6):
+        obs, r, dones, infos = venv.step(np.zeros((2, 4), np.float32))
+        for d, info in zip(dones, infos, strict=True):
+            if d:
+                saw_done = True
+                assert info["terminal_observation"].shape == (78,)
+    assert saw_done

@@ -72,3 +72,45 @@ fn scripted_grasp_lifts_a_cube() {
     }
     assert!(successes >= 3, "{successes} of {episodes}");
 }
+
+/// The scripted planner (observation only) on every built-in object; prints the per-object
+/// table and asserts at least 90 % lift-verified success.
+#[test]
+fn scripted_planner_over_the_builtin_objects() {
+    let config = TaskConfig::default();
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let episodes = 2;
+    let start = std::time::Instant::now();
+    let records =
+        grasp_core::task::evaluate(&config, episodes, 100, &|c: &TaskConfig, o: &[f32]| {
+            planner.act(c, o)
+        })
+        .unwrap();
+    let successes = records.iter().filter(|r| r.success).count();
+    for r in &records {
+        println!(
+            "{:<18} seed {:>5} success {:<5} {:<13} len {:>2} lifted {:>6.3} contacts {} q {:.2} eps {:.3}",
+            r.object,
+            r.seed,
+            r.success,
+            r.failure.name(),
+            r.length,
+            r.lifted,
+            r.contacts,
+            r.quality,
+            r.epsilon
+        );
+    }
+    println!(
+        "scripted: {successes} / {} in {:.1} s wall",
+        records.len(),
+        start.elapsed().as_secs_f64()
+    );
+    assert_eq!(records.len(), 24 * episodes);
+    // Measured 48 of 48 when written (seed 100).
+    assert!(
+        successes * 10 >= records.len() * 9,
+        "{successes} of {}",
+        records.len()
+    );
+}

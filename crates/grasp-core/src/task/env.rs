@@ -298,6 +298,26 @@ impl GraspEnv {
     /// Starts a new episode (re-seeding the random stream first when `seed` is given) and
     /// writes the first observation into `obs`.
     pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<StepInfo, TaskError> {
+        self.reset_with(seed, None, obs)
+    }
+
+    /// [`GraspEnv::reset`] with the object chosen by index (`None`: at random) - for
+    /// evaluations that run every object the same number of times.
+    pub fn reset_with(
+        &mut self,
+        seed: Option<u64>,
+        object: Option<usize>,
+        obs: &mut [f32],
+    ) -> Result<StepInfo, TaskError> {
+        if let Some(i) = object {
+            if i >= self.models.objects.len() {
+                return Err(TaskError::invalid(
+                    "object",
+                    i,
+                    format!("an index below {}", self.models.objects.len()),
+                ));
+            }
+        }
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
@@ -311,7 +331,10 @@ impl GraspEnv {
                 r[0]
             }
         };
-        let object_index = self.rng.random_range(0..self.models.objects.len());
+        // Drawn even when forced, so the rest of the episode's randomness does not depend on
+        // how the object was chosen.
+        let drawn = self.rng.random_range(0..self.models.objects.len());
+        let object_index = object.unwrap_or(drawn);
         let model = &self.models.objects[object_index];
         let (ox, oy) = (
             uniform(&mut self.rng, s.object_x),

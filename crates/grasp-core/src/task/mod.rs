@@ -7,15 +7,18 @@
 //! - [`GraspEnv`]: one environment (reset, step, observation, reward, termination);
 //! - [`GraspBatch`]: N environments stepped in parallel with Gymnasium or SB3 autoreset;
 //! - [`observation`]: the observation layout and bounds; [`quality`]: grasp quality measures;
-//!   [`outline`]: the object outline from geometry.
+//!   [`outline`]: the object outline from geometry;
+//! - [`ScriptedPlanner`]: the scripted top-down baseline; [`evaluate`]: per-object evaluation.
 
 mod batch;
 pub mod config;
 mod env;
 mod error;
+pub mod evaluate;
 pub mod observation;
 pub mod outline;
 pub mod quality;
+pub mod scripted;
 
 pub use batch::{AutoresetMode, BatchStep, GraspBatch};
 pub use config::{
@@ -24,3 +27,5 @@ pub use config::{
 };
 pub use env::{Failure, GraspEnv, RewardTerms, StepInfo, StepOutcome, TaskModels};
 pub use error::TaskError;
+pub use evaluate::{evaluate, EpisodeRecord};
+pub use scripted::ScriptedPlanner;

@@ -1,0 +1,99 @@
+//! Evaluation: every object of the task's set for the same number of episodes, episodes run
+//! in parallel, one record per episode.
+
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::config::TaskConfig;
+use super::env::{Failure, GraspEnv, TaskModels};
+use super::error::TaskError;
+
+/// One evaluated episode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeRecord {
+    /// Object name.
+    pub object: String,
+    /// Seed of the episode's reset.
+    pub seed: u64,
+    /// Success by the configured criterion.
+    pub success: bool,
+    /// Why it failed.
+    pub failure: Failure,
+    /// Sum of rewards.
+    pub episode_return: f64,
+    /// Agent steps.
+    pub length: u32,
+    /// Algorithm 6 score of the grasp (0 without one).
+    pub quality: f64,
+    /// Ferrari-Canny epsilon of the grasp.
+    pub epsilon: f64,
+    /// Object rise at the end of the grasp routine, m.
+    pub lifted: f64,
+    /// Phalanges on the object after the close.
+    pub contacts: u32,
+    /// Simulated time, s.
+    pub sim_time: f64,
+    /// Physics steps.
+    pub physics_steps: u64,
+}
+
+/// Runs `episodes` episodes of every object with `policy` (observation in, action out);
+/// episode k of object j is seeded `seed + 1000 j + k`.
+pub fn evaluate<P>(
+    config: &TaskConfig,
+    episodes: usize,
+    seed: u64,
+    policy: &P,
+) -> Result<Vec<EpisodeRecord>, TaskError>
+where
+    P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
+{
+    config.validate()?;
+    let config = Arc::new(config.clone());
+    let models = Arc::new(TaskModels::load(&config)?);
+    let jobs: Vec<(usize, usize)> = (0..models.objects.len())
+        .flat_map(|j| (0..episodes).map(move |k| (j, k)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(j, k)| {
+            let s = seed.wrapping_add(1000 * j as u64 + k as u64);
+            let mut env = GraspEnv::new(config.clone(), models.clone(), s);
+            let mut obs = vec![0.0f32; config.observation_dim()];
+            env.reset_with(Some(s), Some(j), &mut obs)?;
+            let mut record = EpisodeRecord {
+                object: models.objects[j].name.clone(),
+                seed: s,
+                success: false,
+                failure: Failure::None,
+                episode_return: 0.0,
+                length: 0,
+                quality: 0.0,
+                epsilon: 0.0,
+                lifted: 0.0,
+                contacts: 0,
+                sim_time: 0.0,
+                physics_steps: 0,
+            };
+            loop {
+                let action = policy(&config, &obs);
+                let o = env.step(&action, 0, &mut obs)?;
+                record.episode_return += o.reward;
+                record.physics_steps += o.info.physics_steps;
+                if o.terminated || o.truncated {
+                    let i = o.info;
+                    record.success = i.success;
+                    record.failure = i.failure;
+                    record.length = i.steps;
+                    record.quality = i.quality;
+                    record.epsilon = i.epsilon;
+                    record.lifted = i.lifted;
+                    record.contacts = i.contacts;
+                    record.sim_time = i.sim_time;
+                    return Ok(record);
+                }
+            }
+        })
+        .collect()
+}

@@ -245,6 +245,51 @@ def bench_physics(as_json: bool, steps: int) -> None:
     _emit(report, as_json, reports.render_physics_bench)
 
 
+@main.command("evaluate")
+@click.argument("policy", default="scripted")
+@json_option
+@click.option(
+    "--objects",
+    "object_names",
+    multiple=True,
+    help="Objects to evaluate (repeatable; default: the 24 built-ins).",
+)
+@click.option("--episodes", type=click.IntRange(1, 100_000), default=5, show_default=True)
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True)
+@click.option(
+    "--config",
+    "config_json",
+    default="{}",
+    help="Task configuration overrides as JSON (keys of the native TaskConfig).",
+)
+def evaluate(
+    policy: str,
+    as_json: bool,
+    object_names: tuple[str, ...],
+    episodes: int,
+    seed: int,
+    config_json: str,
+) -> None:
+    """Evaluate POLICY on every object for the same number of lift-verified episodes.
+
+    POLICY is ``scripted`` (the perception-driven top-down planner in the native core).
+    """
+    from trigrasp.evaluation import evaluate_scripted
+
+    if policy != "scripted":
+        raise click.BadParameter(
+            f"unknown policy {policy!r}; available: scripted", param_hint="POLICY"
+        )
+    try:
+        config = json.loads(config_json)
+    except json.JSONDecodeError as e:
+        raise click.BadParameter(f"not JSON: {e}", param_hint="--config") from e
+    if object_names:
+        config["objects"] = list(object_names)
+    result = evaluate_scripted(config, episodes, seed)
+    _emit(result, as_json, reports.render_evaluation)
+
+
 def run() -> None:
     """Entry point that turns TriGrasp errors into a one-line message and exit code 2."""
     try:

@@ -127,3 +127,32 @@ def render_physics_bench(report: dict[str, Any]) -> str:
             f" steps/s  real-time factor {m['real_time_factor']:.0f}"
         )
     return "\n".join(lines)
+
+
+def render_evaluation(result: dict[str, Any]) -> str:
+    """Render an evaluation: overall figures, failure breakdown, per-object table."""
+    s = result["summary"]
+    lo, hi = s["wilson_95"]
+    lines = [
+        f"Evaluation of the {result['policy']} policy: {s['episodes']} episodes",
+        f"  success {100 * s['success_rate']:.1f} % ({s['successes']}/{s['episodes']}),"
+        f" 95 % Wilson interval [{100 * lo:.1f}, {100 * hi:.1f}] %",
+        f"  return {s['return']['mean']:.2f} +- {s['return']['std']:.2f},"
+        f" length {s['length']['mean']:.1f} steps",
+        f"  quality (Algorithm 6) {s['quality']['mean']:.2f} +- {s['quality']['std']:.2f},"
+        f" epsilon {s['epsilon']['mean']:.3f} +- {s['epsilon']['std']:.3f}",
+        f"  simulated time {s['sim_time_s']:.1f} s",
+    ]
+    if s["failures"]:
+        lines.append(
+            "  failures: " + ", ".join(f"{k} {v}" for k, v in sorted(s["failures"].items()))
+        )
+    lines.append("")
+    lines.append(f"  {'object':<18} {'success':>9} {'95 % interval':>15} {'return':>8} {'len':>5}")
+    for o in s["objects"]:
+        a, b = o["wilson_95"]
+        lines.append(
+            f"  {o['object']:<18} {o['successes']:>4}/{o['episodes']:<4}"
+            f" {100 * a:>6.1f}-{100 * b:<6.1f}% {o['mean_return']:>8.2f} {o['mean_length']:>5.1f}"
+        )
+    return "\n".join(lines)

@@ -261,3 +261,30 @@ impl PyGraspBatch {
         ))
     }
 }
+
+/// Evaluates the scripted top-down planner: `episodes` episodes of every object of the
+/// configuration's set; JSON list of episode records.
+#[pyfunction]
+#[pyo3(signature = (config_json = "{}", episodes = 5, seed = 0))]
+pub(crate) fn evaluate_scripted_json(
+    py: Python<'_>,
+    config_json: &str,
+    episodes: usize,
+    seed: u64,
+) -> PyResult<String> {
+    if !(1..=100_000).contains(&episodes) {
+        return Err(InvalidInputError::new_err(format!(
+            "invalid input: episodes = {episodes}; expected [1, 100000]"
+        )));
+    }
+    let config = TaskConfig::from_json(config_json).map_err(task_err)?;
+    compute(py, move || {
+        let planner = grasp_core::task::ScriptedPlanner::default();
+        let records = grasp_core::task::evaluate(&config, episodes, seed, &|c: &TaskConfig,
+                                                                            o: &[f32]| {
+            planner.act(c, o)
+        })
+        .map_err(task_err)?;
+        super::to_json(&records)
+    })
+}

@@ -1,0 +1,78 @@
+"""Evaluation summaries: success with a Wilson interval, returns, quality, per-object table and
+failure breakdown, computed from the native episode records.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter, defaultdict
+from typing import Any
+
+from trigrasp import _native
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of a success rate (95 % by default)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {"mean": 0.0, "std": 0.0, "min": 0.0, "max": 0.0}
+    mean = sum(values) / len(values)
+    var = sum((v - mean) ** 2 for v in values) / len(values)
+    return {"mean": mean, "std": math.sqrt(var), "min": min(values), "max": max(values)}
+
+
+def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Summary of episode records (the native ``EpisodeRecord`` fields)."""
+    n = len(records)
+    wins = sum(1 for r in records if r["success"])
+    per_object: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        per_object[r["object"]].append(r)
+    objects = []
+    for name, rows in per_object.items():
+        k = sum(1 for r in rows if r["success"])
+        lo, hi = wilson_interval(k, len(rows))
+        objects.append(
+            {
+                "object": name,
+                "episodes": len(rows),
+                "successes": k,
+                "success_rate": k / len(rows),
+                "wilson_95": [lo, hi],
+                "mean_return": _stats([r["episode_return"] for r in rows])["mean"],
+                "mean_length": _stats([float(r["length"]) for r in rows])["mean"],
+                "failures": dict(Counter(r["failure"] for r in rows if not r["success"])),
+            }
+        )
+    grasped = [r for r in records if r["contacts"] > 0]
+    return {
+        "episodes": n,
+        "successes": wins,
+        "success_rate": wins / n if n else 0.0,
+        "wilson_95": list(wilson_interval(wins, n)),
+        "return": _stats([r["episode_return"] for r in records]),
+        "length": _stats([float(r["length"]) for r in records]),
+        "quality": _stats([r["quality"] for r in grasped]),
+        "epsilon": _stats([r["epsilon"] for r in grasped]),
+        "failures": dict(Counter(r["failure"] for r in records if not r["success"])),
+        "sim_time_s": sum(r["sim_time"] for r in records),
+        "objects": objects,
+    }
+
+
+def evaluate_scripted(
+    config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
+) -> dict[str, Any]:
+    """Runs the native scripted planner on every object of ``config``'s set."""
+    records = json.loads(_native.evaluate_scripted_json(json.dumps(config or {}), episodes, seed))
+    return {"policy": "scripted", "summary": summarize(records), "records": records}

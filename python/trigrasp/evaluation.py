@@ -1,5 +1,6 @@
-"""Evaluation summaries: success with a Wilson interval, returns, quality, per-object table and
-failure breakdown, computed from the native episode records.
+"""Evaluation summaries computed from the native episode records.
+
+Success with a Wilson interval, returns, quality, a per-object table and the failure breakdown.
 """
 
 from __future__ import annotations

@@ -245,6 +245,35 @@ def bench_physics(as_json: bool, steps: int) -> None:
     _emit(report, as_json, reports.render_physics_bench)
 
 
+@bench.command("env")
+@json_option
+@click.option("--steps", type=click.IntRange(1, 1_000_000), default=200, show_default=True)
+@click.option(
+    "--batch-sizes",
+    default="1,4,16,64",
+    show_default=True,
+    help="Comma-separated numbers of environments.",
+)
+@click.option(
+    "--async-envs",
+    type=click.IntRange(0, 64),
+    default=2,
+    show_default=True,
+    help="Environments of the AsyncVectorEnv peer (0: skip it).",
+)
+def bench_env(as_json: bool, steps: int, batch_sizes: str, async_envs: int) -> None:
+    """Agent steps per second of the native batch (random actions) and its peers."""
+    from trigrasp.benchmarks import bench_env as run_bench
+
+    try:
+        sizes = tuple(int(x) for x in batch_sizes.split(",") if x.strip())
+    except ValueError as e:
+        raise click.BadParameter(str(e), param_hint="--batch-sizes") from e
+    if not sizes or min(sizes) < 1:
+        raise click.BadParameter("give positive integers", param_hint="--batch-sizes")
+    _emit(run_bench(sizes, steps, async_envs=async_envs), as_json, reports.render_env_bench)
+
+
 @main.command("evaluate")
 @click.argument("policy", default="scripted")
 @json_option

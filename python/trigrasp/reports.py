@@ -156,3 +156,30 @@ def render_evaluation(result: dict[str, Any]) -> str:
             f" {100 * a:>6.1f}-{100 * b:<6.1f}% {o['mean_return']:>8.2f} {o['mean_length']:>5.1f}"
         )
     return "\n".join(lines)
+
+
+def render_env_bench(result: dict[str, Any]) -> str:
+    """Render ``bench env``: steps per second by batch size, thread scaling, the peer."""
+    lines = [
+        f"Environment throughput, random actions, {result['steps_per_env']} steps per env,"
+        f" {result['cpus']} CPUs",
+        f"  {'envs':>5} {'steps/s':>10} {'sim s / wall s':>15} {'episodes':>9} {'grasps':>7}",
+    ]
+    for r in result["native"]:
+        lines.append(
+            f"  {r['num_envs']:>5} {r['steps_per_s']:>10.0f} {r['sim_s_per_wall_s']:>15.1f}"
+            f" {r['episodes']:>9} {r['grasp_attempts']:>7}"
+        )
+    t = result["thread_scaling"]
+    lines.append(
+        f"  {t['num_envs']} envs: 1 thread {t['one_thread_steps_per_s']:.0f} steps/s, all threads"
+        f" {t['all_threads_steps_per_s']:.0f} steps/s, speed-up {t['speedup']:.2f}x"
+    )
+    if "async_vector_env" in result:
+        a = result["async_vector_env"]
+        lines.append(
+            f"  AsyncVectorEnv ({a['num_envs']} subprocesses) {a['steps_per_s']:.0f} steps/s;"
+            f" native batch of {a['num_envs']} {a['native_steps_per_s']:.0f} steps/s"
+            f" ({a['native_over_async']:.1f}x)"
+        )
+    return "\n".join(lines)

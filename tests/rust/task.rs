@@ -114,3 +114,29 @@ fn scripted_planner_over_the_builtin_objects() {
         records.len()
     );
 }
+
+/// The procedural training family: fresh random objects each episode, within the envelope;
+/// the scripted planner lifts most of them.
+#[test]
+fn scripted_planner_on_procedural_objects() {
+    let config = config_with(&["procedural"]);
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let records = grasp_core::task::evaluate(&config, 24, 500, &|c: &TaskConfig, o: &[f32]| {
+        planner.act(c, o)
+    })
+    .unwrap();
+    let successes = records.iter().filter(|r| r.success).count();
+    let mut failures: Vec<&str> = records
+        .iter()
+        .filter(|r| !r.success)
+        .map(|r| r.failure.name())
+        .collect();
+    failures.sort();
+    println!("procedural: {successes} / {} ({failures:?})", records.len());
+    assert!(records.iter().all(|r| r.object == "procedural"));
+    assert!(
+        successes * 10 >= records.len() * 7,
+        "{successes} of {}",
+        records.len()
+    );
+}

@@ -280,11 +280,11 @@ pub(crate) fn evaluate_scripted_json(
     let config = TaskConfig::from_json(config_json).map_err(task_err)?;
     compute(py, move || {
         let planner = grasp_core::task::ScriptedPlanner::default();
-        let records = grasp_core::task::evaluate(&config, episodes, seed, &|c: &TaskConfig,
-                                                                            o: &[f32]| {
-            planner.act(c, o)
-        })
-        .map_err(task_err)?;
+        let records =
+            grasp_core::task::evaluate(&config, episodes, seed, &|c: &TaskConfig, o: &[f32]| {
+                planner.act(c, o)
+            })
+            .map_err(task_err)?;
         super::to_json(&records)
     })
 }

@@ -17,6 +17,7 @@ pub mod io;
 pub mod mass;
 pub mod material;
 pub mod mesh;
+pub mod procedural;
 pub mod report;
 pub mod shape;
 

@@ -259,7 +259,8 @@ impl Default for SceneConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TaskConfig {
-    /// Names of the built-in objects to draw from (empty: all 24).
+    /// Names of the built-in objects to draw from, and/or `"procedural"` for a fresh random
+    /// object of the procedural family each episode (empty: all 24 built-ins).
     pub objects: Vec<String>,
     /// Episode length limit in agent steps (truncation).
     pub max_steps: u32,
@@ -417,16 +418,17 @@ impl TaskConfig {
                 format!("at most grasp.lift_travel = {}", g.lift_travel),
             ));
         }
-        let known: Vec<String> = crate::objects::builtin_objects()
+        let mut known: Vec<String> = crate::objects::builtin_objects()
             .into_iter()
             .map(|s| s.name)
             .collect();
+        known.push(crate::objects::procedural::PROCEDURAL_NAME.into());
         for (i, name) in self.objects.iter().enumerate() {
             if !known.contains(name) {
                 return Err(TaskError::invalid(
                     format!("objects[{i}]"),
                     name,
-                    format!("a built-in object: {}", known.join(", ")),
+                    format!("a built-in object or \"procedural\": {}", known.join(", ")),
                 ));
             }
         }

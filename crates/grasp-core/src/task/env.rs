@@ -42,6 +42,7 @@ use crate::arm::{
     tool_down_pose, ArmModel, JointTrajectory, Joints, SolveOptions, TrajectoryLimits,
 };
 use crate::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
+use crate::objects::procedural::{random_object, PROCEDURAL_NAME};
 use crate::objects::ObjectModel;
 use crate::sim::convert::{pose_from_rapier, pose_to_rapier, vector_from_rapier};
 use crate::sim::gripper_body::palm_in_mount;
@@ -176,14 +177,17 @@ pub struct StepOutcome {
     pub info: StepInfo,
 }
 
-/// Models shared by every environment of a batch: the arm, the objects and their outlines.
+/// Models shared by every environment of a batch: the arm, the built-in objects and their
+/// outlines, and whether procedural objects are drawn too.
 #[derive(Debug)]
 pub struct TaskModels {
     /// The iiwa 14 with the default tool (the tool point between the open fingers).
     pub arm: ArmModel,
-    /// The objects to draw from.
-    pub objects: Vec<ObjectModel>,
-    surface: Vec<Vec<Point3<f64>>>,
+    /// The built-in objects of the set, in the configuration's order.
+    pub objects: Vec<Arc<ObjectModel>>,
+    surface: Vec<Arc<Vec<Point3<f64>>>>,
+    /// Whether the set includes the procedural family (drawn as the last slot).
+    pub procedural: bool,
 }
 
 impl TaskModels {
@@ -192,24 +196,53 @@ impl TaskModels {
         let mut objects = Vec::new();
         for spec in crate::objects::builtin_objects() {
             if config.objects.is_empty() || config.objects.contains(&spec.name) {
-                objects.push(spec.build(None)?);
+                objects.push(Arc::new(spec.build(None)?));
             }
         }
         if !config.objects.is_empty() {
             // Keep the configuration's order: object indices in infos refer to it.
             objects.sort_by_key(|m| config.objects.iter().position(|n| *n == m.name));
         }
-        let surface = objects.iter().map(surface_points).collect();
+        let surface = objects
+            .iter()
+            .map(|m| Arc::new(surface_points(m)))
+            .collect();
         Ok(TaskModels {
             arm: ArmModel::iiwa14(),
             objects,
             surface,
+            procedural: config.objects.iter().any(|n| n == PROCEDURAL_NAME),
         })
     }
 
-    /// Object names, in index order.
+    /// Number of object slots (built-ins, plus one for the procedural family).
+    pub fn slots(&self) -> usize {
+        self.objects.len() + usize::from(self.procedural)
+    }
+
+    /// Object names by slot index (the procedural family is `"procedural"`).
     pub fn object_names(&self) -> Vec<String> {
-        self.objects.iter().map(|o| o.name.clone()).collect()
+        let mut names: Vec<String> = self.objects.iter().map(|o| o.name.clone()).collect();
+        if self.procedural {
+            names.push(PROCEDURAL_NAME.into());
+        }
+        names
+    }
+
+    /// The model of slot `index` (a fresh random one for the procedural slot).
+    fn model<R: rand::Rng>(
+        &self,
+        index: usize,
+        rng: &mut R,
+    ) -> Result<(Arc<ObjectModel>, Arc<Vec<Point3<f64>>>), TaskError> {
+        match (self.objects.get(index), self.surface.get(index)) {
+            (Some(m), Some(s)) => Ok((m.clone(), s.clone())),
+            _ => {
+                let m = random_object(rng)?;
+                let s = surface_points(&m);
+                Ok((Arc::new(m), Arc::new(s)))
+            }
+        }
     }
 }
 
@@ -221,6 +254,8 @@ struct Episode {
     gripper: Gripper,
     object: SimObject,
     object_index: usize,
+    model: Arc<ObjectModel>,
+    surface: Arc<Vec<Point3<f64>>>,
     /// Commanded (and, in the kinematic arm mode, actual) joints.
     q: Joints,
     /// Tool target: x, y, height above the table, yaw.
@@ -310,11 +345,11 @@ impl GraspEnv {
         obs: &mut [f32],
     ) -> Result<StepInfo, TaskError> {
         if let Some(i) = object {
-            if i >= self.models.objects.len() {
+            if i >= self.models.slots() {
                 return Err(TaskError::invalid(
                     "object",
                     i,
-                    format!("an index below {}", self.models.objects.len()),
+                    format!("an index below {}", self.models.slots()),
                 ));
             }
         }
@@ -333,9 +368,9 @@ impl GraspEnv {
         };
         // Drawn even when forced, so the rest of the episode's randomness does not depend on
         // how the object was chosen.
-        let drawn = self.rng.random_range(0..self.models.objects.len());
+        let drawn = self.rng.random_range(0..self.models.slots());
         let object_index = object.unwrap_or(drawn);
-        let model = &self.models.objects[object_index];
+        let (model, surface) = self.models.model(object_index, &mut self.rng)?;
         let (ox, oy) = (
             uniform(&mut self.rng, s.object_x),
             uniform(&mut self.rng, s.object_y),
@@ -359,7 +394,7 @@ impl GraspEnv {
             .joints;
         let mut world = World::new(&cfg.physics)?;
         Table::add(&mut world, [0.6, 0.0], [1.2, 1.2, 0.05], s.table_top_z)?;
-        let object = SimObject::add(&mut world, model, &rest)?;
+        let object = SimObject::add(&mut world, &model, &rest)?;
         let arm = SimArm::build(&mut world, ArmMode::Kinematic, &Isometry3::identity(), &q)?;
         let body = GripperBody::build_on_arm(&mut world, &arm, &palm_in_mount(), &cfg.gripper)?;
         let hand = body.colliders_in_palm(&world)?;
@@ -373,6 +408,8 @@ impl GraspEnv {
             gripper,
             object,
             object_index,
+            model,
+            surface,
             q,
             target: home,
             synced: true,
@@ -413,9 +450,9 @@ impl GraspEnv {
     }
 
     fn refresh_estimate(&self, e: &mut Episode) {
-        let model = &self.models.objects[e.object_index];
-        let com = e.object_pose * Point3::from(model.mass_properties.center_of_mass.coords);
-        let top = self.models.surface[e.object_index]
+        let com = e.object_pose * Point3::from(e.model.mass_properties.center_of_mass.coords);
+        let top = e
+            .surface
             .iter()
             .map(|p| (e.object_pose * p).z)
             .fold(f64::NEG_INFINITY, f64::max);
@@ -423,7 +460,7 @@ impl GraspEnv {
         e.estimate = ObjectEstimate {
             position: com.coords,
             height: (top - self.config.scene.table_top_z).max(0.0),
-            outline: outline(&self.models.surface[e.object_index], &e.object_pose, n),
+            outline: outline(&e.surface, &e.object_pose, n),
         };
     }
 
@@ -639,8 +676,7 @@ impl GraspEnv {
             .tool_pose(&e.q)
             .map(|p| p.translation.vector)
             .unwrap_or_else(|_| Vector3::from(e.target[..3].try_into().unwrap_or([0.0; 3])));
-        let model = &self.models.objects[e.object_index];
-        let com = e.object_pose * Point3::from(model.mass_properties.center_of_mass.coords);
+        let com = e.object_pose * Point3::from(e.model.mass_properties.center_of_mass.coords);
         let d = (com.coords - tool).norm();
         let r_d = match r.distance_kernel {
             DistanceKernel::Tanh => 1.0 - (r.distance_gain * d).tanh(),
@@ -901,7 +937,7 @@ impl GraspEnv {
         let dt = self.config.physics.timestep_s;
         let steps = |t: f64| (t / dt).round().max(0.0) as usize;
         let mode = mode.unwrap_or(cfg.mode);
-        let model = &self.models.objects[e.object_index];
+        let model = e.model.clone();
         let com_local = Point3::from(model.mass_properties.center_of_mass.coords);
         let top_z = self.config.scene.table_top_z;
         // What the hand knows of the object: its top from the palm sensor (or, without a

@@ -53,7 +53,8 @@ where
     config.validate()?;
     let config = Arc::new(config.clone());
     let models = Arc::new(TaskModels::load(&config)?);
-    let jobs: Vec<(usize, usize)> = (0..models.objects.len())
+    let names = models.object_names();
+    let jobs: Vec<(usize, usize)> = (0..models.slots())
         .flat_map(|j| (0..episodes).map(move |k| (j, k)))
         .collect();
     jobs.par_iter()
@@ -63,7 +64,7 @@ where
             let mut obs = vec![0.0f32; config.observation_dim()];
             env.reset_with(Some(s), Some(j), &mut obs)?;
             let mut record = EpisodeRecord {
-                object: models.objects[j].name.clone(),
+                object: names[j].clone(),
                 seed: s,
                 success: false,
                 failure: Failure::None,

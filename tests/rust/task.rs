@@ -140,3 +140,61 @@ fn scripted_planner_on_procedural_objects() {
         records.len()
     );
 }
+
+/// Same-step autoreset keeps the final observation, and environment i of a batch runs the
+/// same episodes whatever the batch size and thread count (env 0's steps compared bit for bit
+/// between a batch of 1 on 1 thread and a batch of 4 on 2 threads: 800 steps, or
+/// `TRIGRASP_DETERMINISM_STEPS`, e.g. 10,000 by hand: 676 s, 450 grasps, identical).
+#[test]
+fn batch_autoreset_and_determinism() {
+    let config = TaskConfig {
+        max_steps: 3,
+        ..config_with(&["can", "procedural"])
+    };
+    let mut batch = GraspBatch::new(config.clone(), 2, 9, AutoresetMode::SameStep, 0).unwrap();
+    let (first, _) = batch.reset(Some(9)).unwrap();
+    let zeros = vec![0.0f32; 2 * 4];
+    let mut out = batch.step(&zeros).unwrap();
+    for _ in 0..2 {
+        out = batch.step(&zeros).unwrap();
+    }
+    assert!(out.truncated.iter().all(|&t| t));
+    assert!(out.has_final.iter().all(|&f| f));
+    assert!(out.infos.iter().all(|i| i.failure == Failure::Timeout));
+    assert_ne!(out.final_observations, out.observations);
+    assert_eq!(out.final_observations.len(), first.len());
+
+    let config = TaskConfig {
+        max_steps: 20,
+        ..config_with(&["cube_60", "bottle", "procedural"])
+    };
+    let mut one = GraspBatch::new(config.clone(), 1, 3, AutoresetMode::NextStep, 1).unwrap();
+    let mut four = GraspBatch::new(config, 4, 3, AutoresetMode::NextStep, 2).unwrap();
+    let (mut obs, _) = one.reset(Some(3)).unwrap();
+    let (o4, _) = four.reset(Some(3)).unwrap();
+    let dim = one.observation_dim();
+    assert_eq!(obs[..], o4[..dim]);
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let mut grasps = 0;
+    let steps: u32 = std::env::var("TRIGRASP_DETERMINISM_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(800);
+    for k in 0..steps {
+        // Observation-driven actions (the scripted planner, with a yaw wobble so episodes vary);
+        // the other three environments get a constant action.
+        let mut a = planner.act(one.config(), &obs);
+        a[3] = ((k % 7) as f32 - 3.0) / 3.0;
+        let mut a4 = a.clone();
+        a4.extend(std::iter::repeat_n(0.3f32, 12));
+        let s1 = one.step(&a).unwrap();
+        let s4 = four.step(&a4).unwrap();
+        assert_eq!(s1.observations[..], s4.observations[..dim], "step {k}");
+        assert_eq!(s1.rewards[0].to_bits(), s4.rewards[0].to_bits());
+        assert_eq!(s1.infos[0], s4.infos[0]);
+        grasps += usize::from(s1.infos[0].grasp_attempted);
+        obs = s1.observations;
+    }
+    println!("determinism: {steps} steps identical, {grasps} grasps");
+    assert!(grasps * 40 > steps as usize, "{grasps}");
+}

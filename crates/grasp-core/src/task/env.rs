@@ -177,6 +177,9 @@ pub struct StepOutcome {
     pub info: StepInfo,
 }
 
+/// Surface points of an object (object frame), shared.
+type SurfacePoints = Arc<Vec<Point3<f64>>>;
+
 /// Models shared by every environment of a batch: the arm, the built-in objects and their
 /// outlines, and whether procedural objects are drawn too.
 #[derive(Debug)]
@@ -234,7 +237,7 @@ impl TaskModels {
         &self,
         index: usize,
         rng: &mut R,
-    ) -> Result<(Arc<ObjectModel>, Arc<Vec<Point3<f64>>>), TaskError> {
+    ) -> Result<(Arc<ObjectModel>, SurfacePoints), TaskError> {
         match (self.objects.get(index), self.surface.get(index)) {
             (Some(m), Some(s)) => Ok((m.clone(), s.clone())),
             _ => {
@@ -376,7 +379,7 @@ impl GraspEnv {
             uniform(&mut self.rng, s.object_y),
         );
         let oyaw = uniform(&mut self.rng, s.object_yaw_deg).to_radians();
-        let jitter = [s.home_jitter * -1.0, s.home_jitter];
+        let jitter = [-s.home_jitter, s.home_jitter];
         let home = [
             (s.home[0] + uniform(&mut self.rng, jitter)).clamp(s.workspace_x[0], s.workspace_x[1]),
             (s.home[1] + uniform(&mut self.rng, jitter)).clamp(s.workspace_y[0], s.workspace_y[1]),

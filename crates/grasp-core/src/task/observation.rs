@@ -85,7 +85,7 @@ pub fn write_observation(
         } else {
             let k = (i - PRIMARY_LEN) / 2;
             match object.outline.get(k) {
-                Some(p) if (i - PRIMARY_LEN) % 2 == 0 => p.x,
+                Some(p) if (i - PRIMARY_LEN).is_multiple_of(2) => p.x,
                 Some(p) => p.y,
                 None => 0.0,
             }

@@ -20,7 +20,7 @@ pub struct GraspContact {
 /// of mass and `h` the object height, `1 - 2 d / h` if `d < h / 2`, else 0; 0 without
 /// contacts or for a non-positive height.
 pub fn centroid_score(contacts: &[GraspContact], center_of_mass: &Vector3<f64>, h: f64) -> f64 {
-    if contacts.is_empty() || !(h > 0.0) {
+    if contacts.is_empty() || h.is_nan() || h <= 0.0 {
         return 0.0;
     }
     let centroid = contacts.iter().map(|c| c.point).sum::<Vector3<f64>>() / contacts.len() as f64;
@@ -57,7 +57,8 @@ pub fn ferrari_canny_l1(
     friction: f64,
     torque_radius: f64,
 ) -> f64 {
-    if contacts.len() < 2 || !(torque_radius > 0.0) || !(friction >= 0.0) {
+    let valid = torque_radius > 0.0 && friction >= 0.0;
+    if contacts.len() < 2 || !valid {
         return 0.0;
     }
     let mut wrenches: Vec<Wrench> = Vec::with_capacity(contacts.len() * CONE_EDGES);

@@ -50,7 +50,7 @@ pub fn major_axis(points: &[[f64; 2]]) -> Option<f64> {
     // Nearly isotropic: no preferred axis.
     let spread = sxx + syy;
     let anisotropy = ((sxx - syy).powi(2) + 4.0 * sxy * sxy).sqrt();
-    if !(spread > 0.0) || anisotropy < 0.05 * spread {
+    if spread.is_nan() || spread <= 0.0 || anisotropy < 0.05 * spread {
         return None;
     }
     Some(0.5 * (2.0 * sxy).atan2(sxx - syy))

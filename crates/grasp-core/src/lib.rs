@@ -3,7 +3,8 @@
 //! The crate is organised after the physical system: [`arm`] holds the KUKA LBR iiwa 14 R820
 //! (its Denavit-Hartenberg model, the analytic arm-angle inverse kinematics with redundancy
 //! resolution, joint-space motion and the validation paths), [`gripper`] the Robotiq
-//! 3-Finger gripper and [`objects`] the things to grasp. Later modules add the camera and the
+//! 3-Finger gripper and [`objects`] the things to grasp; [`log`] records episodes as MCAP files
+//! that Foxglove replays in 3D. Later modules add the camera and the
 //! grasping task on top of them.
 //!
 //! All kinematics is computed in `f64`.
@@ -12,5 +13,6 @@
 
 pub mod arm;
 pub mod gripper;
+pub mod log;
 pub mod objects;
 pub mod sim;

@@ -248,7 +248,11 @@ fn episode_round_trips_bit_exactly() {
     let actions = log.actions().unwrap();
     assert_eq!(actions.len(), steps);
     for (got, want) in actions.iter().zip(&recorded.actions) {
-        assert_eq!(bits(got), bits(want), "action {want:?} came back as {got:?}");
+        assert_eq!(
+            bits(got),
+            bits(want),
+            "action {want:?} came back as {got:?}"
+        );
     }
     let observations = log.observations().unwrap();
     assert_eq!(observations.len(), steps);
@@ -274,7 +278,12 @@ fn episode_round_trips_bit_exactly() {
     assert_eq!(images.len(), steps.div_ceil(10));
     let image = &images[0].1;
     assert_eq!(
-        (image.encoding.as_str(), image.width, image.height, image.step),
+        (
+            image.encoding.as_str(),
+            image.width,
+            image.height,
+            image.step
+        ),
         ("32FC1", 8, 6, 32)
     );
     assert_eq!(image.pixels_f32().unwrap(), recorded.depth);
@@ -306,13 +315,25 @@ fn episode_round_trips_bit_exactly() {
     assert_eq!(schema(log::TOPIC_SCENE), Some("foxglove.SceneUpdate"));
     assert_eq!(schema(log::TOPIC_DEPTH), Some("foxglove.RawImage"));
     assert_eq!(schema(log::TOPIC_REWARD), Some("trigrasp.Reward"));
-    assert!(summary.channels.iter().all(|c| c.message_encoding == "json"));
+    assert!(summary
+        .channels
+        .iter()
+        .all(|c| c.message_encoding == "json"));
     let text = summary.to_string();
-    assert!(text.contains("/gripper/status") && text.contains("seed 7"), "{text}");
+    assert!(
+        text.contains("/gripper/status") && text.contains("seed 7"),
+        "{text}"
+    );
     let json = serde_json::to_string(&summary).unwrap();
     let back: LogSummary = serde_json::from_str(&json).unwrap();
     assert_eq!(back, summary);
     println!("{text}");
+    // To open the episode in Foxglove: TRIGRASP_KEEP_LOG=/some/dir cargo test ...
+    if let Ok(keep) = std::env::var("TRIGRASP_KEEP_LOG") {
+        let kept = std::path::Path::new(&keep).join("episode.mcap");
+        std::fs::copy(&path, &kept).unwrap();
+        println!("kept {}", kept.display());
+    }
     println!(
         "{} steps: {} bytes",
         steps,
@@ -330,7 +351,11 @@ fn in_memory_recorder_and_repeated_scene() {
     bodies.pop();
     assert!(recorder.scene(0.2, &bodies).unwrap());
     recorder
-        .message("/custom/debug", 0.2, &serde_json::json!({"note": "free-form"}))
+        .message(
+            "/custom/debug",
+            0.2,
+            &serde_json::json!({"note": "free-form"}),
+        )
         .unwrap();
     recorder
         .message(log::TOPIC_ACTION, 0.3, &ActionMsg { values: vec![1.0] })
@@ -338,7 +363,9 @@ fn in_memory_recorder_and_repeated_scene() {
     let bytes = recorder.finish().unwrap().into_inner();
     let log = EpisodeLog::from_bytes(&bytes, "memory-episode").unwrap();
     assert_eq!(log.actions().unwrap(), vec![vec![1.0]]);
-    let scenes = log.decode::<foxglove::SceneUpdate>(log::TOPIC_SCENE).unwrap();
+    let scenes = log
+        .decode::<foxglove::SceneUpdate>(log::TOPIC_SCENE)
+        .unwrap();
     assert_eq!(scenes.len(), 2);
     assert_eq!(scenes[1].0, 200_000_000);
     assert_eq!(scenes[1].1.entities.len(), 1);
@@ -418,12 +445,18 @@ fn check_schema(schema: &Value, value: &Value, at: &str) -> Result<(), String> {
         Some("boolean") if !value.is_boolean() => return Err(format!("{at}: not a boolean")),
         _ => {}
     }
-    if let (Some(min), Some(v)) = (schema.get("minimum").and_then(Value::as_f64), value.as_f64()) {
+    if let (Some(min), Some(v)) = (
+        schema.get("minimum").and_then(Value::as_f64),
+        value.as_f64(),
+    ) {
         if v < min {
             return Err(format!("{at}: {v} < minimum {min}"));
         }
     }
-    if let (Some(max), Some(v)) = (schema.get("maximum").and_then(Value::as_f64), value.as_f64()) {
+    if let (Some(max), Some(v)) = (
+        schema.get("maximum").and_then(Value::as_f64),
+        value.as_f64(),
+    ) {
         if v > max {
             return Err(format!("{at}: {v} > maximum {max}"));
         }
@@ -443,7 +476,11 @@ fn foxglove_structure_and_schemas() {
     let mut checked = BTreeMap::new();
     for message in mcap::MessageStream::new(&bytes).unwrap() {
         let message = message.unwrap();
-        let schema = message.channel.schema.as_ref().expect("every channel has a schema");
+        let schema = message
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
         assert_eq!(schema.encoding, "jsonschema");
         assert_eq!(message.channel.message_encoding, "json");
         let schema_json: Value = serde_json::from_slice(&schema.data).unwrap();
@@ -456,7 +493,8 @@ fn foxglove_structure_and_schemas() {
     assert_eq!(checked.len(), 9, "{checked:?}");
 
     let log = EpisodeLog::from_bytes(&bytes, "fox").unwrap();
-    let tf: Value = serde_json::from_slice(log.messages(log::TOPIC_TF).next().unwrap().data).unwrap();
+    let tf: Value =
+        serde_json::from_slice(log.messages(log::TOPIC_TF).next().unwrap().data).unwrap();
     let transforms = tf["transforms"].as_array().unwrap();
     assert_eq!(transforms.len(), 3);
     for t in transforms {
@@ -564,7 +602,10 @@ fn dropped_recorder_leaves_a_truncated_file() {
         LogError::Truncated { messages, .. } => assert!(*messages > 5, "{text}"),
         other => panic!("expected Truncated, got {other:?}"),
     }
-    assert!(text.contains("aborted.mcap") && text.contains("truncated"), "{text}");
+    assert!(
+        text.contains("aborted.mcap") && text.contains("truncated"),
+        "{text}"
+    );
     println!("{text}");
 }
 
@@ -587,12 +628,19 @@ fn truncated_at_every_offset_is_a_typed_error() {
         let kind = match error {
             LogError::Empty { .. } => "empty",
             LogError::Truncated { .. } => "truncated",
-            other => panic!("cut at {cut} of {}: expected Truncated, got {other}", bytes.len()),
+            other => panic!(
+                "cut at {cut} of {}: expected Truncated, got {other}",
+                bytes.len()
+            ),
         };
         *kinds.entry(kind).or_insert(0) += 1;
     }
     assert_eq!(kinds.get("empty"), Some(&1));
-    println!("{} truncations of a {}-byte file: {kinds:?}", bytes.len(), bytes.len());
+    println!(
+        "{} truncations of a {}-byte file: {kinds:?}",
+        bytes.len(),
+        bytes.len()
+    );
 }
 
 #[test]
@@ -605,7 +653,10 @@ fn garbage_is_a_typed_error() {
     ));
     let empty = dir.path().join("empty.mcap");
     std::fs::write(&empty, b"").unwrap();
-    assert!(matches!(EpisodeLog::open(&empty), Err(LogError::Empty { .. })));
+    assert!(matches!(
+        EpisodeLog::open(&empty),
+        Err(LogError::Empty { .. })
+    ));
     let text = dir.path().join("notes.mcap");
     std::fs::write(&text, b"# not an episode\nseed = 3\n").unwrap();
     let error = EpisodeLog::open(&text).unwrap_err();
@@ -663,18 +714,39 @@ fn garbage_is_a_typed_error() {
     let error = EpisodeLog::from_bytes(&b, "huge-chunk").unwrap_err();
     println!("huge chunk: {error}");
 
-    // Flipped bytes anywhere in a valid file: an error or a log, never a panic.
+    // A flipped bit anywhere in a valid file: refused, or (where the bit is one no reader
+    // uses) read back with the same content - never silently different values.
     let valid = small_valid_file();
-    let mut errors = 0;
-    for i in (0..valid.len()).step_by(7) {
+    let original = EpisodeLog::from_bytes(&valid, "valid").unwrap();
+    let content = |log: &EpisodeLog| {
+        (
+            log.messages("/tf")
+                .map(|m| m.data.to_vec())
+                .collect::<Vec<_>>(),
+            log.actions().unwrap(),
+            log.summary().channels,
+            log.metadata_records().to_vec(),
+        )
+    };
+    let mut refused = 0;
+    let mut accepted = Vec::new();
+    for i in 0..valid.len() {
         let mut damaged = valid.clone();
         damaged[i] ^= 1 << rng.random_range(0..8);
-        if EpisodeLog::from_bytes(&damaged, "flipped").is_err() {
-            errors += 1;
+        match EpisodeLog::from_bytes(&damaged, "flipped") {
+            Err(_) => refused += 1,
+            Ok(log) => {
+                assert_eq!(
+                    content(&log),
+                    content(&original),
+                    "flip at byte {i} changed the content"
+                );
+                accepted.push(i);
+            }
         }
     }
     println!(
-        "bit flips: {errors} of {} damaged files refused",
-        valid.len().div_ceil(7)
+        "bit flips: {refused} of {} damaged files refused; accepted with unchanged content at {accepted:?}",
+        valid.len()
     );
 }

@@ -74,6 +74,12 @@ create_exception!(
 );
 create_exception!(
     _native,
+    LogError,
+    TriGraspError,
+    "An episode log (MCAP) could not be read or written: missing, truncated, corrupt or not MCAP."
+);
+create_exception!(
+    _native,
     InternalError,
     PyRuntimeError,
     "A bug inside the native core (a Rust panic), caught before it could abort Python."
@@ -749,6 +755,17 @@ fn validate_gripper_json(py: Python<'_>, speed: u8, force: u8) -> PyResult<Strin
     })
 }
 
+/// The summary of an episode log (MCAP file): channels, message counts, duration and
+/// metadata, as JSON. A missing, truncated, corrupt or non-MCAP file raises `LogError`.
+#[pyfunction]
+fn mcap_summary_json(py: Python<'_>, path: &str) -> PyResult<String> {
+    compute(py, || {
+        let log = grasp_core::log::EpisodeLog::open(path)
+            .map_err(|e| LogError::new_err(e.to_string()))?;
+        to_json(&log.summary())
+    })
+}
+
 /// Native core of trigrasp.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -763,8 +780,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bench_physics_json, m)?)?;
     m.add_function(wrap_pyfunction!(validate_hold_json, m)?)?;
     m.add_function(wrap_pyfunction!(validate_gripper_json, m)?)?;
+    m.add_function(wrap_pyfunction!(mcap_summary_json, m)?)?;
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("ObjectError", py.get_type::<ObjectError>())?;
+    m.add("LogError", py.get_type::<LogError>())?;
     m.add("TriGraspError", py.get_type::<TriGraspError>())?;
     m.add("KinematicsError", py.get_type::<KinematicsError>())?;
     m.add("InvalidInputError", py.get_type::<InvalidInputError>())?;

@@ -27,7 +27,7 @@ pub(crate) fn encode(data: &[u8]) -> String {
 /// Decodes padded standard base64; `None` for anything else.
 pub(crate) fn decode(text: &str) -> Option<Vec<u8>> {
     let bytes = text.as_bytes();
-    if bytes.len() % 4 != 0 {
+    if !bytes.len().is_multiple_of(4) {
         return None;
     }
     let value = |c: u8| -> Option<u32> {

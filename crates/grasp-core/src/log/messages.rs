@@ -128,7 +128,10 @@ impl EpisodeHeader {
             ("seed".to_string(), self.seed.to_string()),
             ("config_json".to_string(), self.config_json.clone()),
             ("object_id".to_string(), self.object_id.clone()),
-            ("trigrasp_version".to_string(), self.trigrasp_version.clone()),
+            (
+                "trigrasp_version".to_string(),
+                self.trigrasp_version.clone(),
+            ),
         ])
     }
 

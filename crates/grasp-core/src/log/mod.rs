@@ -66,7 +66,7 @@ pub const WORLD_FRAME: &str = "world";
 /// Rounds to the nearest nanosecond, so step counts times a 2 ms period map to exact integers.
 pub fn sim_time_ns(t: f64) -> Result<u64, LogError> {
     // Foxglove timestamps hold u32 seconds (136 years): anything beyond is a caller bug.
-    if !t.is_finite() || t < 0.0 || t >= 4_294_967_296.0 {
+    if !(0.0..4_294_967_296.0).contains(&t) {
         return Err(LogError::BadTime { t });
     }
     Ok((t * 1e9).round() as u64)

@@ -120,7 +120,12 @@ impl fmt::Display for LogSummary {
             ns(self.start_ns),
             ns(self.end_ns)
         )?;
-        let width = self.channels.iter().map(|c| c.topic.len()).max().unwrap_or(0);
+        let width = self
+            .channels
+            .iter()
+            .map(|c| c.topic.len())
+            .max()
+            .unwrap_or(0);
         for c in &self.channels {
             writeln!(
                 f,
@@ -145,7 +150,8 @@ impl fmt::Display for LogSummary {
 }
 
 /// An episode log read back whole: channels, messages and metadata, every record checked
-/// (chunk CRCs included).
+/// (chunk, data section and summary section CRCs included, so a damaged file is refused
+/// rather than replayed with wrong values).
 #[derive(Debug, Clone)]
 pub struct EpisodeLog {
     file: String,
@@ -191,7 +197,9 @@ impl EpisodeLog {
         let mut reader = LinearReader::new_with_options(
             LinearReaderOptions::default()
                 .with_emit_chunks(false)
-                .with_prevalidate_chunk_crcs(true)
+                .with_validate_chunk_crcs(true)
+                .with_validate_data_section_crc(true)
+                .with_validate_summary_section_crc(true)
                 .with_record_length_limit(MAX_RECORD_BYTES),
         );
         let mut rest = bytes;
@@ -252,8 +260,16 @@ impl EpisodeLog {
                                 )));
                             };
                             channel.messages += 1;
-                            channel.first = Some(channel.first.map_or(header.log_time, |t| t.min(header.log_time)));
-                            channel.last = Some(channel.last.map_or(header.log_time, |t| t.max(header.log_time)));
+                            channel.first = Some(
+                                channel
+                                    .first
+                                    .map_or(header.log_time, |t| t.min(header.log_time)),
+                            );
+                            channel.last = Some(
+                                channel
+                                    .last
+                                    .map_or(header.log_time, |t| t.max(header.log_time)),
+                            );
                             log.messages.push(Stored {
                                 channel: header.channel_id,
                                 log_time: header.log_time,

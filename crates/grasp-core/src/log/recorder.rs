@@ -72,7 +72,9 @@ struct Sink<W> {
 impl<W> Sink<W> {
     fn sealed(&self) -> io::Result<()> {
         if self.sealed.load(Ordering::Relaxed) {
-            Err(io::Error::other("episode recorder dropped without finish()"))
+            Err(io::Error::other(
+                "episode recorder dropped without finish()",
+            ))
         } else {
             Ok(())
         }
@@ -208,7 +210,11 @@ impl<W: Write + Seek> EpisodeRecorder<W> {
         self.metadata(EPISODE_METADATA, header.to_map())
     }
 
-    fn channel(&mut self, topic: &str, schema: (String, serde_json::Value)) -> Result<u16, LogError> {
+    fn channel(
+        &mut self,
+        topic: &str,
+        schema: (String, serde_json::Value),
+    ) -> Result<u16, LogError> {
         if let Some(&id) = self.channels.get(topic) {
             return Ok(id);
         }
@@ -462,17 +468,9 @@ fn fox_pose(pose: &Isometry3<f64>) -> Pose {
 
 fn pose_finite(p: &Pose) -> bool {
     let o = &p.orientation;
-    [
-        p.position.x,
-        p.position.y,
-        p.position.z,
-        o.x,
-        o.y,
-        o.z,
-        o.w,
-    ]
-    .iter()
-    .all(|v| v.is_finite())
+    [p.position.x, p.position.y, p.position.z, o.x, o.y, o.z, o.w]
+        .iter()
+        .all(|v| v.is_finite())
 }
 
 fn size(x: f64, y: f64, z: f64) -> foxglove::Vector3 {
@@ -583,11 +581,17 @@ fn scene_entity(body: &BodyGeometry, timestamp: Time) -> Result<foxglove::SceneE
                 if vertices.is_empty() || triangles.is_empty() {
                     return Err(format!("hull {i} has no vertices or no triangles"));
                 }
-                if let Some(v) = vertices.iter().position(|p| !p.coords.iter().all(|c| c.is_finite())) {
+                if let Some(v) = vertices
+                    .iter()
+                    .position(|p| !p.coords.iter().all(|c| c.is_finite()))
+                {
                     return Err(format!("hull {i} vertex {v} is not finite"));
                 }
                 let n = vertices.len();
-                if let Some(t) = triangles.iter().position(|t| t.iter().any(|&k| k as usize >= n)) {
+                if let Some(t) = triangles
+                    .iter()
+                    .position(|t| t.iter().any(|&k| k as usize >= n))
+                {
                     return Err(format!(
                         "hull {i} triangle {t} indexes past its {n} vertices"
                     ));

@@ -341,6 +341,17 @@ fn episode_round_trips_bit_exactly() {
     );
 }
 
+/// Batched environments hand recorders and logs between threads.
+#[test]
+fn recorder_and_log_are_send() {
+    fn send<T: Send>() {}
+    fn sync<T: Sync>() {}
+    send::<EpisodeRecorder>();
+    send::<EpisodeRecorder<Cursor<Vec<u8>>>>();
+    send::<EpisodeLog>();
+    sync::<EpisodeLog>();
+}
+
 #[test]
 fn in_memory_recorder_and_repeated_scene() {
     let mut recorder = EpisodeRecorder::new(Cursor::new(Vec::new()), "memory-episode").unwrap();

@@ -22,6 +22,36 @@
 //! [`EPISODE_METADATA`]; re-simulating from it and the `/action` messages must reproduce the
 //! `/tf` poses and `/observation` vectors bit for bit, so every float is written in the
 //! shortest representation that parses back to the same `f64`.
+//!
+//! ```no_run
+//! use grasp_core::log::{BodyGeometry, EpisodeHeader, EpisodeLog, EpisodeRecorder, Geometry};
+//! use nalgebra::{Isometry3, Vector3};
+//!
+//! # fn main() -> Result<(), grasp_core::log::LogError> {
+//! let mut rec = EpisodeRecorder::create("episode-0001.mcap")?;
+//! rec.episode_header(&EpisodeHeader::new(42, "{}", "mug"))?;
+//! let table = BodyGeometry {
+//!     name: "table".into(),
+//!     shapes: vec![(Isometry3::identity(), Geometry::Box { half_extents: Vector3::new(0.5, 0.4, 0.02) })],
+//! };
+//! rec.scene(0.0, &[table])?; // again only when the geometry changes
+//! for step in 0..3 {
+//!     let t = step as f64 * 0.05;
+//!     rec.body_poses(t, &[("table", Isometry3::translation(0.0, 0.0, -0.02))])?;
+//!     rec.action(t, &[0.01, 0.0, -0.02, 0.0])?;
+//!     rec.observation(t, &[0.0; 8])?;
+//! }
+//! rec.finish()?;
+//!
+//! let log = EpisodeLog::open("episode-0001.mcap")?;
+//! println!("{}", log.summary());
+//! let seed = log.episode_header()?.map(|h| h.seed);
+//! let actions: Vec<Vec<f64>> = log.actions()?; // re-simulate, then compare with
+//! let poses = log.body_poses()?; // and log.observations()? bit for bit
+//! # let _ = (seed, actions, poses);
+//! # Ok(())
+//! # }
+//! ```
 
 mod base64;
 mod error;

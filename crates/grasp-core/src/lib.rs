@@ -11,6 +11,8 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod camera;
 pub mod gripper;
 pub mod objects;
+pub mod perception;
 pub mod sim;

@@ -245,6 +245,27 @@ def bench_physics(as_json: bool, steps: int) -> None:
     _emit(report, as_json, reports.render_physics_bench)
 
 
+@bench.command("camera")
+@json_option
+@click.option(
+    "--frames",
+    type=click.IntRange(1, 100_000),
+    default=500,
+    show_default=True,
+    help="Frames timed per figure.",
+)
+def bench_camera(as_json: bool, frames: int) -> None:
+    """Time the 256 x 256 depth frame (one thread, all cores) and perception on it.
+
+    The grasp scene: table, arm at home with the gripper on its flange, a mug beside it. The
+    figures are measured in the same run; the one-thread / all-core ratio is reported.
+    """
+    from trigrasp import _native
+
+    report = json.loads(_native.bench_camera_json(frames))
+    _emit(report, as_json, reports.render_camera_bench)
+
+
 def run() -> None:
     """Entry point that turns TriGrasp errors into a one-line message and exit code 2."""
     try:

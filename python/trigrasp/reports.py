@@ -127,3 +127,24 @@ def render_physics_bench(report: dict[str, Any]) -> str:
             f" steps/s  real-time factor {m['real_time_factor']:.0f}"
         )
     return "\n".join(lines)
+
+
+def render_camera_bench(report: dict[str, Any]) -> str:
+    """Render the camera frame and perception timing report."""
+    return "\n".join(
+        [
+            f"Camera: {report['width']} x {report['height']} depth frame of the grasp scene"
+            f" ({report['colliders']} colliders), {report['frames']} frames,"
+            f" {report['threads']} threads",
+            f"  frame, one thread      {report['render_one_thread_ms']:8.3f} ms",
+            f"  frame, all cores       {report['render_all_cores_ms']:8.3f} ms"
+            f"  (one thread / all cores = {report['speedup']:.2f})",
+            f"  frame, all cores, table not cached {report['render_uncached_all_cores_ms']:8.3f} ms",
+            f"  perception             {report['perception_ms']:8.3f} ms"
+            f"  ({report['perception_status']})",
+            f"  frame + perception     {report['frame_and_perception_ms']:8.3f} ms",
+            f"  shaded view, all cores {report['shaded_all_cores_ms']:8.3f} ms",
+            f"  Otsu: hand-written {report['otsu_hand_us']:.1f} us,"
+            f" imageproc {report['otsu_imageproc_us']:.1f} us",
+        ]
+    )

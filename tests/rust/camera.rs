@@ -435,10 +435,15 @@ fn a_box_top_reads_d_minus_its_height_and_threads_agree() {
     let camera = DepthCamera::new(CameraConfig::default()).unwrap();
     let all = camera.render(&world, Threads::All);
     let one = camera.render(&world, Threads::One);
-    assert_eq!(
-        all.data().iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
-        one.data().iter().map(|d| d.to_bits()).collect::<Vec<_>>()
-    );
+    let bits = |i: &grasp_core::camera::DepthImage| {
+        i.data().iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&all), bits(&one));
+    // The cached static background (second frame) gives the uncached frame, bit for bit.
+    let again = camera.render(&world, Threads::All);
+    let uncached = camera.render_colliders(&world.physics().colliders, Threads::All);
+    assert_eq!(bits(&again), bits(&uncached));
+    assert_eq!(bits(&again), bits(&all));
     let centre = all.get(128, 128).unwrap();
     assert!((f64::from(centre) - (DEFAULT_CAMERA_HEIGHT - 0.08)).abs() < 2e-6);
     // The filter hides the object.

@@ -65,6 +65,8 @@ pub struct CameraBenchReport {
     pub render_all_cores_ms: f64,
     /// One-thread time over all-core time.
     pub speedup: f64,
+    /// Depth frame on all cores without the static-background cache (the table cast again).
+    pub render_uncached_all_cores_ms: f64,
     /// Perception on one frame (one thread).
     pub perception_ms: f64,
     /// Frame on all cores plus perception: the per-step cost of real-time vision.
@@ -111,6 +113,11 @@ pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError
     let all = best(&mut || {
         time_ms(frames, || {
             std::hint::black_box(camera.render(&world, Threads::All));
+        })
+    });
+    let uncached = best(&mut || {
+        time_ms(frames, || {
+            std::hint::black_box(camera.render_colliders(&world.physics().colliders, Threads::All));
         })
     });
     let image = camera.render(&world, Threads::All);
@@ -170,6 +177,7 @@ pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError
         render_one_thread_ms: one,
         render_all_cores_ms: all,
         speedup: one / all,
+        render_uncached_all_cores_ms: uncached,
         perception_ms: perception,
         frame_and_perception_ms: both,
         shaded_all_cores_ms: shaded,

@@ -299,6 +299,8 @@ pub struct DepthCamera {
     xn: Vec<f32>,
     yn: Vec<f32>,
     frame: u64,
+    /// Shared by clones; the cache key keeps a clone looking at another world correct.
+    background: std::sync::Arc<std::sync::Mutex<render::Background>>,
 }
 
 impl DepthCamera {
@@ -318,6 +320,7 @@ impl DepthCamera {
             xn,
             yn,
             frame: 0,
+            background: Default::default(),
         })
     }
 
@@ -344,7 +347,8 @@ impl DepthCamera {
 
     /// The noise-free depth frame of `world`.
     pub fn render(&self, world: &crate::sim::World, threads: Threads) -> DepthImage {
-        render::render_depth(self, &world.physics().colliders, threads)
+        let physics = world.physics();
+        render::render_depth(self, &physics.colliders, Some(&physics.bodies), threads)
     }
 
     /// The noise-free depth frame of a Rapier collider set (for scenes built outside
@@ -354,7 +358,7 @@ impl DepthCamera {
         colliders: &rapier3d::prelude::ColliderSet,
         threads: Threads,
     ) -> DepthImage {
-        render::render_depth(self, colliders, threads)
+        render::render_depth(self, colliders, None, threads)
     }
 
     /// The next sensor frame of `world`: rendered on all cores, then the configured noise for

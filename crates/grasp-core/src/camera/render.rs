@@ -16,7 +16,7 @@
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::parry::query::Ray;
 use rapier3d::parry::shape::Shape;
-use rapier3d::prelude::{ColliderSet, Group};
+use rapier3d::prelude::{ColliderSet, Group, RigidBodySet};
 use rayon::prelude::*;
 
 use super::{DepthCamera, DepthImage, Threads};
@@ -195,6 +195,56 @@ struct Target<'a> {
     v0: usize,
     v1: usize,
     colour: [f32; 3],
+    /// The collider's oriented box projected into the image: its 12 edges, image
+    /// coordinates; empty when the box reaches behind the camera.
+    edges: Vec<[[f64; 2]; 2]>,
+    /// On a fixed body (or none): part of the cached static background.
+    fixed: bool,
+}
+
+/// The depth of the fixed colliders alone (best hits, `far` where none), kept between frames
+/// while they, the camera and the filter stay the same: the table costs a ray per pixel,
+/// and it never moves.
+#[derive(Debug, Default)]
+pub(super) struct Background {
+    key: Vec<u32>,
+    depth: Vec<f32>,
+}
+
+impl Target<'_> {
+    /// Columns of row `v` whose pixel-centre rays can meet the collider: the scanline through
+    /// the projected oriented box (tighter than the AABB rectangle for a slanted arm link).
+    fn span(&self, v: usize) -> Option<(usize, usize)> {
+        if !(self.v0..=self.v1).contains(&v) {
+            return None;
+        }
+        if self.edges.is_empty() {
+            return Some((self.u0, self.u1));
+        }
+        let y = v as f64 + 0.5;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for [a, b] in &self.edges {
+            let (ya, yb) = (a[1].min(b[1]), a[1].max(b[1]));
+            if y < ya || y > yb {
+                continue;
+            }
+            let x = if yb > ya {
+                a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0])
+            } else {
+                lo = lo.min(a[0].min(b[0]));
+                a[0].max(b[0])
+            };
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+        if lo > hi {
+            return None;
+        }
+        // Pixel u's ray passes through u + 0.5; one pixel of slack for rounding.
+        let u0 = ((lo - 1.5).floor().max(0.0) as usize).max(self.u0);
+        let u1 = ((hi + 0.5).ceil().max(0.0) as usize).min(self.u1);
+        (u0 <= u1).then_some((u0, u1))
+    }
 }
 
 fn colour_of(memberships: Group) -> [f32; 3] {
@@ -212,7 +262,12 @@ fn colour_of(memberships: Group) -> [f32; 3] {
 }
 
 /// The colliders the camera can see, with their pixel rectangles.
-fn targets<'a>(camera: &DepthCamera, colliders: &'a ColliderSet) -> Vec<Target<'a>> {
+fn targets<'a>(
+    camera: &DepthCamera,
+    colliders: &'a ColliderSet,
+    bodies: Option<&RigidBodySet>,
+    key: &mut Vec<u32>,
+) -> Vec<Target<'a>> {
     let config = camera.config();
     let k = camera.intrinsics();
     let (w, h) = (config.width as usize, config.height as usize);
@@ -224,7 +279,7 @@ fn targets<'a>(camera: &DepthCamera, colliders: &'a ColliderSet) -> Vec<Target<'
     ];
     let inverse = config.pose.inverse();
     let mut out = Vec::new();
-    for (_, collider) in colliders.iter() {
+    for (handle, collider) in colliders.iter() {
         let memberships = collider.collision_groups().memberships;
         if !collider.is_enabled() || collider.is_sensor() || !memberships.intersects(config.visible)
         {
@@ -278,7 +333,50 @@ fn targets<'a>(camera: &DepthCamera, colliders: &'a ColliderSet) -> Vec<Target<'
             }
         };
         let pose = collider.position();
+        let fixed = match (bodies, collider.parent()) {
+            (Some(bodies), Some(parent)) => bodies.get(parent).is_some_and(|b| b.is_fixed()),
+            (Some(_), None) => true,
+            (None, _) => false,
+        };
         let inv = pose.rotation.inverse();
+        let local = collider.shape().compute_local_aabb();
+        let mut corners = Vec::with_capacity(8);
+        for i in 0..8 {
+            let c = Vector::new(
+                if i & 1 == 0 {
+                    local.mins.x
+                } else {
+                    local.maxs.x
+                },
+                if i & 2 == 0 {
+                    local.mins.y
+                } else {
+                    local.maxs.y
+                },
+                if i & 4 == 0 {
+                    local.mins.z
+                } else {
+                    local.maxs.z
+                },
+            );
+            let w = pose.transform_point(c);
+            let p = inverse * nalgebra::Point3::new(f64::from(w.x), f64::from(w.y), f64::from(w.z));
+            if p.z <= 1e-6 {
+                corners.clear();
+                break;
+            }
+            corners.push([k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy]);
+        }
+        let mut edges = Vec::with_capacity(12);
+        if corners.len() == 8 {
+            for i in 0..8usize {
+                for bit in [1usize, 2, 4] {
+                    if i & bit == 0 {
+                        edges.push([corners[i], corners[i | bit]]);
+                    }
+                }
+            }
+        }
         out.push(Target {
             shape: Kind::of(collider.shape()),
             origin: pose.inverse_transform_point(cam.translation),
@@ -291,7 +389,17 @@ fn targets<'a>(camera: &DepthCamera, colliders: &'a ColliderSet) -> Vec<Target<'
             v0,
             v1,
             colour: colour_of(memberships),
+            edges,
+            fixed,
         });
+        if fixed {
+            let (index, generation) = handle.into_raw_parts();
+            key.extend([index, generation, memberships.bits()]);
+            key.extend(pose.translation.to_array().map(f32::to_bits));
+            key.extend(pose.rotation.to_array().map(f32::to_bits));
+            key.extend(local.mins.to_array().map(f32::to_bits));
+            key.extend(local.maxs.to_array().map(f32::to_bits));
+        }
     }
     out
 }
@@ -314,35 +422,62 @@ fn for_rows<T: Send>(
     }
 }
 
-pub(super) fn render_depth(
-    camera: &DepthCamera,
-    colliders: &ColliderSet,
-    threads: Threads,
-) -> DepthImage {
-    let config = camera.config();
-    let (w, h) = (config.width as usize, config.height as usize);
-    let targets = targets(camera, colliders);
-    let (near, far) = (config.near_m as f32, config.far_m as f32);
-    // Every cast is bounded by far (beyond it reads as missing) and then by the best hit so
-    // far; the row buffer holds the best hits until they become depths.
-    let mut data = vec![far; w * h];
-    for_rows(&mut data, w, threads, |v, row| {
+fn cast_rows(camera: &DepthCamera, targets: &[&Target<'_>], data: &mut [f32], threads: Threads) {
+    let w = camera.config().width as usize;
+    for_rows(data, w, threads, |v, row| {
         let y = camera.yn[v];
-        for t in targets.iter().filter(|t| (t.v0..=t.v1).contains(&v)) {
+        for t in targets {
+            let Some((u0, u1)) = t.span(v) else {
+                continue;
+            };
             let base = t.m1 * y + t.m2;
-            for (u, best) in row.iter_mut().enumerate().take(t.u1 + 1).skip(t.u0) {
+            for (u, best) in row.iter_mut().enumerate().take(u1 + 1).skip(u0) {
                 let ray = Ray::new(t.origin, t.m0 * camera.xn[u] + base);
                 if let Some((toi, _)) = t.shape.cast(&ray, *best) {
                     *best = toi;
                 }
             }
         }
-        for d in row.iter_mut() {
-            if !(*d >= near && *d < far) {
-                *d = f32::NAN;
-            }
-        }
     });
+}
+
+pub(super) fn render_depth(
+    camera: &DepthCamera,
+    colliders: &ColliderSet,
+    bodies: Option<&RigidBodySet>,
+    threads: Threads,
+) -> DepthImage {
+    let config = camera.config();
+    let (w, h) = (config.width as usize, config.height as usize);
+    let mut key = Vec::new();
+    let targets = targets(camera, colliders, bodies, &mut key);
+    let (near, far) = (config.near_m as f32, config.far_m as f32);
+    let (fixed, moving): (Vec<&Target<'_>>, Vec<&Target<'_>>) =
+        targets.iter().partition(|t| t.fixed);
+    // Every cast is bounded by far (beyond it reads as missing) and then by the best hit so
+    // far; the buffer holds the best hits until they become depths.
+    let cached = {
+        let guard = camera.background.lock().ok();
+        guard.and_then(|b| (b.key == key && !b.depth.is_empty()).then(|| b.depth.clone()))
+    };
+    let mut data = match cached {
+        Some(depth) => depth,
+        None => {
+            let mut depth = vec![far; w * h];
+            cast_rows(camera, &fixed, &mut depth, threads);
+            if let Ok(mut b) = camera.background.lock() {
+                b.key = key;
+                b.depth = depth.clone();
+            }
+            depth
+        }
+    };
+    cast_rows(camera, &moving, &mut data, threads);
+    for d in data.iter_mut() {
+        if !(*d >= near && *d < far) {
+            *d = f32::NAN;
+        }
+    }
     // The buffer was sized from width and height, so the length check cannot fail.
     DepthImage {
         width: config.width,
@@ -358,19 +493,21 @@ pub(super) fn render_shaded(
 ) -> ShadedImage {
     let config = camera.config();
     let (w, h) = (config.width as usize, config.height as usize);
-    let targets = targets(camera, colliders);
+    let targets = targets(camera, colliders, None, &mut Vec::new());
     let cam_rot = pose_to_rapier(&config.pose).rotation;
     let far = config.far_m as f32;
     let background = [0.12f32, 0.12, 0.14];
     let mut rgb = vec![0u8; w * h * 3];
     for_rows(&mut rgb, w * 3, threads, |v, row| {
         let y = camera.yn[v];
+        let spans: Vec<Option<(usize, usize)>> = targets.iter().map(|t| t.span(v)).collect();
         for u in 0..w {
             let mut best = far;
             let mut shade = background;
-            for t in targets
+            for (t, _) in targets
                 .iter()
-                .filter(|t| (t.v0..=t.v1).contains(&v) && (t.u0..=t.u1).contains(&u))
+                .zip(&spans)
+                .filter(|(_, s)| s.is_some_and(|(u0, u1)| (u0..=u1).contains(&u)))
             {
                 let ray = Ray::new(t.origin, t.m0 * camera.xn[u] + t.m1 * y + t.m2);
                 if let Some((toi, normal)) = t.shape.cast(&ray, best) {

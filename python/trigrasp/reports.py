@@ -139,7 +139,7 @@ def render_camera_bench(report: dict[str, Any]) -> str:
             f"  frame, one thread      {report['render_one_thread_ms']:8.3f} ms",
             f"  frame, all cores       {report['render_all_cores_ms']:8.3f} ms"
             f"  (one thread / all cores = {report['speedup']:.2f})",
-            f"  frame, all cores, table not cached {report['render_uncached_all_cores_ms']:8.3f} ms",
+            f"  frame, all cores, table uncached {report['render_uncached_all_cores_ms']:8.3f} ms",
             f"  perception             {report['perception_ms']:8.3f} ms"
             f"  ({report['perception_status']})",
             f"  frame + perception     {report['frame_and_perception_ms']:8.3f} ms",

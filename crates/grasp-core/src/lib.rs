@@ -12,8 +12,10 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod camera;
 pub mod gripper;
 pub mod log;
 pub mod objects;
+pub mod perception;
 pub mod sim;
 pub mod task;

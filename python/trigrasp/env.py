@@ -56,6 +56,8 @@ def _names(batch: GraspBatch, infos: dict[str, Any]) -> dict[str, Any]:
     objects = batch.object_names
     infos["failure"] = np.array([failures[c] for c in infos["failure_code"]], dtype=object)
     infos["object_name"] = np.array([objects[i] for i in infos["object"]], dtype=object)
+    infos["fault"] = np.array(infos["fault"], dtype=object)
+    infos["perception"] = np.array(infos["perception"], dtype=object)
     return infos
 
 

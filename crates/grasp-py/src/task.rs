@@ -105,6 +105,8 @@ fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, P
         .map(|i| i.fault.clone().unwrap_or_default())
         .collect();
     d.set_item("fault", faults)?;
+    let perception: Vec<&str> = infos.iter().map(|i| i.perception).collect();
+    d.set_item("perception", perception)?;
     Ok(d)
 }
 

@@ -131,6 +131,23 @@ impl World {
         self.steps as f64 * self.config.timestep_s
     }
 
+    /// Moves every attached collider to its body's current pose. Rapier does this inside
+    /// [`World::step`]; queries and renders between steps after bodies were placed by hand
+    /// (a teleported arm) need it done now.
+    pub fn sync_collider_poses(&mut self) {
+        let physics = &mut self.physics;
+        for (_, collider) in physics.colliders.iter_mut() {
+            let (Some(parent), Some(rel)) = (collider.parent(), collider.position_wrt_parent())
+            else {
+                continue;
+            };
+            let rel = *rel;
+            if let Some(body) = physics.bodies.get(parent) {
+                collider.set_position(*body.position() * rel);
+            }
+        }
+    }
+
     /// Steps taken since the world was built.
     pub fn steps(&self) -> u64 {
         self.steps

@@ -54,13 +54,28 @@ impl Default for ActionConfig {
     }
 }
 
-/// Where the object source of the observation comes from.
+/// Where the object part of the observation comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum ObjectSource {
-    /// The simulator's object pose and geometry (the thesis's choice, its own criticism).
+    /// The top-down depth camera and perception (height, outline, centroid) - what a real
+    /// robot has.
     #[default]
+    Perception,
+    /// The simulator's object pose and geometry (the thesis's choice, its own criticism).
     GroundTruth,
+}
+
+/// When the camera takes a new picture.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum VisionRefresh {
+    /// One picture at the reset, with the arm parked out of the camera's view (the thesis).
+    #[default]
+    PerEpisode,
+    /// A new picture after every step, the arm and hand in view (real-time vision); when
+    /// they hide the object, the last clean estimate is kept and `info.perception` says so.
+    PerStep,
 }
 
 /// Observation settings.
@@ -71,13 +86,20 @@ pub struct ObservationConfig {
     pub object_source: ObjectSource,
     /// Number of outline points appended to the primary vector (0: primary vector only).
     pub perimeter_points: usize,
+    /// When perception refreshes.
+    pub refresh: VisionRefresh,
+    /// Seed of Kinect-like depth noise (Gaussian, missing pixels, quantisation); `None`: an
+    /// ideal sensor. Each environment's noise stream is this seed plus its reset seed.
+    pub camera_noise_seed: Option<u64>,
 }
 
 impl Default for ObservationConfig {
     fn default() -> Self {
         ObservationConfig {
-            object_source: ObjectSource::GroundTruth,
+            object_source: ObjectSource::Perception,
             perimeter_points: 32,
+            refresh: VisionRefresh::PerEpisode,
+            camera_noise_seed: None,
         }
     }
 }
@@ -388,6 +410,15 @@ impl TaskConfig {
         let a = &self.action;
         in_range("action.translation_step", a.translation_step, 0.0, 0.5)?;
         in_range("action.rotation_step_deg", a.rotation_step_deg, 0.0, 180.0)?;
+        if self.observation.object_source == ObjectSource::Perception
+            && !(3..=1024).contains(&self.observation.perimeter_points)
+        {
+            return Err(TaskError::invalid(
+                "observation.perimeter_points",
+                self.observation.perimeter_points,
+                "[3, 1024] with object_source = \"perception\"",
+            ));
+        }
         if self.observation.perimeter_points > 1024 {
             return Err(TaskError::invalid(
                 "observation.perimeter_points",

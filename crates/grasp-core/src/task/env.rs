@@ -32,7 +32,10 @@ use rapier3d::parry::shape::SharedShape;
 use rapier3d::prelude::Pose;
 use serde::Serialize;
 
-use super::config::{ActionKind, DistanceKernel, QualityMeasure, SuccessCriterion, TaskConfig};
+use super::config::{
+    ActionKind, DistanceKernel, ObjectSource, QualityMeasure, SuccessCriterion, TaskConfig,
+    VisionRefresh,
+};
 use super::error::TaskError;
 use super::observation::{write_observation, ObjectEstimate};
 use super::outline::{outline, surface_points};
@@ -41,12 +44,15 @@ use crate::arm::benchmark::DEFAULT_HOME;
 use crate::arm::{
     tool_down_pose, ArmModel, JointTrajectory, Joints, SolveOptions, TrajectoryLimits,
 };
+use crate::camera::{CameraConfig, DepthCamera, DepthNoise, Threads};
 use crate::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
 use crate::objects::procedural::{random_object, PROCEDURAL_NAME};
 use crate::objects::ObjectModel;
+use crate::perception::{perceive, Perception, PerceptionConfig};
 use crate::sim::convert::{pose_from_rapier, pose_to_rapier, vector_from_rapier};
 use crate::sim::gripper_body::palm_in_mount;
 use crate::sim::hold::{finger_depth, PALM_FACE_Y};
+use crate::sim::world::groups;
 use crate::sim::{ArmMode, GripperBody, SimArm, SimError, SimObject, Table, World};
 
 /// Spacing of the clearance checks along a motion that needs no physics, s.
@@ -162,6 +168,10 @@ pub struct StepInfo {
     pub reward: RewardTerms,
     /// The physics fault that truncated the episode, if any.
     pub fault: Option<String>,
+    /// Perception status of the observation: `ok`, `ground_truth`, or why the last frame
+    /// could not be trusted (`nothing_in_view`, `cut_by_border`, `touching_gripper_shadow`,
+    /// `multiple_objects`; the last clean estimate is then kept).
+    pub perception: &'static str,
 }
 
 /// Result of one step.
@@ -276,6 +286,10 @@ struct Episode {
     steps: u32,
     sim_time: f64,
     estimate: ObjectEstimate,
+    /// The perceived object as a convex prism (outline x height), for the closest-point
+    /// part of the observation under perception.
+    perceived: Option<SharedShape>,
+    perception: &'static str,
     done: bool,
 }
 
@@ -285,11 +299,47 @@ pub struct GraspEnv {
     models: Arc<TaskModels>,
     rng: ChaCha8Rng,
     episode: Option<Episode>,
+    vision: Option<VisionRig>,
     solve: SolveOptions,
     /// Options of the per-physics-step solves of the grasp routine: the nearest feasible arm
     /// angle, so that consecutive 2 ms targets never jump in the null space.
     track: SolveOptions,
     limits: TrajectoryLimits,
+}
+
+/// The task's cameras: one that sees only the table and the object (the picture of an
+/// episode's start, arm parked out of view) and one that sees everything (per-step vision).
+struct VisionRig {
+    parked: DepthCamera,
+    live: DepthCamera,
+    perception: PerceptionConfig,
+}
+
+impl VisionRig {
+    fn new(config: &TaskConfig) -> Result<Self, TaskError> {
+        let top = config.scene.table_top_z;
+        let mut base = CameraConfig::top_down([0.6, 0.0], top);
+        if let Some(seed) = config.observation.camera_noise_seed {
+            base.noise = DepthNoise::kinect_like(seed);
+        }
+        let mut parked = base.clone();
+        parked.visible = groups::TABLE.memberships | groups::OBJECT.memberships;
+        let perception = PerceptionConfig {
+            table_top_z: top,
+            points: config.observation.perimeter_points,
+            ..PerceptionConfig::default()
+        };
+        perception
+            .validate()
+            .map_err(|e| TaskError::Config(e.to_string()))?;
+        let cam =
+            |c: CameraConfig| DepthCamera::new(c).map_err(|e| TaskError::Config(e.to_string()));
+        Ok(VisionRig {
+            parked: cam(parked)?,
+            live: cam(base)?,
+            perception,
+        })
+    }
 }
 
 /// Outcome of sweeping the open hand along a motion.
@@ -313,11 +363,16 @@ impl GraspEnv {
             max_acceleration: None,
             min_duration: config.control_period,
         };
+        // Validated configurations always give a rig; a failure leaves the ground truth.
+        let vision = (config.observation.object_source == ObjectSource::Perception)
+            .then(|| VisionRig::new(&config).ok())
+            .flatten();
         GraspEnv {
             config,
             models,
             rng: ChaCha8Rng::seed_from_u64(seed),
             episode: None,
+            vision,
             solve: SolveOptions::default(),
             track: SolveOptions {
                 policy: crate::arm::PsiPolicy::NearestFeasible,
@@ -423,11 +478,20 @@ impl GraspEnv {
             steps: 0,
             sim_time: 0.0,
             estimate: ObjectEstimate::default(),
+            perceived: None,
+            perception: "ground_truth",
             done: false,
         };
+        if let (Some(rig), Some(s)) = (self.vision.as_mut(), seed) {
+            let base = self.config.observation.camera_noise_seed.unwrap_or(0);
+            rig.parked.reseed(base.wrapping_add(s));
+            rig.live.reseed(base.wrapping_add(s).wrapping_add(1));
+        }
         self.refresh_estimate(&mut episode);
+        self.look(&mut episode, true)?;
         let info = StepInfo {
             object: object_index as u32,
+            perception: episode.perception,
             ..StepInfo::default()
         };
         self.write_obs(&episode, obs)?;
@@ -452,7 +516,80 @@ impl GraspEnv {
         Ok(self.models.arm.flange_pose(q)? * palm_in_mount())
     }
 
+    /// Takes a picture (at the episode start with the parked camera; later, under per-step
+    /// refresh, with the live one) and updates the estimate from it.
+    fn look(&mut self, e: &mut Episode, episode_start: bool) -> Result<(), TaskError> {
+        let Some(rig) = self.vision.as_mut() else {
+            return Ok(());
+        };
+        if !episode_start && self.config.observation.refresh == VisionRefresh::PerEpisode {
+            return Ok(());
+        }
+        let camera = if episode_start {
+            &mut rig.parked
+        } else {
+            // The live camera sees the arm where the episode has it.
+            if !e.synced {
+                e.arm.reset(&mut e.world, &e.q)?;
+                let palm = self.models.arm.flange_pose(&e.q)? * palm_in_mount();
+                e.body.teleport(&mut e.world, &palm)?;
+                e.synced = true;
+            }
+            &mut rig.live
+        };
+        e.world.sync_collider_poses();
+        let mut image = camera.render(&e.world, Threads::One);
+        camera.add_noise(&mut image, camera.frames());
+        let result = perceive(camera, &image, &rig.perception)
+            .map_err(|err| TaskError::Config(err.to_string()))?;
+        let top = self.config.scene.table_top_z;
+        match &result {
+            Perception::Object(p) => {
+                e.perception = "ok";
+                e.estimate = ObjectEstimate {
+                    position: Vector3::new(p.position[0], p.position[1], top + p.height_m / 2.0),
+                    height: p.height_m,
+                    outline: p
+                        .outline
+                        .iter()
+                        .map(|q| nalgebra::Point2::new(q[0], q[1]))
+                        .collect(),
+                };
+                let mut points = Vec::with_capacity(2 * p.outline.len());
+                for q in &p.outline {
+                    points.push(crate::sim::convert::vector_to_rapier(&Vector3::new(
+                        q[0], q[1], top,
+                    )));
+                    points.push(crate::sim::convert::vector_to_rapier(&Vector3::new(
+                        q[0],
+                        q[1],
+                        top + p.height_m.max(1e-3),
+                    )));
+                }
+                e.perceived = SharedShape::convex_hull(&points);
+            }
+            Perception::Degenerate { reason, .. } => {
+                e.perception = reason.tag();
+                if episode_start {
+                    // Nothing clean to keep: fall back to an empty estimate at the table
+                    // centre rather than the simulator's truth.
+                    e.estimate = ObjectEstimate {
+                        position: Vector3::new(0.6, 0.0, top),
+                        height: 0.0,
+                        outline: Vec::new(),
+                    };
+                    e.perceived = None;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The ground-truth estimate from the simulator (no-op under perception).
     fn refresh_estimate(&self, e: &mut Episode) {
+        if self.vision.is_some() {
+            return;
+        }
         let com = e.object_pose * Point3::from(e.model.mass_properties.center_of_mass.coords);
         let top = e
             .surface
@@ -483,9 +620,20 @@ impl GraspEnv {
     /// touch).
     fn closest_vector(&self, e: &Episode, palm: &Isometry3<f64>) -> Vector3<f64> {
         let mut best = (f64::INFINITY, Vector3::zeros());
+        // Under perception the object is what the camera saw: the outline prism.
+        let perceived: Vec<(Pose, SharedShape)> = e
+            .perceived
+            .iter()
+            .map(|s| (Pose::IDENTITY, s.clone()))
+            .collect();
+        let object: &[(Pose, SharedShape)] = if self.vision.is_some() {
+            &perceived
+        } else {
+            &e.object_shapes
+        };
         for (rel, hand_shape) in &e.hand {
             let hp = pose_to_rapier(&(palm * rel));
-            for (op, obj_shape) in &e.object_shapes {
+            for (op, obj_shape) in object {
                 if let Ok(cp) =
                     pq::closest_points(&hp, hand_shape.as_ref(), op, obj_shape.as_ref(), 10.0)
                 {
@@ -662,7 +810,15 @@ impl GraspEnv {
             outcome.reward = terms.total;
         }
         e.done = outcome.terminated || outcome.truncated;
-        if info.failure == Failure::SimFault {
+        let faulted = outcome.info.failure == Failure::SimFault;
+        if !e.done && !faulted {
+            if let Err(err) = self.look(&mut e, false) {
+                self.episode = Some(e);
+                return Err(err);
+            }
+        }
+        outcome.info.perception = e.perception;
+        if faulted {
             obs.fill(0.0);
         } else {
             self.write_obs(&e, obs)?;

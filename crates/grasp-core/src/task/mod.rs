@@ -23,7 +23,7 @@ pub mod scripted;
 pub use batch::{AutoresetMode, BatchStep, GraspBatch};
 pub use config::{
     ActionConfig, ActionKind, DistanceKernel, GraspConfig, ObjectSource, ObservationConfig,
-    QualityMeasure, RewardConfig, SceneConfig, SuccessCriterion, TaskConfig,
+    QualityMeasure, RewardConfig, SceneConfig, SuccessCriterion, TaskConfig, VisionRefresh,
 };
 pub use env::{Failure, GraspEnv, RewardTerms, StepInfo, StepOutcome, TaskModels};
 pub use error::TaskError;

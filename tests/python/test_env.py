@@ -138,3 +138,26 @@ def test_sb3_vecenv_trains_td3_without_subprocesses():
                 saw_done = True
                 assert info["terminal_observation"].shape == (78,)
     assert saw_done
+
+
+def test_evaluate_scripted_summary_and_wilson():
+    from trigrasp.evaluation import evaluate_scripted, wilson_interval
+
+    lo, hi = wilson_interval(58, 100)
+    assert abs(lo - 0.4825) < 1e-3 and abs(hi - 0.6719) < 1e-3
+    result = evaluate_scripted({"objects": ["can", "bar"]}, episodes=2, seed=3)
+    s = result["summary"]
+    assert s["episodes"] == 4 and len(result["records"]) == 4
+    assert {o["object"] for o in s["objects"]} == {"can", "bar"}
+    assert s["successes"] >= 3
+
+
+def test_per_step_vision_and_ground_truth_sources():
+    for obs_cfg in ({"refresh": "per_step"}, {"object_source": "ground_truth"}):
+        env = GraspEnv(config={"objects": ["bottle"], "observation": obs_cfg})
+        obs, info = env.reset(seed=4)
+        assert info["perception"] in ("ok", "ground_truth")
+        for _ in range(3):
+            obs, *_, info = env.step(np.array([0.2, 0.0, -0.5, 0.0], np.float32))
+        assert np.isfinite(obs).all()
+        assert isinstance(info["perception"], str)

@@ -340,6 +340,28 @@ def bench_camera(as_json: bool, frames: int) -> None:
     _emit(report, as_json, reports.render_camera_bench)
 
 
+@main.command("replay")
+@click.argument("file", type=click.Path(exists=True, dir_okay=False))
+@json_option
+@click.option(
+    "--no-verify", is_flag=True, help="Only summarise the log; do not re-simulate the episode."
+)
+def replay(file: str, as_json: bool, no_verify: bool) -> None:
+    """Summarise an episode log (MCAP) and re-simulate it, verifying bit-identical states.
+
+    The episode is rebuilt from the log's header (configuration, episode seed, object) and
+    driven by the recorded actions; every observation and reward must equal the logged ones
+    bit for bit.
+    """
+    from trigrasp import _native
+
+    if no_verify:
+        result = {"summary": json.loads(_native.mcap_summary_json(file)), "verified": False}
+    else:
+        result = {**json.loads(_native.replay_json(file)), "verified": True}
+    _emit(result, as_json, reports.render_replay)
+
+
 def run() -> None:
     """Entry point that turns TriGrasp errors into a one-line message and exit code 2."""
     try:

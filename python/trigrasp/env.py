@@ -160,6 +160,10 @@ class GraspVectorEnv(VectorEnv):
         """The resolved task configuration."""
         return json.loads(self._batch.config_json)
 
+    def record(self, directory: str | None, every: int = 1) -> None:
+        """Records every ``every``-th episode of each environment to ``directory`` (MCAP)."""
+        self._batch.record(directory, every)
+
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:

@@ -204,3 +204,22 @@ def render_camera_bench(report: dict[str, Any]) -> str:
             f" imageproc {report['otsu_imageproc_us']:.1f} us",
         ]
     )
+
+
+def render_replay(result: dict[str, Any]) -> str:
+    """Render ``trigrasp replay``: the log's channels and the re-simulation verdict."""
+    s = result["summary"]
+    lines = [
+        f"Episode log {s['file']}: {s['messages']} messages, {s['duration_s']:.2f} s simulated",
+    ]
+    for c in s["channels"]:
+        lines.append(f"  {c['topic']:<18} {c['schema']:<26} {c['messages']:>6} messages")
+    if result.get("verified"):
+        verdict = "bit-identical" if result["identical"] else f"DIFFERS: {result['first_mismatch']}"
+        lines.append(
+            f"  re-simulated from seed {result['episode_seed']} (object slot {result['object']}):"
+            f" {result['steps']} actions, {result['observations_compared']} observations,"
+            f" {verdict};"
+            f" success {result['success']}, failure {result['failure']}"
+        )
+    return "\n".join(lines)

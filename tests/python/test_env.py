@@ -161,3 +161,28 @@ def test_per_step_vision_and_ground_truth_sources():
             obs, *_, info = env.step(np.array([0.2, 0.0, -0.5, 0.0], np.float32))
         assert np.isfinite(obs).all()
         assert isinstance(info["perception"], str)
+
+
+def test_recorded_episode_replays_from_the_cli(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    envs = GraspVectorEnv(num_envs=1, config={"objects": ["can"], "max_steps": 4})
+    envs.record(str(tmp_path))
+    envs.reset(seed=8)
+    for _ in range(4):
+        envs.step(np.array([[0.5, -0.5, -0.2, 0.1]], np.float32))
+    files = sorted(tmp_path.glob("*.mcap"))
+    assert files, "no episode log written"
+    cli = [sys.executable, "-c", "from trigrasp.cli import run; run()"]
+    out = subprocess.run([*cli, "replay", str(files[0]), "--json"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert report["identical"] and report["steps"] == 4
+    topics = {c["topic"] for c in report["summary"]["channels"]}
+    assert {"/tf", "/scene", "/action", "/observation", "/reward"} <= topics
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(files[0].read_bytes()[:200])
+    out = subprocess.run([*cli, "replay", str(bad)], capture_output=True, text=True)
+    assert out.returncode == 2 and "bad.mcap" in out.stderr

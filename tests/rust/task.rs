@@ -198,3 +198,58 @@ fn batch_autoreset_and_determinism() {
     println!("determinism: {steps} steps identical, {grasps} grasps");
     assert!(grasps * 40 > steps as usize, "{grasps}");
 }
+
+/// Episodes recorded to MCAP re-simulate bit for bit from their header's seed and the recorded
+/// actions (grasp episodes with physics, one of them of a procedural object).
+#[test]
+fn recorded_episodes_replay_bit_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config_with(&["mug", "procedural"]);
+    let mut batch = GraspBatch::new(config, 2, 41, AutoresetMode::NextStep, 0).unwrap();
+    batch.record_episodes(Some(dir.path().to_path_buf()), 1);
+    let (mut obs, _) = batch.reset(Some(41)).unwrap();
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let dim = batch.observation_dim();
+    let mut finished = [false; 2];
+    for _ in 0..60 {
+        let mut actions = Vec::new();
+        for i in 0..2 {
+            actions.extend(planner.act(batch.config(), &obs[i * dim..(i + 1) * dim]));
+        }
+        let out = batch.step(&actions).unwrap();
+        for i in 0..2 {
+            finished[i] |= out.terminated[i] || out.truncated[i];
+        }
+        obs = out.observations;
+        if finished.iter().all(|&f| f) {
+            break;
+        }
+    }
+    let mut files: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .ends_with("episode000000.mcap")
+        })
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 2, "{files:?}");
+    for f in &files {
+        let report = grasp_core::task::replay(f).unwrap();
+        println!(
+            "{}: {} steps, {} observations compared, identical {}, success {}, {} messages",
+            f.display(),
+            report.steps,
+            report.observations_compared,
+            report.identical,
+            report.success,
+            report.summary.messages
+        );
+        assert!(report.identical, "{:?}", report.first_mismatch);
+        assert!(report.steps >= 2);
+        assert_eq!(report.observations_compared, report.steps + 1);
+    }
+}

@@ -873,6 +873,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Arm>()?;
     m.add_class::<task::PyGraspBatch>()?;
     m.add_function(wrap_pyfunction!(task::evaluate_scripted_json, m)?)?;
+    m.add_function(wrap_pyfunction!(task::replay_json, m)?)?;
     m.add_function(wrap_pyfunction!(validate_arm_json, m)?)?;
     m.add_function(wrap_pyfunction!(tool_down_pose, m)?)?;
     m.add_function(wrap_pyfunction!(bench_ik, m)?)?;

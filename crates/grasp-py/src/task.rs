@@ -24,6 +24,7 @@ pub(crate) fn task_err(error: TaskError) -> PyErr {
         TaskError::Object(e) => ObjectError::new_err(e.to_string()),
         TaskError::Sim(e) => sim_err(e),
         TaskError::Kinematics(e) => super::to_py(e, "task"),
+        TaskError::Log(e) => super::LogError::new_err(e.to_string()),
     }
 }
 
@@ -145,6 +146,26 @@ impl PyGraspBatch {
             config_json,
             inner: Mutex::new(batch),
         })
+    }
+
+    /// Records every `every`-th episode of each environment to the folder `dir` as MCAP
+    /// (`env{i}_episode{n}.mcap`, Foxglove-readable, replayable); `None` stops.
+    #[pyo3(signature = (dir, every = 1))]
+    fn record(&self, dir: Option<std::path::PathBuf>, every: u64) -> PyResult<()> {
+        if let Some(d) = &dir {
+            if !d.is_dir() {
+                return Err(InvalidInputError::new_err(format!(
+                    "invalid input: record dir = {}; expected an existing folder",
+                    d.display()
+                )));
+            }
+        }
+        let mut batch = self
+            .inner
+            .lock()
+            .map_err(|_| InternalError::new_err("the batch is poisoned by an earlier panic"))?;
+        batch.record_episodes(dir, every);
+        Ok(())
     }
 
     /// Number of environments.
@@ -288,5 +309,15 @@ pub(crate) fn evaluate_scripted_json(
             })
             .map_err(task_err)?;
         super::to_json(&records)
+    })
+}
+
+/// Re-simulates the episode log at `path` from its seed and actions and compares every
+/// observation and reward bit for bit; JSON report.
+#[pyfunction]
+pub(crate) fn replay_json(py: Python<'_>, path: std::path::PathBuf) -> PyResult<String> {
+    compute(py, move || {
+        let report = grasp_core::task::replay(&path).map_err(task_err)?;
+        super::to_json(&report)
     })
 }

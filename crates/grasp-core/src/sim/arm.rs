@@ -64,6 +64,9 @@ pub struct SimArm {
     joints: Vec<MultibodyJointHandle>,
     /// Flange frame in the link-7 frame (the URDF's fixed flange joint).
     flange_in_link7: Isometry3<f64>,
+    /// Each joint's origin in its parent link and its axis (the URDF's), for link poses
+    /// computed without the physics.
+    joint_frames: Vec<(Isometry3<f64>, Vector3<f64>)>,
 }
 
 fn origin_of(pose: &urdf_rs::Pose) -> Isometry3<f64> {
@@ -242,6 +245,7 @@ impl SimArm {
         } = iiwa_model()?;
         let drive = world.config().arm.clone();
         let dt = world.config().timestep_s;
+        let joint_frames = joint_models.iter().map(|j| (j.origin, j.axis)).collect();
         let base = pose_to_rapier(base_pose);
         let gravity_scale = if drive.gravity_compensation { 0.0 } else { 1.0 };
         let built = world.guarded("building the arm", |physics| {
@@ -327,6 +331,7 @@ impl SimArm {
             links,
             joints: joints_handles,
             flange_in_link7,
+            joint_frames,
         };
         world.guarded("configuring the arm multibody", |physics| {
             if let Some((mb, _)) = physics.multibody_joints.get_mut(arm.joints[0]) {
@@ -335,6 +340,21 @@ impl SimArm {
         })?;
         arm.reset(world, joints)?;
         Ok(arm)
+    }
+
+    /// World poses of links 0..7 at joints `q`, from the URDF's joint origins and axes in
+    /// f64 (what the physics places the links at, without touching the world).
+    pub fn link_poses(&self, q: &Joints) -> Vec<Isometry3<f64>> {
+        let mut pose = self.base_pose;
+        let mut out = Vec::with_capacity(self.joint_frames.len() + 1);
+        out.push(pose);
+        for ((origin, axis), angle) in self.joint_frames.iter().zip(q.iter()) {
+            let turn =
+                UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(*axis), *angle);
+            pose = pose * origin * turn;
+            out.push(pose);
+        }
+        out
     }
 
     /// The drive mode.

@@ -97,6 +97,14 @@ impl GraspBatch {
         })
     }
 
+    /// Records every `every`-th episode of each environment to `dir` as MCAP
+    /// (`env{i}_episode{n}.mcap`); `None` stops.
+    pub fn record_episodes(&mut self, dir: Option<std::path::PathBuf>, every: u64) {
+        for (i, env) in self.envs.iter_mut().enumerate() {
+            env.record_episodes(dir.clone(), every, i);
+        }
+    }
+
     /// Number of environments.
     pub fn len(&self) -> usize {
         self.envs.len()

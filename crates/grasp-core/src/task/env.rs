@@ -40,12 +40,14 @@ use super::error::TaskError;
 use super::observation::{write_observation, ObjectEstimate};
 use super::outline::{outline, surface_points};
 use super::quality::{centroid_score, ferrari_canny_l1, GraspContact};
+use super::record::{write_poses, Owner, Recording, Tracked};
 use crate::arm::benchmark::DEFAULT_HOME;
 use crate::arm::{
     tool_down_pose, ArmModel, JointTrajectory, Joints, SolveOptions, TrajectoryLimits,
 };
 use crate::camera::{CameraConfig, DepthCamera, DepthNoise, Threads};
 use crate::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
+use crate::log::{EpisodeHeader, EpisodeRecorder, GripperStatusMsg, JointState, RewardMsg};
 use crate::objects::procedural::{random_object, PROCEDURAL_NAME};
 use crate::objects::ObjectModel;
 use crate::perception::{perceive, Perception, PerceptionConfig};
@@ -54,6 +56,9 @@ use crate::sim::gripper_body::palm_in_mount;
 use crate::sim::hold::{finger_depth, PALM_FACE_Y};
 use crate::sim::world::groups;
 use crate::sim::{ArmMode, GripperBody, SimArm, SimError, SimObject, Table, World};
+use rapier3d::prelude::ColliderHandle;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
 
 /// Spacing of the clearance checks along a motion that needs no physics, s.
 const SWEEP_INTERVAL_S: f64 = 0.01;
@@ -153,6 +158,8 @@ pub struct StepInfo {
     pub failure: Failure,
     /// Index of the object in the task's object list.
     pub object: u32,
+    /// Seed of the episode ([`GraspEnv::start_episode`] replays it).
+    pub episode_seed: u64,
     /// The action's target was refused (out of reach or outside the joint limits); the arm
     /// held its pose.
     pub ik_refused: bool,
@@ -267,6 +274,7 @@ struct Episode {
     gripper: Gripper,
     object: SimObject,
     object_index: usize,
+    episode_seed: u64,
     model: Arc<ObjectModel>,
     surface: Arc<Vec<Point3<f64>>>,
     /// Commanded (and, in the kinematic arm mode, actual) joints.
@@ -290,7 +298,16 @@ struct Episode {
     /// part of the observation under perception.
     perceived: Option<SharedShape>,
     perception: &'static str,
+    recording: Option<Recording>,
     done: bool,
+}
+
+/// Where and how often episodes are recorded.
+struct RecordSettings {
+    dir: PathBuf,
+    every: u64,
+    env: usize,
+    episodes: u64,
 }
 
 /// One grasping environment.
@@ -300,6 +317,7 @@ pub struct GraspEnv {
     rng: ChaCha8Rng,
     episode: Option<Episode>,
     vision: Option<VisionRig>,
+    record: Option<RecordSettings>,
     solve: SolveOptions,
     /// Options of the per-physics-step solves of the grasp routine: the nearest feasible arm
     /// angle, so that consecutive 2 ms targets never jump in the null space.
@@ -373,6 +391,7 @@ impl GraspEnv {
             rng: ChaCha8Rng::seed_from_u64(seed),
             episode: None,
             vision,
+            record: None,
             solve: SolveOptions::default(),
             track: SolveOptions {
                 policy: crate::arm::PsiPolicy::NearestFeasible,
@@ -414,6 +433,29 @@ impl GraspEnv {
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
+        // Every episode draws from its own stream, so one seed replays it alone.
+        let episode_seed: u64 = self.rng.random();
+        self.start_episode(episode_seed, object, obs)
+    }
+
+    /// Starts the episode of `episode_seed` (what [`StepInfo::episode_seed`] reports and an
+    /// episode log records), with the object slot `object` or the one the seed draws.
+    pub fn start_episode(
+        &mut self,
+        episode_seed: u64,
+        object: Option<usize>,
+        obs: &mut [f32],
+    ) -> Result<StepInfo, TaskError> {
+        if let Some(i) = object {
+            if i >= self.models.slots() {
+                return Err(TaskError::invalid(
+                    "object",
+                    i,
+                    format!("an index below {}", self.models.slots()),
+                ));
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(episode_seed);
         self.episode = None;
         let cfg = self.config.clone();
         let s = &cfg.scene;
@@ -426,18 +468,15 @@ impl GraspEnv {
         };
         // Drawn even when forced, so the rest of the episode's randomness does not depend on
         // how the object was chosen.
-        let drawn = self.rng.random_range(0..self.models.slots());
+        let drawn = rng.random_range(0..self.models.slots());
         let object_index = object.unwrap_or(drawn);
-        let (model, surface) = self.models.model(object_index, &mut self.rng)?;
-        let (ox, oy) = (
-            uniform(&mut self.rng, s.object_x),
-            uniform(&mut self.rng, s.object_y),
-        );
-        let oyaw = uniform(&mut self.rng, s.object_yaw_deg).to_radians();
+        let (model, surface) = self.models.model(object_index, &mut rng)?;
+        let (ox, oy) = (uniform(&mut rng, s.object_x), uniform(&mut rng, s.object_y));
+        let oyaw = uniform(&mut rng, s.object_yaw_deg).to_radians();
         let jitter = [-s.home_jitter, s.home_jitter];
         let home = [
-            (s.home[0] + uniform(&mut self.rng, jitter)).clamp(s.workspace_x[0], s.workspace_x[1]),
-            (s.home[1] + uniform(&mut self.rng, jitter)).clamp(s.workspace_y[0], s.workspace_y[1]),
+            (s.home[0] + uniform(&mut rng, jitter)).clamp(s.workspace_x[0], s.workspace_x[1]),
+            (s.home[1] + uniform(&mut rng, jitter)).clamp(s.workspace_y[0], s.workspace_y[1]),
             s.home[2],
             0.0,
         ];
@@ -451,7 +490,7 @@ impl GraspEnv {
             .solve(&self.tool_pose(&home), &DEFAULT_HOME, &self.solve)?
             .joints;
         let mut world = World::new(&cfg.physics)?;
-        Table::add(&mut world, [0.6, 0.0], [1.2, 1.2, 0.05], s.table_top_z)?;
+        let table = Table::add(&mut world, [0.6, 0.0], [1.2, 1.2, 0.05], s.table_top_z)?;
         let object = SimObject::add(&mut world, &model, &rest)?;
         let arm = SimArm::build(&mut world, ArmMode::Kinematic, &Isometry3::identity(), &q)?;
         let body = GripperBody::build_on_arm(&mut world, &arm, &palm_in_mount(), &cfg.gripper)?;
@@ -466,6 +505,7 @@ impl GraspEnv {
             gripper,
             object,
             object_index,
+            episode_seed,
             model,
             surface,
             q,
@@ -480,23 +520,204 @@ impl GraspEnv {
             estimate: ObjectEstimate::default(),
             perceived: None,
             perception: "ground_truth",
+            recording: None,
             done: false,
         };
-        if let (Some(rig), Some(s)) = (self.vision.as_mut(), seed) {
+        if let Some(rig) = self.vision.as_mut() {
             let base = self.config.observation.camera_noise_seed.unwrap_or(0);
-            rig.parked.reseed(base.wrapping_add(s));
-            rig.live.reseed(base.wrapping_add(s).wrapping_add(1));
+            rig.parked.reseed(base.wrapping_add(episode_seed));
+            rig.live
+                .reseed(base.wrapping_add(episode_seed).wrapping_add(1));
         }
         self.refresh_estimate(&mut episode);
         self.look(&mut episode, true)?;
         let info = StepInfo {
             object: object_index as u32,
+            episode_seed,
             perception: episode.perception,
             ..StepInfo::default()
         };
         self.write_obs(&episode, obs)?;
+        self.start_recording(&mut episode, table.collider, obs)?;
         self.episode = Some(episode);
         Ok(info)
+    }
+
+    /// Records every `every`-th episode of this environment (index `env` in the file names)
+    /// to `dir` as MCAP; `None` stops recording.
+    pub fn record_episodes(&mut self, dir: Option<PathBuf>, every: u64, env: usize) {
+        self.record = dir.map(|dir| RecordSettings {
+            dir,
+            every: every.max(1),
+            env,
+            episodes: 0,
+        });
+    }
+
+    fn start_recording(
+        &mut self,
+        e: &mut Episode,
+        table: ColliderHandle,
+        obs: &[f32],
+    ) -> Result<(), TaskError> {
+        let Some(settings) = self.record.as_mut() else {
+            return Ok(());
+        };
+        let n = settings.episodes;
+        settings.episodes += 1;
+        if n % settings.every != 0 {
+            return Ok(());
+        }
+        let path = settings
+            .dir
+            .join(format!("env{:03}_episode{n:06}.mcap", settings.env));
+        let mut recorder = EpisodeRecorder::create(&path)?;
+        let config_json = serde_json::to_string(&*self.config)
+            .map_err(|err| TaskError::Config(err.to_string()))?;
+        recorder.episode_header(&EpisodeHeader::new(
+            e.episode_seed,
+            config_json,
+            e.object_index.to_string(),
+        ))?;
+        recorder.metadata(
+            "trigrasp.object",
+            BTreeMap::from([("name".to_string(), e.model.name.clone())]),
+        )?;
+        let physics = e.world.physics();
+        let mut tracked = Vec::new();
+        let rel_of = |h: ColliderHandle| {
+            physics
+                .colliders
+                .get(h)
+                .and_then(|c| c.position_wrt_parent().copied())
+                .map(|p| pose_from_rapier(&p))
+                .unwrap_or_else(Isometry3::identity)
+        };
+        if let Some(c) = physics.colliders.get(table) {
+            tracked.push(Tracked {
+                name: "table".into(),
+                collider: table,
+                owner: Owner::Fixed(pose_from_rapier(c.position())),
+                rel: Isometry3::identity(),
+            });
+        }
+        for (k, &h) in e.object.colliders.iter().enumerate() {
+            tracked.push(Tracked {
+                name: format!("object/{k}"),
+                collider: h,
+                owner: Owner::Object,
+                rel: rel_of(h),
+            });
+        }
+        let hand = std::iter::once(e.body.palm_collider())
+            .chain(e.body.phalanx_colliders().iter().flatten().copied());
+        for (k, h) in hand.enumerate() {
+            tracked.push(Tracked {
+                name: format!("hand/{k}"),
+                collider: h,
+                owner: Owner::Hand(k),
+                rel: Isometry3::identity(),
+            });
+        }
+        for (i, &body) in e.arm.link_bodies().iter().enumerate() {
+            if let Some(b) = physics.bodies.get(body) {
+                for (j, &h) in b.colliders().iter().enumerate() {
+                    tracked.push(Tracked {
+                        name: format!("arm/link{i}/{j}"),
+                        collider: h,
+                        owner: Owner::ArmLink(i),
+                        rel: rel_of(h),
+                    });
+                }
+            }
+        }
+        let recording = Recording {
+            recorder,
+            tracked,
+            physics_stride: 5,
+            physics_count: 0,
+        };
+        e.recording = Some(recording);
+        self.record_step(e, None, obs, None)?;
+        Ok(())
+    }
+
+    /// Writes the state after a step (or the reset, without action and reward).
+    fn record_step(
+        &self,
+        e: &mut Episode,
+        action: Option<&[f32]>,
+        obs: &[f32],
+        info: Option<&StepInfo>,
+    ) -> Result<(), TaskError> {
+        let poses = self.current_poses(e)?;
+        let Some(rec) = e.recording.as_mut() else {
+            return Ok(());
+        };
+        let t = e.sim_time;
+        let geometry = rec.geometry(&e.world);
+        rec.recorder.scene(t, &geometry)?;
+        write_poses(&mut rec.recorder, t, &poses)?;
+        if let Some(a) = action {
+            let values: Vec<f64> = a.iter().map(|v| f64::from(*v)).collect();
+            rec.recorder.action(t, &values)?;
+        }
+        let values: Vec<f64> = obs.iter().map(|v| f64::from(*v)).collect();
+        rec.recorder.observation(t, &values)?;
+        rec.recorder.message(
+            crate::log::TOPIC_JOINTS,
+            t,
+            &JointState {
+                names: (1..=7).map(|i| format!("iiwa_joint_{i}")).collect(),
+                position: e.q.to_vec(),
+                velocity: vec![0.0; 7],
+            },
+        )?;
+        rec.recorder.message(
+            crate::log::TOPIC_GRIPPER,
+            t,
+            &GripperStatusMsg::new(&e.gripper.status(), Vec::new()),
+        )?;
+        if let Some(info) = info {
+            let r = &info.reward;
+            rec.recorder.message(
+                crate::log::TOPIC_REWARD,
+                t,
+                &RewardMsg {
+                    total: r.total,
+                    terms: BTreeMap::from([
+                        ("distance".to_string(), r.distance),
+                        ("time".to_string(), r.time),
+                        ("collision".to_string(), r.collision),
+                        ("success".to_string(), r.success),
+                        ("quality".to_string(), r.quality),
+                    ]),
+                },
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Every tracked collider's pose now: from the world when it stands where the episode
+    /// is, else from the kinematics.
+    fn current_poses(&self, e: &Episode) -> Result<Vec<(String, Isometry3<f64>)>, TaskError> {
+        let Some(rec) = e.recording.as_ref() else {
+            return Ok(Vec::new());
+        };
+        if e.synced {
+            return Ok(rec.world_poses(&e.world));
+        }
+        let palm = self.palm_pose(&e.q)?;
+        let hand: Vec<Isometry3<f64>> = e.hand.iter().map(|(p, _)| *p).collect();
+        Ok(rec.kinematic_poses(&e.object_pose, &palm, &hand, &e.arm.link_poses(&e.q)))
+    }
+
+    /// Ends the recording of the finished episode.
+    fn finish_recording(e: &mut Episode) -> Result<(), TaskError> {
+        if let Some(rec) = e.recording.take() {
+            rec.recorder.finish()?;
+        }
+        Ok(())
     }
 
     /// Index of the current episode's object.
@@ -794,6 +1015,7 @@ impl GraspEnv {
         e.steps += 1;
         let info = &mut outcome.info;
         info.object = e.object_index as u32;
+        info.episode_seed = e.episode_seed;
         info.steps = e.steps;
         info.sim_time = e.sim_time;
         if !(outcome.terminated || outcome.truncated) && e.steps >= self.config.max_steps {
@@ -823,7 +1045,17 @@ impl GraspEnv {
         } else {
             self.write_obs(&e, obs)?;
         }
+        let logged = self
+            .record_step(&mut e, Some(action), obs, Some(&outcome.info))
+            .and_then(|()| {
+                if e.done {
+                    Self::finish_recording(&mut e)
+                } else {
+                    Ok(())
+                }
+            });
         self.episode = Some(e);
+        logged?;
         Ok(outcome)
     }
 
@@ -1044,6 +1276,13 @@ impl GraspEnv {
         e.world.step()?;
         e.q = *q;
         e.sim_time += self.config.physics.timestep_s;
+        if let Some(rec) = e.recording.as_mut() {
+            rec.physics_count += 1;
+            if rec.physics_count % rec.physics_stride == 0 {
+                let poses = rec.world_poses(&e.world);
+                write_poses(&mut rec.recorder, e.sim_time, &poses)?;
+            }
+        }
         Ok(out)
     }
 

@@ -28,6 +28,9 @@ pub enum TaskError {
     /// The physics layer refused or faulted.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// An episode log could not be written or read.
+    #[error(transparent)]
+    Log(#[from] crate::log::LogError),
     /// The kinematics has no answer where one is required (the home pose).
     #[error(transparent)]
     Kinematics(#[from] KinematicsError),

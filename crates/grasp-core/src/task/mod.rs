@@ -18,6 +18,8 @@ pub mod evaluate;
 pub mod observation;
 pub mod outline;
 pub mod quality;
+mod record;
+pub mod replay;
 pub mod scripted;
 
 pub use batch::{AutoresetMode, BatchStep, GraspBatch};
@@ -28,4 +30,5 @@ pub use config::{
 pub use env::{Failure, GraspEnv, RewardTerms, StepInfo, StepOutcome, TaskModels};
 pub use error::TaskError;
 pub use evaluate::{evaluate, EpisodeRecord};
+pub use replay::{replay, ReplayReport};
 pub use scripted::ScriptedPlanner;

@@ -52,7 +52,7 @@ pub(super) fn geometry_of(shape: &dyn Shape) -> Option<(Isometry3<f64>, Geometry
         return Some((
             Isometry3::identity(),
             Geometry::Box {
-                half_extents: vector_from_rapier(c.half_extents).into(),
+                half_extents: vector_from_rapier(c.half_extents),
             },
         ));
     }

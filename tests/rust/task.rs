@@ -217,8 +217,8 @@ fn recorded_episodes_replay_bit_identically() {
             actions.extend(planner.act(batch.config(), &obs[i * dim..(i + 1) * dim]));
         }
         let out = batch.step(&actions).unwrap();
-        for i in 0..2 {
-            finished[i] |= out.terminated[i] || out.truncated[i];
+        for (i, f) in finished.iter_mut().enumerate() {
+            *f |= out.terminated[i] || out.truncated[i];
         }
         obs = out.observations;
         if finished.iter().all(|&f| f) {

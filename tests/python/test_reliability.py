@@ -1,0 +1,107 @@
+"""Reliability of the environment API (issue 7): random call sequences never crash or corrupt
+the process, and a soak of random steps stays finite with a bounded fault rate and memory.
+
+The CI soak is short; the full one (1,000,000 steps across 16 environments) runs by hand:
+``TRIGRASP_SOAK_STEPS=1000000 .venv/bin/pytest -m slow tests/python/test_reliability.py -s``.
+"""
+
+import os
+
+import numpy as np
+import psutil
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import trigrasp
+from trigrasp.env import GraspVectorEnv
+
+CONFIG = {"objects": ["can", "cube_40", "procedural"], "max_steps": 6}
+
+call = st.one_of(
+    st.tuples(st.just("reset"), st.one_of(st.none(), st.integers(0, 2**32))),
+    st.tuples(
+        st.just("step"),
+        st.lists(
+            st.one_of(
+                st.floats(-1.0, 1.0, width=32),
+                st.sampled_from([np.nan, np.inf, -np.inf, 1.5, -7.0]),
+            ),
+            min_size=1,
+            max_size=6,
+        ),
+    ),
+    st.tuples(st.just("close"), st.none()),
+)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(num_envs=st.integers(1, 3), calls=st.lists(call, min_size=1, max_size=12))
+def test_random_call_sequences_never_crash(num_envs, calls):
+    envs = GraspVectorEnv(num_envs=num_envs, config=CONFIG)
+    reset_done = False
+    for name, arg in calls:
+        if name == "reset":
+            obs, _ = envs.reset(seed=arg)
+            assert obs.shape == (num_envs, 78) and np.isfinite(obs).all()
+            reset_done = True
+        elif name == "step":
+            row = (arg * 4)[:4] if len(arg) < 4 else arg
+            actions = np.tile(np.asarray(row, dtype=np.float32), (num_envs, 1))
+            valid = (
+                actions.shape[1] == 4
+                and np.isfinite(actions).all()
+                and (np.abs(actions) <= 1.0).all()
+            )
+            if not valid:
+                with pytest.raises(trigrasp.InvalidInputError):
+                    envs.step(actions)
+                continue
+            if not reset_done:
+                # Stepping before the first reset starts the episodes (next-step semantics).
+                obs, r, *_ = envs.step(actions)
+                reset_done = True
+                continue
+            obs, r, term, trunc, info = envs.step(actions)
+            assert np.isfinite(obs).all() and np.isfinite(r).all()
+            assert envs.observation_space.contains(obs)
+        else:
+            envs.close()
+
+
+def _soak(steps: int, num_envs: int) -> dict:
+    envs = GraspVectorEnv(num_envs=num_envs, config={"objects": [], "max_steps": 30})
+    rng = np.random.default_rng(1)
+    envs.reset(seed=1)
+    proc = psutil.Process()
+    faults = 0
+    rss = []
+    rounds = steps // num_envs
+    for k in range(rounds):
+        a = rng.uniform(-1, 1, size=(num_envs, 4)).astype(np.float32)
+        obs, r, term, trunc, info = envs.step(a)
+        assert np.isfinite(obs).all() and np.isfinite(r).all()
+        faults += int((info["failure"] == "sim_fault").sum())
+        if k == rounds // 10 or k == rounds - 1:
+            rss.append(proc.memory_info().rss)
+    return {
+        "steps": rounds * num_envs,
+        "fault_rate": faults / (rounds * num_envs),
+        "rss_growth": rss[-1] / rss[0] - 1.0,
+    }
+
+
+def test_short_soak():
+    s = _soak(3_000, 8)
+    print(s)
+    assert s["fault_rate"] < 1e-3
+    assert s["rss_growth"] < 0.10
+
+
+@pytest.mark.slow
+def test_full_soak():
+    steps = int(os.environ.get("TRIGRASP_SOAK_STEPS", "1000000"))
+    s = _soak(steps, 16)
+    print(s)
+    assert s["fault_rate"] < 1e-4
+    assert s["rss_growth"] < 0.05

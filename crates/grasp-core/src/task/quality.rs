@@ -48,7 +48,8 @@ const REFINED: usize = 8;
 /// Each friction cone (coefficient `friction`) is linearised with [`CONE_EDGES`] edges;
 /// torques are divided by `torque_radius` (m; usually the largest distance from the centre of
 /// mass to the object surface) so forces and torques compare. The radius is
-/// `min over unit u of max_i u . w_i`; it is found by sampling 2048 fixed pseudo-random
+/// `min over unit u of max_i u . w_i` (0 when the wrenches span fewer than six dimensions);
+/// it is found by sampling 2048 fixed pseudo-random
 /// directions and refining the best eight by projected subgradient descent. The sampled
 /// minimum is an upper bound that the refinement tightens towards the true value.
 pub fn ferrari_canny_l1(
@@ -85,6 +86,19 @@ pub fn ferrari_canny_l1(
         }
     }
     if wrenches.is_empty() {
+        return 0.0;
+    }
+    // A wrench set that spans fewer than six dimensions (e.g. frictionless contacts, which
+    // resist no torque about their common axes) has a flat hull: no ball fits, epsilon 0.
+    // Direction sampling alone would only approach that from above.
+    let gram = wrenches
+        .iter()
+        .fold(nalgebra::SMatrix::<f64, 6, 6>::zeros(), |g, w| {
+            g + w * w.transpose()
+        });
+    let eigen = gram.symmetric_eigen().eigenvalues;
+    let largest = eigen.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+    if eigen.iter().any(|&v| v <= 1e-10 * largest) {
         return 0.0;
     }
     let support = |u: &Wrench| -> (f64, usize) {

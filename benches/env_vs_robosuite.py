@@ -98,7 +98,8 @@ def main() -> None:
         f"robosuite Lift (IIWA + Robotiq 3F, 20 Hz): {peer['steps_per_s']:.1f} steps/s,"
         f" {peer['sim_s_per_wall_s']:.2f} sim s / wall s"
     )
-    print(f"ratio per core (our one thread / robosuite): {result['steps_per_s_per_core_ratio']:.0f}x")
+    ratio = result["steps_per_s_per_core_ratio"]
+    print(f"ratio per core (our one thread / robosuite): {ratio:.0f}x")
 
 
 if __name__ == "__main__":

@@ -93,7 +93,13 @@ def validate_arm(
 @click.option("--speed", type=click.IntRange(0, 255), default=255, show_default=True)
 @click.option("--force", type=click.IntRange(0, 255), default=128, show_default=True)
 def validate_gripper(as_json: bool, speed: int, force: int) -> None:
-    """Close the simulated gripper with no object against thesis eq. 4.4.4 (RMSE per link)."""
+    """Close the simulated gripper empty (vs thesis eq. 4.4.4) and on a book and a bottle.
+
+    The empty close gives the RMSE per link against the reference curve; the closings on the
+    paperback book (lying flat, on its long edge) and on the bottle give the closing time, the
+    contacts at the end and the order in which the links touched, with the joint curves in
+    the JSON output.
+    """
     from trigrasp import _native
 
     report = json.loads(_native.validate_gripper_json(speed, force))

@@ -98,6 +98,11 @@ def render_empty_close(report: dict[str, Any]) -> str:
             f"  RMSE {rmse} deg; largest error {worst} deg",
             f"  closing time {report['closing_time']:.2f} s over {report['samples']} samples",
         ]
+        + [
+            f"Closing on {c['case']}: {c['closing_time']:.2f} s, {c['contacts_at_end']} contacts;"
+            f" links touched A: {c['sequence'][0]}; B: {c['sequence'][1]}; C: {c['sequence'][2]}"
+            for c in report.get("closings", [])
+        ]
     )
 
 

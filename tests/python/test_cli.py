@@ -121,6 +121,9 @@ def test_validate_gripper_empty_close_follows_the_reference():
     report = json.loads(result.output)
     assert len(report["rmse_deg"]) == 3
     assert max(report["rmse_deg"]) <= 3.0
+    cases = {c["case"]: c for c in report["closings"]}
+    assert len(cases) == 3
+    assert all(c["contacts_at_end"] >= 3 for c in cases.values())
     assert report["closing_time"] > 0
 
 

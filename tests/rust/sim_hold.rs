@@ -154,3 +154,50 @@ fn gripper_on_the_dynamic_arm_grasps_and_lifts_a_box() {
 fn gripper_on_the_kinematic_arm_grasps_and_lifts_a_box() {
     grasp_and_lift_on_the_arm(ArmMode::Kinematic);
 }
+
+/// Report 2 of issue 3, the closings: the paperback book lying flat and on its long edge and
+/// the bottle upright; each ends with at least 3 phalanges in contact, and the joint curves
+/// show distal links closing on after a proximal one stopped on the object.
+#[test]
+fn closing_on_books_and_bottle_shows_the_link_sequence() {
+    let models: Vec<_> = builtin_objects()
+        .into_iter()
+        .map(|s| (s.name.clone(), s))
+        .collect();
+    let mut wrapped_somewhere = false;
+    for (case, name, rotation) in grasp_core::sim::closing_cases() {
+        let spec = &models.iter().find(|(n, _)| n == name).unwrap().1;
+        let model = spec.build(None).unwrap();
+        let r = grasp_core::sim::run_closing(
+            &PhysicsConfig::default(),
+            &GripperBodyConfig::default(),
+            &case,
+            &model,
+            &rotation,
+            255,
+            128,
+        )
+        .unwrap();
+        println!(
+            "{case}: closing time {:.2} s, {} contacts, sequences A [{}] B [{}] C [{}], wrap {}",
+            r.closing_time,
+            r.contacts_at_end,
+            r.sequence[0],
+            r.sequence[1],
+            r.sequence[2],
+            r.distal_links_kept_closing
+        );
+        assert!(r.closing_time.is_finite(), "{case}: still closing");
+        assert!(
+            r.contacts_at_end >= 3,
+            "{case}: {} contacts",
+            r.contacts_at_end
+        );
+        assert!(r.joint_curves.len() > 10);
+        wrapped_somewhere |= r.distal_links_kept_closing;
+    }
+    assert!(
+        wrapped_somewhere,
+        "no distal link closed on after a proximal contact"
+    );
+}

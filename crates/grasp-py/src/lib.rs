@@ -746,14 +746,29 @@ fn validate_hold_json(py: Python<'_>) -> PyResult<String> {
 #[pyo3(signature = (speed = 255, force = 128))]
 fn validate_gripper_json(py: Python<'_>, speed: u8, force: u8) -> PyResult<String> {
     compute(py, || {
-        let report = sim::run_empty_close(
-            &sim::PhysicsConfig::default(),
-            &sim::GripperBodyConfig::default(),
-            speed,
-            force,
-        )
-        .map_err(sim_err)?;
-        to_json(&report)
+        let physics = sim::PhysicsConfig::default();
+        let gripper = sim::GripperBodyConfig::default();
+        let empty = sim::run_empty_close(&physics, &gripper, speed, force).map_err(sim_err)?;
+        let specs = objects::builtin_objects();
+        let mut closings = Vec::new();
+        for (case, name, rotation) in sim::closing_cases() {
+            let spec = specs
+                .iter()
+                .find(|s| s.name == name)
+                .ok_or_else(|| InternalError::new_err(format!("built-in object {name} missing")))?;
+            let model = spec.build(None).map_err(object_err)?;
+            let mut report =
+                sim::run_closing(&physics, &gripper, &case, &model, &rotation, speed, force)
+                    .map_err(sim_err)?;
+            // Every 50 ms is plenty for plots; the test keeps the 10 ms curves.
+            report.joint_curves = report.joint_curves.into_iter().step_by(5).collect();
+            closings.push(report);
+        }
+        let mut value =
+            serde_json::to_value(&empty).map_err(|e| InternalError::new_err(e.to_string()))?;
+        value["closings"] =
+            serde_json::to_value(&closings).map_err(|e| InternalError::new_err(e.to_string()))?;
+        to_json(&value)
     })
 }
 

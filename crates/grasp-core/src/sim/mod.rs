@@ -32,7 +32,8 @@ pub use config::{ArmDriveConfig, PhysicsConfig};
 pub use error::SimError;
 pub use gripper_body::{GripperBody, GripperBodyConfig, PhalanxContacts};
 pub use hold::{
-    run_empty_close, run_hold_validation, EmptyCloseReport, HoldOptions, HoldReport, HoldRow,
+    closing_cases, run_closing, run_empty_close, run_hold_validation, ClosingReport,
+    EmptyCloseReport, HoldOptions, HoldReport, HoldRow,
 };
 pub use replay::SimulatedArmReplay;
 pub use scene::{SimObject, Table};

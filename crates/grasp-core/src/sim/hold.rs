@@ -537,10 +537,10 @@ pub fn run_closing(
         let (out, _) = body.control(&mut world, &mut gripper)?;
         world.step()?;
         let t = (i + 1) as f64 * dt;
-        for (f, finger) in out.fingers.iter().enumerate() {
-            for k in 0..3 {
-                if finger.latched_contacts[k] && contact_times[f][k].is_none() {
-                    contact_times[f][k] = Some(t);
+        for (finger, times) in out.fingers.iter().zip(contact_times.iter_mut()) {
+            for (latched, time) in finger.latched_contacts.iter().zip(times.iter_mut()) {
+                if *latched && time.is_none() {
+                    *time = Some(t);
                 }
             }
         }

@@ -5,7 +5,8 @@
 //! resolution, joint-space motion and the validation paths), [`gripper`] the Robotiq
 //! 3-Finger gripper and [`objects`] the things to grasp; [`log`] records episodes as MCAP files
 //! that Foxglove replays in 3D. Later modules add the camera and the
-//! grasping task on top of them.
+//! grasping task on top of them; [`policy`] runs trained actors exported from
+//! Stable-Baselines3 without torch.
 //!
 //! All kinematics is computed in `f64`.
 
@@ -17,5 +18,6 @@ pub mod gripper;
 pub mod log;
 pub mod objects;
 pub mod perception;
+pub mod policy;
 pub mod sim;
 pub mod task;

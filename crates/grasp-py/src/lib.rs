@@ -18,6 +18,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+mod policy;
 mod task;
 
 create_exception!(
@@ -79,6 +80,12 @@ create_exception!(
     LogError,
     TriGraspError,
     "An episode log (MCAP) could not be read or written: missing, truncated, corrupt or not MCAP."
+);
+create_exception!(
+    _native,
+    PolicyFileError,
+    TriGraspError,
+    "A policy weight file (.npz) is missing, truncated, corrupt or of the wrong shape."
 );
 create_exception!(
     _native,
@@ -873,6 +880,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Arm>()?;
     m.add_class::<task::PyGraspBatch>()?;
     m.add_function(wrap_pyfunction!(task::evaluate_scripted_json, m)?)?;
+    m.add_class::<policy::PyNativePolicy>()?;
+    m.add_function(wrap_pyfunction!(policy::evaluate_policy_json, m)?)?;
+    m.add_function(wrap_pyfunction!(policy::scripted_actions, m)?)?;
     m.add_function(wrap_pyfunction!(validate_arm_json, m)?)?;
     m.add_function(wrap_pyfunction!(tool_down_pose, m)?)?;
     m.add_function(wrap_pyfunction!(bench_ik, m)?)?;
@@ -889,6 +899,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SimulationError", py.get_type::<SimulationError>())?;
     m.add("ObjectError", py.get_type::<ObjectError>())?;
     m.add("LogError", py.get_type::<LogError>())?;
+    m.add("PolicyFileError", py.get_type::<PolicyFileError>())?;
     m.add("TriGraspError", py.get_type::<TriGraspError>())?;
     m.add("KinematicsError", py.get_type::<KinematicsError>())?;
     m.add("InvalidInputError", py.get_type::<InvalidInputError>())?;

@@ -291,6 +291,18 @@ def bench_env(as_json: bool, steps: int, batch_sizes: str, async_envs: int) -> N
     default="{}",
     help="Task configuration overrides as JSON (keys of the native TaskConfig).",
 )
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write report.html and summary.json (with the scripted baseline) into this folder.",
+)
+@click.option(
+    "--baseline/--no-baseline",
+    default=True,
+    show_default=True,
+    help="With --out: evaluate the scripted planner on the same episodes beside the policy.",
+)
 def evaluate(
     policy: str,
     as_json: bool,
@@ -298,25 +310,177 @@ def evaluate(
     episodes: int,
     seed: int,
     config_json: str,
+    out: str | None,
+    baseline: bool,
 ) -> None:
     """Evaluate POLICY on every object for the same number of lift-verified episodes.
 
-    POLICY is ``scripted`` (the perception-driven top-down planner in the native core).
+    POLICY is ``scripted`` (the perception-driven top-down planner in the native core) or the
+    path of a native policy file (``.npz``, from ``trigrasp export`` or ``trigrasp train``),
+    run in the native core without torch. A ``.toml`` next to the policy file named
+    ``config.toml`` supplies its ``[env]`` task settings.
     """
-    from trigrasp.evaluation import evaluate_scripted
+    from pathlib import Path
 
-    if policy != "scripted":
-        raise click.BadParameter(
-            f"unknown policy {policy!r}; available: scripted", param_hint="POLICY"
-        )
+    from trigrasp.evaluation import evaluate_native, evaluate_scripted
+
     try:
         config = json.loads(config_json)
     except json.JSONDecodeError as e:
         raise click.BadParameter(f"not JSON: {e}", param_hint="--config") from e
+    if policy != "scripted":
+        path = Path(policy)
+        if not path.is_file():
+            raise click.BadParameter(
+                f"{policy!r} is neither 'scripted' nor a policy file", param_hint="POLICY"
+            )
+        sidecar = path.with_name("config.toml")
+        if sidecar.is_file():
+            from trigrasp.training import eval_env, load_config
+
+            base = eval_env(load_config(sidecar))
+            base.pop("objects", None)
+            config = {**base, **config}
     if object_names:
         config["objects"] = list(object_names)
-    result = evaluate_scripted(config, episodes, seed)
+    if policy == "scripted":
+        result = evaluate_scripted(config, episodes, seed)
+    else:
+        result = evaluate_native(policy, config, episodes, seed)
+    if out is not None:
+        folder = Path(out)
+        folder.mkdir(parents=True, exist_ok=True)
+        base_result = None
+        if baseline and policy != "scripted":
+            base_result = evaluate_scripted(config, episodes, seed)
+        summary = {
+            "policy": result["policy"],
+            "config": config,
+            "episodes_per_object": episodes,
+            "seed": seed,
+            "summary": result["summary"],
+            "scripted_baseline": None if base_result is None else base_result["summary"],
+            "records": result["records"],
+        }
+        (folder / "summary.json").write_text(json.dumps(summary, indent=1))
+        (folder / "report.html").write_text(reports.render_evaluation_html(result, base_result))
+        if not as_json:
+            click.echo(f"wrote {folder / 'report.html'} and {folder / 'summary.json'}")
     _emit(result, as_json, reports.render_evaluation)
+
+
+@main.command("train")
+@click.argument("config_file", type=click.Path(exists=True, dir_okay=False), required=False)
+@click.option(
+    "--set",
+    "overrides",
+    multiple=True,
+    metavar="TABLE.KEY=VALUE",
+    help="Override a configuration value (TOML syntax; repeatable), e.g. run.seed=3.",
+)
+@click.option(
+    "--resume",
+    type=click.Path(exists=True, file_okay=False),
+    default=None,
+    help="Resume the run in this folder from its newest complete checkpoint.",
+)
+@click.option("--check", is_flag=True, help="Validate and print the resolved configuration only.")
+def train(
+    config_file: str | None, overrides: tuple[str, ...], resume: str | None, check: bool
+) -> None:
+    """Train an agent (SB3 TD3 / SAC / DDPG on the native batch) from CONFIG_FILE (TOML).
+
+    Tables: [env] (evaluation task), [train_env] (training-only task overrides), [objects]
+    (train / eval sets, never overlapping), [algorithm], [demos], [run]. The resolved
+    configuration, TensorBoard logs, checkpoints, the learning curve (held-out success against
+    wall-clock) and the best actor (best/actor.npz) go to the run folder. Needs the ``train``
+    extra (torch, stable-baselines3, tensorboard, tqdm, rich, matplotlib).
+    """
+    from pathlib import Path
+
+    from trigrasp.training import ConfigError, load_config
+
+    if resume is not None and config_file is None:
+        config_file_path = Path(resume) / "config.json"
+        try:
+            config = json.loads(config_file_path.read_text())
+        except (OSError, ValueError) as e:
+            raise click.BadParameter(f"{config_file_path}: {e}", param_hint="--resume") from e
+    else:
+        try:
+            config = load_config(config_file, overrides)
+        except ConfigError as e:
+            raise click.UsageError(str(e)) from e
+    if check:
+        click.echo(json.dumps(config, indent=2))
+        return
+    try:
+        from trigrasp.train_loop import train as run_training
+    except ImportError as e:
+        raise click.UsageError(
+            f"training needs the train extra (pip install 'trigrasp[train]'): {e}"
+        ) from e
+    state = run_training(config, Path(resume) if resume else None, log=click.echo)
+    best = state["best"]
+    click.echo(
+        f"best held-out success {100 * best['success_rate']:.1f} % at step"
+        f" {best.get('timesteps')}, {best.get('wall_s')} s; first >= 80 %:"
+        f" {state.get('time_to_80_s')} s"
+    )
+
+
+@main.command("export")
+@click.argument("model", type=click.Path(exists=True, dir_okay=False))
+@click.argument("out", type=click.Path(dir_okay=False))
+def export(model: str, out: str) -> None:
+    """Export the actor of an SB3 MODEL zip (TD3, DDPG, SAC) to a native OUT.npz (needs torch).
+
+    The file holds only arrays (no pickle); ``trigrasp evaluate OUT.npz`` runs it natively.
+    """
+    try:
+        from trigrasp.train_loop import export_actor, load_model
+    except ImportError as e:
+        raise click.UsageError(f"export needs torch and stable-baselines3: {e}") from e
+    path = export_actor(load_model(model), out)
+    from trigrasp import _native
+
+    p = _native.NativePolicy(str(path))
+    click.echo(f"wrote {path}: MLP {p.widths}")
+
+
+@main.command("bundle")
+@click.argument("run_dir", type=click.Path(exists=True, file_okay=False))
+@click.argument("out_dir", type=click.Path(file_okay=False))
+@click.option("--config", "config_toml", type=click.Path(exists=True, dir_okay=False))
+@click.option("--episodes", type=click.IntRange(1, 1000), default=4, show_default=True)
+@click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True)
+def bundle_cmd(
+    run_dir: str, out_dir: str, config_toml: str | None, episodes: int, seed: int
+) -> None:
+    """Bundle RUN_DIR's best actor into OUT_DIR with its report (held-out evaluation).
+
+    Writes actor.npz, curve.json/png, report.json and report.md; the evaluation runs the
+    actor natively (no torch) beside the scripted planner on the same episodes.
+    """
+    from pathlib import Path
+
+    from trigrasp.bundle import bundle
+
+    command = " ".join(["trigrasp", "bundle", *sys.argv[2:]])
+    r = bundle(
+        Path(run_dir),
+        Path(out_dir),
+        Path(config_toml) if config_toml else None,
+        episodes,
+        seed,
+        command,
+    )
+    lo, hi = r["wilson_95"]
+    click.echo(
+        f"held-out success {100 * r['success_rate']:.1f} % ({r['successes']}/{r['episodes']}),"
+        f" 95 % [{100 * lo:.1f}, {100 * hi:.1f}] %; scripted"
+        f" {100 * r['scripted_baseline']['success_rate']:.1f} %"
+    )
 
 
 @bench.command("camera")

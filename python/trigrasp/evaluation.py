@@ -77,3 +77,16 @@ def evaluate_scripted(
     """Runs the native scripted planner on every object of ``config``'s set."""
     records = json.loads(_native.evaluate_scripted_json(json.dumps(config or {}), episodes, seed))
     return {"policy": "scripted", "summary": summarize(records), "records": records}
+
+
+def evaluate_native(
+    policy_path: str, config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
+) -> dict[str, Any]:
+    """Runs a native policy (``.npz`` weight file) on every object of ``config``'s set.
+
+    Inference runs in the native core: no torch is needed.
+    """
+    records = json.loads(
+        _native.evaluate_policy_json(json.dumps(config or {}), str(policy_path), episodes, seed)
+    )
+    return {"policy": str(policy_path), "summary": summarize(records), "records": records}

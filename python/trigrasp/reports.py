@@ -204,3 +204,56 @@ def render_camera_bench(report: dict[str, Any]) -> str:
             f" imageproc {report['otsu_imageproc_us']:.1f} us",
         ]
     )
+
+
+def render_evaluation_html(result: dict[str, Any], baseline: dict[str, Any] | None = None) -> str:
+    """A self-contained HTML page of an evaluation (and the scripted baseline beside it)."""
+    from html import escape
+
+    def row_of(name: str, r: dict[str, Any]) -> str:
+        s = r["summary"]
+        lo, hi = s["wilson_95"]
+        fails = ", ".join(f"{k} {v}" for k, v in sorted(s["failures"].items())) or "-"
+        return (
+            f"<tr><td>{escape(name)}</td><td>{s['successes']}/{s['episodes']}</td>"
+            f"<td>{100 * s['success_rate']:.1f} %</td><td>[{100 * lo:.1f}, {100 * hi:.1f}] %</td>"
+            f"<td>{s['return']['mean']:.2f} &plusmn; {s['return']['std']:.2f}</td>"
+            f"<td>{s['length']['mean']:.1f}</td><td>{s['quality']['mean']:.2f}</td>"
+            f"<td>{s['epsilon']['mean']:.3f}</td><td>{escape(fails)}</td></tr>"
+        )
+
+    head = (
+        "<tr><th>policy</th><th>successes</th><th>success</th><th>95 % Wilson</th>"
+        "<th>return</th><th>length</th><th>quality</th><th>epsilon</th><th>failures</th></tr>"
+    )
+    rows = [row_of(result["policy"], result)]
+    if baseline is not None:
+        rows.append(row_of("scripted baseline", baseline))
+    per_object = []
+    base_objects = {o["object"]: o for o in (baseline or {}).get("summary", {}).get("objects", [])}
+    for o in result["summary"]["objects"]:
+        b = base_objects.get(o["object"])
+        fails = ", ".join(f"{k} {v}" for k, v in sorted(o["failures"].items())) or "-"
+        scripted = "" if b is None else f"{b['successes']}/{b['episodes']}"
+        per_object.append(
+            f"<tr><td>{escape(o['object'])}</td><td>{o['successes']}/{o['episodes']}</td>"
+            f"<td>{o['mean_return']:.2f}</td><td>{o['mean_length']:.1f}</td>"
+            f"<td>{escape(fails)}</td>"
+            f"<td>{scripted}</td></tr>"
+        )
+    style = (
+        "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
+        "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
+        "td:first-child{text-align:left}"
+    )
+    return (
+        "<!doctype html><html><head><meta charset='utf-8'><title>TriGrasp evaluation</title>"
+        f"<style>{style}</style></head><body>"
+        f"<h1>Evaluation of {escape(result['policy'])}</h1>"
+        "<p>Lift-verified success on the evaluated objects (lift at least"
+        " <code>grasp.success_height</code>, held <code>grasp.hold_time</code>).</p>"
+        f"<table>{head}{''.join(rows)}</table><h2>Per object</h2>"
+        "<table><tr><th>object</th><th>successes</th><th>return</th><th>length</th>"
+        f"<th>failures</th><th>scripted</th></tr>{''.join(per_object)}</table>"
+        "</body></html>"
+    )

@@ -20,7 +20,11 @@ pub(crate) fn policy_err(error: PolicyError) -> PyErr {
 }
 
 /// Rows of a [N, D] or [D] float32 array as one flat buffer and N.
-fn rows(array: &PyReadonlyArrayDyn<'_, f32>, dim: usize, name: &str) -> PyResult<(Vec<f32>, usize)> {
+fn rows(
+    array: &PyReadonlyArrayDyn<'_, f32>,
+    dim: usize,
+    name: &str,
+) -> PyResult<(Vec<f32>, usize)> {
     let shape = array.shape().to_vec();
     let n = match shape.as_slice() {
         [d] if *d == dim => 1,

@@ -232,7 +232,10 @@ impl MlpPolicy {
         let clip = scalar(&arrays, "obs_clip")?;
         if let Some(c) = clip {
             if !(c.is_finite() && c > 0.0) {
-                return Err(invalid("obs_clip", format!("{c}; expected a positive number")));
+                return Err(invalid(
+                    "obs_clip",
+                    format!("{c}; expected a positive number"),
+                ));
             }
         }
         let normalisation = match (arrays.get("obs_mean"), arrays.get("obs_scale")) {

@@ -248,7 +248,10 @@ mod tests {
 
     #[test]
     fn parses_f4_and_f8() {
-        let d: Vec<u8> = [1.5f32, -2.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let d: Vec<u8> = [1.5f32, -2.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         let a = parse_npy(&npy("<f4", "(2,)", &d)).unwrap();
         assert_eq!(a.shape, vec![2]);
         assert_eq!(a.data, vec![1.5, -2.0]);
@@ -271,7 +274,10 @@ mod tests {
             ("<f4", "(a,)", &d[..]),
             ("O", "(1,)", &d[..]),
         ] {
-            assert!(parse_npy(&npy(descr, shape, data)).is_err(), "{descr} {shape}");
+            assert!(
+                parse_npy(&npy(descr, shape, data)).is_err(),
+                "{descr} {shape}"
+            );
         }
         assert!(parse_npy(b"\x93NUMPY\x01\x00\xff\xff{").is_err());
         assert!(parse_npy(b"garbage").is_err());

@@ -1,0 +1,120 @@
+"""Bundling a trained run as a policy folder: actor, configuration, learning curve, report.
+
+Needs no torch: the held-out evaluation runs the exported actor natively, with seeds apart
+from those the run used to pick its best actor.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+from trigrasp.evaluation import evaluate_native, evaluate_scripted
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def bundle(
+    run_dir: Path,
+    out_dir: Path,
+    config_toml: Path | None,
+    episodes: int = 4,
+    seed: int = 0,
+    command: str = "",
+) -> dict[str, Any]:
+    """Copies ``run_dir``'s best actor to ``out_dir`` and writes ``report.json``/``report.md``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    config = json.loads((run_dir / "config.json").read_text())
+    state = json.loads((run_dir / "state.json").read_text())
+    actor = out_dir / "actor.npz"
+    shutil.copyfile(run_dir / "best" / "actor.npz", actor)
+    for name in ("curve.json", "curve.png"):
+        if (run_dir / name).is_file():
+            shutil.copyfile(run_dir / name, out_dir / name)
+    if config_toml is not None and config_toml.resolve() != (out_dir / "config.toml").resolve():
+        shutil.copyfile(config_toml, out_dir / "config.toml")
+    task = dict(config["env"])
+    task["objects"] = list(config["objects"]["eval"])
+    t = time.monotonic()
+    policy = evaluate_native(str(actor), task, episodes, seed)
+    policy_s = time.monotonic() - t
+    scripted = evaluate_scripted(task, episodes, seed)
+    curve = state["curve"]
+    report = {
+        "policy": str(actor),
+        "held_out": "the 24 built-in objects (training saw only procedural objects)",
+        "criterion": "lift-verified: object raised >= grasp.success_height, held grasp.hold_time",
+        "episodes_per_object": episodes,
+        "seed": seed,
+        "selection_seed": config["run"]["eval_seed"],
+        "success_rate": policy["summary"]["success_rate"],
+        "successes": policy["summary"]["successes"],
+        "episodes": policy["summary"]["episodes"],
+        "wilson_95": policy["summary"]["wilson_95"],
+        "failures": policy["summary"]["failures"],
+        "evaluation_wall_s": round(policy_s, 1),
+        "scripted_baseline": {
+            k: scripted["summary"][k]
+            for k in ("success_rate", "successes", "episodes", "wilson_95", "failures")
+        },
+        "training": {
+            "best": state["best"],
+            "time_to_80_s": state.get("time_to_80_s"),
+            "setup_s": state.get("setup_s"),
+            "total_wall_s": round(state["wall_s"], 1),
+            "timesteps": state["num_timesteps"],
+            "curve": curve,
+        },
+        "per_object": policy["summary"]["objects"],
+        "command": command,
+    }
+    (out_dir / "report.json").write_text(json.dumps(report, indent=1))
+    (out_dir / "report.md").write_text(_markdown(report))
+    return report
+
+
+def _markdown(r: dict[str, Any]) -> str:
+    lo, hi = r["wilson_95"]
+    b = r["scripted_baseline"]
+    blo, bhi = b["wilson_95"]
+    tr = r["training"]
+    lines = [
+        "# Bundled policy: held-out evaluation",
+        "",
+        f"Held-out objects: {r['held_out']}. Criterion: {r['criterion']}.",
+        f"{r['episodes_per_object']} episodes per object, seed {r['seed']} (the run picked its"
+        f" best actor with seed {r['selection_seed']}).",
+        "",
+        "| policy | successes | success | 95 % Wilson interval |",
+        "| --- | --- | --- | --- |",
+        f"| this actor (native, no torch) | {r['successes']}/{r['episodes']} |"
+        f" {_pct(r['success_rate'])} | [{_pct(lo)}, {_pct(hi)}] |",
+        f"| scripted planner | {b['successes']}/{b['episodes']} | {_pct(b['success_rate'])} |"
+        f" [{_pct(blo)}, {_pct(bhi)}] |",
+        "",
+        f"Failures of the actor: {r['failures'] or 'none'}.",
+        "",
+        "## Training",
+        "",
+        f"Best held-out success during training {_pct(tr['best']['success_rate'])} at step"
+        f" {tr['best']['timesteps']} ({tr['best']['wall_s']} s after the run started);"
+        f" first evaluation at >= 80 %: {tr['time_to_80_s']} s; set-up (demonstrations,"
+        f" behaviour cloning, critic warm-up) {tr['setup_s']} s; whole run {tr['total_wall_s']} s,"
+        f" {tr['timesteps']} environment steps.",
+        "",
+        "| step | wall-clock s | held-out success | 95 % interval |",
+        "| --- | --- | --- | --- |",
+    ]
+    for p in tr["curve"]:
+        a, c = p["wilson_95"]
+        lines.append(
+            f"| {p['timesteps']} | {p['wall_s']} | {p['successes']}/{p['episodes']}"
+            f" ({_pct(p['success_rate'])}) | [{_pct(a)}, {_pct(c)}] |"
+        )
+    lines += ["", "![learning curve](curve.png)", "", f"Command: `{r['command']}`", ""]
+    return "\n".join(lines)

@@ -1,0 +1,203 @@
+"""Training configuration: TOML tables, defaults, validation and overrides.
+
+This module needs no torch: ``trigrasp train --help`` and configuration checks work without
+the training stack. The training loop itself is in :mod:`trigrasp.train_loop`.
+
+Tables:
+
+- ``[env]``: the native ``TaskConfig`` keys, used for evaluation (the issue's criterion: lift
+  at least ``grasp.success_height`` and hold ``grasp.hold_time``);
+- ``[train_env]``: overrides of ``[env]`` for the training environments only (a shaped reward,
+  a shorter hold); evaluation never sees them;
+- ``[objects]``: ``train`` and ``eval`` object sets (never overlapping);
+- ``[algorithm]``: SB3 algorithm and hyperparameters (SPEC section 7 by default);
+- ``[demos]``: scripted-planner demonstrations (behaviour-cloning warm start, replay pre-fill);
+- ``[run]``: environments, budget, evaluation and checkpoint cadence, seed, output folder.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from trigrasp import _native
+
+#: Every key with its default; a key not listed here is refused.
+DEFAULTS: dict[str, Any] = {
+    "env": {},
+    "train_env": {},
+    "objects": {"train": ["procedural"], "eval": []},
+    "algorithm": {
+        "name": "td3",
+        "learning_rate": 1e-3,
+        "actor_learning_rate": 0.0,
+        "batch_size": 512,
+        "tau": 5e-3,
+        "gamma": 0.99,
+        "net_arch": [400, 300],
+        "noise": "gaussian",
+        "noise_sigma": 0.1,
+        "buffer_size": 200_000,
+        "learning_starts": 0,
+        "train_freq": 1,
+        "gradient_steps": 1,
+        "policy_delay": 2,
+        "device": "cpu",
+    },
+    "demos": {
+        "episodes": 0,
+        "noise_sigma": 0.3,
+        "noise_fraction": 0.5,
+        "bc_epochs": 0,
+        "bc_batch_size": 256,
+        "bc_learning_rate": 1e-3,
+        "prefill": True,
+        "critic_warmup_steps": 0,
+        "normalize_observations": True,
+    },
+    "run": {
+        "num_envs": 4,
+        "threads": 0,
+        "total_timesteps": 20_000,
+        "eval_every": 2_000,
+        "eval_episodes": 2,
+        "eval_seed": 100_000,
+        "checkpoint_every": 5_000,
+        "seed": 0,
+        "out": "runs/td3",
+        "progress_bar": True,
+    },
+}
+
+ALGORITHMS = ("td3", "sac", "ddpg")
+NOISES = ("gaussian", "ou", "none")
+#: Tables whose contents go to the native task and are validated there.
+_FREE_TABLES = ("env", "train_env")
+
+
+class ConfigError(ValueError):
+    """A training configuration is invalid: the message names the key."""
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """Recursive dict merge (``over`` wins)."""
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def _check_keys(given: dict[str, Any]) -> None:
+    for table, body in given.items():
+        if table not in DEFAULTS:
+            raise ConfigError(f"unknown table [{table}]; known: {', '.join(DEFAULTS)}")
+        if not isinstance(body, dict):
+            raise ConfigError(f"[{table}] must be a table")
+        if table in _FREE_TABLES:
+            continue
+        for key, value in body.items():
+            if key not in DEFAULTS[table]:
+                raise ConfigError(f"unknown key {table}.{key}; known: {', '.join(DEFAULTS[table])}")
+            default = DEFAULTS[table][key]
+            ok = isinstance(value, bool) == isinstance(default, bool) and (
+                isinstance(value, type(default))
+                or (isinstance(default, float) and isinstance(value, int))
+            )
+            if not ok:
+                raise ConfigError(f"{table}.{key} = {value!r}; expected a {type(default).__name__}")
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``key.path=value`` as (path, value); the value is TOML (strings may go unquoted)."""
+    if "=" not in text:
+        raise ConfigError(f"override {text!r}: expected key=value")
+    key, raw = text.split("=", 1)
+    path = [p for p in key.strip().split(".") if p]
+    if len(path) < 2:
+        raise ConfigError(f"override {text!r}: expected table.key=value")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return path, value
+
+
+def builtin_names() -> list[str]:
+    """Names of the 24 built-in objects."""
+    return [o["name"] for o in json.loads(_native.objects_list_json())]
+
+
+def load_config(path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()) -> dict:
+    """Reads, merges over the defaults, applies ``overrides`` and validates a configuration."""
+    given: dict[str, Any] = {}
+    if path is not None:
+        try:
+            given = tomllib.loads(Path(path).read_text())
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"{path}: not TOML: {e}") from e
+    for o in overrides:
+        keys, value = parse_override(o)
+        node = given
+        for k in keys[:-1]:
+            node = node.setdefault(k, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {o!r}: {k} is not a table")
+        node[keys[-1]] = value
+    _check_keys(given)
+    config = _merge(DEFAULTS, given)
+    validate(config)
+    return config
+
+
+def validate(config: dict[str, Any]) -> None:
+    """Checks values and the object split; the task tables are checked by the native core."""
+    alg = config["algorithm"]
+    if alg["name"] not in ALGORITHMS:
+        raise ConfigError(f"algorithm.name = {alg['name']!r}; expected one of {ALGORITHMS}")
+    if alg["noise"] not in NOISES:
+        raise ConfigError(f"algorithm.noise = {alg['noise']!r}; expected one of {NOISES}")
+    if not alg["net_arch"] or not all(isinstance(w, int) and w > 0 for w in alg["net_arch"]):
+        raise ConfigError(f"algorithm.net_arch = {alg['net_arch']!r}; expected positive widths")
+    for key in ("learning_rate", "batch_size", "gamma", "tau"):
+        if not alg[key] > 0:
+            raise ConfigError(f"algorithm.{key} = {alg[key]!r}; expected > 0")
+    run = config["run"]
+    for key in ("num_envs", "total_timesteps", "eval_every", "eval_episodes", "checkpoint_every"):
+        if run[key] < 1:
+            raise ConfigError(f"run.{key} = {run[key]!r}; expected >= 1")
+    objs = config["objects"]
+    for key in ("train", "eval"):
+        if not all(isinstance(n, str) for n in objs[key]):
+            raise ConfigError(f"objects.{key}: expected a list of object names")
+    for table in _FREE_TABLES:
+        if "objects" in config[table]:
+            raise ConfigError(f"{table}.objects: declare object sets in [objects] train / eval")
+    train_set = set(objs["train"]) or set(builtin_names())
+    eval_set = set(objs["eval"]) or set(builtin_names())
+    mixed = sorted(train_set & eval_set)
+    if mixed:
+        raise ConfigError(f"objects: {', '.join(mixed)} in both the training and the held-out set")
+    # The native core refuses unknown keys and out-of-range values, naming them.
+    for name, cfg in (("env", eval_env(config)), ("train_env", train_env(config))):
+        try:
+            _native.GraspBatch(json.dumps(cfg), 1, 0, "same_step", 1)
+        except _native.TriGraspError as e:
+            raise ConfigError(f"[{name}]: {e}") from e
+
+
+def eval_env(config: dict[str, Any]) -> dict[str, Any]:
+    """The task configuration of evaluation: ``[env]`` with the held-out objects."""
+    return _merge(config["env"], {"objects": list(config["objects"]["eval"])})
+
+
+def train_env(config: dict[str, Any]) -> dict[str, Any]:
+    """The task configuration of training: ``[env]``, then ``[train_env]``, training objects."""
+    env = _merge(config["env"], config["train_env"])
+    env["objects"] = list(config["objects"]["train"])
+    return env

@@ -1,0 +1,88 @@
+"""Training stack checks (torch marker): export parity with SB3, a short training smoke,
+atomic checkpoints and resume."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("stable_baselines3")
+
+from trigrasp import _native  # noqa: E402
+from trigrasp.sb3 import GraspSB3VecEnv  # noqa: E402
+from trigrasp.training import load_config  # noqa: E402
+
+pytestmark = pytest.mark.torch
+
+
+@pytest.mark.parametrize("algo", ["td3", "ddpg", "sac"])
+@pytest.mark.parametrize("norm", [False, True])
+def test_export_parity_with_sb3_predict(tmp_path, algo, norm):
+    from trigrasp.train_loop import _make_model, export_actor, load_model
+
+    cfg = load_config(None, [f"algorithm.name={algo}", "algorithm.net_arch=[64, 48]"])
+    env = GraspSB3VecEnv(2, {"objects": ["cube_40"]}, threads=1)
+    rng = np.random.default_rng(0)
+    stats = None
+    if norm:
+        stats = {
+            "mean": rng.normal(size=78).tolist(),
+            "scale": rng.uniform(0.5, 3, size=78).tolist(),
+        }
+    model = _make_model(cfg, env, stats)
+    # Random weights of a realistic scale so the tanh is not saturated everywhere.
+    import torch as th
+
+    with th.no_grad():
+        for p in model.policy.actor.parameters():
+            p.normal_(0, 0.2)
+    model.save(tmp_path / "m.zip")
+    loaded = load_model(tmp_path / "m.zip")
+    path = export_actor(loaded, tmp_path / "a.npz")
+    native = _native.NativePolicy(str(path))
+    obs = np.concatenate([env.reset(), rng.normal(0, 0.3, size=(62, 78)).astype(np.float32)])
+    expected, _ = loaded.predict(obs, deterministic=True)
+    np.testing.assert_allclose(native.act(obs), expected, atol=1e-5)
+    assert np.abs(expected).max() > 0.05
+
+
+def test_training_smoke_checkpoint_and_resume(tmp_path):
+    from trigrasp.train_loop import latest_checkpoint, train, verify_checkpoint
+
+    out = tmp_path / "run"
+    overrides = [
+        f"run.out={out}",
+        "run.num_envs=2",
+        "run.total_timesteps=200",
+        "run.eval_every=100",
+        "run.checkpoint_every=100",
+        "run.eval_episodes=1",
+        "run.progress_bar=false",
+        "algorithm.net_arch=[32, 32]",
+        "algorithm.batch_size=32",
+        "demos.episodes=6",
+        "demos.bc_epochs=2",
+        "demos.critic_warmup_steps=5",
+        "run.seed=1",
+    ]
+    cfg = load_config(None, [*overrides, 'objects.eval=["cube_40", "mug"]'])
+    state = train(cfg, log=lambda *_: None)
+    assert state["num_timesteps"] >= 200
+    assert [p["timesteps"] for p in state["curve"]][:2] == [0, 100]
+    assert (out / "best" / "actor.npz").is_file()
+    assert json.loads((out / "config.json").read_text())["run"]["total_timesteps"] == 200
+    assert (out / "curve.png").is_file()
+    assert any((out / "tb").iterdir())
+    ck = latest_checkpoint(out)
+    assert ck is not None and verify_checkpoint(ck)
+    # A corrupted newest checkpoint is skipped, never loaded.
+    (ck / "model.zip").write_bytes(b"half written")
+    older = latest_checkpoint(out)
+    assert older is not None and older != ck
+    # Resume continues from the newest complete checkpoint to a larger budget.
+    cfg2 = json.loads((out / "config.json").read_text())
+    cfg2["run"]["total_timesteps"] = 300
+    state2 = train(cfg2, resume=out, log=lambda *_: None)
+    assert state2["num_timesteps"] >= 300
+    assert len(state2["curve"]) > 2

@@ -1,0 +1,180 @@
+//! Native policies: loading `.npz` actors, inference against a hand computation, and hostile
+//! files (truncated, garbage, wrong shapes) that must give typed errors, never panics.
+
+use std::io::Write;
+
+use grasp_core::policy::{evaluate_policy, MlpPolicy, PolicyError};
+use grasp_core::task::TaskConfig;
+
+fn npy_f4(shape: &[usize], data: &[f32]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape_text = if shape.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
+    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape_text}, }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    for v in data {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out
+}
+
+fn write_npz(path: &std::path::Path, arrays: &[(&str, Vec<u8>)], deflate: bool) {
+    let file = std::fs::File::create(path).unwrap();
+    let mut zip = zip::ZipWriter::new(file);
+    let method = if deflate {
+        zip::CompressionMethod::Deflated
+    } else {
+        zip::CompressionMethod::Stored
+    };
+    let options = zip::write::SimpleFileOptions::default().compression_method(method);
+    for (name, bytes) in arrays {
+        zip.start_file(format!("{name}.npy"), options).unwrap();
+        zip.write_all(bytes).unwrap();
+    }
+    zip.finish().unwrap();
+}
+
+/// A 3 -> 2 -> 2 actor with known weights.
+fn small_actor() -> Vec<(&'static str, Vec<u8>)> {
+    vec![
+        (
+            "layers.0.weight",
+            npy_f4(&[2, 3], &[1.0, -1.0, 0.5, 0.0, 2.0, -0.5]),
+        ),
+        ("layers.0.bias", npy_f4(&[2], &[0.1, -0.2])),
+        ("layers.1.weight", npy_f4(&[2, 2], &[0.3, -0.7, 1.1, 0.2])),
+        ("layers.1.bias", npy_f4(&[2], &[0.05, 0.0])),
+    ]
+}
+
+fn reference(x: [f32; 3]) -> [f32; 2] {
+    let h0 = (x[0] - x[1] + 0.5 * x[2] + 0.1).max(0.0);
+    let h1 = (2.0 * x[1] - 0.5 * x[2] - 0.2).max(0.0);
+    [
+        (0.3 * h0 - 0.7 * h1 + 0.05).tanh(),
+        (1.1 * h0 + 0.2 * h1).tanh(),
+    ]
+}
+
+#[test]
+fn actor_matches_hand_computation_stored_and_deflated() {
+    let dir = tempfile::tempdir().unwrap();
+    for deflate in [false, true] {
+        let path = dir.path().join(format!("a{deflate}.npz"));
+        write_npz(&path, &small_actor(), deflate);
+        let p = MlpPolicy::load(&path).unwrap();
+        assert_eq!(p.widths(), vec![3, 2, 2]);
+        for x in [[0.3f32, -0.2, 0.9], [-1.0, 1.0, 0.0], [2.0, 0.5, -3.0]] {
+            let a = p.act(&x).unwrap();
+            let r = reference(x);
+            for k in 0..2 {
+                assert!((a[k] - r[k]).abs() < 1e-6, "{a:?} vs {r:?}");
+            }
+        }
+        let batch = p.act_batch(&[0.3, -0.2, 0.9, -1.0, 1.0, 0.0]).unwrap();
+        assert_eq!(batch.len(), 4);
+        assert!(matches!(p.act(&[1.0, 2.0]), Err(PolicyError::Input(_))));
+    }
+}
+
+#[test]
+fn normalisation_is_applied() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("n.npz");
+    let mut arrays = small_actor();
+    arrays.push(("obs_mean", npy_f4(&[3], &[1.0, 0.0, -1.0])));
+    arrays.push(("obs_scale", npy_f4(&[3], &[2.0, 1.0, 0.5])));
+    arrays.push(("obs_clip", npy_f4(&[], &[1.5])));
+    write_npz(&path, &arrays, false);
+    let p = MlpPolicy::load(&path).unwrap();
+    assert!(p.normalises_input());
+    // (2 - 1) * 2 = 2 clipped to 1.5; 0.4; (1 + 1) * 0.5 = 1.
+    let a = p.act(&[2.0, 0.4, 1.0]).unwrap();
+    let r = reference([1.5, 0.4, 1.0]);
+    assert!((a[0] - r[0]).abs() < 1e-6 && (a[1] - r[1]).abs() < 1e-6);
+}
+
+#[test]
+fn hostile_files_give_typed_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = dir.path().join("good.npz");
+    write_npz(&good, &small_actor(), true);
+    let bytes = std::fs::read(&good).unwrap();
+    let cut = dir.path().join("cut.npz");
+    for n in (0..bytes.len()).step_by(7) {
+        std::fs::write(&cut, &bytes[..n]).unwrap();
+        assert!(MlpPolicy::load(&cut).is_err(), "truncated at {n} loaded");
+    }
+    let garbage = dir.path().join("garbage.npz");
+    std::fs::write(&garbage, b"PK\x03\x04 this is not a zip at all").unwrap();
+    let e = MlpPolicy::load(&garbage).unwrap_err();
+    assert!(e.to_string().contains("garbage.npz"), "{e}");
+    // Flipped bytes anywhere: an error or a valid policy, never a panic.
+    for i in (0..bytes.len()).step_by(13) {
+        let mut b = bytes.clone();
+        b[i] ^= 0x5a;
+        std::fs::write(&cut, &b).unwrap();
+        let _ = MlpPolicy::load(&cut);
+    }
+    assert!(matches!(
+        MlpPolicy::load(dir.path().join("missing.npz")),
+        Err(PolicyError::Io { .. })
+    ));
+
+    let cases: Vec<(&str, Vec<(&str, Vec<u8>)>)> = vec![
+        ("layers.0.bias", {
+            let mut a = small_actor();
+            a.remove(1);
+            a
+        }),
+        ("layers.1.weight", {
+            let mut a = small_actor();
+            a[2] = ("layers.1.weight", npy_f4(&[2, 3], &[0.0; 6]));
+            a
+        }),
+        ("layers.0.bias", {
+            let mut a = small_actor();
+            a[1] = ("layers.0.bias", npy_f4(&[3], &[0.0; 3]));
+            a
+        }),
+        ("layers.0.weight", {
+            let mut a = small_actor();
+            a[0] = ("layers.0.weight", npy_f4(&[2, 3], &[f32::NAN; 6]));
+            a
+        }),
+        ("layers.0.weight", vec![("other", npy_f4(&[1], &[0.0]))]),
+        ("obs_scale", {
+            let mut a = small_actor();
+            a.push(("obs_mean", npy_f4(&[3], &[0.0; 3])));
+            a
+        }),
+    ];
+    for (i, (array, arrays)) in cases.into_iter().enumerate() {
+        let path = dir.path().join(format!("case{i}.npz"));
+        write_npz(&path, &arrays, false);
+        let e = MlpPolicy::load(&path).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains(array), "case {i}: {text}");
+        assert!(text.contains(&format!("case{i}.npz")), "case {i}: {text}");
+    }
+}
+
+#[test]
+fn evaluation_refuses_a_policy_of_the_wrong_size() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("small.npz");
+    write_npz(&path, &small_actor(), false);
+    let p = MlpPolicy::load(&path).unwrap();
+    let config = TaskConfig::default();
+    let e = evaluate_policy(&config, &p, 1, 0).unwrap_err();
+    assert!(matches!(e, PolicyError::Input(_)), "{e}");
+}

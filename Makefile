@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: demo test setup lint rust-test py-test bench
+.PHONY: demo test setup lint rust-test py-test bench train
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -16,8 +16,10 @@ $(PY):
 setup: $(PY)
 	$(PY) -m pip install --quiet ".[test]"
 
+# The main job: the bundled policy (policies/td3_grasp) on the 24 held-out built-in objects,
+# lift-verified, native inference (no torch); HTML report and JSON summary in reports/.
 demo: setup
-	$(VENV)/bin/trigrasp validate arm
+	$(VENV)/bin/trigrasp evaluate policies/td3_grasp/actor.npz --episodes 2 --out reports/td3_grasp
 
 lint: setup
 	cargo fmt --all -- --check
@@ -37,3 +39,8 @@ test: lint rust-test py-test
 
 bench:
 	cargo bench -p grasp-core
+
+# Training needs the train extra (torch, SB3, TensorBoard, tqdm, rich, matplotlib).
+train: setup
+	$(PY) -m pip install --quiet ".[train]"
+	$(VENV)/bin/trigrasp train policies/td3_grasp/config.toml

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from trigrasp.evaluation import evaluate_native, evaluate_scripted
+from trigrasp.evaluation import evaluate_native, evaluate_scripted, wilson_interval
 
 
 def _pct(x: float) -> str:
@@ -33,9 +33,6 @@ def bundle(
     state = json.loads((run_dir / "state.json").read_text())
     actor = out_dir / "actor.npz"
     shutil.copyfile(run_dir / "best" / "actor.npz", actor)
-    for name in ("curve.json", "curve.png"):
-        if (run_dir / name).is_file():
-            shutil.copyfile(run_dir / name, out_dir / name)
     if config_toml is not None and config_toml.resolve() != (out_dir / "config.toml").resolve():
         shutil.copyfile(config_toml, out_dir / "config.toml")
     task = dict(config["env"])
@@ -44,7 +41,16 @@ def bundle(
     policy = evaluate_native(str(actor), task, episodes, seed)
     policy_s = time.monotonic() - t
     scripted = evaluate_scripted(task, episodes, seed)
-    curve = state["curve"]
+    curve = [dict(p) for p in state["curve"]]
+    if not state.get("curve_includes_setup"):
+        # Runs before the curve's clock included the set-up: add it, so that every time is
+        # counted from the start of the run.
+        for p in curve:
+            p["wall_s"] = round(p["wall_s"] + state.get("setup_s", 0.0), 2)
+        state["best"]["wall_s"] = round(state["best"]["wall_s"] + state.get("setup_s", 0.0), 2)
+    (out_dir / "curve.json").write_text(json.dumps(curve, indent=1))
+    plot_curve(curve, out_dir / "curve.png")
+    time_to_80 = next((p["wall_s"] for p in curve if p["success_rate"] >= 0.8), None)
     report = {
         "policy": str(actor),
         "held_out": "the 24 built-in objects (training saw only procedural objects)",
@@ -64,7 +70,7 @@ def bundle(
         },
         "training": {
             "best": state["best"],
-            "time_to_80_s": state.get("time_to_80_s"),
+            "time_to_80_s": time_to_80,
             "setup_s": state.get("setup_s"),
             "total_wall_s": round(state["wall_s"], 1),
             "timesteps": state["num_timesteps"],
@@ -118,3 +124,29 @@ def _markdown(r: dict[str, Any]) -> str:
         )
     lines += ["", "![learning curve](curve.png)", "", f"Command: `{r['command']}`", ""]
     return "\n".join(lines)
+
+
+def plot_curve(curve: list[dict[str, Any]], out: Path) -> None:
+    """Held-out success (with its Wilson interval) against wall-clock seconds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not curve:
+        return
+    t = [p["wall_s"] / 60 for p in curve]
+    s = [100 * p["success_rate"] for p in curve]
+    lo = [100 * wilson_interval(p["successes"], p["episodes"])[0] for p in curve]
+    hi = [100 * wilson_interval(p["successes"], p["episodes"])[1] for p in curve]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.fill_between(t, lo, hi, alpha=0.25, label="95 % Wilson interval")
+    ax.plot(t, s, marker="o", label="held-out success")
+    ax.axhline(80, ls="--", c="grey", lw=0.8)
+    ax.set_xlabel("wall-clock since run start, min")
+    ax.set_ylabel("lift-verified success, %")
+    ax.set_ylim(0, 100)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)

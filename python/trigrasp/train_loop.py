@@ -32,7 +32,8 @@ from torch import nn
 from torch.nn import functional as F
 
 from trigrasp import _native
-from trigrasp.evaluation import summarize, wilson_interval
+from trigrasp.bundle import plot_curve
+from trigrasp.evaluation import summarize
 from trigrasp.sb3 import GraspSB3VecEnv
 from trigrasp.training import eval_env, train_env
 
@@ -108,26 +109,39 @@ def load_model(path: str | Path, device: str = "cpu") -> BaseAlgorithm:
 # --- demonstrations -----------------------------------------------------------------------
 
 
-def collect_demos(config: dict[str, Any], log: Any = print) -> dict[str, np.ndarray]:
+def collect_demos(
+    config: dict[str, Any],
+    log: Any = print,
+    actor: Any = None,
+    episodes: int | None = None,
+    seed_offset: int = 0,
+) -> dict[str, np.ndarray]:
     """Scripted-planner episodes on the training objects.
 
     A share of the steps executes the planner's action plus Gaussian noise (DART), so the
     demonstrations also cover the states a slightly wrong actor visits; the label is always
-    the planner's own action.
+    the planner's own action. With ``actor`` (observations -> actions) the actor's actions
+    are executed instead and the planner only labels (DAgger).
     """
     d, run = config["demos"], config["run"]
+    episodes = d["episodes"] if episodes is None else episodes
     env_cfg = train_env(config)
     cfg_json = json.dumps(env_cfg)
-    env = GraspSB3VecEnv(run["num_envs"], env_cfg, threads=run["threads"], seed=run["seed"] + 7)
-    rng = np.random.default_rng(run["seed"] + 11)
+    env = GraspSB3VecEnv(
+        run["num_envs"], env_cfg, threads=run["threads"], seed=run["seed"] + 7 + seed_offset
+    )
+    rng = np.random.default_rng(run["seed"] + 11 + seed_offset)
     obs = env.reset()
     keys = ("obs", "next_obs", "action", "expert", "reward", "done", "timeout")
     buf: dict[str, list[Any]] = {k: [] for k in keys}
     episodes = successes = 0
-    noisy = rng.random(env.num_envs) < d["noise_fraction"]
-    while episodes < d["episodes"]:
+    fraction = 0.0 if actor is not None else d["noise_fraction"]
+    noisy = rng.random(env.num_envs) < fraction
+    target = episodes
+    episodes = 0
+    while episodes < target:
         expert = _native.scripted_actions(cfg_json, obs)
-        action = expert.copy()
+        action = expert.copy() if actor is None else np.asarray(actor(obs), dtype=np.float32)
         noise = rng.normal(0.0, d["noise_sigma"], size=action.shape).astype(np.float32)
         action[noisy] += noise[noisy]
         action = np.clip(action, -1.0, 1.0)
@@ -138,7 +152,7 @@ def collect_demos(config: dict[str, Any], log: Any = print) -> dict[str, np.ndar
                 real_next[i] = info["terminal_observation"]
                 episodes += 1
                 successes += int(info["is_success"])
-                noisy[i] = rng.random() < d["noise_fraction"]
+                noisy[i] = rng.random() < fraction
         buf["obs"].append(obs)
         buf["next_obs"].append(real_next)
         buf["action"].append(action)
@@ -147,7 +161,8 @@ def collect_demos(config: dict[str, Any], log: Any = print) -> dict[str, np.ndar
         buf["done"].append(done)
         buf["timeout"].append(np.array([i["TimeLimit.truncated"] for i in infos]))
         obs = next_obs
-    log(f"demos: {episodes} episodes, {successes} lift-verified (training criterion)")
+    who = "scripted" if actor is None else "actor (DAgger, planner labels)"
+    log(f"demos: {episodes} {who} episodes, {successes} lift-verified (training criterion)")
     return {k: np.stack(v) for k, v in buf.items()}
 
 
@@ -515,11 +530,26 @@ def train(config: dict[str, Any], resume: Path | None = None, log: Any = print) 
             if config["demos"]["bc_epochs"] > 0:
                 loss = behaviour_clone(model, demos, config)
                 log(f"behaviour cloning: {config['demos']['bc_epochs']} epochs, MSE {loss:.4f}")
+                for it in range(config["demos"]["dagger_iterations"]):
+
+                    def current(obs: np.ndarray) -> np.ndarray:
+                        return model.predict(obs, deterministic=True)[0]
+
+                    more = collect_demos(
+                        config, log, current, config["demos"]["dagger_episodes"], 1000 * (it + 1)
+                    )
+                    demos = {k: np.concatenate([demos[k], more[k]]) for k in demos}
+                    loss = behaviour_clone(model, demos, config)
+                    log(f"DAgger iteration {it + 1}: {len(demos['obs'])} steps, MSE {loss:.4f}")
             if config["demos"]["prefill"]:
                 n = prefill(model, demos)
                 log(f"replay buffer pre-filled with {n} demonstration transitions")
                 critic_warmup(model, config["demos"]["critic_warmup_steps"])
         state["setup_s"] = round(time.monotonic() - t_start, 2)
+        # The learning curve's clock starts with the run, demonstrations and warm start
+        # included: "time to 80 %" is the whole cost of a fresh run.
+        state["wall_s"] = time.monotonic() - t_start
+        state["curve_includes_setup"] = True
         reset = True
     _set_actor_lr(model, config["algorithm"]["actor_learning_rate"])
     model.set_logger(configure(str(run_dir / "tb"), ["tensorboard", "csv"]))
@@ -547,29 +577,3 @@ def train(config: dict[str, Any], resume: Path | None = None, log: Any = print) 
     (run_dir / "state.json").write_text(json.dumps(state, indent=1))
     plot_curve(state["curve"], run_dir / "curve.png")
     return state
-
-
-def plot_curve(curve: list[dict[str, Any]], out: Path) -> None:
-    """Held-out success (with its Wilson interval) against wall-clock seconds."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if not curve:
-        return
-    t = [p["wall_s"] / 60 for p in curve]
-    s = [100 * p["success_rate"] for p in curve]
-    lo = [100 * wilson_interval(p["successes"], p["episodes"])[0] for p in curve]
-    hi = [100 * wilson_interval(p["successes"], p["episodes"])[1] for p in curve]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.fill_between(t, lo, hi, alpha=0.25, label="95 % Wilson interval")
-    ax.plot(t, s, marker="o", label="held-out success")
-    ax.axhline(80, ls="--", c="grey", lw=0.8)
-    ax.set_xlabel("wall-clock since run start, min")
-    ax.set_ylabel("lift-verified success, %")
-    ax.set_ylim(0, 100)
-    ax.legend(loc="lower right")
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)

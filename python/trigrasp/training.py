@@ -52,6 +52,8 @@ DEFAULTS: dict[str, Any] = {
         "noise_sigma": 0.3,
         "noise_fraction": 0.5,
         "bc_epochs": 0,
+        "dagger_iterations": 0,
+        "dagger_episodes": 200,
         "bc_batch_size": 256,
         "bc_learning_rate": 1e-3,
         "prefill": True,

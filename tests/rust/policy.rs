@@ -27,7 +27,7 @@ fn npy_f4(shape: &[usize], data: &[f32]) -> Vec<u8> {
     out
 }
 
-fn write_npz(path: &std::path::Path, arrays: &[(&str, Vec<u8>)], deflate: bool) {
+fn write_npz(path: &std::path::Path, arrays: &[(&'static str, Vec<u8>)], deflate: bool) {
     let file = std::fs::File::create(path).unwrap();
     let mut zip = zip::ZipWriter::new(file);
     let method = if deflate {
@@ -43,8 +43,11 @@ fn write_npz(path: &std::path::Path, arrays: &[(&str, Vec<u8>)], deflate: bool) 
     zip.finish().unwrap();
 }
 
+/// Named `.npy` members of an archive.
+type Arrays = Vec<(&'static str, Vec<u8>)>;
+
 /// A 3 -> 2 -> 2 actor with known weights.
-fn small_actor() -> Vec<(&'static str, Vec<u8>)> {
+fn small_actor() -> Arrays {
     vec![
         (
             "layers.0.weight",
@@ -130,7 +133,7 @@ fn hostile_files_give_typed_errors() {
         Err(PolicyError::Io { .. })
     ));
 
-    let cases: Vec<(&str, Vec<(&str, Vec<u8>)>)> = vec![
+    let cases: Vec<(&str, Arrays)> = vec![
         ("layers.0.bias", {
             let mut a = small_actor();
             a.remove(1);

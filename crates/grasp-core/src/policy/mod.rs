@@ -220,8 +220,8 @@ impl MlpPolicy {
         };
         let activation = match scalar(&arrays, "activation")? {
             None => Activation::Relu,
-            Some(v) if v == 0.0 => Activation::Relu,
-            Some(v) if v == 1.0 => Activation::Tanh,
+            Some(0.0) => Activation::Relu,
+            Some(1.0) => Activation::Tanh,
             Some(v) => {
                 return Err(invalid(
                     "activation",
@@ -344,7 +344,7 @@ impl MlpPolicy {
     /// Actions for a batch of observations laid out row after row.
     pub fn act_batch(&self, obs: &[f32]) -> Result<Vec<f32>, PolicyError> {
         let d = self.observation_dim();
-        if obs.len() % d != 0 {
+        if !obs.len().is_multiple_of(d) {
             return Err(PolicyError::Input(format!(
                 "{} values are not whole observations of {d}",
                 obs.len()

@@ -72,7 +72,11 @@ def bundle(
             "best": state["best"],
             "time_to_80_s": time_to_80,
             "setup_s": state.get("setup_s"),
-            "total_wall_s": round(state["wall_s"], 1),
+            "total_wall_s": round(
+                state["wall_s"]
+                + (0.0 if state.get("curve_includes_setup") else state.get("setup_s", 0.0)),
+                1,
+            ),
             "timesteps": state["num_timesteps"],
             "curve": curve,
         },

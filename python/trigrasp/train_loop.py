@@ -124,7 +124,7 @@ def collect_demos(
     are executed instead and the planner only labels (DAgger).
     """
     d, run = config["demos"], config["run"]
-    episodes = d["episodes"] if episodes is None else episodes
+    target = d["episodes"] if episodes is None else episodes
     env_cfg = train_env(config)
     cfg_json = json.dumps(env_cfg)
     env = GraspSB3VecEnv(
@@ -137,8 +137,6 @@ def collect_demos(
     episodes = successes = 0
     fraction = 0.0 if actor is not None else d["noise_fraction"]
     noisy = rng.random(env.num_envs) < fraction
-    target = episodes
-    episodes = 0
     while episodes < target:
         expert = _native.scripted_actions(cfg_json, obs)
         action = expert.copy() if actor is None else np.asarray(actor(obs), dtype=np.float32)
@@ -540,7 +538,8 @@ def train(config: dict[str, Any], resume: Path | None = None, log: Any = print) 
                     )
                     demos = {k: np.concatenate([demos[k], more[k]]) for k in demos}
                     loss = behaviour_clone(model, demos, config)
-                    log(f"DAgger iteration {it + 1}: {len(demos['obs'])} steps, MSE {loss:.4f}")
+                    steps = demos["obs"].shape[0] * demos["obs"].shape[1]
+                    log(f"DAgger iteration {it + 1}: {steps} labelled steps, MSE {loss:.4f}")
             if config["demos"]["prefill"]:
                 n = prefill(model, demos)
                 log(f"replay buffer pre-filled with {n} demonstration transitions")

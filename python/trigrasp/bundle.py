@@ -150,6 +150,7 @@ def plot_curve(curve: list[dict[str, Any]], out: Path) -> None:
     ax.set_xlabel("wall-clock since run start, min")
     ax.set_ylabel("lift-verified success, %")
     ax.set_ylim(0, 100)
+    ax.set_xlim(left=0)
     ax.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(out, dpi=120)

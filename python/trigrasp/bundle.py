@@ -1,0 +1,157 @@
+"""Bundling a trained run as a policy folder: actor, configuration, learning curve, report.
+
+Needs no torch: the held-out evaluation runs the exported actor natively, with seeds apart
+from those the run used to pick its best actor.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+from trigrasp.evaluation import evaluate_native, evaluate_scripted, wilson_interval
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f} %"
+
+
+def bundle(
+    run_dir: Path,
+    out_dir: Path,
+    config_toml: Path | None,
+    episodes: int = 4,
+    seed: int = 0,
+    command: str = "",
+) -> dict[str, Any]:
+    """Copies ``run_dir``'s best actor to ``out_dir`` and writes ``report.json``/``report.md``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    config = json.loads((run_dir / "config.json").read_text())
+    state = json.loads((run_dir / "state.json").read_text())
+    actor = out_dir / "actor.npz"
+    shutil.copyfile(run_dir / "best" / "actor.npz", actor)
+    if config_toml is not None and config_toml.resolve() != (out_dir / "config.toml").resolve():
+        shutil.copyfile(config_toml, out_dir / "config.toml")
+    task = dict(config["env"])
+    task["objects"] = list(config["objects"]["eval"])
+    t = time.monotonic()
+    policy = evaluate_native(str(actor), task, episodes, seed)
+    policy_s = time.monotonic() - t
+    scripted = evaluate_scripted(task, episodes, seed)
+    curve = [dict(p) for p in state["curve"]]
+    if not state.get("curve_includes_setup"):
+        # Runs before the curve's clock included the set-up: add it, so that every time is
+        # counted from the start of the run.
+        for p in curve:
+            p["wall_s"] = round(p["wall_s"] + state.get("setup_s", 0.0), 2)
+        state["best"]["wall_s"] = round(state["best"]["wall_s"] + state.get("setup_s", 0.0), 2)
+    (out_dir / "curve.json").write_text(json.dumps(curve, indent=1))
+    plot_curve(curve, out_dir / "curve.png")
+    time_to_80 = next((p["wall_s"] for p in curve if p["success_rate"] >= 0.8), None)
+    report = {
+        "policy": str(actor),
+        "held_out": "the 24 built-in objects (training saw only procedural objects)",
+        "criterion": "lift-verified: object raised >= grasp.success_height, held grasp.hold_time",
+        "episodes_per_object": episodes,
+        "seed": seed,
+        "selection_seed": config["run"]["eval_seed"],
+        "success_rate": policy["summary"]["success_rate"],
+        "successes": policy["summary"]["successes"],
+        "episodes": policy["summary"]["episodes"],
+        "wilson_95": policy["summary"]["wilson_95"],
+        "failures": policy["summary"]["failures"],
+        "evaluation_wall_s": round(policy_s, 1),
+        "scripted_baseline": {
+            k: scripted["summary"][k]
+            for k in ("success_rate", "successes", "episodes", "wilson_95", "failures")
+        },
+        "training": {
+            "best": state["best"],
+            "time_to_80_s": time_to_80,
+            "setup_s": state.get("setup_s"),
+            "total_wall_s": round(
+                state["wall_s"]
+                + (0.0 if state.get("curve_includes_setup") else state.get("setup_s", 0.0)),
+                1,
+            ),
+            "timesteps": state["num_timesteps"],
+            "curve": curve,
+        },
+        "per_object": policy["summary"]["objects"],
+        "command": command,
+    }
+    (out_dir / "report.json").write_text(json.dumps(report, indent=1))
+    (out_dir / "report.md").write_text(_markdown(report))
+    return report
+
+
+def _markdown(r: dict[str, Any]) -> str:
+    lo, hi = r["wilson_95"]
+    b = r["scripted_baseline"]
+    blo, bhi = b["wilson_95"]
+    tr = r["training"]
+    lines = [
+        "# Bundled policy: held-out evaluation",
+        "",
+        f"Held-out objects: {r['held_out']}. Criterion: {r['criterion']}.",
+        f"{r['episodes_per_object']} episodes per object, seed {r['seed']} (the run picked its"
+        f" best actor with seed {r['selection_seed']}).",
+        "",
+        "| policy | successes | success | 95 % Wilson interval |",
+        "| --- | --- | --- | --- |",
+        f"| this actor (native, no torch) | {r['successes']}/{r['episodes']} |"
+        f" {_pct(r['success_rate'])} | [{_pct(lo)}, {_pct(hi)}] |",
+        f"| scripted planner | {b['successes']}/{b['episodes']} | {_pct(b['success_rate'])} |"
+        f" [{_pct(blo)}, {_pct(bhi)}] |",
+        "",
+        f"Failures of the actor: {r['failures'] or 'none'}.",
+        "",
+        "## Training",
+        "",
+        f"Best held-out success during training {_pct(tr['best']['success_rate'])} at step"
+        f" {tr['best']['timesteps']} ({tr['best']['wall_s']} s after the run started);"
+        f" first evaluation at >= 80 %: {tr['time_to_80_s']} s; set-up (demonstrations,"
+        f" behaviour cloning, critic warm-up) {tr['setup_s']} s; whole run {tr['total_wall_s']} s,"
+        f" {tr['timesteps']} environment steps.",
+        "",
+        "| step | wall-clock s | held-out success | 95 % interval |",
+        "| --- | --- | --- | --- |",
+    ]
+    for p in tr["curve"]:
+        a, c = p["wilson_95"]
+        lines.append(
+            f"| {p['timesteps']} | {p['wall_s']} | {p['successes']}/{p['episodes']}"
+            f" ({_pct(p['success_rate'])}) | [{_pct(a)}, {_pct(c)}] |"
+        )
+    lines += ["", "![learning curve](curve.png)", "", f"Command: `{r['command']}`", ""]
+    return "\n".join(lines)
+
+
+def plot_curve(curve: list[dict[str, Any]], out: Path) -> None:
+    """Held-out success (with its Wilson interval) against wall-clock seconds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not curve:
+        return
+    t = [p["wall_s"] / 60 for p in curve]
+    s = [100 * p["success_rate"] for p in curve]
+    lo = [100 * wilson_interval(p["successes"], p["episodes"])[0] for p in curve]
+    hi = [100 * wilson_interval(p["successes"], p["episodes"])[1] for p in curve]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.fill_between(t, lo, hi, alpha=0.25, label="95 % Wilson interval")
+    ax.plot(t, s, marker="o", label="held-out success")
+    ax.axhline(80, ls="--", c="grey", lw=0.8)
+    ax.set_xlabel("wall-clock since run start, min")
+    ax.set_ylabel("lift-verified success, %")
+    ax.set_ylim(0, 100)
+    ax.set_xlim(left=0)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)

@@ -419,6 +419,10 @@ impl TaskConfig {
                 "[3, 1024] with object_source = \"perception\"",
             ));
         }
+        if self.observation.object_source == ObjectSource::Perception {
+            // Camera and perception settings are checked by building them once.
+            super::env::VisionRig::new(self)?;
+        }
         if self.observation.perimeter_points > 1024 {
             return Err(TaskError::invalid(
                 "observation.perimeter_points",

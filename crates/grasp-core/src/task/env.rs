@@ -317,6 +317,7 @@ pub struct GraspEnv {
     rng: ChaCha8Rng,
     episode: Option<Episode>,
     vision: Option<VisionRig>,
+    vision_error: Option<String>,
     record: Option<RecordSettings>,
     solve: SolveOptions,
     /// Options of the per-physics-step solves of the grasp routine: the nearest feasible arm
@@ -327,14 +328,14 @@ pub struct GraspEnv {
 
 /// The task's cameras: one that sees only the table and the object (the picture of an
 /// episode's start, arm parked out of view) and one that sees everything (per-step vision).
-struct VisionRig {
+pub(super) struct VisionRig {
     parked: DepthCamera,
     live: DepthCamera,
     perception: PerceptionConfig,
 }
 
 impl VisionRig {
-    fn new(config: &TaskConfig) -> Result<Self, TaskError> {
+    pub(super) fn new(config: &TaskConfig) -> Result<Self, TaskError> {
         let top = config.scene.table_top_z;
         let mut base = CameraConfig::top_down([0.6, 0.0], top);
         if let Some(seed) = config.observation.camera_noise_seed {
@@ -381,16 +382,25 @@ impl GraspEnv {
             max_acceleration: None,
             min_duration: config.control_period,
         };
-        // Validated configurations always give a rig; a failure leaves the ground truth.
-        let vision = (config.observation.object_source == ObjectSource::Perception)
-            .then(|| VisionRig::new(&config).ok())
-            .flatten();
+        // `TaskConfig::validate` builds the rig once, so a validated configuration always gets
+        // one; for an unvalidated one the failure is kept and every reset reports it (never a
+        // silent fall-back to the ground truth).
+        let (vision, vision_error) = if config.observation.object_source == ObjectSource::Perception
+        {
+            match VisionRig::new(&config) {
+                Ok(rig) => (Some(rig), None),
+                Err(e) => (None, Some(e.to_string())),
+            }
+        } else {
+            (None, None)
+        };
         GraspEnv {
             config,
             models,
             rng: ChaCha8Rng::seed_from_u64(seed),
             episode: None,
             vision,
+            vision_error,
             record: None,
             solve: SolveOptions::default(),
             track: SolveOptions {
@@ -429,6 +439,11 @@ impl GraspEnv {
                     format!("an index below {}", self.models.slots()),
                 ));
             }
+        }
+        if let Some(reason) = &self.vision_error {
+            return Err(TaskError::Config(format!(
+                "observation.object_source = \"perception\" but the camera could not be built: {reason}"
+            )));
         }
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);

@@ -47,18 +47,31 @@ pub const PRIMARY_NAMES: [&str; PRIMARY_LEN] = [
 
 /// Lower and upper bounds of an observation of `dim` values (see the module table).
 pub fn observation_bounds(dim: usize) -> (Vec<f32>, Vec<f32>) {
-    let pi = std::f32::consts::PI;
-    let primary_hi: [f32; PRIMARY_LEN] = [
-        2.0, 2.0, 2.0, pi, 2.0, 2.0, 2.0, 4.0, 4.0, 4.0, 4.0, 4.0, 4.0, 2.0,
-    ];
-    let mut lo = Vec::with_capacity(dim);
-    let mut hi = Vec::with_capacity(dim);
-    for i in 0..dim {
-        let h = primary_hi.get(i).copied().unwrap_or(2.0);
-        hi.push(h);
-        lo.push(if i == PRIMARY_LEN - 1 { 0.0 } else { -h });
-    }
-    (lo, hi)
+    (0..dim).map(bound).unzip()
+}
+
+/// Upper bounds of the primary vector (the module table).
+const PRIMARY_HIGH: [f32; PRIMARY_LEN] = [
+    2.0,
+    2.0,
+    2.0,
+    std::f32::consts::PI,
+    2.0,
+    2.0,
+    2.0,
+    4.0,
+    4.0,
+    4.0,
+    4.0,
+    4.0,
+    4.0,
+    2.0,
+];
+
+/// Lower and upper bound of observation value `i`.
+fn bound(i: usize) -> (f32, f32) {
+    let h = PRIMARY_HIGH.get(i).copied().unwrap_or(2.0);
+    (if i == PRIMARY_LEN - 1 { 0.0 } else { -h }, h)
 }
 
 /// Writes one observation into `out` (its length decides how many outline points fit), with
@@ -78,7 +91,6 @@ pub fn write_observation(
     primary[7..10].copy_from_slice(rel.as_slice());
     primary[10..13].copy_from_slice(closest.as_slice());
     primary[13] = object.height;
-    let (lo, hi) = observation_bounds(out.len());
     for (i, v) in out.iter_mut().enumerate() {
         let value = if i < PRIMARY_LEN {
             primary[i]
@@ -91,6 +103,7 @@ pub fn write_observation(
             }
         };
         let value = if value.is_finite() { value as f32 } else { 0.0 };
-        *v = value.clamp(lo[i], hi[i]);
+        let (lo, hi) = bound(i);
+        *v = value.clamp(lo, hi);
     }
 }

@@ -172,6 +172,21 @@ mod tests {
         }
     }
 
+    /// One contact at the centre of each face of a 60 mm cube, pushing inwards.
+    fn face_contacts() -> Vec<GraspContact> {
+        (0..3)
+            .flat_map(|axis| {
+                [1.0, -1.0].map(|s| {
+                    let mut p = [0.0; 3];
+                    p[axis] = 0.03 * s;
+                    let mut n = [0.0; 3];
+                    n[axis] = -s;
+                    contact(p, n)
+                })
+            })
+            .collect()
+    }
+
     #[test]
     fn centroid_score_follows_algorithm_6() {
         let com = Vector3::new(0.0, 0.0, 0.05);
@@ -203,17 +218,7 @@ mod tests {
         ];
         assert!(ferrari_canny_l1(&one_side, &com, 0.5, 0.03) < 1e-9);
         // Six faces of a cube with friction: closure.
-        let cube: Vec<GraspContact> = (0..3)
-            .flat_map(|axis| {
-                [1.0, -1.0].map(|s| {
-                    let mut p = [0.0; 3];
-                    p[axis] = 0.03 * s;
-                    let mut n = [0.0; 3];
-                    n[axis] = -s;
-                    contact(p, n)
-                })
-            })
-            .collect();
+        let cube = face_contacts();
         let e = ferrari_canny_l1(&cube, &com, 0.5, 0.03);
         assert!(e > 0.05, "{e}");
         // More friction can only help.
@@ -227,17 +232,7 @@ mod tests {
     #[test]
     fn epsilon_needs_torque_resistance() {
         let com = Vector3::zeros();
-        let cube: Vec<GraspContact> = (0..3)
-            .flat_map(|axis| {
-                [1.0, -1.0].map(|s| {
-                    let mut p = [0.0; 3];
-                    p[axis] = 0.03 * s;
-                    let mut n = [0.0; 3];
-                    n[axis] = -s;
-                    contact(p, n)
-                })
-            })
-            .collect();
+        let cube = face_contacts();
         assert!(ferrari_canny_l1(&cube, &com, 0.0, 0.03) < 1e-9);
     }
 }

@@ -171,6 +171,19 @@ pub fn finger_depth(angles: [f64; 3]) -> f64 {
     deepest
 }
 
+/// The palm height (above the table top) that keeps the deepest fingertip of `out`'s
+/// current joint angles `clearance` above the table, but the palm face no lower than
+/// `palm_floor`: how the scripted grasps follow the closing fingers down until the first
+/// touch.
+pub fn palm_height_following(out: &GripperOutputs, clearance: f64, palm_floor: f64) -> f64 {
+    let deepest = out
+        .fingers
+        .iter()
+        .map(|f| finger_depth(f.angles))
+        .fold(0.0, f64::max);
+    (clearance + deepest).max(palm_floor)
+}
+
 /// The scripted top-down grasp of one object: settle, close, squeeze, lift, hold.
 pub fn run_hold(
     config: &PhysicsConfig,
@@ -234,12 +247,7 @@ pub fn run_hold(
             .iter()
             .any(|f| f.latched_contacts.iter().any(|&c| c));
         if !touched {
-            let deepest = out
-                .fingers
-                .iter()
-                .map(|f| finger_depth(f.angles))
-                .fold(0.0, f64::max);
-            z = (clearance + deepest).max(palm_floor);
+            z = palm_height_following(&out, clearance, palm_floor);
         }
         let moving = out.status.motion == MotionStatus::Moving;
         if was_moving && !moving {
@@ -549,12 +557,7 @@ pub fn run_closing(
             .iter()
             .any(|f| f.latched_contacts.iter().any(|&c| c));
         if !touched {
-            let deepest = out
-                .fingers
-                .iter()
-                .map(|f| finger_depth(f.angles))
-                .fold(0.0, f64::max);
-            z = (clearance + deepest).max(palm_floor);
+            z = palm_height_following(&out, clearance, palm_floor);
         }
         if i % every == 0 {
             curves.push((t, body.joint_angles(&world)?));

@@ -53,7 +53,7 @@ use crate::objects::ObjectModel;
 use crate::perception::{perceive, Perception, PerceptionConfig};
 use crate::sim::convert::{pose_from_rapier, pose_to_rapier, vector_from_rapier};
 use crate::sim::gripper_body::palm_in_mount;
-use crate::sim::hold::{finger_depth, PALM_FACE_Y};
+use crate::sim::hold::{finger_depth, palm_height_following, PALM_FACE_Y};
 use crate::sim::world::groups;
 use crate::sim::{ArmMode, GripperBody, SimArm, SimError, SimObject, Table, World};
 use rapier3d::prelude::ColliderHandle;
@@ -1396,12 +1396,7 @@ impl GraspEnv {
                 .iter()
                 .any(|f| f.latched_contacts.iter().any(|&c| c));
             if !touched {
-                let deepest = out
-                    .fingers
-                    .iter()
-                    .map(|f| finger_depth(f.angles))
-                    .fold(0.0, f64::max);
-                z_goal = tool_z((top_z + clearance + deepest).max(palm_floor));
+                z_goal = tool_z(palm_height_following(&out, top_z + clearance, palm_floor));
             }
             let moving = out.status.motion == MotionStatus::Moving;
             if was_moving && !moving {

@@ -71,6 +71,20 @@ class GraspSB3VecEnv(VecEnv):
         self.reset_infos = _rows(_names(self._batch, infos), self.num_envs)
         return obs
 
+    def snapshot(self) -> str:
+        """Every environment's state as JSON (random stream, episode seed, actions so far).
+
+        :meth:`restore` rebuilds it exactly; training checkpoints store it so that a resumed
+        run continues the episodes that were in flight.
+        """
+        return self._batch.snapshot()
+
+    def restore(self, snapshot: str) -> np.ndarray:
+        """Restores a :meth:`snapshot`; returns the current observations [N, D]."""
+        obs = self._batch.restore(snapshot)
+        self._next_seed = None
+        return obs
+
     def step_async(self, actions: np.ndarray) -> None:
         """Stores the actions for :meth:`step_wait`."""
         self._pending = _actions(actions, (self.num_envs, self._batch.action_dim))

@@ -263,7 +263,11 @@ def _fsync(path: Path) -> None:
 
 
 def write_checkpoint(run_dir: Path, model: BaseAlgorithm, state: dict[str, Any]) -> Path:
-    """Model, replay buffer, RNG states and counters in ``checkpoints/step_N``, atomically.
+    """Model, replay buffer, episodes in flight, RNG states and counters, atomically.
+
+    Written to ``checkpoints/step_N`` at the start of a rollout (after the gradient steps of
+    the previous one), where the model, its replay buffer, its last observation and the
+    environments agree: a run resumed from it continues exactly as the uninterrupted run.
 
     Written into a temporary folder, every file fsynced and listed with its SHA-256 in
     ``MANIFEST.json``, then the folder is renamed into place: a crash leaves either the old
@@ -277,10 +281,16 @@ def write_checkpoint(run_dir: Path, model: BaseAlgorithm, state: dict[str, Any])
     tmp.mkdir()
     model.save(tmp / "model.zip")
     model.save_replay_buffer(tmp / "replay_buffer.pkl")
+    env = model.get_env()
+    if not isinstance(env, GraspSB3VecEnv):
+        raise TypeError("checkpoints need the native GraspSB3VecEnv (its episodes are saved)")
+    (tmp / "env.json").write_text(env.snapshot())
     rng = {
         "torch": th.get_rng_state(),
         "numpy": np.random.get_state(),
         "python": random.getstate(),
+        # SB3 draws its warm-up actions from the action space's own generator.
+        "action_space": model.action_space.np_random.bit_generator.state,
     }
     th.save(rng, tmp / "rng.pt")
     (tmp / "state.json").write_text(json.dumps(state, indent=1))
@@ -303,7 +313,7 @@ def verify_checkpoint(path: Path) -> bool:
         manifest = json.loads((path / "MANIFEST.json").read_text())
     except (OSError, ValueError):
         return False
-    needed = {"model.zip", "replay_buffer.pkl", "rng.pt", "state.json"}
+    needed = {"model.zip", "replay_buffer.pkl", "env.json", "rng.pt", "state.json"}
     if not needed <= set(manifest):
         return False
     return all((path / n).is_file() and _sha256(path / n) == h for n, h in manifest.items())
@@ -390,10 +400,17 @@ class HeldOutEval(BaseCallback):
         if n >= self.next_eval:
             self.evaluate_now()
             self.next_eval += self.config["run"]["eval_every"]
-        if n >= self.next_ckpt:
-            self.next_ckpt += self.config["run"]["checkpoint_every"]
-            self.save_checkpoint()
         return True
+
+    def _on_rollout_start(self) -> None:
+        # Here, not in _on_step: mid-step the transition just taken is not in the replay
+        # buffer yet and the model's last observation is one step behind the environments.
+        n = self.model.num_timesteps
+        if n >= self.next_ckpt:
+            every = self.config["run"]["checkpoint_every"]
+            while self.next_ckpt <= n:
+                self.next_ckpt += every
+            self.save_checkpoint()
 
     def save_checkpoint(self) -> Path:
         """Writes a checkpoint of the run's current state."""
@@ -494,17 +511,24 @@ def train(config: dict[str, Any], resume: Path | None = None, log: Any = print) 
     ckpt = latest_checkpoint(run_dir) if resume else None
     if ckpt is not None:
         state = json.loads((ckpt / "state.json").read_text())
+        # force_reset=False keeps the saved last observation: the environments are restored
+        # to it below instead of being reset.
         model = _ALGOS[config["algorithm"]["name"]].load(
-            ckpt / "model.zip", env=env, device=config["algorithm"]["device"]
+            ckpt / "model.zip", env=env, device=config["algorithm"]["device"], force_reset=False
         )
         model.load_replay_buffer(ckpt / "replay_buffer.pkl")
+        # After load: loading re-seeds every generator from the run's seed.
         rng = th.load(ckpt / "rng.pt", weights_only=False)
         th.set_rng_state(rng["torch"])
         np.random.set_state(rng["numpy"])
         random.setstate(rng["python"])
-        # The native episodes in flight are not part of a checkpoint: fresh ones, seeded
-        # from the step count so that a resumed run does not replay the first episodes.
-        env.seed(run["seed"] + int(state["num_timesteps"]))
+        model.action_space.np_random.bit_generator.state = rng["action_space"]
+        obs = env.restore((ckpt / "env.json").read_text())
+        if model._last_obs is None or not np.array_equal(obs, model._last_obs):
+            raise RuntimeError(
+                f"{ckpt}: the restored environments do not match the model's last observation"
+                " (a different build or object set?)"
+            )
         log(f"resumed from {ckpt} at step {state['num_timesteps']}")
         reset = False
     else:

@@ -86,3 +86,73 @@ def test_training_smoke_checkpoint_and_resume(tmp_path):
     state2 = train(cfg2, resume=out, log=lambda *_: None)
     assert state2["num_timesteps"] >= 300
     assert len(state2["curve"]) > 2
+
+
+def _train_cmd(out, total: int) -> list[str]:
+    import sys
+    from pathlib import Path
+
+    exe = Path(sys.executable).with_name("trigrasp")
+    settings = [
+        f"run.out={out}",
+        "run.num_envs=2",
+        "run.threads=1",
+        f"run.total_timesteps={total}",
+        f"run.eval_every={10 * total}",
+        "run.checkpoint_every=150",
+        "run.eval_episodes=1",
+        "run.progress_bar=false",
+        "run.seed=5",
+        "algorithm.net_arch=[32, 32]",
+        "algorithm.batch_size=32",
+        "algorithm.learning_starts=60",
+        "demos.episodes=0",
+        'objects.eval=["cube_40"]',
+    ]
+    return [str(exe), "train", *(a for s in settings for a in ("--set", s))]
+
+
+def test_sigkill_resume_continues_exactly(tmp_path):
+    """A run killed with SIGKILL mid-training and resumed from its newest checkpoint ends
+    with the same actor, bit for bit, as the same run left alone: the checkpoint holds the
+    model, optimisers, replay buffer, RNG states, counters and the episodes in flight."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    total = 900
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    reference, killed = tmp_path / "reference", tmp_path / "killed"
+    subprocess.run(_train_cmd(reference, total), check=True, env=env, capture_output=True)
+
+    proc = subprocess.Popen(
+        _train_cmd(killed, total), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    deadline = time.monotonic() + 600
+    try:
+        while not list((killed / "checkpoints").glob("step_*")):
+            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+            assert time.monotonic() < deadline, "no checkpoint within 10 minutes"
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    assert not (killed / "final_actor.npz").exists(), "the run finished before the kill"
+    resumed = subprocess.run(
+        [_train_cmd(killed, total)[0], "train", "--resume", str(killed)],
+        check=True,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert "resumed from" in resumed.stdout, resumed.stdout
+    a = np.load(reference / "final_actor.npz")
+    b = np.load(killed / "final_actor.npz")
+    assert sorted(a.files) == sorted(b.files)
+    for k in a.files:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    ref_state = json.loads((reference / "state.json").read_text())
+    res_state = json.loads((killed / "state.json").read_text())
+    assert ref_state["num_timesteps"] == res_state["num_timesteps"]

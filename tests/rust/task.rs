@@ -253,3 +253,93 @@ fn recorded_episodes_replay_bit_identically() {
         assert_eq!(report.observations_compared, report.steps + 1);
     }
 }
+
+/// A snapshot taken mid-run and restored into a fresh batch (through JSON, as a checkpoint
+/// stores it) continues bit for bit like the batch it was taken from, in both autoreset
+/// modes, with episodes in flight, just finished and awaiting their reset; mismatched
+/// snapshots are refused with the reason.
+#[test]
+fn batch_snapshot_restores_episodes_in_flight_exactly() {
+    let config = TaskConfig {
+        max_steps: 12,
+        ..config_with(&["cube_60", "can", "procedural"])
+    };
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    for mode in [AutoresetMode::SameStep, AutoresetMode::NextStep] {
+        let n = 3;
+        let mut live = GraspBatch::new(config.clone(), n, 21, mode, 0).unwrap();
+        let (mut obs, _) = live.reset(Some(21)).unwrap();
+        let dim = live.observation_dim();
+        // Environment 0 follows the scripted planner (grasps), the others wander.
+        let act = |obs: &[f32], k: usize| -> Vec<f32> {
+            let mut a = planner.act(&config, &obs[..dim]);
+            for i in 1..n {
+                let w = ((k * (i + 2)) % 9) as f32 / 4.0 - 1.0;
+                a.extend([w, -w, -0.5, 0.2 * w]);
+            }
+            a
+        };
+        let mut k = 0;
+        let mut grasps = 0;
+        for _ in 0..12 {
+            let out = live.step(&act(&obs, k)).unwrap();
+            grasps += out.infos.iter().filter(|i| i.grasp_attempted).count();
+            obs = out.observations;
+            k += 1;
+        }
+        let json = serde_json::to_string(&live.snapshot().unwrap()).unwrap();
+        let snapshot: grasp_core::task::BatchSnapshot = serde_json::from_str(&json).unwrap();
+        let mut restored = GraspBatch::new(config.clone(), n, 999, mode, 1).unwrap();
+        let back = restored.restore(&snapshot).unwrap();
+        assert_eq!(back, obs, "{mode:?}: restored observations");
+        let mut ended = 0;
+        for _ in 0..16 {
+            let a = act(&obs, k);
+            let x = live.step(&a).unwrap();
+            let y = restored.step(&a).unwrap();
+            assert_eq!(x.observations, y.observations, "{mode:?} step {k}");
+            assert_eq!(x.final_observations, y.final_observations);
+            let bits = |r: &[f64]| r.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&x.rewards), bits(&y.rewards));
+            assert_eq!(x.infos, y.infos);
+            assert_eq!(x.reset, y.reset);
+            ended += x
+                .terminated
+                .iter()
+                .chain(&x.truncated)
+                .filter(|&&d| d)
+                .count();
+            grasps += x.infos.iter().filter(|i| i.grasp_attempted).count();
+            obs = x.observations;
+            k += 1;
+        }
+        println!("snapshot {mode:?}: 16 steps identical after restore, {ended} episode ends, {grasps} grasps");
+        assert!(ended >= 2 && grasps >= 1, "{ended} ends, {grasps} grasps");
+
+        let mut other = GraspBatch::new(config.clone(), n + 1, 21, mode, 1).unwrap();
+        let err = other.restore(&snapshot).unwrap_err().to_string();
+        assert!(err.contains("snapshot.envs"), "{err}");
+        let changed = TaskConfig {
+            max_steps: 13,
+            ..config.clone()
+        };
+        let mut other = GraspBatch::new(changed, n, 21, mode, 1).unwrap();
+        let err = other.restore(&snapshot).unwrap_err().to_string();
+        assert!(err.contains("another task configuration"), "{err}");
+        let mut tampered = snapshot.clone();
+        if let Some(e) = tampered.envs[1].episode.as_mut() {
+            e.actions.pop();
+        }
+        tampered.envs[1]
+            .episode
+            .get_or_insert_with(|| grasp_core::task::EpisodeSnapshot {
+                episode_seed: 1,
+                object: None,
+                actions: vec![0.0; 3],
+                steps: 1,
+                done: false,
+            });
+        let err = restored.restore(&tampered).unwrap_err().to_string();
+        assert!(err.contains("envs[1].episode.actions"), "{err}");
+    }
+}

@@ -3,7 +3,7 @@
 //! The batch steps without the GIL; observations, rewards and flags come back as numpy
 //! arrays that take over the buffers the core wrote (no copy).
 
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard};
 
 use grasp_core::task::{
     AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskError,
@@ -18,7 +18,7 @@ use super::{compute, sim_err, InternalError, InvalidInputError, ObjectError};
 
 pub(crate) fn task_err(error: TaskError) -> PyErr {
     match error {
-        TaskError::InvalidParameter { .. } | TaskError::Config(_) => {
+        TaskError::InvalidParameter { .. } | TaskError::Config(_) | TaskError::Snapshot(_) => {
             InvalidInputError::new_err(error.to_string())
         }
         TaskError::Object(e) => ObjectError::new_err(e.to_string()),
@@ -111,6 +111,16 @@ fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, P
     Ok(d)
 }
 
+impl PyGraspBatch {
+    /// The batch, or an error when an earlier panic poisoned it (the environment is then
+    /// explicitly broken, never silently reused).
+    fn batch(&self) -> PyResult<MutexGuard<'_, GraspBatch>> {
+        self.inner
+            .lock()
+            .map_err(|_| InternalError::new_err("the batch is poisoned by an earlier panic"))
+    }
+}
+
 #[pymethods]
 impl PyGraspBatch {
     #[new]
@@ -160,10 +170,7 @@ impl PyGraspBatch {
                 )));
             }
         }
-        let mut batch = self
-            .inner
-            .lock()
-            .map_err(|_| InternalError::new_err("the batch is poisoned by an earlier panic"))?;
+        let mut batch = self.batch()?;
         batch.record_episodes(dir, every);
         Ok(())
     }
@@ -213,6 +220,33 @@ impl PyGraspBatch {
         (lo.into_pyarray(py), hi.into_pyarray(py))
     }
 
+    /// Every environment's state as JSON: its random stream and the episode in flight as
+    /// (seed, object, actions so far). `restore` rebuilds it exactly by re-running the
+    /// episodes (the simulation is deterministic); checkpoints store it.
+    fn snapshot(&self, py: Python<'_>) -> PyResult<String> {
+        compute(py, || {
+            let snapshot = self.batch()?.snapshot().map_err(task_err)?;
+            serde_json::to_string(&snapshot)
+                .map_err(|e| InternalError::new_err(format!("snapshot: {e}")))
+        })
+    }
+
+    /// Restores a `snapshot` of a batch of the same configuration, size and autoreset
+    /// mode; returns the current observations [N, D]. A snapshot that does not fit raises
+    /// InvalidInputError naming the field (every environment then needs a reset).
+    fn restore<'py>(
+        &self,
+        py: Python<'py>,
+        snapshot_json: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let obs = compute(py, || {
+            let snapshot: grasp_core::task::BatchSnapshot = serde_json::from_str(snapshot_json)
+                .map_err(|e| InvalidInputError::new_err(format!("invalid input: snapshot: {e}")))?;
+            self.batch()?.restore(&snapshot).map_err(task_err)
+        })?;
+        obs_array(py, obs, self.num_envs, self.observation_dim)
+    }
+
     /// Resets every environment; returns (observations [N, D] float32, infos dict).
     #[pyo3(signature = (seed = None))]
     fn reset<'py>(
@@ -221,10 +255,7 @@ impl PyGraspBatch {
         seed: Option<u64>,
     ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyDict>)> {
         let (obs, infos) = compute(py, || {
-            let mut batch = self
-                .inner
-                .lock()
-                .map_err(|_| InternalError::new_err("the batch is poisoned by an earlier panic"))?;
+            let mut batch = self.batch()?;
             batch.reset(seed).map_err(task_err)
         })?;
         let obs = obs_array(py, obs, self.num_envs, self.observation_dim)?;
@@ -255,10 +286,7 @@ impl PyGraspBatch {
         let view = actions.as_array();
         let flat: Vec<f32> = view.iter().copied().collect();
         let out: BatchStep = compute(py, || {
-            let mut batch = self
-                .inner
-                .lock()
-                .map_err(|_| InternalError::new_err("the batch is poisoned by an earlier panic"))?;
+            let mut batch = self.batch()?;
             batch.step(&flat).map_err(task_err)
         })?;
         let infos = infos_dict(py, &out.infos)?;

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::config::TaskConfig;
 use super::env::{GraspEnv, StepInfo, TaskModels};
 use super::error::TaskError;
+use super::snapshot::{BatchSnapshot, SNAPSHOT_VERSION};
 
 /// When a finished environment starts its next episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -140,6 +141,72 @@ impl GraspBatch {
             Some(pool) => pool.install(f),
             None => f(),
         }
+    }
+
+    /// Every environment's state as a [`BatchSnapshot`] (for checkpoints; see
+    /// [`super::snapshot`]).
+    pub fn snapshot(&self) -> Result<BatchSnapshot, TaskError> {
+        Ok(BatchSnapshot {
+            version: SNAPSHOT_VERSION,
+            config: serde_json::to_value(&*self.config)
+                .map_err(|e| TaskError::Snapshot(format!("configuration: {e}")))?,
+            autoreset: self.autoreset,
+            needs_reset: self.needs_reset.clone(),
+            envs: self.envs.iter().map(GraspEnv::snapshot).collect(),
+        })
+    }
+
+    /// Restores the state of [`GraspBatch::snapshot`] (environments re-run in parallel) and
+    /// returns the current observations. The snapshot must come from a batch of the same
+    /// configuration, size and autoreset mode; on any error every environment needs a reset.
+    pub fn restore(&mut self, snapshot: &BatchSnapshot) -> Result<Vec<f32>, TaskError> {
+        let n = self.envs.len();
+        if snapshot.version != SNAPSHOT_VERSION {
+            return Err(TaskError::invalid(
+                "snapshot.version",
+                snapshot.version,
+                SNAPSHOT_VERSION.to_string(),
+            ));
+        }
+        if snapshot.envs.len() != n || snapshot.needs_reset.len() != n {
+            return Err(TaskError::invalid(
+                "snapshot.envs",
+                format!("{} environments", snapshot.envs.len()),
+                format!("{n} (this batch)"),
+            ));
+        }
+        if snapshot.autoreset != self.autoreset {
+            return Err(TaskError::invalid(
+                "snapshot.autoreset",
+                format!("{:?}", snapshot.autoreset),
+                format!("{:?} (this batch)", self.autoreset),
+            ));
+        }
+        let config = serde_json::to_value(&*self.config)
+            .map_err(|e| TaskError::Snapshot(format!("configuration: {e}")))?;
+        if config != snapshot.config {
+            return Err(TaskError::Snapshot(
+                "written by a batch of another task configuration".into(),
+            ));
+        }
+        let dim = self.observation_dim();
+        let mut obs = vec![0.0f32; n * dim];
+        let mut envs = std::mem::take(&mut self.envs);
+        let results: Vec<Result<(), TaskError>> = self.run(|| {
+            envs.par_iter_mut()
+                .zip(obs.par_chunks_mut(dim))
+                .zip(snapshot.envs.par_iter())
+                .enumerate()
+                .map(|(i, ((env, o), snap))| env.restore(snap, i, o))
+                .collect()
+        });
+        self.envs = envs;
+        if let Some(err) = results.into_iter().find_map(Result::err) {
+            self.needs_reset = vec![true; n];
+            return Err(err);
+        }
+        self.needs_reset.clone_from(&snapshot.needs_reset);
+        Ok(obs)
     }
 
     /// Resets every environment (environment i re-seeded with `seed + i` when `seed` is

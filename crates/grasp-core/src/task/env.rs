@@ -41,6 +41,7 @@ use super::observation::{write_observation, ObjectEstimate};
 use super::outline::{outline, surface_points};
 use super::quality::{centroid_score, ferrari_canny_l1, GraspContact};
 use super::record::{write_poses, Owner, Recording, Tracked};
+use super::snapshot::{EnvSnapshot, EpisodeSnapshot};
 use crate::arm::benchmark::DEFAULT_HOME;
 use crate::arm::{
     tool_down_pose, ArmModel, JointTrajectory, Joints, SolveOptions, TrajectoryLimits,
@@ -300,6 +301,11 @@ struct Episode {
     perception: &'static str,
     recording: Option<Recording>,
     done: bool,
+    /// The object slot the reset asked for (`None`: drawn by the seed) and every action
+    /// applied since, row after row: with `episode_seed` they rebuild the episode exactly
+    /// (see [`GraspEnv::snapshot`]).
+    object_request: Option<usize>,
+    actions: Vec<f32>,
 }
 
 /// Where and how often episodes are recorded.
@@ -484,6 +490,7 @@ impl GraspEnv {
         // Drawn even when forced, so the rest of the episode's randomness does not depend on
         // how the object was chosen.
         let drawn = rng.random_range(0..self.models.slots());
+        let object_request = object;
         let object_index = object.unwrap_or(drawn);
         let (model, surface) = self.models.model(object_index, &mut rng)?;
         let (ox, oy) = (uniform(&mut rng, s.object_x), uniform(&mut rng, s.object_y));
@@ -537,6 +544,8 @@ impl GraspEnv {
             perception: "ground_truth",
             recording: None,
             done: false,
+            object_request,
+            actions: Vec::new(),
         };
         if let Some(rig) = self.vision.as_mut() {
             let base = self.config.observation.camera_noise_seed.unwrap_or(0);
@@ -556,6 +565,110 @@ impl GraspEnv {
         self.start_recording(&mut episode, table.collider, obs)?;
         self.episode = Some(episode);
         Ok(info)
+    }
+
+    /// What rebuilds this environment exactly: its random stream and the episode in flight
+    /// (seed, object, actions so far). See [`super::snapshot`].
+    pub fn snapshot(&self) -> EnvSnapshot {
+        EnvSnapshot {
+            rng_seed: self.rng.get_seed(),
+            rng_stream: self.rng.get_stream(),
+            rng_word_pos: self.rng.get_word_pos().to_string(),
+            episode: self.episode.as_ref().map(|e| EpisodeSnapshot {
+                episode_seed: e.episode_seed,
+                object: e.object_request,
+                actions: e.actions.clone(),
+                steps: e.steps,
+                done: e.done,
+            }),
+            recorded_episodes: self.record.as_ref().map_or(0, |r| r.episodes),
+        }
+    }
+
+    /// Rebuilds the state `snapshot` describes by re-running its episode from the seed with
+    /// the same actions, and writes the episode's current observation into `obs`. `env`
+    /// names this environment in errors. The re-run is not recorded to MCAP (its episode
+    /// was being recorded, if at all, by the run that wrote the snapshot).
+    pub fn restore(
+        &mut self,
+        snapshot: &EnvSnapshot,
+        env: usize,
+        obs: &mut [f32],
+    ) -> Result<(), TaskError> {
+        let word_pos: u128 = snapshot.rng_word_pos.parse().map_err(|_| {
+            TaskError::invalid(
+                format!("envs[{env}].rng_word_pos"),
+                &snapshot.rng_word_pos,
+                "a decimal u128",
+            )
+        })?;
+        let record = self.record.take();
+        let replayed = match &snapshot.episode {
+            Some(episode) => self.replay_episode(episode, env, obs),
+            None => {
+                self.episode = None;
+                Ok(())
+            }
+        };
+        self.record = record;
+        if let Some(r) = self.record.as_mut() {
+            r.episodes = snapshot.recorded_episodes;
+        }
+        if let Err(err) = replayed {
+            // Half a re-run is no state to continue from.
+            self.episode = None;
+            return Err(err);
+        }
+        let mut rng = ChaCha8Rng::from_seed(snapshot.rng_seed);
+        rng.set_stream(snapshot.rng_stream);
+        rng.set_word_pos(word_pos);
+        self.rng = rng;
+        Ok(())
+    }
+
+    fn replay_episode(
+        &mut self,
+        episode: &EpisodeSnapshot,
+        env: usize,
+        obs: &mut [f32],
+    ) -> Result<(), TaskError> {
+        let dim = self.config.action_dim();
+        let rows = episode.actions.len() / dim.max(1);
+        if episode.actions.len() != rows * dim || rows != episode.steps as usize {
+            return Err(TaskError::invalid(
+                format!("envs[{env}].episode.actions"),
+                format!(
+                    "{} values for {} steps",
+                    episode.actions.len(),
+                    episode.steps
+                ),
+                format!("steps x action_dim = {} x {dim} values", episode.steps),
+            ));
+        }
+        self.start_episode(episode.episode_seed, episode.object, obs)?;
+        for (k, action) in episode.actions.chunks(dim).enumerate() {
+            let outcome = self.step(action, env, obs)?;
+            let ended = outcome.terminated || outcome.truncated;
+            if ended && k + 1 < rows {
+                return Err(TaskError::Snapshot(format!(
+                    "env {env}: the episode of seed {} ended at step {} of the {rows} recorded \
+                     (a different build, configuration or object set?)",
+                    episode.episode_seed,
+                    k + 1
+                )));
+            }
+        }
+        let done = self.episode.as_ref().is_some_and(|e| e.done);
+        if done != episode.done {
+            return Err(TaskError::Snapshot(format!(
+                "env {env}: the episode of seed {} {} after {rows} steps, the snapshot says \
+                 it {}",
+                episode.episode_seed,
+                if done { "ended" } else { "goes on" },
+                if episode.done { "ended" } else { "went on" }
+            )));
+        }
+        Ok(())
     }
 
     /// Records every `every`-th episode of this environment (index `env` in the file names)
@@ -1028,6 +1141,7 @@ impl GraspEnv {
             }
         };
         e.steps += 1;
+        e.actions.extend_from_slice(action);
         let info = &mut outcome.info;
         info.object = e.object_index as u32;
         info.episode_seed = e.episode_seed;

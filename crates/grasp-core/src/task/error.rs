@@ -31,6 +31,9 @@ pub enum TaskError {
     /// An episode log could not be written or read.
     #[error(transparent)]
     Log(#[from] crate::log::LogError),
+    /// A snapshot does not fit this batch or did not replay to the state it records.
+    #[error("snapshot: {0}")]
+    Snapshot(String),
     /// The kinematics has no answer where one is required (the home pose).
     #[error(transparent)]
     Kinematics(#[from] KinematicsError),

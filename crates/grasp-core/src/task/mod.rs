@@ -8,6 +8,7 @@
 //! - [`GraspBatch`]: N environments stepped in parallel with Gymnasium or SB3 autoreset;
 //! - [`observation`]: the observation layout and bounds; [`quality`]: grasp quality measures;
 //!   [`outline`]: the object outline from geometry;
+//! - [`snapshot`]: environments in flight saved and restored exactly (checkpoints);
 //! - [`ScriptedPlanner`]: the scripted top-down baseline; [`evaluate`]: per-object evaluation.
 
 mod batch;
@@ -21,6 +22,7 @@ pub mod quality;
 mod record;
 pub mod replay;
 pub mod scripted;
+pub mod snapshot;
 
 pub use batch::{AutoresetMode, BatchStep, GraspBatch};
 pub use config::{
@@ -32,3 +34,4 @@ pub use error::TaskError;
 pub use evaluate::{evaluate, EpisodeRecord};
 pub use replay::{replay, ReplayReport};
 pub use scripted::ScriptedPlanner;
+pub use snapshot::{BatchSnapshot, EnvSnapshot, EpisodeSnapshot};

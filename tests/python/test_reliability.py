@@ -105,3 +105,32 @@ def test_full_soak():
     print(s)
     assert s["fault_rate"] < 1e-4
     assert s["rss_growth"] < 0.05
+
+
+def test_snapshot_restore_continues_identically():
+    """A batch restored from a snapshot (JSON, as checkpoints store it) steps exactly like the
+    batch it was taken from; a snapshot of another batch size is refused, naming the field."""
+    from trigrasp import _native
+
+    config = '{"objects": ["cube_40", "procedural"], "max_steps": 8}'
+    live = _native.GraspBatch(config, 2, 4, "same_step", 1)
+    live.reset(4)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        live.step(rng.uniform(-1, 1, size=(2, 4)).astype(np.float32))
+    snapshot = live.snapshot()
+    other = _native.GraspBatch(config, 2, 77, "same_step", 1)
+    obs = other.restore(snapshot)
+    for _ in range(8):
+        a = rng.uniform(-1, 1, size=(2, 4)).astype(np.float32)
+        x, y = live.step(a), other.step(a)
+        np.testing.assert_array_equal(x[0], y[0])
+        np.testing.assert_array_equal(x[1], y[1])
+        np.testing.assert_array_equal(x[2] | x[3], y[2] | y[3])
+        obs = x[0]
+    assert obs.shape == (2, live.observation_dim)
+    wrong = _native.GraspBatch(config, 3, 4, "same_step", 1)
+    with pytest.raises(trigrasp.InvalidInputError, match="snapshot.envs"):
+        wrong.restore(snapshot)
+    with pytest.raises(trigrasp.InvalidInputError, match="snapshot"):
+        wrong.restore("{not json")

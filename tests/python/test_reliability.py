@@ -5,7 +5,9 @@ The CI soak is short; the full one (1,000,000 steps across 16 environments) runs
 ``TRIGRASP_SOAK_STEPS=1000000 .venv/bin/pytest -m slow tests/python/test_reliability.py -s``.
 """
 
+import json
 import os
+import time
 
 import numpy as np
 import psutil
@@ -74,20 +76,34 @@ def _soak(steps: int, num_envs: int) -> dict:
     rng = np.random.default_rng(1)
     envs.reset(seed=1)
     proc = psutil.Process()
-    faults = 0
+    faults = episodes = grasps = successes = 0
     rss = []
     rounds = steps // num_envs
+    start = time.perf_counter()
     for k in range(rounds):
         a = rng.uniform(-1, 1, size=(num_envs, 4)).astype(np.float32)
         obs, r, term, trunc, info = envs.step(a)
         assert np.isfinite(obs).all() and np.isfinite(r).all()
         faults += int((info["failure"] == "sim_fault").sum())
+        episodes += int((term | trunc).sum())
+        grasps += int(info["grasp_attempted"].sum())
+        successes += int(info["success"].sum())
         if k == rounds // 10 or k == rounds - 1:
             rss.append(proc.memory_info().rss)
+    wall = time.perf_counter() - start
     return {
         "steps": rounds * num_envs,
+        "num_envs": num_envs,
+        "episodes": episodes,
+        "grasp_attempts": grasps,
+        "successes": successes,
+        "sim_faults": faults,
         "fault_rate": faults / (rounds * num_envs),
+        "rss_mib_at_10pct": round(rss[0] / 2**20, 1),
+        "rss_mib_at_end": round(rss[-1] / 2**20, 1),
         "rss_growth": rss[-1] / rss[0] - 1.0,
+        "wall_s": round(wall, 1),
+        "steps_per_s": round(rounds * num_envs / wall, 1),
     }
 
 
@@ -102,7 +118,7 @@ def test_short_soak():
 def test_full_soak():
     steps = int(os.environ.get("TRIGRASP_SOAK_STEPS", "1000000"))
     s = _soak(steps, 16)
-    print(s)
+    print(json.dumps(s))
     assert s["fault_rate"] < 1e-4
     assert s["rss_growth"] < 0.05
 

@@ -141,6 +141,49 @@ fn scripted_planner_on_procedural_objects() {
     );
 }
 
+/// The held-out sets: the disjoint procedural family and the four OBJ meshes (V-HACD), each
+/// a valid object slot that the scripted planner mostly lifts (they are graspable, so a
+/// policy's failures on them are its own).
+#[test]
+fn scripted_planner_on_heldout_family_and_meshes() {
+    let names = [
+        "procedural_heldout",
+        "mesh_vase",
+        "mesh_pear",
+        "mesh_star_prism",
+        "mesh_crescent",
+    ];
+    let config = config_with(&names);
+    let models = TaskModels::load(&config).unwrap();
+    assert_eq!(models.object_names(), {
+        let mut n: Vec<String> = names[1..].iter().map(|s| s.to_string()).collect();
+        n.push("procedural_heldout".into());
+        n
+    });
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let records = grasp_core::task::evaluate(&config, 4, 700, &|c: &TaskConfig, o: &[f32]| {
+        planner.act(c, o)
+    })
+    .unwrap();
+    let mut by_object = std::collections::BTreeMap::<&str, (usize, usize)>::new();
+    for r in &records {
+        let e = by_object.entry(r.object.as_str()).or_default();
+        e.0 += usize::from(r.success);
+        e.1 += 1;
+    }
+    let successes = records.iter().filter(|r| r.success).count();
+    println!(
+        "held-out sets, scripted: {successes} / {} {by_object:?}",
+        records.len()
+    );
+    assert_eq!(by_object.len(), names.len());
+    assert!(
+        successes * 10 >= records.len() * 6,
+        "{successes} of {}",
+        records.len()
+    );
+}
+
 /// Same-step autoreset keeps the final observation, and environment i of a batch runs the
 /// same episodes whatever the batch size and thread count (env 0's steps compared bit for bit
 /// between a batch of 1 on 1 thread and a batch of 4 on 2 threads: 800 steps, or

@@ -9,10 +9,13 @@
 //! - [`mesh`] and [`io`]: triangle meshes, OBJ/STL loading that turns hostile input into typed
 //!   errors, divergence-theorem volume and watertightness;
 //! - [`decompose`](mod@decompose): parry's V-HACD with exposed parameters and an on-disk cache;
-//! - [`builtin`]: the 24 built-in objects and the [`ObjectSpec`] -> [`ObjectModel`] build.
+//! - [`builtin`]: the 24 built-in objects and the [`ObjectSpec`] -> [`ObjectModel`] build;
+//! - [`procedural`]: the random training family; [`heldout`]: the disjoint held-out family
+//!   and the held-out meshes (evaluation only).
 
 pub mod builtin;
 pub mod decompose;
+pub mod heldout;
 pub mod io;
 pub mod mass;
 pub mod material;

@@ -1,7 +1,8 @@
 //! A procedural object family for training: random boxes, cylinders, spheres, capsules,
 //! rounded bars and two-piece compounds (L shapes, lidded cylinders, dumbbells), sized within
-//! the gripper's envelope, in random materials. None of them is one of the 24 built-ins, so
-//! an agent trained on this family meets the built-ins as unknown objects.
+//! the gripper's envelope, in random materials. None of them is one of the 24 built-ins, and
+//! none belongs to the held-out family of [`heldout`](super::heldout), so an agent trained on
+//! this family meets both as unknown objects.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::RngExt;
@@ -124,9 +125,14 @@ pub fn random_object<R: rand::Rng + ?Sized>(rng: &mut R) -> Result<ObjectModel, 
         mass: None,
         geometry: ObjectGeometry::Compound(Compound::new(pieces).map_err(geometry_err)?),
     };
+    build_light_enough(&spec)
+}
+
+/// Builds a random object, scaling its density down into the mass envelope where a dense
+/// material made it too heavy (solid metal blocks).
+pub(super) fn build_light_enough(spec: &ObjectSpec) -> Result<ObjectModel, ObjectError> {
     let mut model = spec.build(None)?;
     if model.mass_properties.mass > MAX_MASS {
-        // Dense metal blocks: scale the density down into the envelope.
         let density = model.material.density * 0.9 * MAX_MASS / model.mass_properties.mass;
         model.mass_properties = model
             .mass_properties

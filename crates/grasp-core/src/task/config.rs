@@ -281,8 +281,9 @@ impl Default for SceneConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TaskConfig {
-    /// Names of the built-in objects to draw from, and/or `"procedural"` for a fresh random
-    /// object of the procedural family each episode (empty: all 24 built-ins).
+    /// Names of the objects to draw from: built-ins, held-out meshes (`mesh_vase`, ...),
+    /// and/or `"procedural"` (training) or `"procedural_heldout"` (evaluation) for a fresh
+    /// random object of that family each episode (empty: all 24 built-ins).
     pub objects: Vec<String>,
     /// Episode length limit in agent steps (truncation).
     pub max_steps: u32,
@@ -457,13 +458,29 @@ impl TaskConfig {
             .into_iter()
             .map(|s| s.name)
             .collect();
+        known.extend(
+            crate::objects::heldout::heldout_mesh_names()
+                .into_iter()
+                .map(String::from),
+        );
         known.push(crate::objects::procedural::PROCEDURAL_NAME.into());
+        known.push(crate::objects::heldout::PROCEDURAL_HELDOUT_NAME.into());
         for (i, name) in self.objects.iter().enumerate() {
             if !known.contains(name) {
                 return Err(TaskError::invalid(
                     format!("objects[{i}]"),
                     name,
-                    format!("a built-in object or \"procedural\": {}", known.join(", ")),
+                    format!(
+                        "a built-in or held-out mesh object, \"procedural\" or \"procedural_heldout\": {}",
+                        known.join(", ")
+                    ),
+                ));
+            }
+            if self.objects[..i].contains(name) {
+                return Err(TaskError::invalid(
+                    format!("objects[{i}]"),
+                    name,
+                    "each object at most once",
                 ));
             }
         }

@@ -49,6 +49,7 @@ use crate::arm::{
 use crate::camera::{CameraConfig, DepthCamera, DepthNoise, Threads};
 use crate::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
 use crate::log::{EpisodeHeader, EpisodeRecorder, GripperStatusMsg, JointState, RewardMsg};
+use crate::objects::heldout::{heldout_mesh, random_heldout_object, PROCEDURAL_HELDOUT_NAME};
 use crate::objects::procedural::{random_object, PROCEDURAL_NAME};
 use crate::objects::ObjectModel;
 use crate::perception::{perceive, Perception, PerceptionConfig};
@@ -207,17 +208,57 @@ pub struct TaskModels {
     /// The built-in objects of the set, in the configuration's order.
     pub objects: Vec<Arc<ObjectModel>>,
     surface: Vec<Arc<Vec<Point3<f64>>>>,
-    /// Whether the set includes the procedural family (drawn as the last slot).
-    pub procedural: bool,
+    /// The random families of the set (`"procedural"`, `"procedural_heldout"`), in the
+    /// configuration's order, each one slot after the fixed objects: every episode of such a
+    /// slot draws a fresh object.
+    pub families: Vec<RandomFamily>,
+}
+
+/// A family whose every episode draws a fresh random object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RandomFamily {
+    /// The training family ([`crate::objects::procedural`]).
+    Training,
+    /// The disjoint held-out family ([`crate::objects::heldout`]).
+    HeldOut,
+}
+
+impl RandomFamily {
+    /// The family's name in object lists.
+    pub fn name(self) -> &'static str {
+        match self {
+            RandomFamily::Training => PROCEDURAL_NAME,
+            RandomFamily::HeldOut => PROCEDURAL_HELDOUT_NAME,
+        }
+    }
+
+    fn from_name(name: &str) -> Option<Self> {
+        [RandomFamily::Training, RandomFamily::HeldOut]
+            .into_iter()
+            .find(|f| f.name() == name)
+    }
+
+    fn draw<R: rand::Rng>(self, rng: &mut R) -> Result<ObjectModel, TaskError> {
+        Ok(match self {
+            RandomFamily::Training => random_object(rng)?,
+            RandomFamily::HeldOut => random_heldout_object(rng)?,
+        })
+    }
 }
 
 impl TaskModels {
-    /// Builds the configured objects (all 24 built-ins when the list is empty).
+    /// Builds the configured objects (all 24 built-ins when the list is empty): built-ins,
+    /// held-out meshes (decomposed through the on-disk cache) and random families.
     pub fn load(config: &TaskConfig) -> Result<Self, TaskError> {
         let mut objects = Vec::new();
         for spec in crate::objects::builtin_objects() {
             if config.objects.is_empty() || config.objects.contains(&spec.name) {
                 objects.push(Arc::new(spec.build(None)?));
+            }
+        }
+        for name in &config.objects {
+            if let Some(mesh) = heldout_mesh(name) {
+                objects.push(Arc::new(mesh?));
             }
         }
         if !config.objects.is_empty() {
@@ -232,38 +273,45 @@ impl TaskModels {
             arm: ArmModel::iiwa14(),
             objects,
             surface,
-            procedural: config.objects.iter().any(|n| n == PROCEDURAL_NAME),
+            families: config
+                .objects
+                .iter()
+                .filter_map(|n| RandomFamily::from_name(n))
+                .collect(),
         })
     }
 
-    /// Number of object slots (built-ins, plus one for the procedural family).
+    /// Number of object slots (fixed objects, plus one per random family).
     pub fn slots(&self) -> usize {
-        self.objects.len() + usize::from(self.procedural)
+        self.objects.len() + self.families.len()
     }
 
-    /// Object names by slot index (the procedural family is `"procedural"`).
+    /// Object names by slot index (a random family by its name).
     pub fn object_names(&self) -> Vec<String> {
         let mut names: Vec<String> = self.objects.iter().map(|o| o.name.clone()).collect();
-        if self.procedural {
-            names.push(PROCEDURAL_NAME.into());
-        }
+        names.extend(self.families.iter().map(|f| f.name().to_string()));
         names
     }
 
-    /// The model of slot `index` (a fresh random one for the procedural slot).
+    /// The model of slot `index` (a fresh random one for a family's slot).
     fn model<R: rand::Rng>(
         &self,
         index: usize,
         rng: &mut R,
     ) -> Result<(Arc<ObjectModel>, SurfacePoints), TaskError> {
-        match (self.objects.get(index), self.surface.get(index)) {
-            (Some(m), Some(s)) => Ok((m.clone(), s.clone())),
-            _ => {
-                let m = random_object(rng)?;
-                let s = surface_points(&m);
-                Ok((Arc::new(m), Arc::new(s)))
-            }
+        if let (Some(m), Some(s)) = (self.objects.get(index), self.surface.get(index)) {
+            return Ok((m.clone(), s.clone()));
         }
+        let family = self
+            .families
+            .get(index.saturating_sub(self.objects.len()))
+            .copied()
+            .ok_or_else(|| {
+                TaskError::invalid("object", index, format!("an index below {}", self.slots()))
+            })?;
+        let m = family.draw(rng)?;
+        let s = surface_points(&m);
+        Ok((Arc::new(m), Arc::new(s)))
     }
 }
 

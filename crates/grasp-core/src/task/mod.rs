@@ -29,7 +29,7 @@ pub use config::{
     ActionConfig, ActionKind, DistanceKernel, GraspConfig, ObjectSource, ObservationConfig,
     QualityMeasure, RewardConfig, SceneConfig, SuccessCriterion, TaskConfig, VisionRefresh,
 };
-pub use env::{Failure, GraspEnv, RewardTerms, StepInfo, StepOutcome, TaskModels};
+pub use env::{Failure, GraspEnv, RandomFamily, RewardTerms, StepInfo, StepOutcome, TaskModels};
 pub use error::TaskError;
 pub use evaluate::{evaluate, EpisodeRecord};
 pub use replay::{replay, ReplayReport};

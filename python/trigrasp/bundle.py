@@ -41,6 +41,7 @@ def bundle(
     policy = evaluate_native(str(actor), task, episodes, seed)
     policy_s = time.monotonic() - t
     scripted = evaluate_scripted(task, episodes, seed)
+    extra = _extra_heldout_sets(config, str(actor), task, episodes, seed)
     curve = [dict(p) for p in state["curve"]]
     if not state.get("curve_includes_setup"):
         # Runs before the curve's clock included the set-up: add it, so that every time is
@@ -53,7 +54,7 @@ def bundle(
     time_to_80 = next((p["wall_s"] for p in curve if p["success_rate"] >= 0.8), None)
     report = {
         "policy": str(actor),
-        "held_out": "the 24 built-in objects (training saw only procedural objects)",
+        "held_out": "the 24 built-in objects (training saw only the procedural training family)",
         "criterion": "lift-verified: object raised >= grasp.success_height, held grasp.hold_time",
         "episodes_per_object": episodes,
         "seed": seed,
@@ -81,11 +82,48 @@ def bundle(
             "curve": curve,
         },
         "per_object": policy["summary"]["objects"],
+        "other_held_out_sets": extra,
         "command": command,
     }
     (out_dir / "report.json").write_text(json.dumps(report, indent=1))
     (out_dir / "report.md").write_text(_markdown(report))
     return report
+
+
+#: Held-out sets beyond the configuration's evaluation set, each never trained on: the
+#: disjoint procedural family (as many episodes as the 24 built-ins get together) and the
+#: four OBJ meshes.
+HELD_OUT_SETS: dict[str, list[str]] = {
+    "held-out procedural family": ["procedural_heldout"],
+    "held-out meshes": ["mesh_vase", "mesh_pear", "mesh_star_prism", "mesh_crescent"],
+}
+
+
+def _extra_heldout_sets(
+    config: dict[str, Any], actor: str, task: dict[str, Any], episodes: int, seed: int
+) -> list[dict[str, Any]]:
+    """The policy and the scripted planner on :data:`HELD_OUT_SETS` (those not trained on)."""
+    trained = set(config["objects"]["train"])
+    rows = []
+    for name, objects in HELD_OUT_SETS.items():
+        if trained & set(objects):
+            continue
+        k = episodes * 24 if objects == ["procedural_heldout"] else episodes
+        cfg = {**task, "objects": objects}
+        p = evaluate_native(actor, cfg, k, seed)["summary"]
+        b = evaluate_scripted(cfg, k, seed)["summary"]
+        keys = ("success_rate", "successes", "episodes", "wilson_95", "failures")
+        rows.append(
+            {
+                "set": name,
+                "objects": objects,
+                "episodes_per_object": k,
+                **{key: p[key] for key in keys},
+                "per_object": p["objects"],
+                "scripted_baseline": {key: b[key] for key in keys},
+            }
+        )
+    return rows
 
 
 def _markdown(r: dict[str, Any]) -> str:
@@ -109,6 +147,34 @@ def _markdown(r: dict[str, Any]) -> str:
         "",
         f"Failures of the actor: {r['failures'] or 'none'}.",
         "",
+    ]
+    extra = r.get("other_held_out_sets", [])
+    if extra:
+        lines += [
+            "Other held-out sets, same seed (never trained on):",
+            "",
+            "| set | episodes per object | this actor | 95 % interval | scripted | failures |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
+        for e in extra:
+            a, c = e["wilson_95"]
+            sb = e["scripted_baseline"]
+            lines.append(
+                f"| {e['set']} ({', '.join(e['objects'])}) | {e['episodes_per_object']} |"
+                f" {e['successes']}/{e['episodes']} ({_pct(e['success_rate'])}) |"
+                f" [{_pct(a)}, {_pct(c)}] | {sb['successes']}/{sb['episodes']}"
+                f" ({_pct(sb['success_rate'])}) | {e['failures'] or 'none'} |"
+            )
+        total = r["successes"] + sum(e["successes"] for e in extra)
+        n = r["episodes"] + sum(e["episodes"] for e in extra)
+        lo2, hi2 = wilson_interval(total, n)
+        lines += [
+            "",
+            f"All held-out episodes together: {total}/{n} ({_pct(total / n)},"
+            f" [{_pct(lo2)}, {_pct(hi2)}]).",
+            "",
+        ]
+    lines += [
         "## Training",
         "",
         f"Best held-out success during training {_pct(tr['best']['success_rate'])} at step"

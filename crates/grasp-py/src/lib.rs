@@ -19,6 +19,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 mod policy;
+mod rerun;
 mod task;
 
 create_exception!(
@@ -896,6 +897,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<task::PyGraspBatch>()?;
     m.add_function(wrap_pyfunction!(task::evaluate_scripted_json, m)?)?;
     m.add_function(wrap_pyfunction!(task::replay_json, m)?)?;
+    m.add_function(wrap_pyfunction!(rerun::render_episodes_json, m)?)?;
     m.add_class::<policy::PyNativePolicy>()?;
     m.add_function(wrap_pyfunction!(policy::evaluate_policy_json, m)?)?;
     m.add_function(wrap_pyfunction!(policy::scripted_actions, m)?)?;

@@ -5,6 +5,7 @@
 
 use std::sync::{Mutex, MutexGuard};
 
+use grasp_core::camera::CameraError;
 use grasp_core::task::{
     AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskError,
 };
@@ -25,6 +26,10 @@ pub(crate) fn task_err(error: TaskError) -> PyErr {
         TaskError::Sim(e) => sim_err(e),
         TaskError::Kinematics(e) => super::to_py(e, "task"),
         TaskError::Log(e) => super::LogError::new_err(e.to_string()),
+        TaskError::Camera(e @ CameraError::InvalidParameter { .. }) => {
+            InvalidInputError::new_err(e.to_string())
+        }
+        TaskError::Camera(e) => super::TriGraspError::new_err(e.to_string()),
     }
 }
 

@@ -202,6 +202,28 @@ pub fn top_down_pose(center_xy: [f64; 2], z: f64) -> Isometry3<f64> {
     )
 }
 
+/// The pose of a camera at `eye` looking at `target`, with world `up` pointing up the image:
+/// optical axis (camera z) from `eye` to `target`, camera x to the right of the image, camera
+/// y down it. `None` when `eye` and `target` coincide, `up` is zero or parallel to the line
+/// of sight, or a value is not finite.
+pub fn look_at_pose(
+    eye: &Point3<f64>,
+    target: &Point3<f64>,
+    up: &Vector3<f64>,
+) -> Option<Isometry3<f64>> {
+    let z = (target - eye).try_normalize(1e-12)?;
+    let x = z.cross(up).try_normalize(1e-9)?;
+    let y = z.cross(&x);
+    let rotation = nalgebra::Rotation3::from_basis_unchecked(&[x, y, z]);
+    let pose = Isometry3::from_parts(
+        Translation3::from(eye.coords),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    );
+    let finite = pose.translation.vector.iter().all(|v| v.is_finite())
+        && pose.rotation.coords.iter().all(|v| v.is_finite());
+    finite.then_some(pose)
+}
+
 /// Pinhole intrinsics in pixels. Pixel `(u, v)` (column, row) covers `[u, u + 1) x [v, v + 1)`
 /// in continuous image coordinates; its centre is at `(u + 0.5, v + 0.5)`.
 #[derive(Debug, Clone, Copy, PartialEq)]

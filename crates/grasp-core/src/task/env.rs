@@ -1712,3 +1712,7 @@ fn touching_phalanges(world: &World, body: &GripperBody, object: &SimObject) -> 
     }
     count
 }
+
+// Pictures of finished episodes (a read-mostly hook for `task::rerun`).
+mod view;
+pub use view::EpisodeScene;

@@ -37,6 +37,9 @@ pub enum TaskError {
     /// The kinematics has no answer where one is required (the home pose).
     #[error(transparent)]
     Kinematics(#[from] KinematicsError),
+    /// A picture of an episode could not be rendered or written.
+    #[error(transparent)]
+    Camera(#[from] crate::camera::CameraError),
 }
 
 impl TaskError {

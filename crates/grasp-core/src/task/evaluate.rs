@@ -61,40 +61,58 @@ where
         .map(|&(j, k)| {
             let s = seed.wrapping_add(1000 * j as u64 + k as u64);
             let mut env = GraspEnv::new(config.clone(), models.clone(), s);
-            let mut obs = vec![0.0f32; config.observation_dim()];
-            env.reset_with(Some(s), Some(j), &mut obs)?;
-            let mut record = EpisodeRecord {
-                object: names[j].clone(),
-                seed: s,
-                success: false,
-                failure: Failure::None,
-                episode_return: 0.0,
-                length: 0,
-                quality: 0.0,
-                epsilon: 0.0,
-                lifted: 0.0,
-                contacts: 0,
-                sim_time: 0.0,
-                physics_steps: 0,
-            };
-            loop {
-                let action = policy(&config, &obs);
-                let o = env.step(&action, 0, &mut obs)?;
-                record.episode_return += o.reward;
-                record.physics_steps += o.info.physics_steps;
-                if o.terminated || o.truncated {
-                    let i = o.info;
-                    record.success = i.success;
-                    record.failure = i.failure;
-                    record.length = i.steps;
-                    record.quality = i.quality;
-                    record.epsilon = i.epsilon;
-                    record.lifted = i.lifted;
-                    record.contacts = i.contacts;
-                    record.sim_time = i.sim_time;
-                    return Ok(record);
-                }
-            }
+            run_episode(&mut env, &names[j], j, s, policy).map(|(record, _)| record)
         })
         .collect()
+}
+
+/// Runs one evaluation episode in `env` (built with the random stream `seed`): the reset of
+/// `seed` with object slot `object` (named `name`), then `policy` until the episode ends.
+/// Returns its record and the episode seed of the reset (the seed an episode log records).
+/// [`evaluate`] and the re-runs of [`super::rerun`] share it, so that a re-run is the
+/// evaluated episode.
+pub(super) fn run_episode<P>(
+    env: &mut GraspEnv,
+    name: &str,
+    object: usize,
+    seed: u64,
+    policy: &P,
+) -> Result<(EpisodeRecord, u64), TaskError>
+where
+    P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
+{
+    let mut obs = vec![0.0f32; env.config().observation_dim()];
+    let start = env.reset_with(Some(seed), Some(object), &mut obs)?;
+    let mut record = EpisodeRecord {
+        object: name.to_string(),
+        seed,
+        success: false,
+        failure: Failure::None,
+        episode_return: 0.0,
+        length: 0,
+        quality: 0.0,
+        epsilon: 0.0,
+        lifted: 0.0,
+        contacts: 0,
+        sim_time: 0.0,
+        physics_steps: 0,
+    };
+    loop {
+        let action = policy(env.config(), &obs);
+        let o = env.step(&action, 0, &mut obs)?;
+        record.episode_return += o.reward;
+        record.physics_steps += o.info.physics_steps;
+        if o.terminated || o.truncated {
+            let i = o.info;
+            record.success = i.success;
+            record.failure = i.failure;
+            record.length = i.steps;
+            record.quality = i.quality;
+            record.epsilon = i.epsilon;
+            record.lifted = i.lifted;
+            record.contacts = i.contacts;
+            record.sim_time = i.sim_time;
+            return Ok((record, start.episode_seed));
+        }
+    }
 }

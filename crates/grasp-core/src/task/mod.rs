@@ -9,7 +9,8 @@
 //! - [`observation`]: the observation layout and bounds; [`quality`]: grasp quality measures;
 //!   [`outline`]: the object outline from geometry;
 //! - [`snapshot`]: environments in flight saved and restored exactly (checkpoints);
-//! - [`ScriptedPlanner`]: the scripted top-down baseline; [`evaluate`]: per-object evaluation.
+//! - [`ScriptedPlanner`]: the scripted top-down baseline; [`evaluate`]: per-object evaluation;
+//!   [`rerun`]: evaluated episodes re-run with a picture and an episode log.
 
 mod batch;
 pub mod config;
@@ -21,6 +22,7 @@ pub mod outline;
 pub mod quality;
 mod record;
 pub mod replay;
+pub mod rerun;
 pub mod scripted;
 pub mod snapshot;
 
@@ -29,9 +31,12 @@ pub use config::{
     ActionConfig, ActionKind, DistanceKernel, GraspConfig, ObjectSource, ObservationConfig,
     QualityMeasure, RewardConfig, SceneConfig, SuccessCriterion, TaskConfig, VisionRefresh,
 };
-pub use env::{Failure, GraspEnv, RandomFamily, RewardTerms, StepInfo, StepOutcome, TaskModels};
+pub use env::{
+    EpisodeScene, Failure, GraspEnv, RandomFamily, RewardTerms, StepInfo, StepOutcome, TaskModels,
+};
 pub use error::TaskError;
 pub use evaluate::{evaluate, EpisodeRecord};
 pub use replay::{replay, ReplayReport};
+pub use rerun::{rerun_episode, rerun_episodes, EpisodeView, RerunReport, RerunRequest};
 pub use scripted::ScriptedPlanner;
 pub use snapshot::{BatchSnapshot, EnvSnapshot, EpisodeSnapshot};

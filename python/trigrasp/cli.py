@@ -309,6 +309,14 @@ def bench_env(as_json: bool, steps: int, batch_sizes: str, async_envs: int) -> N
     show_default=True,
     help="With --out: evaluate the scripted planner on the same episodes beside the policy.",
 )
+@click.option(
+    "--examples",
+    type=click.IntRange(0, 100),
+    default=3,
+    show_default=True,
+    help="With --out: re-run the first N successful and N failed episodes with a shaded"
+    " picture and an MCAP log each (in episodes/, shown in report.html).",
+)
 def evaluate(
     policy: str,
     as_json: bool,
@@ -318,17 +326,19 @@ def evaluate(
     config_json: str,
     out: str | None,
     baseline: bool,
+    examples: int,
 ) -> None:
     """Evaluate POLICY on every object for the same number of lift-verified episodes.
 
     POLICY is ``scripted`` (the perception-driven top-down planner in the native core) or the
     path of a native policy file (``.npz``, from ``trigrasp export`` or ``trigrasp train``),
     run in the native core without torch. A ``.toml`` next to the policy file named
-    ``config.toml`` supplies its ``[env]`` task settings.
+    ``config.toml`` supplies its ``[env]`` task settings. With ``--out`` the first successful
+    and failed episodes are re-simulated exactly, pictured and logged to MCAP for the report.
     """
     from pathlib import Path
 
-    from trigrasp.evaluation import evaluate_native, evaluate_scripted
+    from trigrasp.evaluation import evaluate_native, evaluate_scripted, write_examples
 
     try:
         config = json.loads(config_json)
@@ -359,6 +369,14 @@ def evaluate(
         base_result = None
         if baseline and policy != "scripted":
             base_result = evaluate_scripted(config, episodes, seed)
+        shown = write_examples(policy, config, result["records"], folder, examples)
+        for e in shown:
+            if not e["reproduced"]:
+                click.echo(
+                    f"warning: the re-run of {e['object']} seed {e['seed']} did not reproduce"
+                    " the evaluated record",
+                    err=True,
+                )
         summary = {
             "policy": result["policy"],
             "config": config,
@@ -366,12 +384,16 @@ def evaluate(
             "seed": seed,
             "summary": result["summary"],
             "scripted_baseline": None if base_result is None else base_result["summary"],
+            "examples": shown,
             "records": result["records"],
         }
         (folder / "summary.json").write_text(json.dumps(summary, indent=1))
-        (folder / "report.html").write_text(reports.render_evaluation_html(result, base_result))
+        (folder / "report.html").write_text(
+            reports.render_evaluation_html(result, base_result, shown)
+        )
         if not as_json:
-            click.echo(f"wrote {folder / 'report.html'} and {folder / 'summary.json'}")
+            extra = f" and {len(shown)} episodes in {folder / 'episodes'}" if shown else ""
+            click.echo(f"wrote {folder / 'report.html'}, {folder / 'summary.json'}{extra}")
     _emit(result, as_json, reports.render_evaluation)
 
 
@@ -433,6 +455,40 @@ def train(
         f" {best.get('timesteps')}, {best.get('wall_s')} s; first >= 80 %:"
         f" {state.get('time_to_80_s')} s"
     )
+
+
+@main.command("report")
+@click.argument("run_dir", type=click.Path(exists=True, file_okay=False))
+def report(run_dir: str) -> None:
+    """Regenerate RUN_DIR's training plots from its logs (needs matplotlib, not torch).
+
+    Like the thesis's Figures 5.14 to 5.16: actor and critic loss, rollout reward and episode
+    length (SB3's tb/progress.csv), held-out evaluation reward and length (curve.json), each
+    against environment steps and wall-clock time, as training_*.png in RUN_DIR; the learning
+    curve (held-out success against wall-clock) as curve.png. ``trigrasp train`` writes
+    the same plots when it ends.
+    """
+    from pathlib import Path
+
+    from trigrasp.bundle import plot_curve
+    from trigrasp.plots import plot_training, progress_logs, read_curve
+
+    folder = Path(run_dir)
+    curve = read_curve(folder)
+    if not curve and not progress_logs(folder / "tb"):
+        raise click.UsageError(
+            f"{folder}: no tb/progress.csv and no curve.json (not a run folder?)"
+        )
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as e:
+        raise click.UsageError(f"report needs matplotlib (pip install matplotlib): {e}") from e
+    written = plot_training(folder)
+    if curve:
+        plot_curve(curve, folder / "curve.png")
+        written.append(folder / "curve.png")
+    for path in written:
+        click.echo(f"wrote {path}")
 
 
 @main.command("export")

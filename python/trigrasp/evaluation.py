@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections import Counter, defaultdict
+from pathlib import Path
 from typing import Any
 
 from trigrasp import _native
@@ -90,3 +92,75 @@ def evaluate_native(
         _native.evaluate_policy_json(json.dumps(config or {}), str(policy_path), episodes, seed)
     )
     return {"policy": str(policy_path), "summary": summarize(records), "records": records}
+
+
+def select_examples(records: list[dict[str, Any]], per_kind: int = 3) -> list[int]:
+    """Indices of the first ``per_kind`` successful and first ``per_kind`` failed records.
+
+    Chosen in record order (deterministic for a given evaluation), successes first.
+    """
+    wins = [i for i, r in enumerate(records) if r["success"]][:per_kind]
+    losses = [i for i, r in enumerate(records) if not r["success"]][:per_kind]
+    return wins + losses
+
+
+def write_examples(
+    policy: str,
+    config: dict[str, Any] | None,
+    records: list[dict[str, Any]],
+    out_dir: Path,
+    per_kind: int = 3,
+    folder: str = "episodes",
+) -> list[dict[str, Any]]:
+    """Re-runs selected evaluated episodes with a picture and an episode log each.
+
+    ``policy`` is ``"scripted"`` or the native policy file the records came from, ``config``
+    the task configuration they ran under. The first ``per_kind`` successes and failures
+    (:func:`select_examples`) are re-simulated natively from their seed and object, exactly
+    as evaluated; each gets a shaded picture of its final scene (PNG, an oblique view of the
+    hand and the object) and its MCAP log (``trigrasp replay`` re-simulates it) in
+    ``out_dir / folder``. Returns one entry per example, with the files relative to
+    ``out_dir`` and ``reproduced``: whether the re-run's record equals the evaluated one.
+    """
+    chosen = select_examples(records, per_kind)
+    if not chosen:
+        return []
+    (out_dir / folder).mkdir(parents=True, exist_ok=True)
+    entries: list[dict[str, Any]] = []
+    requests = []
+    for n, i in enumerate(chosen):
+        r = records[i]
+        kind = "success" if r["success"] else "failure"
+        stem = f"{n:02d}_{kind}_{re.sub(r'[^A-Za-z0-9_.-]', '_', r['object'])}_seed{r['seed']}"
+        entries.append(
+            {
+                "kind": kind,
+                "record_index": i,
+                "image": f"{folder}/{stem}.png",
+                "mcap": f"{folder}/{stem}.mcap",
+            }
+        )
+        requests.append(
+            {
+                "seed": r["seed"],
+                "object": r["object"],
+                "image": str(out_dir / folder / f"{stem}.png"),
+                "mcap": str(out_dir / folder / f"{stem}.mcap"),
+            }
+        )
+    reports = json.loads(
+        _native.render_episodes_json(json.dumps(config or {}), str(policy), json.dumps(requests))
+    )
+    for entry, report in zip(entries, reports, strict=True):
+        record = records[entry["record_index"]]
+        entry.update(
+            {
+                key: record[key]
+                for key in ("object", "seed", "success", "failure", "episode_return", "length")
+            }
+        )
+        entry["episode_seed"] = report["episode_seed"]
+        entry["reproduced"] = report["record"] == record
+        if not entry["reproduced"]:
+            entry["rerun"] = report["record"]
+    return entries

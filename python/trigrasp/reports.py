@@ -230,8 +230,54 @@ def render_replay(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def render_evaluation_html(result: dict[str, Any], baseline: dict[str, Any] | None = None) -> str:
-    """A self-contained HTML page of an evaluation (and the scripted baseline beside it)."""
+def _examples_html(examples: list[dict[str, Any]]) -> str:
+    """The re-run episodes: picture and episode log of each, successes then failures."""
+    from html import escape
+
+    if not examples:
+        return ""
+    parts = [
+        "<h2>Episodes</h2>",
+        "<p>The first successful and failed episodes in record order, re-simulated from their"
+        " seed and object (the re-run must end exactly as evaluated): the final scene seen"
+        " from an oblique camera (a success: the object held up at the end of the hold) and"
+        " the episode log (MCAP; <code>trigrasp replay FILE</code> re-simulates it, Foxglove"
+        " shows it in 3D).</p>",
+    ]
+    for kind, title in (("success", "Successful grasps"), ("failure", "Failed grasps")):
+        chosen = [e for e in examples if e["kind"] == kind]
+        if not chosen:
+            continue
+        parts.append(f"<h3>{title}</h3><div class='examples'>")
+        for e in chosen:
+            outcome = "lift-verified" if e["success"] else f"failed: {e['failure']}"
+            warn = (
+                ""
+                if e.get("reproduced", True)
+                else "<br><b>warning: the re-run did not reproduce the evaluated record</b>"
+            )
+            image, mcap = escape(e["image"], quote=True), escape(e["mcap"], quote=True)
+            parts.append(
+                f"<figure><a href='{image}'><img src='{image}' width='480'"
+                f" alt='{escape(e['object'])}, seed {e['seed']}: {escape(outcome)}'></a>"
+                f"<figcaption>{escape(e['object'])}, seed {e['seed']}: {escape(outcome)};"
+                f" return {e['episode_return']:.2f}, {e['length']} steps;"
+                f" <a href='{mcap}'>episode log (MCAP)</a>{warn}</figcaption></figure>"
+            )
+        parts.append("</div>")
+    return "".join(parts)
+
+
+def render_evaluation_html(
+    result: dict[str, Any],
+    baseline: dict[str, Any] | None = None,
+    examples: list[dict[str, Any]] | None = None,
+) -> str:
+    """A self-contained HTML page of an evaluation (and the scripted baseline beside it).
+
+    ``examples`` (from :func:`trigrasp.evaluation.write_examples`) adds the pictures and
+    episode logs of re-run episodes, linked by their paths relative to the page.
+    """
     from html import escape
 
     def row_of(name: str, r: dict[str, Any]) -> str:
@@ -269,6 +315,8 @@ def render_evaluation_html(result: dict[str, Any], baseline: dict[str, Any] | No
         "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}"
         "td:first-child{text-align:left}"
+        ".examples{display:flex;flex-wrap:wrap;gap:1em}figure{margin:0;max-width:480px}"
+        "figure img{max-width:100%;height:auto;border:1px solid #ccc}"
     )
     return (
         "<!doctype html><html><head><meta charset='utf-8'><title>TriGrasp evaluation</title>"
@@ -279,5 +327,6 @@ def render_evaluation_html(result: dict[str, Any], baseline: dict[str, Any] | No
         f"<table>{head}{''.join(rows)}</table><h2>Per object</h2>"
         "<table><tr><th>object</th><th>successes</th><th>return</th><th>length</th>"
         f"<th>failures</th><th>scripted</th></tr>{''.join(per_object)}</table>"
+        f"{_examples_html(examples or [])}"
         "</body></html>"
     )

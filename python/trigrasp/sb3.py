@@ -3,12 +3,16 @@
 SB3's conventions: a finished environment resets within the same step, its last observation
 goes to ``infos[i]["terminal_observation"]``, and a time-limit end is flagged with
 ``infos[i]["TimeLimit.truncated"]``. The native batch runs in its "same_step" autoreset mode,
-so the reset happens in native code too. Importing this module imports SB3 (and torch).
+so the reset happens in native code too. At an episode's end ``infos[i]["episode"]`` holds
+its return, length and end time the way SB3's ``Monitor`` wrapper writes them, so SB3 logs
+``rollout/ep_rew_mean`` and ``rollout/ep_len_mean`` (bookkeeping of the native rewards only).
+Importing this module imports SB3 (and torch).
 """
 
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -49,6 +53,13 @@ class GraspSB3VecEnv(VecEnv):
         super().__init__(num_envs, observation_space, action_space)
         self._pending: np.ndarray | None = None
         self._next_seed: int | None = seed
+        # Per-environment episode bookkeeping (Monitor's "episode" info).
+        self._t_start = time.time()
+        self._ep_return = np.zeros(num_envs, dtype=np.float64)
+        self._ep_length = np.zeros(num_envs, dtype=np.int64)
+        # False for an episode restored mid-way: its return before the restore is unknown,
+        # so its end reports no "episode" info.
+        self._ep_whole = np.ones(num_envs, dtype=bool)
 
     @property
     def object_names(self) -> list[str]:
@@ -68,6 +79,9 @@ class GraspSB3VecEnv(VecEnv):
         obs, infos = self._batch.reset(seed)
         self._next_seed = None
         self._reset_seeds()
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
+        self._ep_whole[:] = True
         self.reset_infos = _rows(_names(self._batch, infos), self.num_envs)
         return obs
 
@@ -80,9 +94,20 @@ class GraspSB3VecEnv(VecEnv):
         return self._batch.snapshot()
 
     def restore(self, snapshot: str) -> np.ndarray:
-        """Restores a :meth:`snapshot`; returns the current observations [N, D]."""
+        """Restores a :meth:`snapshot`; returns the current observations [N, D].
+
+        An episode restored mid-way ends without an ``"episode"`` info: the rewards it
+        collected before the snapshot are not part of it.
+        """
         obs = self._batch.restore(snapshot)
         self._next_seed = None
+        self._ep_return[:] = 0.0
+        self._ep_length[:] = 0
+        envs = json.loads(snapshot).get("envs", [])
+        for i in range(self.num_envs):
+            episode = envs[i].get("episode") if i < len(envs) else None
+            steps = int(episode.get("steps", 0)) if episode else 0
+            self._ep_whole[i] = not (episode and steps > 0 and not episode.get("done"))
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -98,11 +123,23 @@ class GraspSB3VecEnv(VecEnv):
         rows = _rows(_names(self._batch, infos), self.num_envs)
         dones = terminated | truncated
         final = infos.get("final_observation")
+        self._ep_return += rewards
+        self._ep_length += 1
         for i, row in enumerate(rows):
             row["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             row["is_success"] = bool(row["success"])
             if dones[i] and final is not None:
                 row["terminal_observation"] = final[i]
+            if dones[i]:
+                if self._ep_whole[i]:
+                    row["episode"] = {
+                        "r": float(self._ep_return[i]),
+                        "l": int(self._ep_length[i]),
+                        "t": round(time.time() - self._t_start, 6),
+                    }
+                self._ep_return[i] = 0.0
+                self._ep_length[i] = 0
+                self._ep_whole[i] = True
         return obs, rewards.astype(np.float32), dones, rows
 
     def close(self) -> None:

@@ -7,7 +7,9 @@ the current actor is exported to ``.npz`` and evaluated natively on the held-out
 the strict criterion of ``[env]``; the learning curve (held-out success against wall-clock
 seconds since the run started) goes to ``curve.json`` and the best actor to ``best/``.
 Checkpoints (model, replay buffer, RNG states, counters) are written atomically with a
-SHA-256 manifest; ``resume`` loads the newest one whose checksums match.
+SHA-256 manifest; ``resume`` loads the newest one whose checksums match. At the end the
+training plots of :mod:`trigrasp.plots` (losses, rollout and evaluation reward and length)
+are written from the run's logs.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from torch.nn import functional as F
 from trigrasp import _native
 from trigrasp.bundle import plot_curve
 from trigrasp.evaluation import summarize
+from trigrasp.plots import keep_progress_log, plot_training
 from trigrasp.sb3 import GraspSB3VecEnv
 from trigrasp.training import eval_env, train_env
 
@@ -370,6 +373,9 @@ class HeldOutEval(BaseCallback):
             "wilson_95": s["wilson_95"],
             "mean_return": s["return"]["mean"],
             "failures": s["failures"],
+            "std_return": s["return"]["std"],
+            "mean_length": s["length"]["mean"],
+            "std_length": s["length"]["std"],
         }
         self.state["curve"].append(point)
         self.logger.record("eval/success_rate", s["success_rate"])
@@ -394,6 +400,9 @@ class HeldOutEval(BaseCallback):
 
     def _on_step(self) -> bool:
         n = self.model.num_timesteps
+        # The run's clock (set-up included, across resumes) beside SB3's time/time_elapsed,
+        # which restarts with every learn call: the wall-clock axis of the training plots.
+        self.logger.record("time/run_wall_s", round(self.wall(), 3))
         for info in self.locals.get("infos", []):
             if "terminal_observation" in info:
                 self.logger.record_mean("rollout/success_rate", float(info["is_success"]))
@@ -575,6 +584,9 @@ def train(config: dict[str, Any], resume: Path | None = None, log: Any = print) 
         state["curve_includes_setup"] = True
         reset = True
     _set_actor_lr(model, config["algorithm"]["actor_learning_rate"])
+    if ckpt is not None:
+        # SB3's CSV logger truncates progress.csv: keep the interrupted run's rows.
+        keep_progress_log(run_dir / "tb")
     model.set_logger(configure(str(run_dir / "tb"), ["tensorboard", "csv"]))
     callback = HeldOutEval(run_dir, config, state)
     if ckpt is None:
@@ -599,4 +611,6 @@ def train(config: dict[str, Any], resume: Path | None = None, log: Any = print) 
     )
     (run_dir / "state.json").write_text(json.dumps(state, indent=1))
     plot_curve(state["curve"], run_dir / "curve.png")
+    for path in plot_training(run_dir):
+        log(f"wrote {path}")
     return state

@@ -74,6 +74,16 @@ def test_training_smoke_checkpoint_and_resume(tmp_path):
     assert json.loads((out / "config.json").read_text())["run"]["total_timesteps"] == 200
     assert (out / "curve.png").is_file()
     assert any((out / "tb").iterdir())
+    # Training plots (thesis Figs. 5.14-5.16) from SB3's log and the held-out curve.
+    from trigrasp.plots import PLOTS, read_progress
+
+    for name in PLOTS:
+        assert (out / name).stat().st_size > 10_000, name
+    rows = read_progress(out)
+    assert any("rollout/ep_rew_mean" in r and "rollout/ep_len_mean" in r for r in rows)
+    assert any("train/critic_loss" in r for r in rows)
+    assert all("time/run_wall_s" in r for r in rows)
+    assert all({"mean_return", "mean_length", "std_length"} <= set(p) for p in state["curve"])
     ck = latest_checkpoint(out)
     assert ck is not None and verify_checkpoint(ck)
     # A corrupted newest checkpoint is skipped, never loaded.
@@ -86,6 +96,60 @@ def test_training_smoke_checkpoint_and_resume(tmp_path):
     state2 = train(cfg2, resume=out, log=lambda *_: None)
     assert state2["num_timesteps"] >= 300
     assert len(state2["curve"]) > 2
+    # The interrupted run's log is kept; `trigrasp report` regenerates the plots from both.
+    assert (out / "tb" / "progress.1.csv").is_file()
+    steps = [r["time/total_timesteps"] for r in read_progress(out)]
+    assert steps == sorted(steps) and steps[-1] > 200
+    for name in PLOTS:
+        (out / name).unlink()
+    from click.testing import CliRunner
+
+    from trigrasp.cli import main
+
+    r = CliRunner().invoke(main, ["report", str(out)])
+    assert r.exit_code == 0, r.output
+    assert all((out / name).is_file() for name in PLOTS)
+
+
+def test_sb3_adapter_reports_episodes_like_monitor():
+    """At an episode's end the adapter's info holds Monitor's "episode" entry: the sum of the
+    native rewards and the steps of that environment's episode."""
+    env = GraspSB3VecEnv(2, {"objects": ["cube_40"], "max_steps": 5}, threads=1, seed=3)
+    env.reset()
+    rng = np.random.default_rng(0)
+    returns, lengths = np.zeros(2), np.zeros(2, int)
+    ended = []
+    for _ in range(12):
+        _, rewards, dones, infos = env.step(rng.uniform(-1, 1, (2, 4)).astype(np.float32))
+        returns += rewards
+        lengths += 1
+        for i, info in enumerate(infos):
+            assert ("episode" in info) == bool(dones[i])
+            if dones[i]:
+                ep = info["episode"]
+                assert ep["l"] == lengths[i] and ep["t"] >= 0
+                assert ep["r"] == pytest.approx(returns[i], rel=1e-6)
+                ended.append(ep)
+                returns[i], lengths[i] = 0.0, 0
+    assert len(ended) >= 4
+    # Restored mid-episode, an adapter cannot know the return so far: that episode ends
+    # without an entry; the next ones match the original adapter's exactly.
+    env.step(np.zeros((2, 4), np.float32))
+    twin = GraspSB3VecEnv(2, {"objects": ["cube_40"], "max_steps": 5}, threads=1, seed=3)
+    twin.restore(env.snapshot())
+    seen = [[], []]
+    for _ in range(12):
+        a = rng.uniform(-1, 1, (2, 4)).astype(np.float32)
+        _, _, dones, infos = env.step(a)
+        _, _, twin_dones, twin_infos = twin.step(a)
+        assert np.array_equal(dones, twin_dones)
+        for i in range(2):
+            if dones[i]:
+                seen[i].append((infos[i]["episode"], twin_infos[i].get("episode")))
+    for per_env in seen:
+        assert per_env[0][1] is None
+        for ep, twin_ep in per_env[1:]:
+            assert (ep["r"], ep["l"]) == (twin_ep["r"], twin_ep["l"])
 
 
 def _train_cmd(out, total: int) -> list[str]:

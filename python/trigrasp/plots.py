@@ -1,0 +1,227 @@
+"""Training plots of a run, like the thesis's Figures 5.14 to 5.16 (matplotlib, Agg backend).
+
+From the run folder's logs - ``tb/progress.csv`` written by SB3's CSV logger and
+``curve.json`` with the held-out evaluations - three PNGs, each quantity against environment
+steps (left) and wall-clock minutes since the run started (right):
+
+- ``training_losses.png``: actor and critic loss (``train/actor_loss``, ``train/critic_loss``);
+- ``training_rollout.png``: rollout reward and episode length (``rollout/ep_rew_mean``,
+  ``rollout/ep_len_mean``: means over SB3's last 100 training episodes);
+- ``training_evaluation.png``: held-out evaluation reward and episode length (mean and
+  standard deviation of each evaluation in ``curve.json``).
+
+A resumed run keeps the interrupted run's log as ``progress.1.csv`` (and so on); the rows it
+logged past its last checkpoint are left out, since the resumed run repeats those steps.
+Needs matplotlib (the ``train`` extra), not torch.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+#: SB3's CSV log in the run's ``tb`` folder.
+PROGRESS = "progress.csv"
+#: The steps column of SB3's log.
+STEPS = "time/total_timesteps"
+#: The PNGs :func:`plot_training` writes into the run folder.
+PLOTS = ("training_losses.png", "training_rollout.png", "training_evaluation.png")
+
+
+def keep_progress_log(tb_dir: Path) -> Path | None:
+    """Moves ``tb_dir/progress.csv`` to the next free ``progress.K.csv`` (K = 1, 2, ...).
+
+    Called before a resumed run's logger opens (and truncates) ``progress.csv``; returns the
+    new name, or None when there was no log.
+    """
+    current = tb_dir / PROGRESS
+    if not current.is_file():
+        return None
+    k = 1
+    while (tb_dir / f"progress.{k}.csv").exists():
+        k += 1
+    target = tb_dir / f"progress.{k}.csv"
+    current.rename(target)
+    return target
+
+
+def progress_logs(tb_dir: Path) -> list[Path]:
+    """The run's progress logs in the order they were written (``progress.csv`` last)."""
+    earlier = []
+    for p in tb_dir.glob("progress.*.csv"):
+        middle = p.name[len("progress.") : -len(".csv")]
+        if middle.isdigit():
+            earlier.append((int(middle), p))
+    logs = [p for _, p in sorted(earlier)]
+    if (tb_dir / PROGRESS).is_file():
+        logs.append(tb_dir / PROGRESS)
+    return logs
+
+
+def _read_csv(path: Path) -> list[dict[str, float]]:
+    rows = []
+    with path.open(newline="") as f:
+        for raw in csv.DictReader(f):
+            row = {}
+            for key, value in raw.items():
+                if key is None or value in (None, ""):
+                    continue
+                try:
+                    row[key] = float(value)
+                except ValueError:
+                    continue
+            if STEPS in row:
+                rows.append(row)
+    return rows
+
+
+def read_progress(run_dir: Path) -> list[dict[str, float]]:
+    """Every row of the run's progress logs, in step order, across resumes.
+
+    Rows of an interrupted log at or past the first step of the log that follows it are
+    dropped: the resumed run went through those steps again from its checkpoint.
+    """
+    segments = [_read_csv(p) for p in progress_logs(run_dir / "tb")]
+    segments = [s for s in segments if s]
+    rows: list[dict[str, float]] = []
+    for i, seg in enumerate(segments):
+        if i + 1 < len(segments):
+            resumed_at = segments[i + 1][0][STEPS]
+            seg = [r for r in seg if r[STEPS] < resumed_at]
+        rows.extend(seg)
+    return rows
+
+
+def read_curve(run_dir: Path) -> list[dict[str, Any]]:
+    """The held-out evaluations of ``curve.json`` (empty when there is none)."""
+    path = run_dir / "curve.json"
+    if not path.is_file():
+        return []
+    return list(json.loads(path.read_text()))
+
+
+def _wall_min(row: dict[str, float]) -> float | None:
+    # time/run_wall_s: the run's clock (set-up included); older logs have only SB3's own.
+    for key in ("time/run_wall_s", "time/time_elapsed"):
+        if key in row:
+            return row[key] / 60.0
+    return None
+
+
+def _series(rows: list[dict[str, float]], key: str) -> tuple[list, list, list]:
+    """Steps, wall-clock minutes and values of the rows that logged ``key``."""
+    steps, wall, values = [], [], []
+    for r in rows:
+        v = r.get(key)
+        if v is None or not math.isfinite(v):
+            continue
+        steps.append(r[STEPS])
+        wall.append(_wall_min(r))
+        values.append(v)
+    return steps, wall, values
+
+
+def _panel(ax: Any, x: list, y: list, xlabel: str, ylabel: str, band: list | None = None) -> None:
+    pairs = [(a, b, c) for a, b, c in zip(x, y, band or [None] * len(x), strict=True)]
+    pairs = [p for p in pairs if p[0] is not None]
+    if not pairs:
+        ax.text(0.5, 0.5, "not logged", ha="center", va="center", transform=ax.transAxes)
+    else:
+        xs = [p[0] for p in pairs]
+        ys = [p[1] for p in pairs]
+        ax.plot(xs, ys, marker="o" if len(xs) < 30 else None, ms=3, lw=1.2)
+        if band is not None and all(p[2] is not None for p in pairs):
+            lo = [p[1] - p[2] for p in pairs]
+            hi = [p[1] + p[2] for p in pairs]
+            ax.fill_between(xs, lo, hi, alpha=0.2, label="+- 1 std")
+            ax.legend(loc="best", fontsize=8)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+
+
+def _figure(
+    title: str,
+    panels: list[tuple[str, tuple[list, list, list], list | None]],
+    out: Path,
+) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(panels), 2, figsize=(10, 3.2 * len(panels)), squeeze=False)
+    for row, (label, (steps, wall, values), band) in enumerate(panels):
+        _panel(axes[row][0], steps, values, "environment steps", label, band)
+        _panel(axes[row][1], wall, values, "wall-clock since run start, min", label, band)
+        axes[row][1].set_xlim(left=0)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def plot_training(run_dir: Path) -> list[Path]:
+    """Writes the three training plots (module docs) into ``run_dir``; returns their paths.
+
+    Works from the logs alone (``tb/progress*.csv``, ``curve.json``), so it regenerates the
+    plots of any run, finished, interrupted or still going.
+    """
+    run_dir = Path(run_dir)
+    rows = read_progress(run_dir)
+    curve = read_curve(run_dir)
+    written = []
+    written.append(
+        _figure(
+            "Actor and critic loss",
+            [
+                ("actor loss", _series(rows, "train/actor_loss"), None),
+                ("critic loss", _series(rows, "train/critic_loss"), None),
+            ],
+            run_dir / PLOTS[0],
+        )
+    )
+    written.append(
+        _figure(
+            "Rollout (training episodes, mean of the last 100)",
+            [
+                ("episode reward", _series(rows, "rollout/ep_rew_mean"), None),
+                ("episode length, steps", _series(rows, "rollout/ep_len_mean"), None),
+            ],
+            run_dir / PLOTS[1],
+        )
+    )
+
+    def points(key: str) -> tuple[list, list, list]:
+        chosen = [p for p in curve if p.get(key) is not None]
+        return (
+            [p["timesteps"] for p in chosen],
+            [p["wall_s"] / 60.0 for p in chosen],
+            [p[key] for p in chosen],
+        )
+
+    def spread(mean_key: str, std_key: str) -> list | None:
+        chosen = [p for p in curve if p.get(mean_key) is not None]
+        if not chosen or any(p.get(std_key) is None for p in chosen):
+            return None
+        return [p[std_key] for p in chosen]
+
+    written.append(
+        _figure(
+            "Held-out evaluation (native, lift-verified)",
+            [
+                ("episode reward", points("mean_return"), spread("mean_return", "std_return")),
+                (
+                    "episode length, steps",
+                    points("mean_length"),
+                    spread("mean_length", "std_length"),
+                ),
+            ],
+            run_dir / PLOTS[2],
+        )
+    )
+    return written

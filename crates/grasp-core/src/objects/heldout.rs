@@ -34,8 +34,17 @@ macro_rules! heldout_obj {
     };
 }
 
-/// The held-out meshes: object name, OBJ file name, OBJ text, material, description.
-const MESHES: [(&str, &str, &str, fn() -> Material, &str); 4] = [
+/// One held-out mesh: object name, OBJ file name, OBJ text, material, description.
+type HeldoutMesh = (
+    &'static str,
+    &'static str,
+    &'static str,
+    fn() -> Material,
+    &'static str,
+);
+
+/// The held-out meshes.
+const MESHES: [HeldoutMesh; 4] = [
     (
         "mesh_vase",
         "vase.obj",

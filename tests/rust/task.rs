@@ -371,7 +371,8 @@ fn batch_snapshot_restores_episodes_in_flight_exactly() {
         assert!(err.contains("another task configuration"), "{err}");
         let mut tampered = snapshot.clone();
         if let Some(e) = tampered.envs[1].episode.as_mut() {
-            e.actions.pop();
+            // One value too many: no longer steps x action_dim.
+            e.actions.push(0.5);
         }
         tampered.envs[1]
             .episode

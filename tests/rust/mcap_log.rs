@@ -761,3 +761,44 @@ fn garbage_is_a_typed_error() {
         valid.len()
     );
 }
+
+/// Two findings of the `fuzz_mcap` target: a string whose declared length is far beyond its
+/// record (mcap's record parser reserved the declared size, up to 4 GiB, before reading), and
+/// an uncompressed chunk whose record overruns it (mcap's reader subtracted past zero, a panic
+/// in debug builds).
+#[test]
+fn lying_lengths_inside_records_are_corrupt_not_allocations() {
+    let record = |opcode: u8, body: &[u8]| {
+        let mut b = vec![opcode];
+        b.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        b.extend_from_slice(body);
+        b
+    };
+    let file = |records: &[Vec<u8>]| {
+        let mut b = mcap::MAGIC.to_vec();
+        for r in records {
+            b.extend_from_slice(r);
+        }
+        b.extend_from_slice(&record(0x02, &[0; 20]));
+        b.extend_from_slice(mcap::MAGIC);
+        b
+    };
+    let mut header = 0xffff_fff0u32.to_le_bytes().to_vec(); // profile "4 GiB"
+    header.extend_from_slice(b"abc");
+    let bytes = file(&[record(0x01, &header)]);
+    let error = EpisodeLog::from_bytes(&bytes, "long-string.mcap").unwrap_err();
+    assert!(matches!(error, LogError::Corrupt { .. }), "{error}");
+    assert!(error.to_string().contains("profile"), "{error}");
+
+    let mut inner = vec![0x05];
+    inner.extend_from_slice(&100u64.to_le_bytes());
+    inner.extend_from_slice(&[0; 4]);
+    let mut chunk = vec![0; 28];
+    chunk.extend_from_slice(&0u32.to_le_bytes());
+    chunk.extend_from_slice(&(inner.len() as u64).to_le_bytes());
+    chunk.extend_from_slice(&inner);
+    let bytes = file(&[record(0x06, &chunk)]);
+    let error = EpisodeLog::from_bytes(&bytes, "overrun.mcap").unwrap_err();
+    assert!(matches!(error, LogError::Corrupt { .. }), "{error}");
+    assert!(error.to_string().contains("overruns the chunk"), "{error}");
+}

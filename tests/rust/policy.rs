@@ -181,3 +181,32 @@ fn evaluation_refuses_a_policy_of_the_wrong_size() {
     let e = evaluate_policy(&config, &p, 1, 0).unwrap_err();
     assert!(matches!(e, PolicyError::Input(_)), "{e}");
 }
+
+#[test]
+fn in_memory_archives_non_finite_input_and_f32_overflow() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.npz");
+    write_npz(&path, &small_actor(), true);
+    let bytes = std::fs::read(&path).unwrap();
+    let p = MlpPolicy::from_npz_bytes(&bytes, "in-memory.npz").unwrap();
+    assert_eq!(p, MlpPolicy::load(&path).unwrap());
+    let err = MlpPolicy::from_npz_bytes(&bytes[..bytes.len() / 2], "cut.npz").unwrap_err();
+    assert!(err.to_string().contains("cut.npz"), "{err}");
+
+    // NaN would pass through every layer unnoticed: refused by index.
+    let err = p.act(&[0.0, f32::NAN, 0.0]).unwrap_err().to_string();
+    assert!(err.contains("observation value 1 is NaN"), "{err}");
+    // Finite weights whose products overflow f32: infinity times a zero weight is NaN.
+    let overflow: Arrays = vec![
+        ("layers.0.weight", npy_f4(&[1, 1], &[3e38])),
+        ("layers.0.bias", npy_f4(&[1], &[0.0])),
+        ("layers.1.weight", npy_f4(&[1, 1], &[0.0])),
+        ("layers.1.bias", npy_f4(&[1], &[0.0])),
+    ];
+    let path = dir.path().join("overflow.npz");
+    write_npz(&path, &overflow, false);
+    let p = MlpPolicy::load(&path).unwrap();
+    assert_eq!(p.act(&[0.5]).unwrap(), vec![0.0]);
+    let err = p.act(&[3e38]).unwrap_err().to_string();
+    assert!(err.contains("overflow"), "{err}");
+}

@@ -391,3 +391,112 @@ fn bad_joint_vectors_are_errors_naming_the_field() {
     let err = chain.forward(&q).unwrap_err().to_string();
     assert!(err.contains("q[6] (iiwa_joint_7) = -inf"), "{err}");
 }
+
+/// A two-link URDF whose first link's visual names `mesh` (inserted verbatim as the
+/// `filename` attribute).
+fn urdf_with_mesh(mesh: &str) -> String {
+    format!(
+        r#"<robot name="r">
+  <link name="a">
+    <visual><geometry><mesh filename="{mesh}"/></geometry></visual>
+  </link>
+  <link name="b"/>
+  <joint name="j" type="revolute"><parent link="a"/><child link="b"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>
+"#
+    )
+}
+
+#[test]
+fn mesh_paths_cannot_escape_the_folder() {
+    use grasp_core::arm::urdf::check_model_path;
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("robot.urdf");
+    for hostile in [
+        "../../etc/passwd",
+        "meshes/../../secret.stl",
+        "/etc/passwd",
+        "\\\\server\\share\\x.stl",
+        "C:\\Windows\\x.stl",
+        "file:///etc/passwd",
+        "http://example.invalid/x.stl",
+        "package://iiwa/../../../etc/passwd",
+        "package://../x.stl",
+        "meshes/..",
+        "",
+    ] {
+        std::fs::write(&path, urdf_with_mesh(hostile)).unwrap();
+        let err = UrdfChain::from_file(&path, "a", "b").unwrap_err();
+        assert!(
+            matches!(&err, UrdfError::UnsafePath { path: p, link, .. } if p == hostile && link == "a"),
+            "{hostile:?}: {err:?}"
+        );
+        let message = err.to_string();
+        assert!(
+            message.contains("robot.urdf") && message.contains("must lie inside its folder"),
+            "{message}"
+        );
+        if !hostile.is_empty() {
+            // The offending reference and its line (3) are named.
+            assert!(message.contains(": line 3:"), "{message}");
+        }
+        assert!(check_model_path(hostile).is_err(), "{hostile:?}");
+        // The in-memory entry points apply the same rule.
+        assert!(UrdfChain::from_str(&urdf_with_mesh(hostile), "a", "b").is_err());
+    }
+    for (fine, resolved) in [
+        ("meshes/link_1.stl", "meshes/link_1.stl"),
+        ("./meshes/../link_1.stl", "link_1.stl"),
+        (
+            "package://iiwa_description/meshes/link_1.stl",
+            "iiwa_description/meshes/link_1.stl",
+        ),
+    ] {
+        std::fs::write(&path, urdf_with_mesh(fine)).unwrap();
+        let chain = UrdfChain::from_file(&path, "a", "b").unwrap();
+        assert_eq!(chain.dof(), 1);
+        assert_eq!(
+            check_model_path(fine).unwrap(),
+            std::path::PathBuf::from(resolved)
+        );
+    }
+}
+
+#[test]
+fn deep_nesting_and_huge_files_are_refused_before_parsing() {
+    use grasp_core::arm::urdf::{MAX_URDF_BYTES, MAX_URDF_DEPTH};
+
+    // Deep enough to overflow urdf-rs's recursion if it ever saw it.
+    let deep = format!(
+        "<robot name=\"r\">\n<link name=\"a\">{}{}</link></robot>",
+        "<x>".repeat(100_000),
+        "</x>".repeat(100_000)
+    );
+    let err = UrdfChain::from_str(&deep, "a", "a").unwrap_err();
+    assert!(
+        matches!(err, UrdfError::TooDeep { line: 2, limit, .. } if limit == MAX_URDF_DEPTH),
+        "{err:?}"
+    );
+    // Comments, self-closing elements and quoted '>' do not count as nesting.
+    let flat = urdf_with_mesh("m.stl").replace(
+        "<link name=\"b\"/>",
+        &format!(
+            "<link name=\"b\"/>{}<!-- <x><x><x> -->",
+            "<y k=\"a>b\"/>".repeat(1000)
+        ),
+    );
+    assert_eq!(UrdfChain::from_str(&flat, "a", "b").unwrap().dof(), 1);
+
+    let dir = tempfile::tempdir().unwrap();
+    let huge = dir.path().join("huge.urdf");
+    // A sparse file: the size check must refuse it before reading anything.
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len(MAX_URDF_BYTES + 1)
+        .unwrap();
+    let err = UrdfChain::from_file(&huge, "a", "b").unwrap_err();
+    assert!(matches!(err, UrdfError::TooLarge { .. }), "{err:?}");
+    assert!(err.to_string().contains("huge.urdf"), "{err}");
+}

@@ -11,7 +11,8 @@
 //! wrong, never a panic.
 
 use std::collections::{HashMap, HashSet};
-use std::path::{Path, PathBuf};
+use std::io::Read;
+use std::path::{Component, Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use thiserror::Error;
@@ -27,6 +28,15 @@ const IIWA14_URDF: &str = include_str!(concat!(
 
 /// Name given to URDF text that did not come from a file, used in error messages.
 const STRING_SOURCE: &str = "<string>";
+
+/// Largest URDF file read, bytes. Real descriptions (xacro output included) are well below a
+/// megabyte; the cap keeps a wrong path (a disk image, a log) from being read into memory.
+pub const MAX_URDF_BYTES: u64 = 64 << 20;
+
+/// Deepest element nesting accepted. A URDF needs five levels (robot, link, visual, geometry,
+/// mesh); urdf-rs walks, prints and drops its element tree recursively, so a hostile file
+/// nested thousands deep would overflow the stack before it could report anything.
+pub const MAX_URDF_DEPTH: usize = 64;
 
 /// Base link of the bundled iiwa 14 description (the robot base frame of the DH model).
 pub const IIWA14_BASE_LINK: &str = "iiwa_link_0";
@@ -63,6 +73,45 @@ pub enum UrdfError {
         /// The operating system's message.
         message: String,
     },
+    /// The file is larger than [`MAX_URDF_BYTES`].
+    #[error("URDF file {path} is {bytes} bytes, above the limit of {limit} bytes")]
+    TooLarge {
+        /// Path that was given.
+        path: String,
+        /// Its size.
+        bytes: u64,
+        /// The limit.
+        limit: u64,
+    },
+    /// The elements are nested deeper than [`MAX_URDF_DEPTH`].
+    #[error("URDF {file}: line {line}: elements nested more than {limit} deep")]
+    TooDeep {
+        /// File the text came from, or `<string>`.
+        file: String,
+        /// 1-based line of the element that went past the limit.
+        line: usize,
+        /// The limit.
+        limit: usize,
+    },
+    /// A file named inside the URDF (a mesh) would lie outside the URDF's folder: an absolute
+    /// path, a path that climbs out with `..`, or a URL.
+    #[error(
+        "URDF {file}{}: link '{link}' names the mesh file {path:?}, which {reason}; \
+         files named in a URDF must lie inside its folder",
+        line.map(|l| format!(": line {l}")).unwrap_or_default()
+    )]
+    UnsafePath {
+        /// File the URDF came from, or `<string>`.
+        file: String,
+        /// 1-based line of the reference, where it could be found in the text.
+        line: Option<usize>,
+        /// Link whose visual or collision geometry names the file.
+        link: String,
+        /// The path as written in the URDF.
+        path: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The text is not a well-formed URDF.
     #[error("cannot parse URDF {file}: {message}")]
     Parse {
@@ -96,9 +145,11 @@ pub enum UrdfError {
     /// A joint on the chain has a type a serial chain with one coordinate per joint cannot
     /// represent.
     #[error(
-        "joint '{joint}' has unsupported type {joint_type}; expected revolute, continuous, prismatic or fixed"
+        "URDF {file}: joint '{joint}' has unsupported type {joint_type}; expected revolute, continuous, prismatic or fixed"
     )]
     UnsupportedJoint {
+        /// File the URDF came from, or `<string>`.
+        file: String,
         /// Name of the joint.
         joint: String,
         /// Its type as written in the URDF.
@@ -106,8 +157,10 @@ pub enum UrdfError {
     },
     /// A joint of the URDF has a value the kinematics cannot use (zero axis, non-finite origin,
     /// reversed limits).
-    #[error("joint '{joint}': invalid {field} = {value}; expected {expected}")]
+    #[error("URDF {file}: joint '{joint}': invalid {field} = {value}; expected {expected}")]
     InvalidJoint {
+        /// File the URDF came from, or `<string>`.
+        file: String,
         /// Name of the joint.
         joint: String,
         /// The attribute at fault.
@@ -187,16 +240,39 @@ pub struct UrdfChain {
 
 impl UrdfChain {
     /// Reads the URDF at `path` and extracts the chain from link `base` to link `tip`.
+    ///
+    /// Files larger than [`MAX_URDF_BYTES`] are refused unread; mesh files named in the URDF
+    /// must lie inside its folder (see [`check_model_path`]), although the chain itself never
+    /// opens them.
     pub fn from_file(path: impl AsRef<Path>, base: &str, tip: &str) -> Result<Self, UrdfError> {
         let path = path.as_ref();
         let file = path.display().to_string();
         // Reading the file here rather than in urdf-rs keeps I/O failures apart from parse
         // failures and lets both name the file.
-        let xml = std::fs::read_to_string(path).map_err(|e| UrdfError::Io {
+        let io = |e: std::io::Error| UrdfError::Io {
             path: file.clone(),
             message: e.to_string(),
-        })?;
-        Self::from_source(&xml, &file, base, tip)
+        };
+        let handle = std::fs::File::open(path).map_err(io)?;
+        let bytes = handle.metadata().map_err(io)?.len();
+        let too_large = |bytes| UrdfError::TooLarge {
+            path: file.clone(),
+            bytes,
+            limit: MAX_URDF_BYTES,
+        };
+        if bytes > MAX_URDF_BYTES {
+            return Err(too_large(bytes));
+        }
+        let mut xml = String::new();
+        // `take` bounds the read even if the file grows after the size check.
+        handle
+            .take(MAX_URDF_BYTES + 1)
+            .read_to_string(&mut xml)
+            .map_err(io)?;
+        if xml.len() as u64 > MAX_URDF_BYTES {
+            return Err(too_large(xml.len() as u64));
+        }
+        Self::from_named_str(&xml, &file, base, tip)
     }
 
     /// Parses URDF text and extracts the chain from link `base` to link `tip`.
@@ -205,7 +281,7 @@ impl UrdfChain {
     /// names as well, so it is not the `FromStr` trait.
     #[allow(clippy::should_implement_trait)]
     pub fn from_str(xml: &str, base: &str, tip: &str) -> Result<Self, UrdfError> {
-        Self::from_source(xml, STRING_SOURCE, base, tip)
+        Self::from_named_str(xml, STRING_SOURCE, base, tip)
     }
 
     /// The bundled iiwa 14 R820 from [`IIWA14_BASE_LINK`] to [`IIWA14_FLANGE_LINK`]: seven
@@ -213,7 +289,7 @@ impl UrdfChain {
     ///
     /// Uses the embedded copy of the asset, so it works without the source tree.
     pub fn iiwa14() -> Result<Self, UrdfError> {
-        Self::from_source(
+        Self::from_named_str(
             IIWA14_URDF,
             "assets/iiwa14/iiwa14.urdf (embedded)",
             IIWA14_BASE_LINK,
@@ -221,19 +297,14 @@ impl UrdfChain {
         )
     }
 
-    fn from_source(xml: &str, file: &str, base: &str, tip: &str) -> Result<Self, UrdfError> {
-        // urdf-rs accepts an empty document as a robot without links in some versions; an empty
-        // file is always a mistake, so say so plainly.
-        if xml.trim().is_empty() {
-            return Err(UrdfError::Parse {
-                file: file.into(),
-                message: "the document is empty".into(),
-            });
-        }
-        let robot = urdf_rs::read_from_string(xml).map_err(|e| UrdfError::Parse {
-            file: file.into(),
-            message: e.to_string(),
-        })?;
+    /// Parses URDF text that came from `file` (used in error messages only; nothing is read
+    /// from disk) and extracts the chain from link `base` to link `tip`.
+    ///
+    /// This is what [`UrdfChain::from_file`] does after reading the file; it exists so that
+    /// text from elsewhere (an archive, a network message, a fuzzer) is checked the same way
+    /// and its errors still name where it came from.
+    pub fn from_named_str(xml: &str, file: &str, base: &str, tip: &str) -> Result<Self, UrdfError> {
+        let robot = parse_robot(xml, file)?;
         Self::from_robot(&robot, file, base, tip)
     }
 
@@ -317,7 +388,7 @@ impl UrdfChain {
         let mut segments = Vec::with_capacity(path.len());
         let mut joints = Vec::new();
         for joint in path {
-            let (segment, movable) = segment_of(joint)?;
+            let (segment, movable) = segment_of(joint, file)?;
             segments.push(segment);
             joints.extend(movable);
         }
@@ -420,9 +491,217 @@ impl UrdfChain {
                 }
             }
         }
+        // Finite origins and coordinates can still overflow (a prismatic joint at 1e308 m);
+        // an infinite pose must not reach a caller as if it were one.
+        let finite = pose.translation.vector.iter().all(|v| v.is_finite())
+            && pose.rotation.coords.iter().all(|v| v.is_finite());
+        if !finite {
+            return Err(UrdfError::InvalidInput {
+                field: "q".into(),
+                value: format!("{q:?}"),
+                expected: "joint positions whose tip pose is finite".into(),
+            });
+        }
         Ok(pose)
     }
 }
+
+/// Parses URDF text with urdf-rs after the checks urdf-rs does not make: an empty document,
+/// nesting deep enough to overflow its recursion, and mesh paths that leave the folder.
+fn parse_robot(xml: &str, file: &str) -> Result<urdf_rs::Robot, UrdfError> {
+    // urdf-rs accepts an empty document as a robot without links in some versions; an empty
+    // file is always a mistake, so say so plainly.
+    if xml.trim().is_empty() {
+        return Err(UrdfError::Parse {
+            file: file.into(),
+            message: "the document is empty".into(),
+        });
+    }
+    if let Some(line) = nesting_beyond(xml, MAX_URDF_DEPTH) {
+        return Err(UrdfError::TooDeep {
+            file: file.into(),
+            line,
+            limit: MAX_URDF_DEPTH,
+        });
+    }
+    let robot = urdf_rs::read_from_string(xml).map_err(|e| UrdfError::Parse {
+        file: file.into(),
+        message: e.to_string(),
+    })?;
+    check_mesh_paths(&robot, xml, file)?;
+    Ok(robot)
+}
+
+/// The 1-based line of the first element nested deeper than `limit`, if any.
+///
+/// A lexical scan (comments, CDATA, processing instructions, declarations and quoted attribute
+/// values skipped): it over-counts only in documents the XML parser rejects anyway, so every
+/// document it lets through is at most `limit` deep.
+fn nesting_beyond(xml: &str, limit: usize) -> Option<usize> {
+    let bytes = xml.as_bytes();
+    let line_at = |i: usize| bytes[..i].iter().filter(|&&b| b == b'\n').count() + 1;
+    let skip_past = |from: usize, end: &[u8]| {
+        bytes[from..]
+            .windows(end.len())
+            .position(|w| w == end)
+            .map_or(bytes.len(), |p| from + p + end.len())
+    };
+    let mut depth = 0usize;
+    let mut i = 0usize;
+    while i < bytes.len() {
+        if bytes[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &bytes[i..];
+        if rest.starts_with(b"<!--") {
+            i = skip_past(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = skip_past(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = skip_past(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") || rest.starts_with(b"</") {
+            if rest.starts_with(b"</") {
+                depth = depth.saturating_sub(1);
+            }
+            i = skip_past(i + 2, b">");
+        } else {
+            // An opening tag: find its end outside quoted attribute values.
+            let start = i;
+            let mut quote = None;
+            let mut j = i + 1;
+            let mut self_closing = false;
+            while j < bytes.len() {
+                let b = bytes[j];
+                match quote {
+                    Some(q) if b == q => quote = None,
+                    Some(_) => {}
+                    None if b == b'"' || b == b'\'' => quote = Some(b),
+                    None if b == b'>' => {
+                        self_closing = bytes[j - 1] == b'/';
+                        break;
+                    }
+                    None => {}
+                }
+                j += 1;
+            }
+            if !self_closing {
+                depth += 1;
+                if depth > limit {
+                    return Some(line_at(start));
+                }
+            }
+            i = j + 1;
+        }
+    }
+    None
+}
+
+/// Checks every mesh file named by a link's visual or collision geometry with
+/// [`check_model_path`].
+fn check_mesh_paths(robot: &urdf_rs::Robot, xml: &str, file: &str) -> Result<(), UrdfError> {
+    for link in &robot.links {
+        let geometries = link
+            .visual
+            .iter()
+            .map(|v| &v.geometry)
+            .chain(link.collision.iter().map(|c| &c.geometry));
+        for geometry in geometries {
+            if let urdf_rs::Geometry::Mesh { filename, .. } = geometry {
+                if let Err(reason) = check_model_path(filename) {
+                    // The line helps in a long file; the attribute may be written with
+                    // entities or other quotes, in which case it is simply not given.
+                    let line = [format!("\"{filename}\""), format!("'{filename}'")]
+                        .iter()
+                        .find_map(|needle| xml.find(needle.as_str()))
+                        .map(|at| xml[..at].matches('\n').count() + 1);
+                    return Err(UrdfError::UnsafePath {
+                        file: file.into(),
+                        line,
+                        link: link.name.clone(),
+                        path: filename.clone(),
+                        reason,
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks a file reference written inside a model file (a URDF mesh `filename`) and returns
+/// it as a relative path that stays inside the model's folder, or why it does not.
+///
+/// Accepted: relative paths whose `..` never climb above the folder (`meshes/palm.stl`,
+/// `a/../b.stl`), and ROS `package://NAME/PATH` references whose PATH obeys the same rule
+/// (returned as `NAME/PATH`, relative to the package root). Refused: empty names, absolute
+/// paths (`/etc/passwd`, `C:\x`, `\\server\share`), `file://` and every other URL scheme, and
+/// NUL bytes. The check is lexical, so it holds whatever exists on disk; symbolic links inside
+/// the folder are the folder owner's choice.
+pub fn check_model_path(reference: &str) -> Result<PathBuf, String> {
+    if reference.is_empty() {
+        return Err("is empty".into());
+    }
+    if reference.contains('\0') {
+        return Err("contains a NUL byte".into());
+    }
+    let relative = if let Some(rest) = reference.strip_prefix("package://") {
+        let (package, path) = rest.split_once('/').unwrap_or((rest, ""));
+        if package.is_empty() || package == "." || package == ".." || package.contains('\\') {
+            return Err(format!("names no valid package ({package:?})"));
+        }
+        if path.is_empty() {
+            return Err("names a package but no file in it".into());
+        }
+        let inner = check_relative(path)?;
+        return Ok(Path::new(package).join(inner));
+    } else if let Some((scheme, _)) = reference.split_once("://") {
+        return Err(format!(
+            "is a {scheme}:// URL, not a path inside the folder"
+        ));
+    } else {
+        reference
+    };
+    check_relative(relative)
+}
+
+/// The lexical part of [`check_model_path`]: `path` relative and never above its start.
+fn check_relative(path: &str) -> Result<PathBuf, String> {
+    let bytes = path.as_bytes();
+    // Judged on the text rather than with `Path::is_absolute`, so that a Windows path in a
+    // file read on Linux (or the reverse) is refused too.
+    let drive = bytes.len() >= 2 && bytes[0].is_ascii_alphabetic() && bytes[1] == b':';
+    if path.starts_with('/') || path.starts_with('\\') || drive {
+        return Err("is an absolute path".into());
+    }
+    let mut parts: Vec<&str> = Vec::new();
+    for part in path.split(['/', '\\']) {
+        match part {
+            "" | "." => {}
+            ".." => {
+                if parts.pop().is_none() {
+                    return Err("climbs out of the folder with '..'".into());
+                }
+            }
+            other => parts.push(other),
+        }
+    }
+    if parts.is_empty() {
+        return Err("names the folder itself, not a file".into());
+    }
+    let resolved: PathBuf = parts.iter().collect();
+    // Belt and braces: nothing above should leave a root, prefix or parent component.
+    if resolved
+        .components()
+        .any(|c| !matches!(c, Component::Normal(_)))
+    {
+        return Err("is not a plain relative path".into());
+    }
+    Ok(resolved)
+}
+
+/// Largest joint origin offset accepted, metres (see [`segment_of`]).
+const MAX_ORIGIN_OFFSET: f64 = 1000.0;
 
 /// The URDF origin `Trans(xyz) * Rot(rpy)`, with `Rot = Rz(yaw) Ry(pitch) Rx(roll)`.
 ///
@@ -438,28 +717,40 @@ fn origin_isometry(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
 
 /// Validates one joint of the path and turns it into a segment (and, if it moves, a
 /// [`UrdfJoint`]).
-fn segment_of(joint: &urdf_rs::Joint) -> Result<(Segment, Option<UrdfJoint>), UrdfError> {
+fn segment_of(
+    joint: &urdf_rs::Joint,
+    file: &str,
+) -> Result<(Segment, Option<UrdfJoint>), UrdfError> {
     use urdf_rs::JointType;
 
     let invalid = |field: &str, value: String, expected: &str| UrdfError::InvalidJoint {
+        file: file.into(),
         joint: joint.name.clone(),
         field: field.into(),
         value,
         expected: expected.into(),
     };
     // urdf-rs parses "nan" and "inf" as numbers; a non-finite origin would silently poison
-    // every pose downstream.
-    for (field, values) in [
-        ("origin xyz", &joint.origin.xyz.0),
-        ("origin rpy", &joint.origin.rpy.0),
-    ] {
-        if values.iter().any(|v| !v.is_finite()) {
-            return Err(invalid(
-                field,
-                format!("{values:?}"),
-                "three finite numbers",
-            ));
-        }
+    // every pose downstream. Offsets are bounded too: a chain of 1e308 m offsets overflows to
+    // an infinite pose, and no robot is a kilometre long.
+    let (xyz, rpy) = (&joint.origin.xyz.0, &joint.origin.rpy.0);
+    // `is_finite` first: NaN fails every comparison.
+    if xyz
+        .iter()
+        .any(|v| !v.is_finite() || v.abs() > MAX_ORIGIN_OFFSET)
+    {
+        return Err(invalid(
+            "origin xyz",
+            format!("{xyz:?}"),
+            "three finite numbers within +-1000 m",
+        ));
+    }
+    if rpy.iter().any(|v| !v.is_finite()) {
+        return Err(invalid(
+            "origin rpy",
+            format!("{rpy:?}"),
+            "three finite numbers",
+        ));
     }
     let origin = origin_isometry(&joint.origin.xyz.0, &joint.origin.rpy.0);
 
@@ -478,6 +769,7 @@ fn segment_of(joint: &urdf_rs::Joint) -> Result<(Segment, Option<UrdfJoint>), Ur
         JointType::Prismatic => UrdfJointKind::Prismatic,
         ref other => {
             return Err(UrdfError::UnsupportedJoint {
+                file: file.into(),
                 joint: joint.name.clone(),
                 joint_type: format!("{other:?}").to_lowercase(),
             })
@@ -487,6 +779,7 @@ fn segment_of(joint: &urdf_rs::Joint) -> Result<(Segment, Option<UrdfJoint>), Ur
     // would give a chain with the wrong number of degrees of freedom.
     if let Some(mimic) = &joint.mimic {
         return Err(UrdfError::UnsupportedJoint {
+            file: file.into(),
             joint: joint.name.clone(),
             joint_type: format!(
                 "{} mimicking '{}'",

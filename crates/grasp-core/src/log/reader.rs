@@ -4,7 +4,6 @@ use std::collections::{BTreeMap, HashMap};
 use std::fmt;
 use std::path::Path;
 
-use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use mcap::McapError;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
@@ -19,6 +18,237 @@ use super::{LogError, EPISODE_METADATA, TOPIC_ACTION, TOPIC_OBSERVATION, TOPIC_T
 /// writer's chunk size (about 1 MiB) plus one message; the cap keeps a corrupt length field
 /// from reserving a huge buffer.
 const MAX_RECORD_BYTES: usize = 256 << 20;
+
+/// The records an episode log is read from, parsed by [`parse_used_record`].
+enum Used<'a> {
+    Header {
+        library: String,
+    },
+    Schema {
+        id: u16,
+        name: String,
+    },
+    Channel {
+        id: u16,
+        schema_id: u16,
+        topic: String,
+        encoding: String,
+    },
+    Message {
+        channel_id: u16,
+        sequence: u32,
+        log_time: u64,
+        data: &'a [u8],
+    },
+    Metadata {
+        name: String,
+        metadata: BTreeMap<String, String>,
+    },
+    Footer,
+}
+
+/// Little-endian fields of one record body, every length checked against what is left.
+struct Fields<'a> {
+    rest: &'a [u8],
+}
+
+impl<'a> Fields<'a> {
+    fn take(&mut self, n: u64, what: &str) -> Result<&'a [u8], String> {
+        match usize::try_from(n) {
+            Ok(n) if n <= self.rest.len() => {
+                let (head, tail) = self.rest.split_at(n);
+                self.rest = tail;
+                Ok(head)
+            }
+            _ => Err(format!(
+                "{what} needs {n} bytes, the record has {} left",
+                self.rest.len()
+            )),
+        }
+    }
+
+    fn array<const N: usize>(&mut self, what: &str) -> Result<[u8; N], String> {
+        let mut out = [0u8; N];
+        out.copy_from_slice(self.take(N as u64, what)?);
+        Ok(out)
+    }
+
+    fn u16(&mut self, what: &str) -> Result<u16, String> {
+        self.array(what).map(u16::from_le_bytes)
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32, String> {
+        self.array(what).map(u32::from_le_bytes)
+    }
+
+    fn u64(&mut self, what: &str) -> Result<u64, String> {
+        self.array(what).map(u64::from_le_bytes)
+    }
+
+    fn string(&mut self, what: &str) -> Result<String, String> {
+        let len = self.u32(what)?;
+        let bytes = self.take(u64::from(len), what)?;
+        String::from_utf8(bytes.to_vec()).map_err(|_| format!("{what} is not UTF-8"))
+    }
+
+    fn string_map(&mut self, what: &str) -> Result<BTreeMap<String, String>, String> {
+        let len = self.u32(what)?;
+        let mut inner = Fields {
+            rest: self.take(u64::from(len), what)?,
+        };
+        let mut map = BTreeMap::new();
+        while !inner.rest.is_empty() {
+            let key = inner.string(what)?;
+            let value = inner.string(what)?;
+            map.insert(key, value);
+        }
+        Ok(map)
+    }
+}
+
+/// Parses the records the reader uses (header, schema, channel, message, metadata, footer)
+/// and skips the others (indexes, statistics, attachments, summary offsets), whose framing
+/// and CRCs the linear reader has already checked.
+///
+/// Written out rather than calling `mcap::parse_record`: its string fields reserve their
+/// declared u32 length before reading, so a corrupt length asked for up to 4 GiB whatever the
+/// record held (found by the `fuzz_mcap` target). Trailing bytes are ignored, as the MCAP
+/// specification asks of readers (later versions may append fields).
+fn parse_used_record(opcode: u8, data: &[u8]) -> Result<Option<Used<'_>>, String> {
+    use mcap::records::op;
+    let mut f = Fields { rest: data };
+    Ok(Some(match opcode {
+        op::HEADER => {
+            let _profile = f.string("profile")?;
+            Used::Header {
+                library: f.string("library")?,
+            }
+        }
+        op::FOOTER => Used::Footer,
+        op::SCHEMA => {
+            let id = f.u16("schema id")?;
+            let name = f.string("schema name")?;
+            let _encoding = f.string("schema encoding")?;
+            let len = f.u32("schema data")?;
+            f.take(u64::from(len), "schema data")?;
+            Used::Schema { id, name }
+        }
+        op::CHANNEL => {
+            let id = f.u16("channel id")?;
+            let schema_id = f.u16("channel schema id")?;
+            let topic = f.string("channel topic")?;
+            let encoding = f.string("channel message encoding")?;
+            // Read for its framing only: an episode log's channels carry no metadata.
+            f.string_map("channel metadata")?;
+            Used::Channel {
+                id,
+                schema_id,
+                topic,
+                encoding,
+            }
+        }
+        op::MESSAGE => {
+            let channel_id = f.u16("message channel id")?;
+            let sequence = f.u32("message sequence")?;
+            let log_time = f.u64("message log time")?;
+            let _publish_time = f.u64("message publish time")?;
+            Used::Message {
+                channel_id,
+                sequence,
+                log_time,
+                data: f.rest,
+            }
+        }
+        op::METADATA => {
+            let name = f.string("metadata name")?;
+            let metadata = f.string_map("metadata map")?;
+            Used::Metadata { name, metadata }
+        }
+        _ => return Ok(None),
+    }))
+}
+
+/// Checks that the records inside every uncompressed chunk stay inside the chunk.
+///
+/// mcap's linear reader subtracts each inner record's length from what is left of an
+/// uncompressed chunk without checking it fits: a record that overruns the chunk panics with
+/// an overflow in debug builds and wraps in release builds (found by the `fuzz_mcap` target).
+/// The reader streams, so a chunk cut short by the end of the file is checked as far as it
+/// goes; anything the walk cannot follow (a damaged top-level length) is left to the reader,
+/// which reports it precisely.
+fn check_plain_chunks(bytes: &[u8]) -> Result<(), String> {
+    let u64_at = |at: usize| -> Option<u64> {
+        let b: [u8; 8] = bytes.get(at..at.checked_add(8)?)?.try_into().ok()?;
+        Some(u64::from_le_bytes(b))
+    };
+    let mut pos = mcap::MAGIC.len();
+    while let Some(len) = u64_at(pos + 1) {
+        let opcode = bytes[pos];
+        let body_start = pos + 9;
+        let declared_end = usize::try_from(len)
+            .ok()
+            .and_then(|l| body_start.checked_add(l));
+        let available_end = declared_end.map_or(bytes.len(), |end| end.min(bytes.len()));
+        if opcode == mcap::records::op::CHUNK {
+            check_plain_chunk(&bytes[body_start..available_end])
+                .map_err(|e| format!("uncompressed chunk at byte {pos}: {e}"))?;
+        }
+        match declared_end {
+            Some(end) if end <= bytes.len() => pos = end,
+            _ => return Ok(()),
+        }
+    }
+    Ok(())
+}
+
+/// [`check_plain_chunks`] for one chunk body (all of it, or as much as the file holds).
+fn check_plain_chunk(body: &[u8]) -> Result<(), String> {
+    let mut f = Fields { rest: body };
+    // Start and end time, uncompressed size and CRC, then the compression name.
+    let header = f
+        .take(28, "chunk header")
+        .and_then(|_| f.string("chunk compression"))
+        .and_then(|c| Ok((c, f.u64("chunk records length")?)));
+    let Ok((compression, records_len)) = header else {
+        return Ok(());
+    };
+    if !compression.is_empty() {
+        return Ok(());
+    }
+    let complete = records_len <= f.rest.len() as u64;
+    let mut left = records_len;
+    let mut inner = f.rest;
+    while left > 0 {
+        if left < 9 {
+            return Err(format!(
+                "{left} bytes are left for a record, which needs at least 9"
+            ));
+        }
+        let (Some(&_opcode), Some(length)) = (
+            inner.first(),
+            inner
+                .get(1..9)
+                .and_then(|b| <[u8; 8]>::try_from(b).ok())
+                .map(u64::from_le_bytes),
+        ) else {
+            // The file ends inside the chunk: the reader reports the truncation.
+            return Ok(());
+        };
+        let need = length.saturating_add(9);
+        if need > left {
+            return Err(format!(
+                "a record of {length} bytes overruns the chunk ({left} bytes left)"
+            ));
+        }
+        left -= need;
+        match usize::try_from(need).ok().and_then(|n| inner.get(n..)) {
+            Some(rest) => inner = rest,
+            None if !complete => return Ok(()),
+            None => return Err("the chunk's records end early".into()),
+        }
+    }
+    Ok(())
+}
 
 #[derive(Debug, Clone)]
 struct Channel {
@@ -184,6 +414,9 @@ impl EpisodeLog {
         if bytes[..magic_len] != mcap::MAGIC[..magic_len] {
             return Err(LogError::NotMcap { file });
         }
+        if let Err(reason) = check_plain_chunks(bytes) {
+            return Err(LogError::Corrupt { file, reason });
+        }
         let mut log = EpisodeLog {
             file,
             library: String::new(),
@@ -217,69 +450,72 @@ impl EpisodeLog {
                     rest = &rest[n..];
                 }
                 LinearReadEvent::Record { opcode, data } => {
-                    let record = mcap::parse_record(opcode, data)
+                    let record = parse_used_record(opcode, data)
                         .map_err(|error| log.corrupt(format!("record 0x{opcode:02x}: {error}")))?;
                     match record {
-                        Record::Header(header) => log.library = header.library,
-                        Record::Schema { header, .. } => {
-                            if header.id == 0 {
+                        None => {}
+                        Some(Used::Header { library }) => log.library = library,
+                        Some(Used::Schema { id, name }) => {
+                            if id == 0 {
                                 return Err(log.corrupt("schema with id 0".into()));
                             }
-                            schemas.insert(header.id, header.name);
+                            schemas.insert(id, name);
                         }
-                        Record::Channel(channel) => {
-                            let schema = match channel.schema_id {
+                        Some(Used::Channel {
+                            id,
+                            schema_id,
+                            topic,
+                            encoding,
+                        }) => {
+                            let schema = match schema_id {
                                 0 => String::new(),
-                                id => schemas.get(&id).cloned().ok_or_else(|| {
+                                sid => schemas.get(&sid).cloned().ok_or_else(|| {
                                     log.corrupt(format!(
-                                        "channel {} refers to unknown schema {id}",
-                                        channel.topic
+                                        "channel {topic} refers to unknown schema {sid}"
                                     ))
                                 })?,
                             };
                             // The summary section repeats every channel; keep the first.
                             if let std::collections::hash_map::Entry::Vacant(slot) =
-                                log.channels.entry(channel.id)
+                                log.channels.entry(id)
                             {
                                 slot.insert(Channel {
-                                    topic: channel.topic,
+                                    topic,
                                     schema,
-                                    encoding: channel.message_encoding,
+                                    encoding,
                                     messages: 0,
                                     first: None,
                                     last: None,
                                 });
-                                log.channel_order.push(channel.id);
+                                log.channel_order.push(id);
                             }
                         }
-                        Record::Message { header, data } => {
-                            let Some(channel) = log.channels.get_mut(&header.channel_id) else {
-                                return Err(log.corrupt(format!(
-                                    "message on unknown channel {}",
-                                    header.channel_id
-                                )));
+                        Some(Used::Message {
+                            channel_id,
+                            sequence,
+                            log_time,
+                            data,
+                        }) => {
+                            let Some(channel) = log.channels.get_mut(&channel_id) else {
+                                return Err(
+                                    log.corrupt(format!("message on unknown channel {channel_id}"))
+                                );
                             };
                             channel.messages += 1;
-                            channel.first = Some(
-                                channel
-                                    .first
-                                    .map_or(header.log_time, |t| t.min(header.log_time)),
-                            );
-                            channel.last = Some(
-                                channel
-                                    .last
-                                    .map_or(header.log_time, |t| t.max(header.log_time)),
-                            );
+                            channel.first =
+                                Some(channel.first.map_or(log_time, |t| t.min(log_time)));
+                            channel.last = Some(channel.last.map_or(log_time, |t| t.max(log_time)));
                             log.messages.push(Stored {
-                                channel: header.channel_id,
-                                log_time: header.log_time,
-                                sequence: header.sequence,
-                                data: data.into_owned(),
+                                channel: channel_id,
+                                log_time,
+                                sequence,
+                                data: data.to_vec(),
                             });
                         }
-                        Record::Metadata(m) => log.metadata.push((m.name, m.metadata)),
-                        Record::Footer(_) => footer = true,
-                        _ => {}
+                        Some(Used::Metadata { name, metadata }) => {
+                            log.metadata.push((name, metadata))
+                        }
+                        Some(Used::Footer) => footer = true,
                     }
                 }
             }

@@ -3,10 +3,12 @@
 //! parry works in glam vectors; the conversion to and from nalgebra happens only here and in
 //! [`super::shape`].
 
+use std::cell::Cell;
 use std::fs;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Once;
 
 use nalgebra::Point3;
 use parry3d_f64::transformation::vhacd::{VHACDParameters, VHACD};
@@ -225,6 +227,36 @@ impl Decomposition {
     }
 }
 
+thread_local! {
+    /// Set while this thread runs V-HACD under [`quietly`].
+    static QUIET: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f` (parry's V-HACD), turning a panic into `Err` without the panic message.
+///
+/// parry's V-HACD unwraps its internal convex hulls, which fail on some ordinary open meshes
+/// (a box with a face missing and a duplicated corner, found by the `fuzz_mesh_obj` target).
+/// It has no fallible entry point and its input cannot be checked for the failure in advance,
+/// so the panic is contained here and becomes [`DecompositionError::Failed`]. Printing it as
+/// well would tell the user of a crash that did not happen: the process panic hook is wrapped
+/// (once) so that it stays silent for a panic on a thread inside this function and forwards
+/// every other panic, on any thread, unchanged.
+fn quietly<R>(f: impl FnOnce() -> R) -> std::thread::Result<R> {
+    static WRAP_HOOK: Once = Once::new();
+    WRAP_HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    let was = QUIET.with(|q| q.replace(true));
+    let result = catch_unwind(AssertUnwindSafe(f));
+    QUIET.with(|q| q.set(was));
+    result
+}
+
 /// Decomposes `mesh` (labelled `name` in errors) into convex hulls, without caching.
 pub fn decompose(
     name: &str,
@@ -261,14 +293,14 @@ pub fn decompose(
     }
     let points: Vec<_> = mesh.vertices.iter().map(to_parry).collect();
     let p = params.to_parry();
-    let raw = catch_unwind(AssertUnwindSafe(|| {
+    let raw = quietly(|| {
         let v = VHACD::decompose(&p, &points, &mesh.triangles, params.exact_hulls);
         if params.exact_hulls {
             v.compute_exact_convex_hulls(&points, &mesh.triangles)
         } else {
             v.compute_convex_hulls(params.convex_hull_downsampling)
         }
-    }))
+    })
     .map_err(|payload| DecompositionError::Failed {
         mesh: name.to_owned(),
         message: payload

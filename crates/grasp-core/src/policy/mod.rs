@@ -138,8 +138,22 @@ impl MlpPolicy {
     /// Loads an actor from a `.npz` file (layout in the module documentation).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, PolicyError> {
         let path = path.as_ref();
-        let file = path.display().to_string();
-        let mut arrays = npz::read_npz(path)?;
+        let arrays = npz::read_npz(path)?;
+        Self::from_arrays(arrays, path.display().to_string())
+    }
+
+    /// Loads an actor from `.npz` bytes held in memory; `label` names them in errors as the
+    /// file name does for [`MlpPolicy::load`].
+    pub fn from_npz_bytes(bytes: &[u8], label: impl Into<String>) -> Result<Self, PolicyError> {
+        let file = label.into();
+        let arrays = npz::read_npz_bytes(bytes, file.clone())?;
+        Self::from_arrays(arrays, file)
+    }
+
+    fn from_arrays(
+        mut arrays: std::collections::BTreeMap<String, npz::Array>,
+        file: String,
+    ) -> Result<Self, PolicyError> {
         let invalid = |array: &str, reason: String| PolicyError::Invalid {
             path: file.clone(),
             array: array.to_string(),
@@ -313,6 +327,13 @@ impl MlpPolicy {
                 self.observation_dim()
             )));
         }
+        // NaN passes through every layer (and the clip) unnoticed; refuse it by index instead.
+        if let Some(i) = obs.iter().position(|v| !v.is_finite()) {
+            return Err(PolicyError::Input(format!(
+                "observation value {i} is {}; expected a finite number",
+                obs[i]
+            )));
+        }
         let mut x: Vec<f32> = match &self.normalisation {
             None => obs.to_vec(),
             Some(n) => obs
@@ -337,6 +358,14 @@ impl MlpPolicy {
                 y.iter_mut().for_each(|v| *v = v.tanh());
             }
             std::mem::swap(&mut x, &mut y);
+        }
+        // Finite weights can still overflow f32 in a hidden layer (1e38 * 1e38), and infinity
+        // times a zero weight is NaN: say so rather than hand NaN to the task as an action.
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            return Err(PolicyError::Input(format!(
+                "action value {i} is {} for this observation: the weights overflow f32",
+                x[i]
+            )));
         }
         Ok(x)
     }

@@ -4,7 +4,7 @@
 //! unpickled; every length in a header is checked against the data before allocation.
 
 use std::collections::BTreeMap;
-use std::io::Read;
+use std::io::{Read, Seek};
 use std::path::Path;
 
 use super::PolicyError;
@@ -74,6 +74,14 @@ impl Dtype {
     }
 }
 
+/// Most members accepted in one archive (a weight file has a few dozen arrays; the cap bounds
+/// the work a hostile central directory can ask for).
+pub const MAX_MEMBERS: usize = 4096;
+
+/// Most decompressed bytes accepted over all members of one archive, so that many members
+/// each under [`MAX_ELEMENTS`] cannot add up to an unbounded allocation.
+const MAX_TOTAL_BYTES: u64 = 2 * MAX_MEMBER_BYTES;
+
 /// Reads every array of the `.npz` file at `path`, keyed by name (the member name without
 /// `.npy`).
 pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>, PolicyError> {
@@ -82,32 +90,50 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>, PolicyError> {
         path: file_name.clone(),
         source: e,
     })?;
-    let mut archive = zip::ZipArchive::new(file).map_err(|e| PolicyError::Zip {
+    read_npz_from(std::io::BufReader::new(file), file_name)
+}
+
+/// Reads every array of an `.npz` archive held in memory; `label` names it in errors.
+pub fn read_npz_bytes(
+    bytes: &[u8],
+    label: impl Into<String>,
+) -> Result<BTreeMap<String, Array>, PolicyError> {
+    read_npz_from(std::io::Cursor::new(bytes), label.into())
+}
+
+fn read_npz_from<R: Read + Seek>(
+    reader: R,
+    file_name: String,
+) -> Result<BTreeMap<String, Array>, PolicyError> {
+    let zip_error = |reason: String| PolicyError::Zip {
         path: file_name.clone(),
-        reason: e.to_string(),
-    })?;
+        reason,
+    };
+    let mut archive = zip::ZipArchive::new(reader).map_err(|e| zip_error(e.to_string()))?;
+    if archive.len() > MAX_MEMBERS {
+        return Err(zip_error(format!(
+            "{} members; at most {MAX_MEMBERS}",
+            archive.len()
+        )));
+    }
     let mut arrays = BTreeMap::new();
+    let mut total = 0u64;
     for i in 0..archive.len() {
-        let mut member = archive.by_index(i).map_err(|e| PolicyError::Zip {
-            path: file_name.clone(),
-            reason: e.to_string(),
-        })?;
+        let mut member = archive
+            .by_index(i)
+            .map_err(|e| zip_error(format!("member {i}: {e}")))?;
         let member_name = member
             .name()
-            .map_err(|e| PolicyError::Zip {
-                path: file_name.clone(),
-                reason: format!("member {i}: {e}"),
-            })?
+            .map_err(|e| zip_error(format!("member {i}: {e}")))?
             .to_string();
         let Some(name) = member_name.strip_suffix(".npy") else {
-            return Err(PolicyError::Zip {
-                path: file_name,
-                reason: format!("member {member_name:?} is not a .npy array"),
-            });
+            return Err(zip_error(format!(
+                "member {member_name:?} is not a .npy array"
+            )));
         };
         if member.size() > MAX_MEMBER_BYTES {
             return Err(PolicyError::Npy {
-                path: file_name,
+                path: file_name.clone(),
                 array: name.to_string(),
                 reason: format!("{} bytes; at most {MAX_MEMBER_BYTES}", member.size()),
             });
@@ -117,10 +143,18 @@ pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>, PolicyError> {
         (&mut member)
             .take(MAX_MEMBER_BYTES + 1)
             .read_to_end(&mut bytes)
-            .map_err(|e| PolicyError::Zip {
+            .map_err(|e| zip_error(format!("member {member_name:?}: {e}")))?;
+        total += bytes.len() as u64;
+        if bytes.len() as u64 > MAX_MEMBER_BYTES || total > MAX_TOTAL_BYTES {
+            return Err(PolicyError::Npy {
                 path: file_name.clone(),
-                reason: format!("member {member_name:?}: {e}"),
-            })?;
+                array: name.to_string(),
+                reason: format!(
+                    "decompresses to more than {MAX_MEMBER_BYTES} bytes (or the archive to \
+                     more than {MAX_TOTAL_BYTES})"
+                ),
+            });
+        }
         let array = parse_npy(&bytes).map_err(|reason| PolicyError::Npy {
             path: file_name.clone(),
             array: name.to_string(),

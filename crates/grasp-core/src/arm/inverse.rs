@@ -15,7 +15,15 @@ use super::forward::dh_rotation_sc;
 use super::model::{ArmModel, Joints};
 
 /// Below this |sin q2| (or |sin q6|) joints 1 and 3 (5 and 7) are treated as aligned.
-pub const SINGULARITY_TOLERANCE: f64 = 1e-12;
+///
+/// The pivot joints come from atan2 of elements of size |sin q2| (|sin q6|), so their error
+/// grows like 1e-16 / |sin q2|: at the former 1e-12 an answer could miss its pose by 1e-4 rad
+/// (found by the `fuzz_ik` target). At 1e-8 every answer is within 1e-7 rad of its pose;
+/// the band below is refused as singular.
+pub const SINGULARITY_TOLERANCE: f64 = 1e-8;
+
+/// Largest deviation from 1 accepted in the norm of a pose's rotation quaternion.
+const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
 
 /// Relative slack on the reach check, so that a pose computed from a stretched arm by forward
 /// kinematics is not refused for rounding.
@@ -239,6 +247,21 @@ impl PsiParametrisation {
         let position = flange_pose.translation.vector;
         ensure_finite("pose.translation", position.as_slice())?;
         ensure_finite("pose.rotation", rotation.as_slice())?;
+        // `UnitQuaternion` does not guarantee a unit norm: `new_unchecked` takes anything and
+        // normalising a quaternion whose norm overflows gives zero (found by `fuzz_ik`). A
+        // scaled rotation matrix would give joints for some other pose.
+        let norm = flange_pose.rotation.quaternion().norm();
+        // Written so that a NaN norm is refused too.
+        let unit = (norm - 1.0).abs() <= UNIT_QUATERNION_TOLERANCE;
+        if !unit {
+            return Err(KinematicsError::InvalidInput {
+                field: "pose.rotation".into(),
+                value: format!("a quaternion of norm {norm}"),
+                expected: format!(
+                    "a unit quaternion (norm 1 within {UNIT_QUATERNION_TOLERANCE:.0e})"
+                ),
+            });
+        }
         Self::from_flange(arm, &rotation, &position, cs)
     }
 

@@ -39,13 +39,28 @@ pub struct Margins {
     /// Smallest |q2|, |q4| and |q6| accepted, radians. Joints 2 and 6 at zero are the shoulder
     /// and wrist singularities (joints 1 and 3, or 5 and 7, align and the pivot joints spin
     /// arbitrarily fast in psi); joint 4 at zero is the stretched-elbow singularity. Keeping
-    /// the hinges this far from zero is the margin around the singular arm angles.
+    /// the hinges this far from zero is the margin around the singular arm angles. The
+    /// analysis applies at least [`Margins::MIN_SINGULARITY`].
     pub singularity: f64,
 }
 
 impl Margins {
     /// Default singularity margin: one degree.
     pub const DEFAULT_SINGULARITY: f64 = PI / 180.0;
+
+    /// The smallest singularity margin the analysis applies, whatever `singularity` says
+    /// (0 included). A margin of zero would keep the singular arm angles themselves in the
+    /// feasible set, where the IK refuses to answer (its [`SINGULARITY_TOLERANCE`] band), and
+    /// `cos` of anything below about 1.5e-8 rad rounds to 1, so the hinge bounds could not
+    /// express it anyway. Found by the `fuzz_ik` target.
+    ///
+    /// [`SINGULARITY_TOLERANCE`]: super::inverse::SINGULARITY_TOLERANCE
+    pub const MIN_SINGULARITY: f64 = 1e-6;
+
+    /// The singularity margin in effect: `singularity`, at least [`Margins::MIN_SINGULARITY`].
+    pub fn effective_singularity(&self) -> f64 {
+        self.singularity.max(Self::MIN_SINGULARITY)
+    }
 
     fn validate(&self) -> Result<(), KinematicsError> {
         for (field, value, max) in [
@@ -756,11 +771,11 @@ impl PsiParametrisation {
     fn check_elbow(&self, arm: &ArmModel, margins: &Margins) -> Result<(), String> {
         let q4 = self.elbow();
         let l4 = arm.joint_limits()[3];
-        if q4.abs() < margins.singularity {
+        if q4.abs() < margins.effective_singularity() {
             return Err(format!(
                 "elbow singularity: |q4| = {:.6} rad is below the margin {:.6} rad",
                 q4.abs(),
-                margins.singularity
+                margins.effective_singularity()
             ));
         }
         if !l4.contains(q4, margins.joint_limit) {
@@ -808,7 +823,7 @@ impl PsiParametrisation {
         let cos_singularity = if margins.singularity == Margins::DEFAULT_SINGULARITY {
             COS_DEFAULT_SINGULARITY
         } else {
-            margins.singularity.cos()
+            margins.effective_singularity().cos()
         };
         functions.map(|(joint, function)| {
             let constraint = match function {
@@ -840,7 +855,7 @@ impl PsiParametrisation {
                         range.lower + margins.joint_limit,
                         range.upper - margins.joint_limit,
                         sign,
-                        margins.singularity,
+                        margins.effective_singularity(),
                     );
                     let (cos_min, cos_max) = hinge_cosine_bounds(
                         arm,
@@ -877,7 +892,7 @@ impl PsiParametrisation {
         inside
             && [q[1], q[3], q[5]]
                 .iter()
-                .all(|v| v.abs() >= margins.singularity)
+                .all(|v| v.abs() >= margins.effective_singularity())
     }
 }
 

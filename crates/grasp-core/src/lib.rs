@@ -14,6 +14,9 @@
 
 pub mod arm;
 pub mod camera;
+/// Bodies of the fuzz targets in `fuzz/`, shared with the stable smoke test; not an API.
+#[doc(hidden)]
+pub mod fuzz_checks;
 pub mod gripper;
 pub mod log;
 pub mod objects;

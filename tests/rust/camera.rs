@@ -609,3 +609,161 @@ fn png_export_round_trips() {
     png::save_shaded_png(&shaded, &dir.path().join("s.png")).unwrap();
     assert!(png::save_depth_png16(&depth, &dir.path().join("no/such/dir.png")).is_err());
 }
+
+/// Scene `i`'s camera: the default one; lower, tilted, turned and wider; anywhere among the
+/// arm's links looking anywhere (links reach past its image plane); inside the table.
+fn random_camera(rng: &mut ChaCha8Rng, i: usize, world: &World) -> DepthCamera {
+    let mut config = CameraConfig::default();
+    let random_optics = |config: &mut CameraConfig, rng: &mut ChaCha8Rng| {
+        config.horizontal_fov_deg = rng.random_range(30.0..120.0);
+        config.width = rng.random_range(64..=256);
+        config.height = rng.random_range(64..=256);
+        config.near_m = rng.random_range(0.01..0.3);
+    };
+    match i % 5 {
+        0 => {}
+        1 => {
+            let centre = [rng.random_range(0.3..0.9), rng.random_range(-0.3..0.3)];
+            let z = rng.random_range(0.15..1.4);
+            let tilt = UnitQuaternion::from_euler_angles(
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-PI..PI),
+            );
+            config.pose = grasp_core::camera::top_down_pose(centre, z);
+            config.pose.rotation = tilt * config.pose.rotation;
+            random_optics(&mut config, rng);
+        }
+        2 => {
+            // Within 0.15 m of a random collider (an arm link where there is an arm).
+            let colliders: Vec<_> = world.physics().colliders.iter().collect();
+            let (_, c) = colliders[rng.random_range(0..colliders.len())];
+            let at = c.position().translation;
+            config.pose = Isometry3::from_parts(
+                Translation3::new(
+                    f64::from(at.x) + rng.random_range(-0.15..0.15),
+                    f64::from(at.y) + rng.random_range(-0.15..0.15),
+                    f64::from(at.z) + rng.random_range(-0.15..0.15),
+                ),
+                UnitQuaternion::from_euler_angles(
+                    rng.random_range(-PI..PI),
+                    rng.random_range(-PI..PI),
+                    rng.random_range(-PI..PI),
+                ),
+            );
+            random_optics(&mut config, rng);
+        }
+        3 => {
+            // Inside the table top (every ray starts in it) or just above it.
+            config.pose =
+                grasp_core::camera::top_down_pose([0.6, 0.0], rng.random_range(-0.03..0.02));
+        }
+        _ => {
+            // Inside the table, looking up through its top less than a millimetre away:
+            // the rays leave the table before the footprint's clipping depth, and the table
+            // must still hide everything above it.
+            config.pose = Isometry3::translation(0.6, 0.0, -rng.random_range(0.0001..0.0009));
+            config.near_m = 0.01;
+        }
+    }
+    DepthCamera::new(config).unwrap()
+}
+
+#[test]
+fn culled_renderer_equals_the_brute_force_reference() {
+    use grasp_core::arm::ArmModel;
+    use grasp_core::sim::gripper_body::palm_in_mount;
+    use grasp_core::sim::{ArmMode, SimArm};
+    let objects = builtin_objects();
+    let limits = *ArmModel::iiwa14().joint_limits();
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    // Bit for bit, reported by the first differing pixel and the count.
+    let same =
+        |a: &grasp_core::camera::DepthImage, b: &grasp_core::camera::DepthImage, what: &str| {
+            let differ: Vec<usize> = (0..a.data().len())
+                .filter(|&k| a.data()[k].to_bits() != b.data()[k].to_bits())
+                .collect();
+            if let Some(&k) = differ.first() {
+                let w = a.width() as usize;
+                panic!(
+                    "{what}: {} pixels differ, first ({}, {}): {} vs reference {}",
+                    differ.len(),
+                    k % w,
+                    k / w,
+                    a.data()[k],
+                    b.data()[k]
+                );
+            }
+        };
+    let (mut pixels, mut seen) = (0usize, 0usize);
+    for i in 0..60 {
+        let mut world = table_world();
+        if i % 2 == 0 {
+            // The arm at random joints with the gripper on its flange (42 colliders).
+            let joints = limits.map(|l| rng.random_range(0.9 * l.lower..0.9 * l.upper));
+            let arm = SimArm::build(
+                &mut world,
+                ArmMode::Kinematic,
+                &Isometry3::identity(),
+                &joints,
+            )
+            .unwrap();
+            GripperBody::build_on_arm(
+                &mut world,
+                &arm,
+                &palm_in_mount(),
+                &GripperBodyConfig::default(),
+            )
+            .unwrap();
+        } else {
+            let palm = Isometry3::from_parts(
+                Translation3::new(
+                    rng.random_range(0.4..0.8),
+                    rng.random_range(-0.3..0.3),
+                    rng.random_range(0.1..0.8),
+                ),
+                UnitQuaternion::from_euler_angles(
+                    rng.random_range(-PI..PI),
+                    rng.random_range(-PI..PI),
+                    rng.random_range(-PI..PI),
+                ) * top_down_rotation(),
+            );
+            GripperBody::build_floating(&mut world, &palm, &GripperBodyConfig::default()).unwrap();
+        }
+        for _ in 0..rng.random_range(1..=3) {
+            let spec = &objects[rng.random_range(0..objects.len())];
+            let m = spec.build(None).unwrap();
+            let mut p = pose(
+                rng.random_range(0.35..0.85),
+                rng.random_range(-0.3..0.3),
+                rng.random_range(0.0..2.0 * PI),
+            );
+            p.translation.vector.z = rng.random_range(0.0..0.3);
+            p.rotation = UnitQuaternion::from_euler_angles(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                0.0,
+            ) * p.rotation;
+            SimObject::add(&mut world, &m, &p).unwrap();
+        }
+        let camera = random_camera(&mut rng, i, &world);
+        let colliders = &world.physics().colliders;
+        let reference = camera.render_reference(colliders, Threads::All);
+        for threads in [Threads::One, Threads::All] {
+            let culled = camera.render_colliders(colliders, threads);
+            same(&culled, &reference, &format!("scene {i}, {threads:?}"));
+            // Twice through the world: the static background computed, then cached.
+            for pass in 0..2 {
+                let framed = camera.render(&world, threads);
+                same(
+                    &framed,
+                    &reference,
+                    &format!("scene {i}, world pass {pass}"),
+                );
+            }
+        }
+        pixels += reference.data().len();
+        seen += reference.valid_count();
+    }
+    println!("culled = brute force on 60 scenes, {pixels} pixels, {seen} with a depth");
+}

@@ -370,7 +370,13 @@ impl DepthCamera {
     /// The noise-free depth frame of `world`.
     pub fn render(&self, world: &crate::sim::World, threads: Threads) -> DepthImage {
         let physics = world.physics();
-        render::render_depth(self, &physics.colliders, Some(&physics.bodies), threads)
+        render::render_depth(
+            self,
+            &physics.colliders,
+            Some(&physics.bodies),
+            render::Culling::Footprint,
+            threads,
+        )
     }
 
     /// The noise-free depth frame of a Rapier collider set (for scenes built outside
@@ -380,7 +386,19 @@ impl DepthCamera {
         colliders: &rapier3d::prelude::ColliderSet,
         threads: Threads,
     ) -> DepthImage {
-        render::render_depth(self, colliders, None, threads)
+        render::render_depth(self, colliders, None, render::Culling::Footprint, threads)
+    }
+
+    /// The noise-free depth frame of a Rapier collider set by brute force: every visible
+    /// collider cast at every pixel, no footprint culling and no static-background cache.
+    /// Tens of times slower than [`DepthCamera::render_colliders`], and equal to it bit for
+    /// bit (`tests/rust/camera.rs`): the reference the culled renderer is checked against.
+    pub fn render_reference(
+        &self,
+        colliders: &rapier3d::prelude::ColliderSet,
+        threads: Threads,
+    ) -> DepthImage {
+        render::render_depth(self, colliders, None, render::Culling::None, threads)
     }
 
     /// The next sensor frame of `world`: rendered on all cores, then the configured noise for

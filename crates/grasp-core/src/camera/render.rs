@@ -1,17 +1,24 @@
 //! The ray-casting renderer.
 //!
 //! One ray per pixel centre, cast in each collider's local frame with parry's exact
-//! `cast_local_ray`, but only against the colliders whose projected bounding box covers the
-//! pixel: a collider's world AABB is projected into the image once per frame and the
-//! resulting pixel rectangle bounds the rays it can intercept. Rays are scaled so that their
-//! camera-frame z component is 1, so the time of impact *is* the depth, and the best hit so
-//! far is the cast's upper bound, which lets a collider behind a nearer one reject the ray
-//! early. Rows are independent and spread over rayon.
+//! `cast_local_ray`, but only against the colliders whose image footprint covers the pixel:
+//! each collider's world box and oriented box are clipped just in front of the camera and
+//! projected into the image once per frame ([`footprint`]), and the pixels of a row cast
+//! against a collider are the scanline through both convex footprints. A box that reaches
+//! around the camera centre is cast everywhere; [`Culling::None`] casts every collider at
+//! every pixel, the reference that `tests/rust/camera.rs` checks the culled frames against
+//! bit for bit. Rays are scaled so that their camera-frame z component is 1, so the time of
+//! impact *is* the depth, and the best hit so far is the cast's upper bound, which lets a
+//! collider behind a nearer one reject the ray early; a pixel's depth is then the least hit
+//! whichever colliders are skipped, as long as none that it meets is. Rows are independent
+//! and spread over rayon.
 //!
 //! Measured on the project's 2-core machine (`cargo bench -p grasp-core --bench camera`; the
-//! figures are in [`super::benchmark`]): the per-collider rectangles make a frame cost about
-//! what its covered pixels cost, where a query-pipeline BVH cast per pixel pays the tree walk
-//! on all 65,536 rays.
+//! figures are in [`super::benchmark`] and the README): before the footprints were clipped,
+//! a box reaching past the camera's plane (four links of the arm at its home joints) fell
+//! back to the whole image, 262,144 of the grasp frame's 274,000 rays, for 4.4 ms a frame
+//! on one thread; clipped, those links leave the image and the frame casts 12,300 rays in
+//! 0.36 ms.
 
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::parry::query::Ray;
@@ -190,16 +197,28 @@ struct Target<'a> {
     m2: Vector,
     /// Collider-to-world rotation, for shading normals.
     rotation: Rotation,
+    /// Pixel rectangle (inclusive) that holds every pixel whose ray can meet the collider.
     u0: usize,
     u1: usize,
     v0: usize,
     v1: usize,
     colour: [f32; 3],
-    /// The collider's oriented box projected into the image: its 12 edges, image
-    /// coordinates; empty when the box reaches behind the camera.
-    edges: Vec<[[f64; 2]; 2]>,
+    /// Convex image polygons that each hold every pixel centre whose ray can meet the
+    /// collider (the footprints of its world box and of its oriented box); none when both
+    /// reach around the camera centre and only the rectangle bounds the rays.
+    hulls: Vec<Vec<[f64; 2]>>,
     /// On a fixed body (or none): part of the cached static background.
     fixed: bool,
+}
+
+/// Which pixels' rays are cast against a collider.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Culling {
+    /// Only the pixels of its footprint in the image (and the static background is cached).
+    Footprint,
+    /// Every pixel, no cache: the brute-force reference the culled renderer is tested
+    /// against, bit for bit.
+    None,
 }
 
 /// The depth of the fixed colliders alone (best hits, `far` where none), kept between frames
@@ -211,31 +230,157 @@ pub(super) struct Background {
     depth: Vec<f32>,
 }
 
+/// Depth of the plane the footprint of a box is clipped at, m (see [`footprint`]).
+const CLIP_DEPTH: f64 = 1e-3;
+
+/// Where in the image a box can be seen.
+enum Footprint {
+    /// No pixel-centre ray meets it.
+    Hidden,
+    /// It reaches around the camera centre: any pixel's ray may meet it.
+    Everywhere,
+    /// Every pixel centre whose ray meets it lies in this convex polygon (image coordinates,
+    /// vertices in order; a point or a segment for a flat box seen edge-on).
+    Hull(Vec<[f64; 2]>),
+}
+
+/// The footprint of the box with camera-frame corners `c` (corner `i` takes the maximum
+/// along x, y, z where bit 0, 1, 2 of `i` is set).
+///
+/// A ray is `t (x, y, 1)`, `t >= 0` its depth, so a box wholly behind the camera or beyond
+/// `far` is hidden. Otherwise it is clipped at depth [`CLIP_DEPTH`] and the clipped part
+/// projected: that part is convex and in front of the camera, so its image is the convex
+/// hull of its projected vertices. The part nearer than the clipping plane needs no image:
+/// pixel-centre rays spend depths below it inside a small pyramid at the camera centre, and a
+/// box that may reach into that pyramid (its camera-frame bounding box overlaps the
+/// pyramid's) can be seen anywhere. This is what keeps a link reaching past the camera's
+/// plane (the arm at its home joints) from being cast at every pixel.
+fn footprint(
+    c: &[nalgebra::Point3<f64>; 8],
+    k: &super::Intrinsics,
+    w: usize,
+    h: usize,
+    far: f64,
+) -> Footprint {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in c {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    // The margins only make the footprint more conservative: f32 casts round.
+    if hi[2] < 0.0 || lo[2] > far * (1.0 + 1e-6) {
+        return Footprint::Hidden;
+    }
+    // Pixel centres lie within (w/2 - 0.5) pixels of the principal point: |x| < ax.
+    let ax = (k.cx.abs().max((w as f64 - k.cx).abs()) + 2.0) / k.fx;
+    let ay = (k.cy.abs().max((h as f64 - k.cy).abs()) + 2.0) / k.fy;
+    let (rx, ry) = (ax * CLIP_DEPTH, ay * CLIP_DEPTH);
+    if lo[2] < CLIP_DEPTH && lo[0] <= rx && hi[0] >= -rx && lo[1] <= ry && hi[1] >= -ry {
+        return Footprint::Everywhere;
+    }
+    let project = |x: f64, y: f64, z: f64| [k.fx * x / z + k.cx, k.fy * y / z + k.cy];
+    let mut points = Vec::with_capacity(20);
+    for (i, p) in c.iter().enumerate() {
+        if p.z >= CLIP_DEPTH {
+            points.push(project(p.x, p.y, p.z));
+        }
+        for bit in [1usize, 2, 4] {
+            if i & bit != 0 {
+                continue;
+            }
+            let q = &c[i | bit];
+            if (p.z - CLIP_DEPTH) * (q.z - CLIP_DEPTH) < 0.0 {
+                let t = (CLIP_DEPTH - p.z) / (q.z - p.z);
+                let (x, y) = (p.x + t * (q.x - p.x), p.y + t * (q.y - p.y));
+                points.push(project(x, y, CLIP_DEPTH));
+            }
+        }
+    }
+    if points.is_empty() {
+        // Wholly nearer than the clipping plane and outside the pyramid.
+        return Footprint::Hidden;
+    }
+    Footprint::Hull(convex_hull(points))
+}
+
+/// Andrew's monotone chain: the convex hull of `points`, vertices in order, collinear points
+/// dropped; one or two points for degenerate input.
+fn convex_hull(mut points: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    points.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    points.dedup();
+    if points.len() < 3 {
+        return points;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(points.len() + 1);
+    for pass in 0..2 {
+        let start = hull.len();
+        let chain = |p: [f64; 2], hull: &mut Vec<[f64; 2]>| {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(p);
+        };
+        if pass == 0 {
+            points.iter().for_each(|&p| chain(p, &mut hull));
+        } else {
+            points.iter().rev().for_each(|&p| chain(p, &mut hull));
+        }
+        // The last point of each chain is the first of the next.
+        hull.pop();
+    }
+    hull
+}
+
+/// Columns `[lo, hi]` of the convex polygon `hull` within image rows `y0..=y1`
+/// (continuous coordinates); `None` where it misses them.
+fn band_extent(hull: &[[f64; 2]], y0: f64, y1: f64) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let n = hull.len();
+    for i in 0..n {
+        let (a, b) = (hull[i], hull[(i + 1) % n]);
+        if a[1].max(b[1]) < y0 || a[1].min(b[1]) > y1 {
+            continue;
+        }
+        if a[1] == b[1] {
+            lo = lo.min(a[0].min(b[0]));
+            hi = hi.max(a[0].max(b[0]));
+            continue;
+        }
+        // The part of the edge inside the band: its extreme columns are at its ends.
+        for y in [y0, y1] {
+            let t = ((y - a[1]) / (b[1] - a[1])).clamp(0.0, 1.0);
+            let x = a[0] + t * (b[0] - a[0]);
+            lo = lo.min(x);
+            hi = hi.max(x);
+        }
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
 impl Target<'_> {
     /// Columns of row `v` whose pixel-centre rays can meet the collider: the scanline through
-    /// the projected oriented box (tighter than the AABB rectangle for a slanted arm link).
+    /// each footprint polygon (tighter than the rectangle for a slanted arm link).
     fn span(&self, v: usize) -> Option<(usize, usize)> {
         if !(self.v0..=self.v1).contains(&v) {
             return None;
         }
-        if self.edges.is_empty() {
-            return Some((self.u0, self.u1));
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for hull in &self.hulls {
+            // Row v's rays pass through v + 0.5; the band is half a pixel wider each way,
+            // for rounding.
+            let (a, b) = band_extent(hull, v as f64, v as f64 + 1.0)?;
+            lo = lo.max(a);
+            hi = hi.min(b);
         }
-        let y = v as f64 + 0.5;
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for [a, b] in &self.edges {
-            let (ya, yb) = (a[1].min(b[1]), a[1].max(b[1]));
-            if y < ya || y > yb {
-                continue;
-            }
-            let x = if yb > ya {
-                a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0])
-            } else {
-                lo = lo.min(a[0].min(b[0]));
-                a[0].max(b[0])
-            };
-            lo = lo.min(x);
-            hi = hi.max(x);
+        if self.hulls.is_empty() {
+            return Some((self.u0, self.u1));
         }
         if lo > hi {
             return None;
@@ -261,11 +406,28 @@ fn colour_of(memberships: Group) -> [f32; 3] {
     }
 }
 
-/// The colliders the camera can see, with their pixel rectangles.
+/// The eight corners of the box `mins..maxs`, in the order [`footprint`] expects, through
+/// `to_camera`.
+fn box_corners(
+    mins: Vector,
+    maxs: Vector,
+    to_camera: impl Fn(Vector) -> nalgebra::Point3<f64>,
+) -> [nalgebra::Point3<f64>; 8] {
+    std::array::from_fn(|i| {
+        to_camera(Vector::new(
+            if i & 1 == 0 { mins.x } else { maxs.x },
+            if i & 2 == 0 { mins.y } else { maxs.y },
+            if i & 4 == 0 { mins.z } else { maxs.z },
+        ))
+    })
+}
+
+/// The colliders the camera can see, with their footprints.
 fn targets<'a>(
     camera: &DepthCamera,
     colliders: &'a ColliderSet,
     bodies: Option<&RigidBodySet>,
+    culling: Culling,
     key: &mut Vec<u32>,
 ) -> Vec<Target<'a>> {
     let config = camera.config();
@@ -278,6 +440,8 @@ fn targets<'a>(
         cam.rotation * Vector::Z,
     ];
     let inverse = config.pose.inverse();
+    let world_to_camera =
+        |p: Vector| inverse * nalgebra::Point3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z));
     let mut out = Vec::new();
     for (handle, collider) in colliders.iter() {
         let memberships = collider.collision_groups().memberships;
@@ -285,98 +449,61 @@ fn targets<'a>(
         {
             continue;
         }
-        let aabb = collider.compute_aabb();
-        // Project the box corners; a box reaching behind the near plane may cover any pixel.
-        let mut rect = Some((
-            f64::INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::NEG_INFINITY,
-        ));
-        let mut nearest = f64::INFINITY;
-        for corner in aabb.vertices() {
-            let p = inverse
-                * nalgebra::Point3::new(
-                    f64::from(corner.x),
-                    f64::from(corner.y),
-                    f64::from(corner.z),
-                );
-            nearest = nearest.min(p.z);
-            if p.z <= 1e-6 {
-                rect = None;
-                continue;
-            }
-            if let Some(r) = rect.as_mut() {
-                let (x, y) = (k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy);
-                *r = (r.0.min(x), r.1.min(y), r.2.max(x), r.3.max(y));
-            }
-        }
-        if nearest > config.far_m {
-            continue;
-        }
-        let (u0, v0, u1, v1) = match rect {
-            None => (0, 0, w - 1, h - 1),
-            Some((x0, y0, x1, y1)) => {
-                // Pixel u is hit by the ray through u + 0.5; one pixel of slack for rounding.
-                let lo = |v: f64| (v - 1.5).floor().max(0.0);
-                let (x0, y0) = (lo(x0), lo(y0));
-                let (x1, y1) = ((x1 + 0.5).ceil(), (y1 + 0.5).ceil());
-                if x0 >= w as f64 || y0 >= h as f64 || x1 < 0.0 || y1 < 0.0 {
-                    continue;
-                }
-                (
-                    x0 as usize,
-                    y0 as usize,
-                    (x1 as usize).min(w - 1),
-                    (y1 as usize).min(h - 1),
-                )
-            }
-        };
         let pose = collider.position();
-        let fixed = match (bodies, collider.parent()) {
-            (Some(bodies), Some(parent)) => bodies.get(parent).is_some_and(|b| b.is_fixed()),
-            (Some(_), None) => true,
-            (None, _) => false,
-        };
-        let inv = pose.rotation.inverse();
         let local = collider.shape().compute_local_aabb();
-        let mut corners = Vec::with_capacity(8);
-        for i in 0..8 {
-            let c = Vector::new(
-                if i & 1 == 0 {
-                    local.mins.x
-                } else {
-                    local.maxs.x
-                },
-                if i & 2 == 0 {
-                    local.mins.y
-                } else {
-                    local.maxs.y
-                },
-                if i & 4 == 0 {
-                    local.mins.z
-                } else {
-                    local.maxs.z
-                },
-            );
-            let w = pose.transform_point(c);
-            let p = inverse * nalgebra::Point3::new(f64::from(w.x), f64::from(w.y), f64::from(w.z));
-            if p.z <= 1e-6 {
-                corners.clear();
-                break;
-            }
-            corners.push([k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy]);
-        }
-        let mut edges = Vec::with_capacity(12);
-        if corners.len() == 8 {
-            for i in 0..8usize {
-                for bit in [1usize, 2, 4] {
-                    if i & bit == 0 {
-                        edges.push([corners[i], corners[i | bit]]);
+        let (mut u0, mut v0, mut u1, mut v1) = (0, 0, w - 1, h - 1);
+        let mut hulls = Vec::new();
+        if culling == Culling::Footprint {
+            // The world box and the oriented box both bound the shape; neither holds the
+            // other (a rotated cylinder), so the pixels must lie in both footprints.
+            let aabb = collider.compute_aabb();
+            let world = box_corners(aabb.mins, aabb.maxs, world_to_camera);
+            let oriented = box_corners(local.mins, local.maxs, |c| {
+                world_to_camera(pose.transform_point(c))
+            });
+            let mut hidden = false;
+            for corners in [&world, &oriented] {
+                match footprint(corners, k, w, h, config.far_m) {
+                    Footprint::Hidden => hidden = true,
+                    Footprint::Everywhere => {}
+                    Footprint::Hull(hull) => {
+                        let (mut x0, mut y0, mut x1, mut y1) = (
+                            f64::INFINITY,
+                            f64::INFINITY,
+                            f64::NEG_INFINITY,
+                            f64::NEG_INFINITY,
+                        );
+                        for p in &hull {
+                            (x0, y0, x1, y1) =
+                                (x0.min(p[0]), y0.min(p[1]), x1.max(p[0]), y1.max(p[1]));
+                        }
+                        // Pixel u is hit by the ray through u + 0.5; one pixel of slack for
+                        // rounding.
+                        let (x0, y0) = ((x0 - 1.5).floor(), (y0 - 1.5).floor());
+                        let (x1, y1) = ((x1 + 0.5).ceil(), (y1 + 0.5).ceil());
+                        if x0 >= w as f64 || y0 >= h as f64 || x1 < 0.0 || y1 < 0.0 {
+                            hidden = true;
+                            continue;
+                        }
+                        u0 = u0.max(x0.max(0.0) as usize);
+                        v0 = v0.max(y0.max(0.0) as usize);
+                        u1 = u1.min(x1 as usize);
+                        v1 = v1.min(y1 as usize);
+                        hulls.push(hull);
                     }
                 }
             }
+            if hidden || u0 > u1 || v0 > v1 {
+                continue;
+            }
         }
+        let fixed = culling == Culling::Footprint
+            && match (bodies, collider.parent()) {
+                (Some(bodies), Some(parent)) => bodies.get(parent).is_some_and(|b| b.is_fixed()),
+                (Some(_), None) => true,
+                (None, _) => false,
+            };
+        let inv = pose.rotation.inverse();
         out.push(Target {
             shape: Kind::of(collider.shape()),
             origin: pose.inverse_transform_point(cam.translation),
@@ -389,7 +516,7 @@ fn targets<'a>(
             v0,
             v1,
             colour: colour_of(memberships),
-            edges,
+            hulls,
             fixed,
         });
         if fixed {
@@ -445,31 +572,40 @@ pub(super) fn render_depth(
     camera: &DepthCamera,
     colliders: &ColliderSet,
     bodies: Option<&RigidBodySet>,
+    culling: Culling,
     threads: Threads,
 ) -> DepthImage {
     let config = camera.config();
     let (w, h) = (config.width as usize, config.height as usize);
     let mut key = Vec::new();
-    let targets = targets(camera, colliders, bodies, &mut key);
+    let targets = targets(camera, colliders, bodies, culling, &mut key);
     let (near, far) = (config.near_m as f32, config.far_m as f32);
     let (fixed, moving): (Vec<&Target<'_>>, Vec<&Target<'_>>) =
         targets.iter().partition(|t| t.fixed);
     // Every cast is bounded by far (beyond it reads as missing) and then by the best hit so
     // far; the buffer holds the best hits until they become depths.
-    let cached = {
-        let guard = camera.background.lock().ok();
-        guard.and_then(|b| (b.key == key && !b.depth.is_empty()).then(|| b.depth.clone()))
+    // The reference renders without the cache (its targets are never fixed).
+    let cached = match culling {
+        Culling::Footprint => {
+            let guard = camera.background.lock().ok();
+            guard.and_then(|b| (b.key == key && !b.depth.is_empty()).then(|| b.depth.clone()))
+        }
+        Culling::None => None,
     };
     let mut data = match cached {
         Some(depth) => depth,
         None => {
             let mut depth = vec![far; w * h];
             cast_rows(camera, &fixed, &mut depth, threads);
-            if let Ok(mut b) = camera.background.lock() {
+            if culling == Culling::None {
+                depth
+            } else if let Ok(mut b) = camera.background.lock() {
                 b.key = key;
                 b.depth = depth.clone();
+                depth
+            } else {
+                depth
             }
-            depth
         }
     };
     cast_rows(camera, &moving, &mut data, threads);
@@ -493,7 +629,7 @@ pub(super) fn render_shaded(
 ) -> ShadedImage {
     let config = camera.config();
     let (w, h) = (config.width as usize, config.height as usize);
-    let targets = targets(camera, colliders, None, &mut Vec::new());
+    let targets = targets(camera, colliders, None, Culling::Footprint, &mut Vec::new());
     let cam_rot = pose_to_rapier(&config.pose).rotation;
     let far = config.far_m as f32;
     let background = [0.12f32, 0.12, 0.14];

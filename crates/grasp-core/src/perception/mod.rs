@@ -379,22 +379,62 @@ pub fn perceive(
         .map(|u| rz[0] * (u as f64 + 0.5 - k.cx) / k.fx)
         .collect();
     let mut heights = vec![f32::NAN; w * h];
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     let top = config.max_object_height_m;
-    for v in 0..h {
+    // Besides the heights: the lowest and highest height of the object band (z <= top) and
+    // the highest stored (f32) band height of each row and column, which give step 3's
+    // bounding box of the foreground without another pass over the image. Heights a row at a
+    // time, then the extremes per lane of LANES columns, with selects and strict comparisons
+    // rather than branches, `min` and one accumulator, so that one pixel does not wait for
+    // the one before. With step 2's partial histograms this halved perception on the
+    // benchmark frame (0.44 to 0.22 ms, `cargo bench -p grasp-core --bench camera`, same run;
+    // the results are the same bit for bit).
+    const LANES: usize = 8;
+    let (mut lo8, mut hi8) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);
+    let mut row_max = vec![f64::NEG_INFINITY; h];
+    let mut col_max = vec![f64::NEG_INFINITY; w];
+    let mut z_row = vec![0.0f64; w];
+    let n = w / LANES * LANES;
+    for (v, (row, out)) in depth
+        .chunks_exact(w)
+        .zip(heights.chunks_exact_mut(w))
+        .enumerate()
+    {
         let ay = rz[1] * (v as f64 + 0.5 - k.cy) / k.fy + rz[2];
+        let (row, out, z_row, ax) = (&row[..w], &mut out[..w], &mut z_row[..w], &ax[..w]);
         for u in 0..w {
-            let d = f64::from(depth[v * w + u]);
-            if d.is_finite() {
-                let z = base + d * (ax[u] + ay);
-                heights[v * w + u] = z as f32;
-                if z <= top {
-                    lo = lo.min(z);
-                    hi = hi.max(z);
-                }
+            let d = f64::from(row[u]);
+            // Where d is missing the product is NaN or infinite; the select makes it NaN.
+            let z = base + d * (ax[u] + ay);
+            z_row[u] = if d.is_finite() { z } else { f64::NAN };
+            out[u] = z_row[u] as f32;
+        }
+        let mut rmax8 = [f64::NEG_INFINITY; LANES];
+        let mut extremes = |z: f64, stored: f32, cmax: &mut f64, j: usize| {
+            // NaN compares false: missing pixels stay out of the band.
+            let band = z <= top;
+            lo8[j] = if band && z < lo8[j] { z } else { lo8[j] };
+            hi8[j] = if band && z > hi8[j] { z } else { hi8[j] };
+            let s = f64::from(stored);
+            let m = if s <= top { s } else { f64::NEG_INFINITY };
+            rmax8[j] = if m > rmax8[j] { m } else { rmax8[j] };
+            *cmax = if m > *cmax { m } else { *cmax };
+        };
+        for ((z8, o8), c8) in z_row[..n]
+            .chunks_exact(LANES)
+            .zip(out[..n].chunks_exact(LANES))
+            .zip(col_max[..n].chunks_exact_mut(LANES))
+        {
+            for j in 0..LANES {
+                extremes(z8[j], o8[j], &mut c8[j], j);
             }
         }
+        for u in n..w {
+            extremes(z_row[u], out[u], &mut col_max[u], 0);
+        }
+        row_max[v] = rmax8.into_iter().fold(f64::NEG_INFINITY, f64::max);
     }
+    let lo = lo8.into_iter().fold(f64::INFINITY, f64::min);
+    let hi = hi8.into_iter().fold(f64::NEG_INFINITY, f64::max);
     let nothing = |blobs| Perception::Degenerate {
         reason: Degeneracy::NothingInView,
         partial: None,
@@ -407,13 +447,33 @@ pub fn perceive(
     // 2. Histogram of the object band, table level (its mode), noise floor, Otsu.
     let bins = (((hi - lo) / BIN_M).floor() as usize + 1).min(1 << 16);
     let bin_of = |z: f64| (((z - lo) / BIN_M) as usize).min(bins - 1);
-    let mut hist = vec![0u32; bins];
-    for &z in &heights {
-        let z = f64::from(z);
-        if z <= top {
-            hist[bin_of(z)] += 1;
+    // Four partial histograms: most pixels are table and land in one bin, and a single
+    // counter would serialise every increment on the one before. A pixel equal to the one
+    // before it (the table of a noise-free frame, row after row) reuses its bin rather than
+    // dividing again. Bin `bins` collects the pixels outside the band and is dropped.
+    let mut part = vec![vec![0u32; bins + 1]; 4];
+    let (mut last, mut last_bin) = (f32::NAN.to_bits(), bins);
+    let mut bin = |z: f32| {
+        if z.to_bits() != last {
+            last = z.to_bits();
+            let z = f64::from(z);
+            last_bin = if z <= top { bin_of(z) } else { bins };
+        }
+        last_bin
+    };
+    let (quads, rest) = heights.split_at(heights.len() / 4 * 4);
+    if let [p0, p1, p2, p3] = &mut part[..] {
+        for q in quads.chunks_exact(4) {
+            p0[bin(q[0])] += 1;
+            p1[bin(q[1])] += 1;
+            p2[bin(q[2])] += 1;
+            p3[bin(q[3])] += 1;
+        }
+        for &z in rest {
+            p0[bin(z)] += 1;
         }
     }
+    let hist: Vec<u32> = (0..bins).map(|b| part.iter().map(|p| p[b]).sum()).collect();
     let mode = hist
         .iter()
         .enumerate()
@@ -445,17 +505,17 @@ pub fn perceive(
         let z = f64::from(heights[i]);
         z > threshold && z <= top
     };
-    let (mut u0, mut v0, mut u1, mut v1) = (w, h, 0, 0);
-    for v in 0..h {
-        for u in 0..w {
-            if is_fg(v * w + u) {
-                u0 = u0.min(u);
-                v0 = v0.min(v);
-                u1 = u1.max(u);
-                v1 = v1.max(v);
-            }
-        }
-    }
+    // A row (column) holds foreground exactly when its highest band pixel is above the
+    // threshold.
+    let above = |m: &f64| *m > threshold;
+    let (Some(u0), Some(u1), Some(v0), Some(v1)) = (
+        col_max.iter().position(above),
+        col_max.iter().rposition(above),
+        row_max.iter().position(above),
+        row_max.iter().rposition(above),
+    ) else {
+        return Ok(nothing(0));
+    };
     let (u0, v0) = (u0.saturating_sub(1), v0.saturating_sub(1));
     let (u1, v1) = ((u1 + 1).min(w - 1), (v1 + 1).min(h - 1));
     let (cw, ch) = (u1 - u0 + 1, v1 - v0 + 1);

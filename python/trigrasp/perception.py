@@ -27,6 +27,7 @@ DEGENERATE_STATUSES: tuple[str, ...] = (
     "cut_by_border",
     "touching_gripper_shadow",
     "multiple_objects",
+    "objects_touching",
 )
 
 

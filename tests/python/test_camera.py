@@ -71,3 +71,9 @@ def test_bench_camera_json():
         assert report[key] > 0
     text = CliRunner().invoke(main, ["bench", "camera", "--frames", "2"])
     assert text.exit_code == 0 and "one thread / all cores" in text.output
+
+
+def test_objects_touching_is_a_listed_degeneracy():
+    assert "objects_touching" in DEGENERATE_STATUSES
+    p = Perception.from_dict({"status": "objects_touching", "blobs": 1, "estimate": None})
+    assert not p.ok and p.status in DEGENERATE_STATUSES and p.height is None

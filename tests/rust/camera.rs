@@ -767,3 +767,264 @@ fn culled_renderer_equals_the_brute_force_reference() {
     }
     println!("culled = brute force on 60 scenes, {pixels} pixels, {seen} with a depth");
 }
+
+/// An upright box (`[x, y, z]` sizes) or cylinder (`[radius, height]`) resting on z = 0.
+fn prism(size: &[f64]) -> ObjectModel {
+    use grasp_core::objects::{Compound, Family, Material, ObjectGeometry, ObjectSpec, Piece};
+    let (primitive, h) = match *size {
+        [x, y, z] => (Primitive::cuboid(x, y, z).unwrap(), z),
+        [r, z] => (Primitive::cylinder(r, z).unwrap(), z),
+        _ => panic!("box or cylinder sizes"),
+    };
+    ObjectSpec {
+        name: "prism".into(),
+        family: Family::Primitive,
+        description: "test prism".into(),
+        material: Material::wood(),
+        mass: None,
+        geometry: ObjectGeometry::Compound(
+            Compound::new(vec![Piece::primitive_at(
+                primitive,
+                Vector3::new(0.0, 0.0, h / 2.0),
+            )])
+            .unwrap(),
+        ),
+    }
+    .build(None)
+    .unwrap()
+}
+
+fn perceive_with(world: &World, noise: Option<u64>) -> Perception {
+    let mut config = CameraConfig::default();
+    if let Some(seed) = noise {
+        config.noise = DepthNoise::kinect_like(seed);
+    }
+    let mut camera = DepthCamera::new(config).unwrap();
+    let image = camera.capture(world);
+    perceive(&camera, &image, &PerceptionConfig::default()).unwrap()
+}
+
+/// What, first object and pose, second object and pose.
+type TouchingPair<'a> = (
+    &'a str,
+    &'a ObjectModel,
+    Isometry3<f64>,
+    &'a ObjectModel,
+    Isometry3<f64>,
+);
+
+#[test]
+fn touching_objects_are_reported() {
+    // (what, first object and pose, second object and pose); the objects touch exactly.
+    let cube60 = prism(&[0.06, 0.06, 0.06]);
+    let cube40 = prism(&[0.04, 0.04, 0.04]);
+    let cube80 = prism(&[0.08, 0.08, 0.08]);
+    let cylinder = prism(&[0.03, 0.10]);
+    let low_box = prism(&[0.10, 0.07, 0.03]);
+    let d45 = 0.03 * std::f64::consts::SQRT_2;
+    let scenes: Vec<TouchingPair> = vec![
+        // Equal heights: side by side, the second moved half a side along the contact face.
+        (
+            "two 60 mm cubes, offset",
+            &cube60,
+            pose(0.58, 0.05, 0.0),
+            &cube60,
+            pose(0.64, 0.08, 0.0),
+        ),
+        // Equal heights: the second turned 45 degrees, an edge against the first's face.
+        (
+            "two 60 mm cubes, one turned",
+            &cube60,
+            pose(0.55, -0.1, 0.0),
+            &cube60,
+            pose(0.58 + d45, -0.1, PI / 4.0),
+        ),
+        // Different heights, centred face to face.
+        (
+            "40 mm cube against 80 mm cube",
+            &cube80,
+            pose(0.62, 0.12, 0.0),
+            &cube40,
+            pose(0.68, 0.12, 0.0),
+        ),
+        // Different heights, flush on one side.
+        (
+            "low box against 60 mm cube",
+            &low_box,
+            pose(0.60, -0.05, 0.0),
+            &cube60,
+            pose(0.60, 0.015, 0.0),
+        ),
+        // A cylinder tangent to a box's face.
+        (
+            "cylinder against 60 mm cube",
+            &cube60,
+            pose(0.57, 0.0, 0.3),
+            &cylinder,
+            pose(0.57 + 0.06 * 0.3f64.cos(), 0.06 * 0.3f64.sin(), 0.0),
+        ),
+        (
+            "cylinder against 80 mm cube",
+            &cube80,
+            pose(0.65, -0.15, 0.0),
+            &cylinder,
+            pose(0.58, -0.15, 0.0),
+        ),
+    ];
+    for (what, a, pa, b, pb) in &scenes {
+        let mut world = table_world();
+        SimObject::add(&mut world, a, pa).unwrap();
+        SimObject::add(&mut world, b, pb).unwrap();
+        for noise in [None, Some(3)] {
+            let p = perceive_with(&world, noise);
+            println!("{what:<32} noise {:<5} {}", noise.is_some(), p.status());
+            assert_eq!(
+                p.status(),
+                "objects_touching",
+                "{what}, noise {noise:?}: {p:?}"
+            );
+            if let Perception::Degenerate { blobs, partial, .. } = &p {
+                assert_eq!(*blobs, 1);
+                assert!(partial.is_some());
+            }
+        }
+        // Apart by 3 cm they are two blobs, as before.
+        let mut world = table_world();
+        let mut away = *pb;
+        let dir = (pb.translation.vector - pa.translation.vector).normalize();
+        away.translation.vector += 0.03 * dir;
+        SimObject::add(&mut world, a, pa).unwrap();
+        SimObject::add(&mut world, b, &away).unwrap();
+        assert_eq!(
+            perceive_with(&world, None).status(),
+            "multiple_objects",
+            "{what} apart"
+        );
+    }
+}
+
+#[test]
+fn single_objects_are_never_reported_as_touching() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let mut seen = std::collections::BTreeMap::<String, usize>::new();
+    let mut check = |name: &str, model: &ObjectModel, rng: &mut ChaCha8Rng, seed: u64| {
+        let p = pose(
+            rng.random_range(0.50..0.70),
+            rng.random_range(-0.20..0.20),
+            rng.random_range(0.0..2.0 * PI),
+        );
+        let mut world = table_world();
+        SimObject::add(&mut world, model, &p).unwrap();
+        for noise in [None, Some(seed)] {
+            let status = perceive_with(&world, noise).status();
+            assert_ne!(
+                status, "objects_touching",
+                "{name} alone at {p:?}, noise {noise:?}"
+            );
+            *seen.entry(status.to_string()).or_default() += 1;
+        }
+    };
+    // Every built-in object at 8 poses, noise off and on.
+    for spec in builtin_objects() {
+        let model = spec.build(None).unwrap();
+        for k in 0..8 {
+            check(&spec.name, &model, &mut rng, k);
+        }
+    }
+    // The procedural training family (L shapes, lidded cylinders, dumbbells, ...).
+    for k in 0..150 {
+        let model = grasp_core::objects::procedural::random_object(&mut rng).unwrap();
+        let name = format!("procedural #{k} ({} pieces)", model.pieces.len());
+        check(&name, &model, &mut rng, 100 + k);
+    }
+    println!("single objects, statuses: {seen:?}");
+}
+
+/// The top view of an upright box or cylinder model at `pose`, for placing pairs in contact.
+fn footprint(size: &[f64], p: &Isometry3<f64>) -> Silhouette {
+    let c = p.translation.vector;
+    match *size {
+        [x, y, _] => Silhouette::Polygon(hull_2d(
+            [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                .iter()
+                .map(|(sx, sy)| {
+                    let q = p * nalgebra::Point3::new(sx * x / 2.0, sy * y / 2.0, 0.0);
+                    [q.x, q.y]
+                })
+                .collect(),
+        )),
+        [r, _] => Silhouette::Circle([c.x, c.y], r),
+        _ => panic!("box or cylinder sizes"),
+    }
+}
+
+#[test]
+fn random_touching_pairs_are_mostly_reported() {
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let mut statuses = std::collections::BTreeMap::<&'static str, usize>::new();
+    let trials = 150;
+    for k in 0..trials {
+        let random_size = |rng: &mut ChaCha8Rng| -> Vec<f64> {
+            let h = rng.random_range(0.02..0.15);
+            if rng.random_bool(0.5) {
+                vec![
+                    rng.random_range(0.03..0.12),
+                    rng.random_range(0.03..0.12),
+                    h,
+                ]
+            } else {
+                vec![rng.random_range(0.015..0.045), h]
+            }
+        };
+        let (sa, sb) = (random_size(&mut rng), random_size(&mut rng));
+        let pa = pose(
+            rng.random_range(0.5..0.7),
+            rng.random_range(-0.15..0.15),
+            rng.random_range(0.0..PI),
+        );
+        let (yaw_b, dir) = (rng.random_range(0.0..PI), rng.random_range(0.0..2.0 * PI));
+        let a = footprint(&sa, &pa);
+        let at = |t: f64| {
+            pose(
+                pa.translation.x + t * f64::cos(dir),
+                pa.translation.y + t * f64::sin(dir),
+                yaw_b,
+            )
+        };
+        // Bisection on the gap between the footprints along `dir`.
+        let gap = |t: f64| {
+            footprint(&sb, &at(t))
+                .boundary(0.0005)
+                .iter()
+                .map(|&q| a.sdf(q))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (mut lo, mut hi) = (0.0, 0.3);
+        for _ in 0..40 {
+            let m = 0.5 * (lo + hi);
+            if gap(m) > 0.0 {
+                hi = m;
+            } else {
+                lo = m;
+            }
+        }
+        let mut world = table_world();
+        SimObject::add(&mut world, &prism(&sa), &pa).unwrap();
+        SimObject::add(&mut world, &prism(&sb), &at(lo)).unwrap();
+        for noise in [None, Some(k)] {
+            *statuses
+                .entry(perceive_with(&world, noise).status())
+                .or_default() += 1;
+        }
+    }
+    let flagged = statuses.get("objects_touching").copied().unwrap_or(0)
+        + statuses.get("multiple_objects").copied().unwrap_or(0);
+    let share = flagged as f64 / (2 * trials) as f64;
+    println!(
+        "random touching box/cylinder pairs, noise off and on: {statuses:?}; flagged {:.1} %",
+        100.0 * share
+    );
+    // Measured 81-83 % while choosing the constants; the pairs missed have no waist (a small
+    // object pressed against a large one's face) and no height step the test can use.
+    assert!(share >= 0.7, "{statuses:?}");
+}

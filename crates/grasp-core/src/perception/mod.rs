@@ -31,7 +31,12 @@
 //!    counted from the top (eq. 4.5.1's `D - min(depth)`, robust to single noisy pixels).
 //!
 //! Scenes the estimate cannot be trusted in are reported as [`Degeneracy`], with the estimate
-//! alongside where there is one.
+//! alongside where there is one. A scene with one blob and no other degeneracy is last tested
+//! for two objects touching each other (one blob): the blob's top-view footprint, grown over
+//! the low pixels Otsu's threshold left out, either has a narrow waist between two thick parts
+//! (a distance-transform watershed) or splits at a height step into two nearly convex parts
+//! side by side in a concave footprint ([`Degeneracy::ObjectsTouching`]; the method and its
+//! measured margins are in `touching.rs`).
 //!
 //! Otsu's threshold is hand-written: imageproc's `otsu_level` takes a whole 8-bit image, and
 //! here the histogram must leave out the missing and occluder pixels and keep sub-millimetre
@@ -45,6 +50,8 @@ use serde::{Serialize, Serializer};
 use thiserror::Error;
 
 use crate::camera::{CameraError, DepthCamera, DepthImage};
+
+mod touching;
 
 /// Height histogram bin for Otsu's threshold, m.
 const BIN_M: f64 = 0.0005;
@@ -244,8 +251,12 @@ pub enum Degeneracy {
     /// The object touches pixels of something above the object band (the gripper or arm):
     /// part of it may be hidden in their shadow.
     TouchingGripperShadow,
-    /// More than one blob: another object in view, or objects touching each other.
+    /// More than one blob: another object in view.
     MultipleObjects,
+    /// One blob that is two objects touching each other: a narrow waist between two thick
+    /// parts of its top-view footprint, or two side-by-side parts of different heights in a
+    /// concave footprint (see [`perceive`]).
+    ObjectsTouching,
 }
 
 impl Degeneracy {
@@ -256,6 +267,7 @@ impl Degeneracy {
             Degeneracy::CutByBorder => "cut_by_border",
             Degeneracy::TouchingGripperShadow => "touching_gripper_shadow",
             Degeneracy::MultipleObjects => "multiple_objects",
+            Degeneracy::ObjectsTouching => "objects_touching",
         }
     }
 }
@@ -697,6 +709,13 @@ pub fn perceive(
     } else {
         None
     };
+    // Only a scene that is otherwise fine pays for the touching test.
+    let reason = match reason {
+        None if objects_touching(camera, image, &heights, &blob_mask, [u0, v0], floor, config) => {
+            Some(Degeneracy::ObjectsTouching)
+        }
+        other => other,
+    };
     Ok(match reason {
         None => Perception::Object(estimate),
         Some(reason) => Perception::Degenerate {
@@ -705,6 +724,88 @@ pub fn perceive(
             blobs,
         },
     })
+}
+
+/// Whether the blob (`blob`, a crop at `origin` of the image) is two objects touching
+/// (see the `touching` module): its support is the blob grown, 8-connected, over every pixel
+/// of the object band above the noise floor `floor`, so that a low object next to a tall one,
+/// left out by Otsu's threshold, is part of the test.
+fn objects_touching(
+    camera: &DepthCamera,
+    image: &DepthImage,
+    heights: &[f32],
+    blob: &GrayImage,
+    origin: [usize; 2],
+    floor: f64,
+    config: &PerceptionConfig,
+) -> bool {
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let cw = blob.width() as usize;
+    let top = config.max_object_height_m;
+    let band = |i: usize| {
+        let z = f64::from(heights[i]);
+        z > floor && z <= top
+    };
+    let mut seen = vec![false; w * h];
+    let mut support: Vec<usize> = Vec::new();
+    for (i, m) in blob.pixels().enumerate() {
+        if m.0[0] > 0 {
+            let g = (i / cw + origin[1]) * w + (i % cw + origin[0]);
+            seen[g] = true;
+            support.push(g);
+        }
+    }
+    let mut k = 0;
+    while k < support.len() {
+        let g = support[k];
+        k += 1;
+        let (x, y) = (g % w, g / w);
+        for ny in y.saturating_sub(1)..(y + 2).min(h) {
+            for nx in x.saturating_sub(1)..(x + 2).min(w) {
+                let j = ny * w + nx;
+                if !seen[j] && band(j) {
+                    seen[j] = true;
+                    support.push(j);
+                }
+            }
+        }
+    }
+    let depth = image.data();
+    let mut farthest = 0.0f64;
+    let points: Vec<[f64; 3]> = support
+        .iter()
+        .filter(|&&g| depth[g].is_finite())
+        .map(|&g| {
+            let d = f64::from(depth[g]);
+            farthest = farthest.max(d);
+            let q = camera.back_project((g % w) as f64 + 0.5, (g / w) as f64 + 0.5, d);
+            [q.x, q.y, q.z - config.table_top_z]
+        })
+        .collect();
+    // The table seen around the support (a few pixels beyond its box).
+    let (mut u0, mut v0, mut u1, mut v1) = (w, h, 0, 0);
+    for &g in &support {
+        (u0, v0, u1, v1) = (u0.min(g % w), v0.min(g / w), u1.max(g % w), v1.max(g / w));
+    }
+    let mut table = Vec::new();
+    for v in v0.saturating_sub(4)..(v1 + 5).min(h) {
+        for u in u0.saturating_sub(4)..(u1 + 5).min(w) {
+            let g = v * w + u;
+            if !seen[g] && depth[g].is_finite() && f64::from(heights[g]) <= floor {
+                let q = camera.back_project(u as f64 + 0.5, v as f64 + 0.5, f64::from(depth[g]));
+                table.push([q.x, q.y]);
+            }
+        }
+    }
+    let centre = camera.config().pose.translation.vector;
+    // One cell per pixel where pixels are largest (nearest the table): no cell is skipped
+    // between neighbouring pixels.
+    touching::objects_touching(
+        &points,
+        &table,
+        [centre.x, centre.y, centre.z - config.table_top_z],
+        camera.pixel_footprint(farthest),
+    )
 }
 
 /// Area, centroid and principal axis of the polygon, the resampled outline and the height.

@@ -69,6 +69,10 @@ fn main() {
                 r.frame_and_perception_ms
             );
             println!(
+                "  perception, mug alone:   {:.3} ms ({})",
+                r.perception_single_object_ms, r.perception_single_object_status
+            );
+            println!(
                 "  Otsu: hand-written masked {:.1} us, imageproc otsu_level {:.1} us",
                 r.otsu_hand_us, r.otsu_imageproc_us
             );

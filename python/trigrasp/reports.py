@@ -204,6 +204,14 @@ def render_camera_bench(report: dict[str, Any]) -> str:
             f"  perception             {report['perception_ms']:8.3f} ms"
             f"  ({report['perception_status']})",
             f"  frame + perception     {report['frame_and_perception_ms']:8.3f} ms",
+            *(
+                [
+                    f"  perception, mug alone  {report['perception_single_object_ms']:8.3f} ms"
+                    f"  ({report['perception_single_object_status']})"
+                ]
+                if "perception_single_object_ms" in report
+                else []
+            ),
             f"  shaded view, all cores {report['shaded_all_cores_ms']:8.3f} ms",
             f"  Otsu: hand-written {report['otsu_hand_us']:.1f} us,"
             f" imageproc {report['otsu_imageproc_us']:.1f} us",

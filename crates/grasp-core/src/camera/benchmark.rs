@@ -1,7 +1,8 @@
 //! Frame and perception timing: the grasp scene (table, arm at its home joints with the
 //! gripper on its flange, one object beside the gripper's shadow) rendered at the default
-//! 256 x 256 on one thread and on all cores, and the perception pipeline on the frame, each
-//! timed in the same run. Shared by the criterion benchmark (`benches/camera.rs`) and
+//! 256 x 256 on one thread and on all cores, and the perception pipeline on the frame (and on
+//! the frame of the object alone, where perception runs to its end), each timed in the same
+//! run. Shared by the criterion benchmark (`benches/camera.rs`) and
 //! `trigrasp bench camera`.
 
 use std::time::Instant;
@@ -46,6 +47,22 @@ pub fn grasp_scene() -> Result<World, SimError> {
     Ok(world)
 }
 
+/// The benchmark's mug alone on the table: the scene in which perception runs to its end
+/// (the grasp scene stops at the gripper's shadow, before the touching test).
+pub fn mug_scene() -> Result<World, SimError> {
+    let mut world = World::new(&PhysicsConfig::default())?;
+    Table::add(&mut world, [0.6, 0.0], [1.2, 1.0, 0.05], 0.0)?;
+    let spec = builtin_objects()
+        .into_iter()
+        .find(|s| s.name == "mug")
+        .ok_or_else(|| SimError::Model("no built-in mug".into()))?;
+    let model = spec
+        .build(None)
+        .map_err(|e| SimError::Model(e.to_string()))?;
+    SimObject::add(&mut world, &model, &resting_pose(&model, [0.55, 0.15], 0.0))?;
+    Ok(world)
+}
+
 /// Result of [`run_camera_benchmark`]; times in milliseconds per frame.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CameraBenchReport {
@@ -71,6 +88,11 @@ pub struct CameraBenchReport {
     pub perception_ms: f64,
     /// Frame on all cores plus perception: the per-step cost of real-time vision.
     pub frame_and_perception_ms: f64,
+    /// Perception on the frame of the mug alone ([`mug_scene`]), which runs every step of the
+    /// pipeline including the touching test (one thread).
+    pub perception_single_object_ms: f64,
+    /// What perception reported on that frame.
+    pub perception_single_object_status: String,
     /// Shaded view on all cores (reports only).
     pub shaded_all_cores_ms: f64,
     /// The hand-written masked Otsu threshold on the frame's height histogram, microseconds.
@@ -136,6 +158,17 @@ pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError
             std::hint::black_box(perceive(&camera, &image, &config).ok());
         })
     });
+    let mug = mug_scene()?;
+    let mug_image = camera.render(&mug, Threads::All);
+    let single_status = perceive(&camera, &mug_image, &config)
+        .map_err(|e| SimError::Model(e.to_string()))?
+        .status()
+        .to_string();
+    let single = best(&mut || {
+        time_ms(frames, || {
+            std::hint::black_box(perceive(&camera, &mug_image, &config).ok());
+        })
+    });
     let shaded = best(&mut || {
         time_ms(frames, || {
             std::hint::black_box(camera.render_shaded(&world, Threads::All));
@@ -180,6 +213,8 @@ pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError
         render_uncached_all_cores_ms: uncached,
         perception_ms: perception,
         frame_and_perception_ms: both,
+        perception_single_object_ms: single,
+        perception_single_object_status: single_status,
         shaded_all_cores_ms: shaded,
         otsu_hand_us: otsu_hand,
         otsu_imageproc_us: otsu_imageproc,

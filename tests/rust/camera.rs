@@ -937,6 +937,19 @@ fn single_objects_are_never_reported_as_touching() {
         let name = format!("procedural #{k} ({} pieces)", model.pieces.len());
         check(&name, &model, &mut rng, 100 + k);
     }
+    // The held-out meshes (a star prism, a crescent, ...) and the held-out family (T shapes,
+    // crosses, step blocks, ...), which the task evaluates under perception.
+    for spec in grasp_core::objects::heldout::heldout_mesh_specs().unwrap() {
+        let model = spec.build(None).unwrap();
+        for k in 0..8 {
+            check(&spec.name, &model, &mut rng, 300 + k);
+        }
+    }
+    for k in 0..150 {
+        let model = grasp_core::objects::heldout::random_heldout_object(&mut rng).unwrap();
+        let name = format!("held-out procedural #{k} ({} pieces)", model.pieces.len());
+        check(&name, &model, &mut rng, 400 + k);
+    }
     println!("single objects, statuses: {seen:?}");
 }
 

@@ -31,7 +31,12 @@
 //!    counted from the top (eq. 4.5.1's `D - min(depth)`, robust to single noisy pixels).
 //!
 //! Scenes the estimate cannot be trusted in are reported as [`Degeneracy`], with the estimate
-//! alongside where there is one.
+//! alongside where there is one. A scene with one blob and no other degeneracy is last tested
+//! for two objects touching each other (one blob): the blob's top-view footprint, grown over
+//! the low pixels Otsu's threshold left out, either has a narrow waist between two thick parts
+//! (a distance-transform watershed) or splits at a height step into two nearly convex parts
+//! side by side in a concave footprint ([`Degeneracy::ObjectsTouching`]; the method and its
+//! measured margins are in `touching.rs`).
 //!
 //! Otsu's threshold is hand-written: imageproc's `otsu_level` takes a whole 8-bit image, and
 //! here the histogram must leave out the missing and occluder pixels and keep sub-millimetre
@@ -45,6 +50,8 @@ use serde::{Serialize, Serializer};
 use thiserror::Error;
 
 use crate::camera::{CameraError, DepthCamera, DepthImage};
+
+mod touching;
 
 /// Height histogram bin for Otsu's threshold, m.
 const BIN_M: f64 = 0.0005;
@@ -244,8 +251,12 @@ pub enum Degeneracy {
     /// The object touches pixels of something above the object band (the gripper or arm):
     /// part of it may be hidden in their shadow.
     TouchingGripperShadow,
-    /// More than one blob: another object in view, or objects touching each other.
+    /// More than one blob: another object in view.
     MultipleObjects,
+    /// One blob that is two objects touching each other: a narrow waist between two thick
+    /// parts of its top-view footprint, or two side-by-side parts of different heights in a
+    /// concave footprint (see [`perceive`]).
+    ObjectsTouching,
 }
 
 impl Degeneracy {
@@ -256,6 +267,7 @@ impl Degeneracy {
             Degeneracy::CutByBorder => "cut_by_border",
             Degeneracy::TouchingGripperShadow => "touching_gripper_shadow",
             Degeneracy::MultipleObjects => "multiple_objects",
+            Degeneracy::ObjectsTouching => "objects_touching",
         }
     }
 }
@@ -379,22 +391,62 @@ pub fn perceive(
         .map(|u| rz[0] * (u as f64 + 0.5 - k.cx) / k.fx)
         .collect();
     let mut heights = vec![f32::NAN; w * h];
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     let top = config.max_object_height_m;
-    for v in 0..h {
+    // Besides the heights: the lowest and highest height of the object band (z <= top) and
+    // the highest stored (f32) band height of each row and column, which give step 3's
+    // bounding box of the foreground without another pass over the image. Heights a row at a
+    // time, then the extremes per lane of LANES columns, with selects and strict comparisons
+    // rather than branches, `min` and one accumulator, so that one pixel does not wait for
+    // the one before. With step 2's partial histograms this halved perception on the
+    // benchmark frame (0.44 to 0.22 ms, `cargo bench -p grasp-core --bench camera`, same run;
+    // the results are the same bit for bit).
+    const LANES: usize = 8;
+    let (mut lo8, mut hi8) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);
+    let mut row_max = vec![f64::NEG_INFINITY; h];
+    let mut col_max = vec![f64::NEG_INFINITY; w];
+    let mut z_row = vec![0.0f64; w];
+    let n = w / LANES * LANES;
+    for (v, (row, out)) in depth
+        .chunks_exact(w)
+        .zip(heights.chunks_exact_mut(w))
+        .enumerate()
+    {
         let ay = rz[1] * (v as f64 + 0.5 - k.cy) / k.fy + rz[2];
+        let (row, out, z_row, ax) = (&row[..w], &mut out[..w], &mut z_row[..w], &ax[..w]);
         for u in 0..w {
-            let d = f64::from(depth[v * w + u]);
-            if d.is_finite() {
-                let z = base + d * (ax[u] + ay);
-                heights[v * w + u] = z as f32;
-                if z <= top {
-                    lo = lo.min(z);
-                    hi = hi.max(z);
-                }
+            let d = f64::from(row[u]);
+            // Where d is missing the product is NaN or infinite; the select makes it NaN.
+            let z = base + d * (ax[u] + ay);
+            z_row[u] = if d.is_finite() { z } else { f64::NAN };
+            out[u] = z_row[u] as f32;
+        }
+        let mut rmax8 = [f64::NEG_INFINITY; LANES];
+        let mut extremes = |z: f64, stored: f32, cmax: &mut f64, j: usize| {
+            // NaN compares false: missing pixels stay out of the band.
+            let band = z <= top;
+            lo8[j] = if band && z < lo8[j] { z } else { lo8[j] };
+            hi8[j] = if band && z > hi8[j] { z } else { hi8[j] };
+            let s = f64::from(stored);
+            let m = if s <= top { s } else { f64::NEG_INFINITY };
+            rmax8[j] = if m > rmax8[j] { m } else { rmax8[j] };
+            *cmax = if m > *cmax { m } else { *cmax };
+        };
+        for ((z8, o8), c8) in z_row[..n]
+            .chunks_exact(LANES)
+            .zip(out[..n].chunks_exact(LANES))
+            .zip(col_max[..n].chunks_exact_mut(LANES))
+        {
+            for j in 0..LANES {
+                extremes(z8[j], o8[j], &mut c8[j], j);
             }
         }
+        for u in n..w {
+            extremes(z_row[u], out[u], &mut col_max[u], 0);
+        }
+        row_max[v] = rmax8.into_iter().fold(f64::NEG_INFINITY, f64::max);
     }
+    let lo = lo8.into_iter().fold(f64::INFINITY, f64::min);
+    let hi = hi8.into_iter().fold(f64::NEG_INFINITY, f64::max);
     let nothing = |blobs| Perception::Degenerate {
         reason: Degeneracy::NothingInView,
         partial: None,
@@ -407,13 +459,33 @@ pub fn perceive(
     // 2. Histogram of the object band, table level (its mode), noise floor, Otsu.
     let bins = (((hi - lo) / BIN_M).floor() as usize + 1).min(1 << 16);
     let bin_of = |z: f64| (((z - lo) / BIN_M) as usize).min(bins - 1);
-    let mut hist = vec![0u32; bins];
-    for &z in &heights {
-        let z = f64::from(z);
-        if z <= top {
-            hist[bin_of(z)] += 1;
+    // Four partial histograms: most pixels are table and land in one bin, and a single
+    // counter would serialise every increment on the one before. A pixel equal to the one
+    // before it (the table of a noise-free frame, row after row) reuses its bin rather than
+    // dividing again. Bin `bins` collects the pixels outside the band and is dropped.
+    let mut part = vec![vec![0u32; bins + 1]; 4];
+    let (mut last, mut last_bin) = (f32::NAN.to_bits(), bins);
+    let mut bin = |z: f32| {
+        if z.to_bits() != last {
+            last = z.to_bits();
+            let z = f64::from(z);
+            last_bin = if z <= top { bin_of(z) } else { bins };
+        }
+        last_bin
+    };
+    let (quads, rest) = heights.split_at(heights.len() / 4 * 4);
+    if let [p0, p1, p2, p3] = &mut part[..] {
+        for q in quads.chunks_exact(4) {
+            p0[bin(q[0])] += 1;
+            p1[bin(q[1])] += 1;
+            p2[bin(q[2])] += 1;
+            p3[bin(q[3])] += 1;
+        }
+        for &z in rest {
+            p0[bin(z)] += 1;
         }
     }
+    let hist: Vec<u32> = (0..bins).map(|b| part.iter().map(|p| p[b]).sum()).collect();
     let mode = hist
         .iter()
         .enumerate()
@@ -445,17 +517,17 @@ pub fn perceive(
         let z = f64::from(heights[i]);
         z > threshold && z <= top
     };
-    let (mut u0, mut v0, mut u1, mut v1) = (w, h, 0, 0);
-    for v in 0..h {
-        for u in 0..w {
-            if is_fg(v * w + u) {
-                u0 = u0.min(u);
-                v0 = v0.min(v);
-                u1 = u1.max(u);
-                v1 = v1.max(v);
-            }
-        }
-    }
+    // A row (column) holds foreground exactly when its highest band pixel is above the
+    // threshold.
+    let above = |m: &f64| *m > threshold;
+    let (Some(u0), Some(u1), Some(v0), Some(v1)) = (
+        col_max.iter().position(above),
+        col_max.iter().rposition(above),
+        row_max.iter().position(above),
+        row_max.iter().rposition(above),
+    ) else {
+        return Ok(nothing(0));
+    };
     let (u0, v0) = (u0.saturating_sub(1), v0.saturating_sub(1));
     let (u1, v1) = ((u1 + 1).min(w - 1), (v1 + 1).min(h - 1));
     let (cw, ch) = (u1 - u0 + 1, v1 - v0 + 1);
@@ -637,6 +709,13 @@ pub fn perceive(
     } else {
         None
     };
+    // Only a scene that is otherwise fine pays for the touching test.
+    let reason = match reason {
+        None if objects_touching(camera, image, &heights, &blob_mask, [u0, v0], floor, config) => {
+            Some(Degeneracy::ObjectsTouching)
+        }
+        other => other,
+    };
     Ok(match reason {
         None => Perception::Object(estimate),
         Some(reason) => Perception::Degenerate {
@@ -645,6 +724,88 @@ pub fn perceive(
             blobs,
         },
     })
+}
+
+/// Whether the blob (`blob`, a crop at `origin` of the image) is two objects touching
+/// (see the `touching` module): its support is the blob grown, 8-connected, over every pixel
+/// of the object band above the noise floor `floor`, so that a low object next to a tall one,
+/// left out by Otsu's threshold, is part of the test.
+fn objects_touching(
+    camera: &DepthCamera,
+    image: &DepthImage,
+    heights: &[f32],
+    blob: &GrayImage,
+    origin: [usize; 2],
+    floor: f64,
+    config: &PerceptionConfig,
+) -> bool {
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    let cw = blob.width() as usize;
+    let top = config.max_object_height_m;
+    let band = |i: usize| {
+        let z = f64::from(heights[i]);
+        z > floor && z <= top
+    };
+    let mut seen = vec![false; w * h];
+    let mut support: Vec<usize> = Vec::new();
+    for (i, m) in blob.pixels().enumerate() {
+        if m.0[0] > 0 {
+            let g = (i / cw + origin[1]) * w + (i % cw + origin[0]);
+            seen[g] = true;
+            support.push(g);
+        }
+    }
+    let mut k = 0;
+    while k < support.len() {
+        let g = support[k];
+        k += 1;
+        let (x, y) = (g % w, g / w);
+        for ny in y.saturating_sub(1)..(y + 2).min(h) {
+            for nx in x.saturating_sub(1)..(x + 2).min(w) {
+                let j = ny * w + nx;
+                if !seen[j] && band(j) {
+                    seen[j] = true;
+                    support.push(j);
+                }
+            }
+        }
+    }
+    let depth = image.data();
+    let mut farthest = 0.0f64;
+    let points: Vec<[f64; 3]> = support
+        .iter()
+        .filter(|&&g| depth[g].is_finite())
+        .map(|&g| {
+            let d = f64::from(depth[g]);
+            farthest = farthest.max(d);
+            let q = camera.back_project((g % w) as f64 + 0.5, (g / w) as f64 + 0.5, d);
+            [q.x, q.y, q.z - config.table_top_z]
+        })
+        .collect();
+    // The table seen around the support (a few pixels beyond its box).
+    let (mut u0, mut v0, mut u1, mut v1) = (w, h, 0, 0);
+    for &g in &support {
+        (u0, v0, u1, v1) = (u0.min(g % w), v0.min(g / w), u1.max(g % w), v1.max(g / w));
+    }
+    let mut table = Vec::new();
+    for v in v0.saturating_sub(4)..(v1 + 5).min(h) {
+        for u in u0.saturating_sub(4)..(u1 + 5).min(w) {
+            let g = v * w + u;
+            if !seen[g] && depth[g].is_finite() && f64::from(heights[g]) <= floor {
+                let q = camera.back_project(u as f64 + 0.5, v as f64 + 0.5, f64::from(depth[g]));
+                table.push([q.x, q.y]);
+            }
+        }
+    }
+    let centre = camera.config().pose.translation.vector;
+    // One cell per pixel where pixels are largest (nearest the table): no cell is skipped
+    // between neighbouring pixels.
+    touching::objects_touching(
+        &points,
+        &table,
+        [centre.x, centre.y, centre.z - config.table_top_z],
+        camera.pixel_footprint(farthest),
+    )
 }
 
 /// Area, centroid and principal axis of the polygon, the resampled outline and the height.

@@ -13,6 +13,9 @@
 //! write_seed_corpus` (deterministic; regressions found by the fuzzer are added by hand and
 //! never overwritten).
 
+#[path = "support/npy.rs"]
+mod npy;
+use npy::npy_f4;
 use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::io::{Cursor, Write};
@@ -390,26 +393,6 @@ fn write_seed(target: &str, name: &str, bytes: &[u8]) {
     let dir = fuzz_dir().join("corpus").join(target);
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join(name), bytes).unwrap();
-}
-
-fn npy_f4(shape: &[usize], data: &[f32]) -> Vec<u8> {
-    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let shape = match dims.len() {
-        1 => format!("({},)", dims[0]),
-        _ => format!("({})", dims.join(", ")),
-    };
-    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape}, }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    for v in data {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    out
 }
 
 fn npz(arrays: &[(&str, Vec<u8>)], deflate: bool) -> Vec<u8> {

@@ -1,31 +1,13 @@
 //! Native policies: loading `.npz` actors, inference against a hand computation, and hostile
 //! files (truncated, garbage, wrong shapes) that must give typed errors, never panics.
 
+#[path = "support/npy.rs"]
+mod npy;
+use npy::npy_f4;
 use std::io::Write;
 
 use grasp_core::policy::{evaluate_policy, MlpPolicy, PolicyError};
 use grasp_core::task::TaskConfig;
-
-fn npy_f4(shape: &[usize], data: &[f32]) -> Vec<u8> {
-    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-    let shape_text = if shape.len() == 1 {
-        format!("({},)", dims[0])
-    } else {
-        format!("({})", dims.join(", "))
-    };
-    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': {shape_text}, }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    for v in data {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    out
-}
 
 fn write_npz(path: &std::path::Path, arrays: &[(&'static str, Vec<u8>)], deflate: bool) {
     let file = std::fs::File::create(path).unwrap();

@@ -36,6 +36,12 @@ pub fn grasp_scene() -> Result<World, SimError> {
         &palm_in_mount(),
         &GripperBodyConfig::default(),
     )?;
+    add_mug(&mut world)?;
+    Ok(world)
+}
+
+/// The built-in mug resting at the benchmark's place on the table.
+fn add_mug(world: &mut World) -> Result<(), SimError> {
     let spec = builtin_objects()
         .into_iter()
         .find(|s| s.name == "mug")
@@ -43,8 +49,8 @@ pub fn grasp_scene() -> Result<World, SimError> {
     let model = spec
         .build(None)
         .map_err(|e| SimError::Model(e.to_string()))?;
-    SimObject::add(&mut world, &model, &resting_pose(&model, [0.55, 0.15], 0.0))?;
-    Ok(world)
+    SimObject::add(world, &model, &resting_pose(&model, [0.55, 0.15], 0.0))?;
+    Ok(())
 }
 
 /// The benchmark's mug alone on the table: the scene in which perception runs to its end
@@ -52,14 +58,7 @@ pub fn grasp_scene() -> Result<World, SimError> {
 pub fn mug_scene() -> Result<World, SimError> {
     let mut world = World::new(&PhysicsConfig::default())?;
     Table::add(&mut world, [0.6, 0.0], [1.2, 1.0, 0.05], 0.0)?;
-    let spec = builtin_objects()
-        .into_iter()
-        .find(|s| s.name == "mug")
-        .ok_or_else(|| SimError::Model("no built-in mug".into()))?;
-    let model = spec
-        .build(None)
-        .map_err(|e| SimError::Model(e.to_string()))?;
-    SimObject::add(&mut world, &model, &resting_pose(&model, [0.55, 0.15], 0.0))?;
+    add_mug(&mut world)?;
     Ok(world)
 }
 

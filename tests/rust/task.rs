@@ -369,6 +369,10 @@ fn batch_snapshot_restores_episodes_in_flight_exactly() {
         let mut other = GraspBatch::new(changed, n, 21, mode, 1).unwrap();
         let err = other.restore(&snapshot).unwrap_err().to_string();
         assert!(err.contains("another task configuration"), "{err}");
+        assert!(
+            err.contains("snapshot.config.max_steps = 12 here 13"),
+            "{err}"
+        );
         let mut tampered = snapshot.clone();
         if let Some(e) = tampered.envs[1].episode.as_mut() {
             // One value too many: no longer steps x action_dim.

@@ -185,9 +185,27 @@ impl GraspBatch {
         let config = serde_json::to_value(&*self.config)
             .map_err(|e| TaskError::Snapshot(format!("configuration: {e}")))?;
         if config != snapshot.config {
-            return Err(TaskError::Snapshot(
-                "written by a batch of another task configuration".into(),
-            ));
+            // Name the first top-level setting that differs, so the user knows what changed.
+            let key = match (&config, &snapshot.config) {
+                (serde_json::Value::Object(ours), serde_json::Value::Object(theirs)) => ours
+                    .iter()
+                    .find(|(k, v)| theirs.get(*k) != Some(*v))
+                    .map(|(k, _)| k.clone())
+                    .or_else(|| theirs.keys().find(|k| !ours.contains_key(*k)).cloned()),
+                _ => None,
+            }
+            .unwrap_or_else(|| "config".into());
+            return Err(TaskError::Snapshot(format!(
+                "written by a batch of another task configuration: snapshot.config.{key} = {} \
+                 here {}",
+                snapshot
+                    .config
+                    .get(&key)
+                    .map_or("(absent)".into(), |v| v.to_string()),
+                config
+                    .get(&key)
+                    .map_or("(absent)".into(), |v| v.to_string()),
+            )));
         }
         let dim = self.observation_dim();
         let mut obs = vec![0.0f32; n * dim];

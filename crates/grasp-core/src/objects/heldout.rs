@@ -93,39 +93,41 @@ pub fn heldout_mesh_names() -> Vec<&'static str> {
 /// The held-out mesh objects' specifications, parsed from their OBJ files (watertight
 /// required).
 pub fn heldout_mesh_specs() -> Result<Vec<ObjectSpec>, ObjectError> {
+    MESHES.iter().map(mesh_spec).collect()
+}
+
+/// The specification of one entry of [`MESHES`], its OBJ text parsed (watertight required).
+fn mesh_spec(
+    (name, file, text, material, description): &HeldoutMesh,
+) -> Result<ObjectSpec, ObjectError> {
     let options = LoadOptions {
         require_watertight: true,
         ..LoadOptions::default()
     };
-    MESHES
-        .iter()
-        .map(|(name, file, text, material, description)| {
-            let mesh = parse_obj(
-                &format!("assets/objects/heldout/{file}"),
-                text.as_bytes(),
-                &options,
-            )?;
-            Ok(ObjectSpec {
-                name: (*name).into(),
-                family: Family::Everyday,
-                description: (*description).into(),
-                material: material(),
-                mass: None,
-                geometry: ObjectGeometry::Mesh {
-                    mesh,
-                    params: mesh_params(),
-                },
-            })
-        })
-        .collect()
+    let mesh = parse_obj(
+        &format!("assets/objects/heldout/{file}"),
+        text.as_bytes(),
+        &options,
+    )?;
+    Ok(ObjectSpec {
+        name: (*name).into(),
+        family: Family::Everyday,
+        description: (*description).into(),
+        material: material(),
+        mass: None,
+        geometry: ObjectGeometry::Mesh {
+            mesh,
+            params: mesh_params(),
+        },
+    })
 }
 
 /// The held-out mesh object `name`, decomposed through the on-disk cache (the first build
 /// of each takes a fraction of a second; later ones read the cache; an unwritable cache
 /// only costs the decomposition). `None` for other names.
 pub fn heldout_mesh(name: &str) -> Option<Result<ObjectModel, ObjectError>> {
-    MESHES.iter().position(|m| m.0 == name).map(|i| {
-        let spec = heldout_mesh_specs()?.swap_remove(i);
+    MESHES.iter().find(|m| m.0 == name).map(|entry| {
+        let spec = mesh_spec(entry)?;
         spec.build(Some(&DecompositionCache::default_location()))
             .or_else(|_| spec.build(None))
     })

@@ -179,7 +179,7 @@ pub struct StepInfo {
     pub fault: Option<String>,
     /// Perception status of the observation: `ok`, `ground_truth`, or why the last frame
     /// could not be trusted (`nothing_in_view`, `cut_by_border`, `touching_gripper_shadow`,
-    /// `multiple_objects`; the last clean estimate is then kept).
+    /// `multiple_objects`, `objects_touching`; the last clean estimate is then kept).
     pub perception: &'static str,
 }
 

@@ -1,5 +1,6 @@
 //! Physics benchmark: time per 2 ms step of the arm scene (the iiwa multibody moving along a
-//! smooth joint trajectory), dynamic and kinematic arm mode, one thread.
+//! smooth joint trajectory) and of the grasp scene (arm, gripper and cube through a scripted
+//! grasp and lift), dynamic and kinematic arm mode, one thread.
 //!
 //! `cargo bench -p grasp-core --bench physics` runs the criterion benchmarks `physics/arm_dynamic`
 //! and `physics/arm_kinematic` (one iteration = command + one step), then prints a summary with
@@ -11,7 +12,7 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::Criterion;
-use grasp_core::sim::benchmark::{run_physics_benchmark, ArmScene};
+use grasp_core::sim::benchmark::{run_physics_benchmark, ArmScene, GraspPhase, GraspScene};
 use grasp_core::sim::{ArmMode, PhysicsConfig};
 
 fn main() {
@@ -33,6 +34,19 @@ fn main() {
                 b.iter(|| black_box(&mut scene).step().expect("step"))
             });
         }
+        // The held cube: the state the grasping task spends most of its physics steps in.
+        for (name, mode) in [
+            ("grasp_hold_dynamic", ArmMode::Dynamic),
+            ("grasp_hold_kinematic", ArmMode::Kinematic),
+        ] {
+            let mut scene = GraspScene::new(&config, mode).expect("grasp scene");
+            while scene.phase() != GraspPhase::Hold {
+                scene.step().expect("grasp script");
+            }
+            group.bench_function(name, |b| {
+                b.iter(|| black_box(&mut scene).step().expect("step"))
+            });
+        }
         group.finish();
     }
     c.final_summary();
@@ -44,6 +58,19 @@ fn main() {
                 println!(
                     "  arm {}: {:.1} us per step, {:.0} steps/s, real-time factor {:.0}",
                     m.mode, m.us_per_step, m.steps_per_second, m.real_time_factor
+                );
+            }
+            for g in report.grasp_scene {
+                println!(
+                    "  grasp scene {}: {:.1} us per step over {} steps (close {}), real-time \
+                     factor {:.0}, {} phalanges in contact at the end, cube lifted {:.3} m",
+                    g.mode,
+                    g.us_per_step,
+                    g.steps,
+                    g.close_steps,
+                    g.real_time_factor,
+                    g.final_phalanx_contacts,
+                    g.object_lift_m
                 );
             }
         }

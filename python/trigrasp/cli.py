@@ -241,10 +241,10 @@ def objects_import(
     type=click.IntRange(1, 10_000_000),
     default=5000,
     show_default=True,
-    help="Physics steps timed per arm mode.",
+    help="Physics steps timed per arm mode (arm scene; the grasp scene holds steps - 1000).",
 )
 def bench_physics(as_json: bool, steps: int) -> None:
-    """Time the arm scene per physics step, dynamic and kinematic arm, one thread."""
+    """Time the arm scene and the grasp scene per physics step, both arm modes, one thread."""
     from trigrasp import _native
 
     report = json.loads(_native.bench_physics_json(steps))

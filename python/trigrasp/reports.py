@@ -131,6 +131,16 @@ def render_physics_bench(report: dict[str, Any]) -> str:
             f"  {m['mode']:<10} {m['us_per_step']:8.1f} us/step  {m['steps_per_second']:8.0f}"
             f" steps/s  real-time factor {m['real_time_factor']:.0f}"
         )
+    scenes = report.get("grasp_scene", [])
+    if scenes:
+        lines.append("Grasp scene: arm, gripper and 60 mm cube; close, squeeze, 0.10 m lift, hold")
+    for g in scenes:
+        lines.append(
+            f"  {g['mode']:<10} {g['us_per_step']:8.1f} us/step over {g['steps']} steps"
+            f" (close {g['close_steps']}), real-time factor {g['real_time_factor']:.0f},"
+            f" {g['final_phalanx_contacts']} phalanges in contact, cube lifted"
+            f" {g['object_lift_m']:.3f} m"
+        )
     return "\n".join(lines)
 
 

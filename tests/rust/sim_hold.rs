@@ -201,3 +201,29 @@ fn closing_on_books_and_bottle_shows_the_link_sequence() {
         "no distal link closed on after a proximal contact"
     );
 }
+
+/// The physics benchmark's grasp scene must do what it says (close on the cube, lift it
+/// 0.10 m, keep it) in both arm modes, or its timings would describe a different scene.
+#[test]
+fn benchmark_grasp_scene_lifts_the_cube_in_both_arm_modes() {
+    use grasp_core::sim::benchmark::time_grasp_scene;
+    for mode in [ArmMode::Kinematic, ArmMode::Dynamic] {
+        let t = time_grasp_scene(&PhysicsConfig::default(), mode, 250).unwrap();
+        println!("{t:?}");
+        assert!(
+            t.close_steps > 50 && t.close_steps < 1500,
+            "{mode:?}: {}",
+            t.close_steps
+        );
+        assert!(
+            t.final_phalanx_contacts >= 3,
+            "{mode:?}: {}",
+            t.final_phalanx_contacts
+        );
+        assert!(
+            (t.object_lift_m - 0.10).abs() < 0.01,
+            "{mode:?}: lifted {:.4} m",
+            t.object_lift_m
+        );
+    }
+}

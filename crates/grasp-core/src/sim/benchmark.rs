@@ -1,15 +1,30 @@
-//! Physics throughput: the arm scene (the iiwa multibody following a smooth joint trajectory)
-//! stepped at the configured timestep on one thread, in both arm modes. Shared by the
-//! criterion benchmark (`benches/physics.rs`) and `trigrasp bench physics`.
+//! Physics throughput, one thread, at the configured timestep, in both arm modes:
+//!
+//! - the arm scene: the iiwa multibody following a smooth joint trajectory;
+//! - the grasp scene (the full scene of the grasping task): the iiwa with the Robotiq 3F on
+//!   its flange above the 60 mm cube on the table, scripted through a top-down grasp - close
+//!   (basic mode, full speed, half force) until the fingers stop, squeeze, a 0.10 m lift along
+//!   IK solutions at 0.1 m/s, and a hold - every physics step timed, with the contacts counted.
+//!
+//! Shared by the criterion benchmark (`benches/physics.rs`) and `trigrasp bench physics`;
+//! `benches/physics_vs_mujoco.py` steps the same scenes in MuJoCo in the same run.
 
 use std::time::Instant;
 
 use nalgebra::Isometry3;
 use serde::Serialize;
 
-use super::{ArmMode, PhysicsConfig, SimArm, SimError, World};
+use super::gripper_body::palm_in_mount;
+use super::hold::finger_depth;
+use super::scene::resting_pose;
+use super::{
+    ArmMode, GripperBody, GripperBodyConfig, PhysicsConfig, SimArm, SimError, SimObject, Table,
+    World,
+};
 use crate::arm::validation::home_joints;
-use crate::arm::{ArmModel, Joints};
+use crate::arm::{tool_down_pose, ArmModel, ConfigurationSet, Joints};
+use crate::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
+use crate::objects::builtin_objects;
 
 /// The benchmark scene: a world with the arm and a trajectory clock.
 pub struct ArmScene {
@@ -52,6 +67,220 @@ impl ArmScene {
     }
 }
 
+/// Where the grasp scene's object stands (world x, y; the table top is z = 0), m.
+pub const GRASP_SCENE_OBJECT_XY: [f64; 2] = [0.6, 0.0];
+/// The built-in object of the grasp scene.
+pub const GRASP_SCENE_OBJECT: &str = "cube_60";
+/// Open fingertips above the table top at the start of the grasp scene, m.
+const FINGERTIP_CLEARANCE_M: f64 = 0.02;
+/// Tool point below the palm origin along the approach axis, m (150 mm past the flange).
+const TOOL_BELOW_PALM_M: f64 = 0.095;
+
+/// Phase of the scripted grasp.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GraspPhase {
+    /// Fingers closing (at most 3 s).
+    Close,
+    /// Fingers stopped on the object: 0.2 s more before the lift.
+    Squeeze,
+    /// 0.10 m up at 0.1 m/s.
+    Lift,
+    /// At the top.
+    Hold,
+}
+
+/// The full scene of the grasping task, scripted through a grasp and a lift.
+pub struct GraspScene {
+    world: World,
+    arm: SimArm,
+    body: GripperBody,
+    object: SimObject,
+    gripper: Gripper,
+    model: ArmModel,
+    palm_z0: f64,
+    joints: Joints,
+    phase: GraspPhase,
+    phase_steps: u64,
+    was_moving: bool,
+}
+
+impl GraspScene {
+    /// The iiwa (in `mode`) with the gripper on its flange, open fingertips 20 mm above the
+    /// 60 mm cube, and the close commanded.
+    pub fn new(config: &PhysicsConfig, mode: ArmMode) -> Result<Self, SimError> {
+        let model = ArmModel::iiwa14();
+        let mut world = World::new(config)?;
+        let at = GRASP_SCENE_OBJECT_XY;
+        let table = Table::add(&mut world, at, [0.4, 0.4, 0.05], 0.0)?;
+        let object = builtin_objects()
+            .into_iter()
+            .find(|s| s.name == GRASP_SCENE_OBJECT)
+            .ok_or_else(|| SimError::Model(format!("no built-in {GRASP_SCENE_OBJECT}")))?
+            .build(None)
+            .map_err(|e| SimError::Model(e.to_string()))?;
+        let object = SimObject::add(&mut world, &object, &resting_pose(&object, at, table.top_z))?;
+        let palm_z0 = table.top_z + FINGERTIP_CLEARANCE_M + finger_depth([0.0; 3]);
+        let joints = Self::joints_at(&model, palm_z0)?;
+        let arm = SimArm::build(&mut world, mode, &Isometry3::identity(), &joints)?;
+        let body = GripperBody::build_on_arm(
+            &mut world,
+            &arm,
+            &palm_in_mount(),
+            &GripperBodyConfig::default(),
+        )?;
+        let mut gripper = Gripper::activated(GripperModel::default(), GripMode::Basic);
+        gripper.command(&GripperCommand::go(GripMode::Basic, 255, 255, 128));
+        Ok(GraspScene {
+            world,
+            arm,
+            body,
+            object,
+            gripper,
+            model,
+            palm_z0,
+            joints,
+            phase: GraspPhase::Close,
+            phase_steps: 0,
+            was_moving: false,
+        })
+    }
+
+    fn joints_at(model: &ArmModel, palm_z: f64) -> Result<Joints, SimError> {
+        let pose = tool_down_pose(
+            nalgebra::Vector3::new(
+                GRASP_SCENE_OBJECT_XY[0],
+                GRASP_SCENE_OBJECT_XY[1],
+                palm_z - TOOL_BELOW_PALM_M,
+            ),
+            0.0,
+        );
+        model
+            .ik(&pose, ConfigurationSet::default(), 0.0)
+            .map_err(|e| SimError::Model(format!("grasp scene IK: {e}")))
+    }
+
+    /// The phase the next step belongs to.
+    pub fn phase(&self) -> GraspPhase {
+        self.phase
+    }
+
+    /// One control cycle: the script's arm target, the gripper controller, one physics step.
+    /// Returns the phalanges in contact after the step.
+    pub fn step(&mut self) -> Result<usize, SimError> {
+        let dt = self.world.config().timestep_s;
+        if self.phase == GraspPhase::Lift {
+            let t = (self.phase_steps + 1) as f64 * dt;
+            self.joints = Self::joints_at(&self.model, self.palm_z0 + 0.1 * t.min(1.0))?;
+        }
+        self.arm.command(&mut self.world, &self.joints, &[0.0; 7])?;
+        let (out, _) = self.body.control(&mut self.world, &mut self.gripper)?;
+        self.world.step()?;
+        self.phase_steps += 1;
+        let elapsed = self.phase_steps as f64 * dt;
+        let moving = out.status.motion == MotionStatus::Moving;
+        let next = match self.phase {
+            GraspPhase::Close if (self.was_moving && !moving) || elapsed >= 3.0 => {
+                Some(GraspPhase::Squeeze)
+            }
+            GraspPhase::Squeeze if elapsed >= 0.2 => Some(GraspPhase::Lift),
+            GraspPhase::Lift if elapsed >= 1.0 => Some(GraspPhase::Hold),
+            _ => None,
+        };
+        self.was_moving |= moving;
+        if let Some(p) = next {
+            self.phase = p;
+            self.phase_steps = 0;
+        }
+        Ok(self.body.sense(&self.world).count())
+    }
+
+    /// Height of the cube's frame above the table top, m.
+    pub fn object_height(&self) -> Result<f64, SimError> {
+        Ok(self.object.pose(&self.world)?.translation.z)
+    }
+
+    /// The world, for inspection.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+}
+
+/// Timing of the grasp scene in one arm mode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GraspSceneTiming {
+    /// `dynamic` or `kinematic`.
+    pub mode: String,
+    /// Physics steps timed (the whole script).
+    pub steps: u64,
+    /// Steps spent closing, before the fingers stopped on the cube.
+    pub close_steps: u64,
+    /// Wall-clock time per physics step over the whole script, microseconds.
+    pub us_per_step: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+    /// Mean number of the nine phalanges in contact after a step.
+    pub mean_phalanx_contacts: f64,
+    /// Phalanges in contact at the end (after the hold).
+    pub final_phalanx_contacts: usize,
+    /// Height the cube's frame rose from the start of the lift to the end, m (0.10 when the
+    /// grasp held).
+    pub object_lift_m: f64,
+    /// Height the closing fingers pushed the cube up before the lift, m.
+    pub squeezed_up_m: f64,
+}
+
+/// Runs the grasp scene's script (close, squeeze, lift, then `hold_steps` steps of hold) in
+/// `mode`, timing every step.
+pub fn time_grasp_scene(
+    config: &PhysicsConfig,
+    mode: ArmMode,
+    hold_steps: u64,
+) -> Result<GraspSceneTiming, SimError> {
+    let mut scene = GraspScene::new(config, mode)?;
+    let z0 = scene.object_height()?;
+    let mut z_lift = None;
+    let (mut steps, mut close_steps, mut hold, mut contacts_sum) = (0u64, 0u64, 0u64, 0u64);
+    let mut last = 0;
+    let start = Instant::now();
+    while hold < hold_steps {
+        let phase = scene.phase();
+        if phase == GraspPhase::Lift && z_lift.is_none() {
+            z_lift = Some(scene.object_height()?);
+        }
+        last = scene.step()?;
+        contacts_sum += last as u64;
+        steps += 1;
+        match phase {
+            GraspPhase::Close => close_steps += 1,
+            GraspPhase::Hold => hold += 1,
+            _ => {}
+        }
+        if steps > 10_000_000 {
+            break;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64().max(1e-12);
+    Ok(GraspSceneTiming {
+        mode: mode_name(mode).into(),
+        steps,
+        close_steps,
+        us_per_step: wall / steps as f64 * 1e6,
+        real_time_factor: steps as f64 * config.timestep_s / wall,
+        mean_phalanx_contacts: contacts_sum as f64 / steps as f64,
+        final_phalanx_contacts: last,
+        object_lift_m: scene.object_height()? - z_lift.unwrap_or(z0),
+        squeezed_up_m: z_lift.unwrap_or(z0) - z0,
+    })
+}
+
+fn mode_name(mode: ArmMode) -> &'static str {
+    match mode {
+        ArmMode::Dynamic => "dynamic",
+        ArmMode::Kinematic => "kinematic",
+    }
+}
+
 /// Timing of one arm mode.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModeTiming {
@@ -76,9 +305,12 @@ pub struct PhysicsBenchReport {
     pub steps: u64,
     /// One entry per arm mode.
     pub modes: Vec<ModeTiming>,
+    /// The grasp scene (arm, gripper, cube), one entry per arm mode.
+    pub grasp_scene: Vec<GraspSceneTiming>,
 }
 
-/// Times `steps` steps of the arm scene in each arm mode.
+/// Times `steps` steps of the arm scene in each arm mode, and the grasp scene's script with
+/// a hold of `steps - 1000` steps (at least 100) in each arm mode.
 pub fn run_physics_benchmark(
     config: &PhysicsConfig,
     steps: u64,
@@ -109,10 +341,17 @@ pub fn run_physics_benchmark(
             real_time_factor: steps as f64 * config.timestep_s / wall,
         });
     }
+    // The script takes about 1,000 steps before the hold; the hold makes up the rest.
+    let hold_steps = steps.saturating_sub(1_000).max(100);
+    let grasp_scene = [ArmMode::Kinematic, ArmMode::Dynamic]
+        .into_iter()
+        .map(|mode| time_grasp_scene(config, mode, hold_steps))
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(PhysicsBenchReport {
         timestep_s: config.timestep_s,
         substeps: config.substeps,
         steps,
         modes,
+        grasp_scene,
     })
 }

@@ -1,8 +1,19 @@
-"""Physics cost of the arm scene: TriGrasp (Rapier) side by side with MuJoCo, one thread.
+"""Physics cost: TriGrasp (Rapier) side by side with MuJoCo, one thread, same run.
 
-Issue 3's benchmark, ARM SCENE ONLY: the iiwa 14 multibody from ``assets/iiwa14/iiwa14.urdf``
-at a 2 ms step, every joint driven to ``home_i + 0.3 sin((0.5 + 0.1 i) t)``. The gripper and
-object scene comparison is future work.
+Issue 3's benchmark, two scenes at a 2 ms step:
+
+- the arm scene: the iiwa 14 multibody from ``assets/iiwa14/iiwa14.urdf``, every joint driven
+  to ``home_i + 0.3 sin((0.5 + 0.1 i) t)``;
+- the grasp scene (the full scene of the grasping task): the iiwa with the Robotiq 3F of
+  ``assets/robotiq3f/robotiq3f.urdf`` on its flange (the same mount transform), a 0.4 x 0.4 m
+  table, the 60 mm wooden cube (0.151 kg) at (0.6, 0); the fingers close on the cube, squeeze
+  0.2 s, the arm lifts 0.10 m in 1 s and holds. Our side runs the gripper state machine and the
+  IK along the lift (``sim::benchmark::GraspScene``); MuJoCo replays the same script: the arm
+  joints from our report (start and top of the lift, interpolated in joint space over the same
+  second), the finger joints ramped to their closing limits over our measured closing time
+  with position actuators at our finger gains and half-force torque limits, each finger held
+  0.05 rad past its first touch of the cube, the scissor held. Both run the same number of
+  steps; MuJoCo's time is that of ``mj_step`` alone (the script's Python is not counted).
 
 Set-up (MuJoCo lives in its own venv; our side is the installed ``trigrasp`` package)::
 
@@ -13,14 +24,16 @@ Set-up (MuJoCo lives in its own venv; our side is the installed ``trigrasp`` pac
 interpreter through a subprocess, in the same run; without it ``trigrasp`` must be importable
 here (``.venv-mujoco/bin/pip install .`` builds the wheel into the MuJoCo venv).
 
-MuJoCo model: the URDF is loaded in memory with ``<compiler discardvisual="true"
+MuJoCo model: the URDFs are loaded in memory with ``<compiler discardvisual="true"
 fusestatic="false"/>`` added, timestep 0.002 s, gravity compensation on every arm body (as our
 drive), one position actuator per joint with our drive's stiffness as ``kp``, its damping as
 ``kv`` and its torque limits as force range. MuJoCo's position actuator has no velocity
 feed-forward, so its damping term acts on ``-qd`` where ours acts on ``qd* - qd``; the cost per
 step is what is compared, not the tracking. Solver: MuJoCo defaults (Newton, up to 100
-iterations, one step per step, default contacts between non-adjacent links) except the
-integrator: implicitfast, as Euler lets the stiff wrist drives drift 0.1 rad.
+iterations, one step per step, default contacts between non-adjacent links, pyramidal cones,
+condim 3) except the integrator: implicitfast, as Euler lets the stiff wrist drives drift
+0.1 rad. Friction 1.0 on finger and cube geoms (MuJoCo takes the larger of a pair; Rapier
+averages our pad 1.5 and the wood 0.5 to the same 1.0).
 """
 
 from __future__ import annotations
@@ -40,6 +53,20 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 URDF = REPO / "assets" / "iiwa14" / "iiwa14.urdf"
+GRIPPER_URDF = REPO / "assets" / "robotiq3f" / "robotiq3f.urdf"
+# Grasp scene (crates/grasp-core/src/sim/benchmark.rs and gripper_body.rs).
+CUBE_XY = (0.6, 0.0)
+CUBE_SIZE_M = 0.060
+CUBE_MASS_KG = 0.151
+FRICTION = 1.0
+MOUNT_IN_PALM_Y_M = -0.055
+FINGER_STIFFNESS = 20.0
+FINGER_DAMPING = 0.2
+SCISSOR_STIFFNESS = 50.0
+SCISSOR_DAMPING = 0.5
+SQUEEZE_STEPS = 100
+LIFT_STEPS = 500
+SQUEEZE_RAD = 0.05
 TIMESTEP_S = 0.002
 JOINTS = [f"iiwa_joint_{i}" for i in range(1, 8)]
 # Our ArmDriveConfig defaults (crates/grasp-core/src/sim/config.rs).
@@ -73,16 +100,20 @@ def run_ours(steps: int, trigrasp_python: str | None) -> tuple[list[float], dict
     return home, json.loads(native.bench_physics_json(steps))
 
 
-def build_mujoco_model() -> mujoco.MjModel:
-    """Load the iiwa URDF into MuJoCo and add gravity compensation and position actuators."""
-    text = URDF.read_text()
+def urdf_spec(path: Path) -> mujoco.MjSpec:
+    """A URDF as a MuJoCo spec, visuals dropped, fixed links kept as bodies."""
     text = re.sub(
         r"(<robot[^>]*>)",
         r'\1<mujoco><compiler discardvisual="true" fusestatic="false"/></mujoco>',
-        text,
+        path.read_text(),
         count=1,
     )
-    spec = mujoco.MjSpec.from_string(text)
+    return mujoco.MjSpec.from_string(text)
+
+
+def arm_spec() -> mujoco.MjSpec:
+    """The iiwa URDF with gravity compensation and position actuators."""
+    spec = urdf_spec(URDF)
     spec.option.timestep = TIMESTEP_S
     # Euler drifts 0.1 rad on the light wrist joints with these gains; implicitfast tracks.
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -97,7 +128,76 @@ def build_mujoco_model() -> mujoco.MjModel:
         act.set_to_position(kp=STIFFNESS[i], kv=DAMPING[i])
         act.forcelimited = True
         act.forcerange = [-MAX_TORQUE[i], MAX_TORQUE[i]]
-    return spec.compile()
+    return spec
+
+
+def build_mujoco_model() -> mujoco.MjModel:
+    """The arm scene's model."""
+    return arm_spec().compile()
+
+
+def _position_actuator(
+    spec: mujoco.MjSpec, joint: str, kp: float, kv: float, torque: float
+) -> None:
+    act = spec.add_actuator()
+    act.name = f"pos_{joint}"
+    act.target = joint
+    act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+    act.set_to_position(kp=kp, kv=kv)
+    act.forcelimited = True
+    act.forcerange = [-torque, torque]
+
+
+def build_grasp_scene(finger_torques: list[float]) -> tuple[mujoco.MjModel, list[str]]:
+    """Build the grasp scene: arm, gripper on the flange, table and free cube.
+
+    Returns the model and the gripper joint names in actuator order (after the 7 arm ones).
+    """
+    spec = arm_spec()
+    gripper = urdf_spec(GRIPPER_URDF)
+    for body in gripper.bodies:
+        if body.name != "world":
+            body.gravcomp = 0.0
+    # Palm in the flange frame: the inverse of the mount's pose in the palm (y -55 mm,
+    # rotated -90 degrees about x), i.e. +90 degrees about x and the palm 55 mm further out.
+    half = math.sqrt(0.5)
+    frame = spec.body("iiwa_link_flange").add_frame()
+    frame.quat = [half, half, 0.0, 0.0]
+    frame.pos = [0.0, 0.0, -MOUNT_IN_PALM_Y_M]
+    spec.attach(gripper, prefix="g_", frame=frame)
+    table = spec.worldbody.add_geom()
+    table.type = mujoco.mjtGeom.mjGEOM_BOX
+    table.size = [0.2, 0.2, 0.025]
+    table.pos = [CUBE_XY[0], CUBE_XY[1], -0.025]
+    cube = spec.worldbody.add_body()
+    cube.name = "cube"
+    cube.pos = [CUBE_XY[0], CUBE_XY[1], CUBE_SIZE_M / 2]
+    cube.add_freejoint()
+    geom = cube.add_geom()
+    geom.type = mujoco.mjtGeom.mjGEOM_BOX
+    geom.size = [CUBE_SIZE_M / 2] * 3
+    geom.mass = CUBE_MASS_KG
+    geom.friction = [FRICTION, 0.005, 0.0001]
+    fingers = []
+    for joint in spec.joints:
+        name = joint.name
+        if name.startswith("g_") and "joint_" in name:
+            fingers.append(name)
+            link = int(name[-1]) - 1
+            _position_actuator(spec, name, FINGER_STIFFNESS, FINGER_DAMPING, finger_torques[link])
+        elif name.startswith("g_palm_finger"):
+            fingers.append(name)
+            _position_actuator(spec, name, SCISSOR_STIFFNESS, SCISSOR_DAMPING, 1.0)
+    # Robot geoms (bit 2) touch the table and the cube (bit 1) but not each other, as our
+    # collision groups and the gripper multibody's disabled self-contacts do.
+    for g in spec.geoms:
+        if g.parent.name in ("world", "cube"):
+            g.contype, g.conaffinity = 1, 3
+        else:
+            g.contype, g.conaffinity = 2, 1
+        if g.parent.name.startswith("g_"):
+            g.friction = [FRICTION, 0.005, 0.0001]
+    return spec.compile(), fingers
 
 
 def targets(home: list[float], steps: int) -> np.ndarray:
@@ -149,6 +249,85 @@ def run_mujoco(home: list[float], steps: int, warmup: int) -> dict[str, Any]:
     }
 
 
+def run_mujoco_grasp(ours: dict[str, Any]) -> dict[str, Any]:
+    """Time MuJoCo on the grasp scene, scripted as our run of it.
+
+    ``ours`` is one entry of the report's ``grasp_scene``: same steps, closing time, lift, hold.
+    """
+    model, fingers = build_grasp_scene(list(ours["finger_torques_n_m"]))
+    data = mujoco.MjData(model)
+    start = np.asarray(ours["start_joints"])
+    top = np.asarray(ours["top_joints"])
+    arm_q = [model.joint(name).qposadr[0] for name in JOINTS]
+    data.qpos[arm_q] = start
+    mujoco.mj_forward(model, data)
+    cube = model.body("cube").id
+    cube_geom = int(model.body_geomadr[cube])
+    # Gripper joint -> finger (0 A, 1 B, 2 C; scissors: -1) and finger of each geom.
+    finger_of_joint = np.array(
+        [-1 if "palm_finger" in n else "abc".index(n[len("g_finger_")]) for n in fingers]
+    )
+    finger_of_geom = np.full(model.ngeom, -1)
+    for g in range(model.ngeom):
+        name = model.body(int(model.geom_bodyid[g])).name
+        if name.startswith("g_finger_") and "_link_" in name:
+            finger_of_geom[g] = "abc".index(name[len("g_finger_")])
+    qadr = np.array([model.joint(n).qposadr[0] for n in fingers])
+    closing = np.array(
+        [
+            0.0 if f < 0 else float(model.joint(n).range[1])
+            for n, f in zip(fingers, finger_of_joint, strict=True)
+        ]
+    )
+    steps = int(ours["steps"])
+    close_steps = max(int(ours["close_steps"]), 1)
+    lift_start = close_steps + SQUEEZE_STEPS
+    k = np.arange(steps)
+    lift = np.clip((k + 1 - lift_start) / LIFT_STEPS, 0.0, 1.0)[:, None]
+    arm_targets = start[None, :] + lift * (top - start)[None, :]
+    z0 = float(data.xpos[cube][2])
+    z_lift = z0
+    grip = np.zeros(len(fingers))
+    stopped = np.zeros(3, dtype=bool)
+    ctrl = data.ctrl
+    step = mujoco.mj_step
+    contacts = 0
+    elapsed = 0.0
+    for i in range(steps):
+        if i == lift_start:
+            z_lift = float(data.xpos[cube][2])
+        # The close of the state machine, per finger: ramp at our measured closing rate
+        # until the finger touches the cube, then hold a squeeze just past the contact.
+        moving = (finger_of_joint >= 0) & ~stopped[np.maximum(finger_of_joint, 0)]
+        grip[moving] = np.minimum(grip[moving] + closing[moving] / close_steps, closing[moving])
+        ctrl[:7] = arm_targets[i]
+        ctrl[7:] = grip
+        t0 = time.perf_counter()
+        step(model, data)
+        elapsed += time.perf_counter() - t0
+        contacts += data.ncon
+        for c in data.contact[: data.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            other = g2 if g1 == cube_geom else g1 if g2 == cube_geom else -1
+            if other >= 0 and finger_of_geom[other] >= 0 and not stopped[finger_of_geom[other]]:
+                f = finger_of_geom[other]
+                stopped[f] = True
+                joints = finger_of_joint == f
+                grip[joints] = data.qpos[qadr[joints]] + SQUEEZE_RAD
+    us = elapsed / steps * 1e6
+    return {
+        "mode": "dynamic",
+        "steps": steps,
+        "us_per_step": us,
+        "steps_per_second": 1e6 / us,
+        "real_time_factor": TIMESTEP_S / (us * 1e-6),
+        "mean_contacts": contacts / steps,
+        "object_lift_m": float(data.xpos[cube][2]) - z_lift,
+        "squeezed_up_m": z_lift - z0,
+        "finite": bool(np.all(np.isfinite(data.qpos))),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run both engines and print the comparison (or JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -164,8 +343,13 @@ def main(argv: list[str] | None = None) -> int:
     theirs = run_mujoco(home, args.steps, args.warmup)
     by_mode = {m["mode"]: m for m in ours["modes"]}
     ratio = by_mode["dynamic"]["us_per_step"] / theirs["us_per_step"]
+    grasp_ours = {g["mode"]: g for g in ours.get("grasp_scene", [])}
+    grasp_theirs = run_mujoco_grasp(grasp_ours["kinematic"])
+    grasp_ratios = {
+        mode: g["us_per_step"] / grasp_theirs["us_per_step"] for mode, g in grasp_ours.items()
+    }
     result = {
-        "scene": "arm only (iiwa 14 URDF, no gripper, no object; that comparison is future work)",
+        "scenes": "arm (iiwa 14 URDF) and grasp (arm + Robotiq 3F + table + 60 mm cube)",
         "timestep_s": TIMESTEP_S,
         "steps": args.steps,
         "trigrasp": {
@@ -178,11 +362,13 @@ def main(argv: list[str] | None = None) -> int:
         },
         "mujoco": theirs,
         "ratio_ours_over_mujoco_dynamic": ratio,
+        "mujoco_grasp_scene": grasp_theirs,
+        "grasp_ratio_ours_over_mujoco": grasp_ratios,
     }
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    print(f"Arm scene only (gripper + object scene: future work), dt {TIMESTEP_S} s, one thread")
+    print(f"Arm scene, dt {TIMESTEP_S} s, one thread")
     print(f"{'engine / mode':<28}{'us/step':>10}{'steps/s':>12}{'RTF':>9}")
     for m in ours["modes"]:
         name = f"trigrasp {m['mode']}"
@@ -201,7 +387,23 @@ def main(argv: list[str] | None = None) -> int:
         f"{s['integrator']}, 1 step per step, mean contacts {theirs['mean_contacts']:.2f}"
     )
     print(f"ratio ours/MuJoCo time per step (dynamic): {ratio:.2f}")
-    if not math.isfinite(theirs["final_tracking_error_rad"]):
+    print(f"\nGrasp scene (arm + gripper + table + cube), {grasp_theirs['steps']} steps")
+    print(f"{'engine / arm mode':<28}{'us/step':>10}{'RTF':>9}{'lift m':>9}{'squeeze-up m':>14}")
+    for mode, g in grasp_ours.items():
+        name = f"trigrasp {mode}"
+        print(
+            f"{name:<28}{g['us_per_step']:>10.1f}{g['real_time_factor']:>9.1f}"
+            f"{g['object_lift_m']:>9.3f}{g['squeezed_up_m']:>14.3f}"
+        )
+    g = grasp_theirs
+    print(
+        f"{'mujoco dynamic':<28}{g['us_per_step']:>10.1f}{g['real_time_factor']:>9.1f}"
+        f"{g['object_lift_m']:>9.3f}{g['squeezed_up_m']:>14.3f}"
+        f"  (mean contacts {g['mean_contacts']:.1f})"
+    )
+    for mode, r in grasp_ratios.items():
+        print(f"ratio ours ({mode} arm) / MuJoCo time per step: {r:.2f}")
+    if not (math.isfinite(theirs["final_tracking_error_rad"]) and grasp_theirs["finite"]):
         print("warning: MuJoCo state is not finite", file=sys.stderr)
         return 1
     return 0

@@ -71,6 +71,8 @@ impl ArmScene {
 pub const GRASP_SCENE_OBJECT_XY: [f64; 2] = [0.6, 0.0];
 /// The built-in object of the grasp scene.
 pub const GRASP_SCENE_OBJECT: &str = "cube_60";
+/// Force byte of the grasp scene's close (half force).
+pub const GRASP_SCENE_FORCE: u8 = 128;
 /// Open fingertips above the table top at the start of the grasp scene, m.
 const FINGERTIP_CLEARANCE_M: f64 = 0.02;
 /// Tool point below the palm origin along the approach axis, m (150 mm past the flange).
@@ -130,7 +132,12 @@ impl GraspScene {
             &GripperBodyConfig::default(),
         )?;
         let mut gripper = Gripper::activated(GripperModel::default(), GripMode::Basic);
-        gripper.command(&GripperCommand::go(GripMode::Basic, 255, 255, 128));
+        gripper.command(&GripperCommand::go(
+            GripMode::Basic,
+            255,
+            255,
+            GRASP_SCENE_FORCE,
+        ));
         Ok(GraspScene {
             world,
             arm,
@@ -158,6 +165,11 @@ impl GraspScene {
         model
             .ik(&pose, ConfigurationSet::default(), 0.0)
             .map_err(|e| SimError::Model(format!("grasp scene IK: {e}")))
+    }
+
+    /// Arm joints of the script at the palm height `lift_m` above its start, rad.
+    pub fn joints_at_lift(&self, lift_m: f64) -> Result<Joints, SimError> {
+        Self::joints_at(&self.model, self.palm_z0 + lift_m)
     }
 
     /// The phase the next step belongs to.
@@ -228,6 +240,13 @@ pub struct GraspSceneTiming {
     pub object_lift_m: f64,
     /// Height the closing fingers pushed the cube up before the lift, m.
     pub squeezed_up_m: f64,
+    /// Arm joints at the start (open fingertips 20 mm above the cube), rad: lets another
+    /// engine replay the same scene.
+    pub start_joints: [f64; 7],
+    /// Arm joints at the top of the lift, rad.
+    pub top_joints: [f64; 7],
+    /// Torque limit of finger joints 1..3 at the scene's force setting, N m.
+    pub finger_torques_n_m: [f64; 3],
 }
 
 /// Runs the grasp scene's script (close, squeeze, lift, then `hold_steps` steps of hold) in
@@ -238,6 +257,8 @@ pub fn time_grasp_scene(
     hold_steps: u64,
 ) -> Result<GraspSceneTiming, SimError> {
     let mut scene = GraspScene::new(config, mode)?;
+    let start_joints = scene.joints_at_lift(0.0)?;
+    let top_joints = scene.joints_at_lift(0.1)?;
     let z0 = scene.object_height()?;
     let mut z_lift = None;
     let (mut steps, mut close_steps, mut hold, mut contacts_sum) = (0u64, 0u64, 0u64, 0u64);
@@ -271,6 +292,9 @@ pub fn time_grasp_scene(
         final_phalanx_contacts: last,
         object_lift_m: scene.object_height()? - z_lift.unwrap_or(z0),
         squeezed_up_m: z_lift.unwrap_or(z0) - z0,
+        start_joints,
+        top_joints,
+        finger_torques_n_m: GripperModel::default().joint_torques(GRASP_SCENE_FORCE),
     })
 }
 

@@ -238,6 +238,7 @@ impl GraspBatch {
             envs.par_iter_mut()
                 .zip(obs.par_chunks_mut(dim))
                 .enumerate()
+                .with_max_len(1)
                 .map(|(i, (env, o))| env.reset(seed.map(|s| s.wrapping_add(i as u64)), o))
                 .collect()
         });
@@ -301,6 +302,10 @@ impl GraspBatch {
                 .zip(finals.into_par_iter())
                 .zip(needs_reset.par_iter())
                 .enumerate()
+                // One environment per task: a grasp routine or a reset costs hundreds of
+                // plain steps, and rayon's default leaves (runs of adjacent environments)
+                // would serialise two of them on one thread while the other idles.
+                .with_max_len(1)
                 .map(
                     |(i, ((((env, obs), action), final_obs), &pending))| -> Row {
                         if pending {

@@ -2,17 +2,11 @@
 //! close against SPEC section 3's reference curve. Both print their figures
 //! (`cargo test --release --test sim_hold -- --nocapture`).
 
-use grasp_core::arm::{tool_down_pose, ArmModel, ConfigurationSet};
-use grasp_core::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
 use grasp_core::objects::builtin_objects;
-use grasp_core::sim::gripper_body::palm_in_mount;
-use grasp_core::sim::hold::finger_depth;
-use grasp_core::sim::scene::resting_pose;
+use grasp_core::sim::benchmark::{time_grasp_scene, GraspPhase, GraspScene};
 use grasp_core::sim::{
-    run_empty_close, run_hold_validation, ArmMode, GripperBody, GripperBodyConfig, HoldOptions,
-    PhysicsConfig, SimArm, SimObject, Table, World,
+    run_empty_close, run_hold_validation, ArmMode, GripperBodyConfig, HoldOptions, PhysicsConfig,
 };
-use nalgebra::{Point3, Vector3};
 
 /// Issue 3's target: at least 22 of 24 held. With the measured defaults (PhysicsConfig: 8
 /// substeps, 2 PGS iterations, 60 Hz contacts; pad friction 1.5) 22 hold; the two failures are
@@ -60,76 +54,40 @@ fn empty_close_follows_the_reference_within_3_degrees() {
 /// on the 60 mm cube (fingertips 20 mm above the table, basic mode, half force, full speed) and
 /// the arm lifts it 0.1 m at 0.1 m/s along IK solutions; the cube must come up with the palm.
 fn grasp_and_lift_on_the_arm(mode: ArmMode) {
-    let arm_model = ArmModel::iiwa14();
-    let config = PhysicsConfig::default();
-    let dt = config.timestep_s;
-    let mut world = World::new(&config).unwrap();
-    let at = [0.6, 0.0];
-    let table = Table::add(&mut world, at, [0.4, 0.4, 0.05], 0.0).unwrap();
-    let model = builtin_objects()
-        .into_iter()
-        .find(|s| s.name == "cube_60")
-        .unwrap()
-        .build(None)
-        .unwrap();
-    let object =
-        SimObject::add(&mut world, &model, &resting_pose(&model, at, table.top_z)).unwrap();
-    // Palm origin so that the open fingertips hang 20 mm above the table; the tool point
-    // (150 mm past the flange) lies 95 mm below the palm origin along the approach axis.
-    let palm_z0 = table.top_z + 0.02 + finger_depth([0.0; 3]);
-    let joints_at = |palm_z: f64| {
-        let pose = tool_down_pose(Vector3::new(at[0], at[1], palm_z - 0.095), 0.0);
-        arm_model
-            .ik(&pose, ConfigurationSet::default(), 0.0)
-            .unwrap()
-    };
-    let q0 = joints_at(palm_z0);
-    let arm = SimArm::build(&mut world, mode, &nalgebra::Isometry3::identity(), &q0).unwrap();
-    let body = GripperBody::build_on_arm(
-        &mut world,
-        &arm,
-        &palm_in_mount(),
-        &GripperBodyConfig::default(),
-    )
-    .unwrap();
-    let palm = body.palm_pose(&world).unwrap();
-    assert!((palm.translation.z - palm_z0).abs() < 1e-4, "{palm}");
-    let mut gripper = Gripper::activated(GripperModel::default(), GripMode::Basic);
-    gripper.command(&GripperCommand::go(GripMode::Basic, 255, 255, 128));
-    let mut step = |world: &mut World, q: &[f64; 7]| {
-        arm.command(world, q, &[0.0; 7]).unwrap();
-        let (out, _) = body.control(world, &mut gripper).unwrap();
-        world.step().unwrap();
-        out
-    };
-    let mut was_moving = false;
-    let mut closed = false;
-    for _ in 0..(3.0 / dt) as usize {
-        let moving = step(&mut world, &q0).status.motion == MotionStatus::Moving;
-        if was_moving && !moving {
-            closed = true;
-            break;
-        }
-        was_moving |= moving;
+    // The physics benchmark's grasp scene runs exactly this script.
+    let dt = PhysicsConfig::default().timestep_s;
+    let mut scene = GraspScene::new(&PhysicsConfig::default(), mode).unwrap();
+    let palm = scene.palm_pose().unwrap();
+    assert!(
+        (palm.translation.z - scene.palm_start_z()).abs() < 1e-4,
+        "{palm}"
+    );
+    let mut close_steps = 0;
+    while scene.phase() == GraspPhase::Close {
+        scene.step().unwrap();
+        close_steps += 1;
     }
-    assert!(closed, "the fingers never stopped");
+    // The script leaves Close either when the fingers stop or after 3 s.
+    assert!(
+        close_steps < (3.0 / dt) as usize,
+        "the fingers never stopped"
+    );
+    while scene.phase() == GraspPhase::Squeeze {
+        scene.step().unwrap();
+    }
+    let rel =
+        |scene: &GraspScene| scene.palm_pose().unwrap().inverse() * scene.object_com().unwrap();
+    let grasped = rel(&scene);
+    let z_start = scene.object_com().unwrap().z;
+    while scene.phase() == GraspPhase::Lift {
+        scene.step().unwrap();
+    }
     for _ in 0..(0.2 / dt) as usize {
-        step(&mut world, &q0);
+        scene.step().unwrap();
     }
-    let com = Point3::from(model.mass_properties.center_of_mass.coords);
-    let rel = |world: &World| {
-        body.palm_pose(world).unwrap().inverse() * (object.pose(world).unwrap() * com)
-    };
-    let grasped = rel(&world);
-    let z_start = (object.pose(&world).unwrap() * com).z;
-    let lift_steps = (1.0 / dt) as usize;
-    for i in 0..lift_steps + (0.2 / dt) as usize {
-        let t = ((i + 1).min(lift_steps)) as f64 * dt;
-        step(&mut world, &joints_at(palm_z0 + 0.1 * t));
-    }
-    let lifted = (object.pose(&world).unwrap() * com).z - z_start;
-    let moved = (rel(&world) - grasped).norm();
-    let contacts = body.sense(&world).count();
+    let lifted = scene.object_com().unwrap().z - z_start;
+    let moved = (rel(&scene) - grasped).norm();
+    let contacts = scene.phalanx_contacts();
     println!(
         "{mode:?} arm grasp: lifted {:.1} mm, moved {:.1} mm relative to the palm, {contacts} contacts",
         lifted * 1e3,
@@ -206,7 +164,6 @@ fn closing_on_books_and_bottle_shows_the_link_sequence() {
 /// 0.10 m, keep it) in both arm modes, or its timings would describe a different scene.
 #[test]
 fn benchmark_grasp_scene_lifts_the_cube_in_both_arm_modes() {
-    use grasp_core::sim::benchmark::time_grasp_scene;
     for mode in [ArmMode::Kinematic, ArmMode::Dynamic] {
         let t = time_grasp_scene(&PhysicsConfig::default(), mode, 250).unwrap();
         println!("{t:?}");

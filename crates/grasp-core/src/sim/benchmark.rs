@@ -11,7 +11,7 @@
 
 use std::time::Instant;
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
 use super::gripper_body::palm_in_mount;
@@ -98,6 +98,7 @@ pub struct GraspScene {
     arm: SimArm,
     body: GripperBody,
     object: SimObject,
+    object_com: Point3<f64>,
     gripper: Gripper,
     model: ArmModel,
     palm_z0: f64,
@@ -121,6 +122,7 @@ impl GraspScene {
             .ok_or_else(|| SimError::Model(format!("no built-in {GRASP_SCENE_OBJECT}")))?
             .build(None)
             .map_err(|e| SimError::Model(e.to_string()))?;
+        let object_com = Point3::from(object.mass_properties.center_of_mass.coords);
         let object = SimObject::add(&mut world, &object, &resting_pose(&object, at, table.top_z))?;
         let palm_z0 = table.top_z + FINGERTIP_CLEARANCE_M + finger_depth([0.0; 3]);
         let joints = Self::joints_at(&model, palm_z0)?;
@@ -143,6 +145,7 @@ impl GraspScene {
             arm,
             body,
             object,
+            object_com,
             gripper,
             model,
             palm_z0,
@@ -178,7 +181,8 @@ impl GraspScene {
     }
 
     /// One control cycle: the script's arm target, the gripper controller, one physics step.
-    /// Returns the phalanges in contact after the step.
+    /// Returns the phalanges in contact before the step (what the controller sensed; the
+    /// count after the last step is [`GraspScene::phalanx_contacts`]).
     pub fn step(&mut self) -> Result<usize, SimError> {
         let dt = self.world.config().timestep_s;
         if self.phase == GraspPhase::Lift {
@@ -186,7 +190,7 @@ impl GraspScene {
             self.joints = Self::joints_at(&self.model, self.palm_z0 + 0.1 * t.min(1.0))?;
         }
         self.arm.command(&mut self.world, &self.joints, &[0.0; 7])?;
-        let (out, _) = self.body.control(&mut self.world, &mut self.gripper)?;
+        let (out, sensed) = self.body.control(&mut self.world, &mut self.gripper)?;
         self.world.step()?;
         self.phase_steps += 1;
         let elapsed = self.phase_steps as f64 * dt;
@@ -204,7 +208,12 @@ impl GraspScene {
             self.phase = p;
             self.phase_steps = 0;
         }
-        Ok(self.body.sense(&self.world).count())
+        Ok(sensed.count())
+    }
+
+    /// Phalanges in contact after the last step.
+    pub fn phalanx_contacts(&self) -> usize {
+        self.body.sense(&self.world).count()
     }
 
     /// Height of the cube's frame above the table top, m.
@@ -212,9 +221,20 @@ impl GraspScene {
         Ok(self.object.pose(&self.world)?.translation.z)
     }
 
-    /// The world, for inspection.
-    pub fn world(&self) -> &World {
-        &self.world
+    /// The cube's centre of mass in the world frame, m.
+    pub fn object_com(&self) -> Result<Point3<f64>, SimError> {
+        Ok(self.object.pose(&self.world)? * self.object_com)
+    }
+
+    /// The palm frame in the world.
+    pub fn palm_pose(&self) -> Result<Isometry3<f64>, SimError> {
+        self.body.palm_pose(&self.world)
+    }
+
+    /// Height of the palm origin at the start of the script (open fingertips 20 mm above the
+    /// table top), m.
+    pub fn palm_start_z(&self) -> f64 {
+        self.palm_z0
     }
 }
 
@@ -231,7 +251,7 @@ pub struct GraspSceneTiming {
     pub us_per_step: f64,
     /// Simulated seconds per wall-clock second.
     pub real_time_factor: f64,
-    /// Mean number of the nine phalanges in contact after a step.
+    /// Mean number of the nine phalanges in contact, as the controller sensed them.
     pub mean_phalanx_contacts: f64,
     /// Phalanges in contact at the end (after the hold).
     pub final_phalanx_contacts: usize,
@@ -262,15 +282,13 @@ pub fn time_grasp_scene(
     let z0 = scene.object_height()?;
     let mut z_lift = None;
     let (mut steps, mut close_steps, mut hold, mut contacts_sum) = (0u64, 0u64, 0u64, 0u64);
-    let mut last = 0;
     let start = Instant::now();
     while hold < hold_steps {
         let phase = scene.phase();
         if phase == GraspPhase::Lift && z_lift.is_none() {
             z_lift = Some(scene.object_height()?);
         }
-        last = scene.step()?;
-        contacts_sum += last as u64;
+        contacts_sum += scene.step()? as u64;
         steps += 1;
         match phase {
             GraspPhase::Close => close_steps += 1,
@@ -289,7 +307,7 @@ pub fn time_grasp_scene(
         us_per_step: wall / steps as f64 * 1e6,
         real_time_factor: steps as f64 * config.timestep_s / wall,
         mean_phalanx_contacts: contacts_sum as f64 / steps as f64,
-        final_phalanx_contacts: last,
+        final_phalanx_contacts: scene.phalanx_contacts(),
         object_lift_m: scene.object_height()? - z_lift.unwrap_or(z0),
         squeezed_up_m: z_lift.unwrap_or(z0) - z0,
         start_joints,
@@ -347,10 +365,7 @@ pub fn run_physics_benchmark(
         });
     }
     let mut modes = Vec::new();
-    for (name, mode) in [
-        ("dynamic", ArmMode::Dynamic),
-        ("kinematic", ArmMode::Kinematic),
-    ] {
+    for mode in [ArmMode::Dynamic, ArmMode::Kinematic] {
         let mut scene = ArmScene::new(config, mode)?;
         let start = Instant::now();
         for _ in 0..steps {
@@ -359,7 +374,7 @@ pub fn run_physics_benchmark(
         let wall = start.elapsed().as_secs_f64().max(1e-12);
         let per_step = wall / steps as f64;
         modes.push(ModeTiming {
-            mode: name.into(),
+            mode: mode_name(mode).into(),
             us_per_step: per_step * 1e6,
             steps_per_second: 1.0 / per_step,
             real_time_factor: steps as f64 * config.timestep_s / wall,

@@ -111,31 +111,6 @@ def urdf_spec(path: Path) -> mujoco.MjSpec:
     return mujoco.MjSpec.from_string(text)
 
 
-def arm_spec() -> mujoco.MjSpec:
-    """The iiwa URDF with gravity compensation and position actuators."""
-    spec = urdf_spec(URDF)
-    spec.option.timestep = TIMESTEP_S
-    # Euler drifts 0.1 rad on the light wrist joints with these gains; implicitfast tracks.
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    for body in spec.bodies:
-        if body.name != "world":
-            body.gravcomp = 1.0
-    for i, name in enumerate(JOINTS):
-        act = spec.add_actuator()
-        act.name = f"pos_{name}"
-        act.target = name
-        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-        act.set_to_position(kp=STIFFNESS[i], kv=DAMPING[i])
-        act.forcelimited = True
-        act.forcerange = [-MAX_TORQUE[i], MAX_TORQUE[i]]
-    return spec
-
-
-def build_mujoco_model() -> mujoco.MjModel:
-    """The arm scene's model."""
-    return arm_spec().compile()
-
-
 def _position_actuator(
     spec: mujoco.MjSpec, joint: str, kp: float, kv: float, torque: float
 ) -> None:
@@ -146,6 +121,25 @@ def _position_actuator(
     act.set_to_position(kp=kp, kv=kv)
     act.forcelimited = True
     act.forcerange = [-torque, torque]
+
+
+def arm_spec() -> mujoco.MjSpec:
+    """The iiwa URDF with gravity compensation and position actuators."""
+    spec = urdf_spec(URDF)
+    spec.option.timestep = TIMESTEP_S
+    # Euler drifts 0.1 rad on the light wrist joints with these gains; implicitfast tracks.
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    for body in spec.bodies:
+        if body.name != "world":
+            body.gravcomp = 1.0
+    for i, name in enumerate(JOINTS):
+        _position_actuator(spec, name, STIFFNESS[i], DAMPING[i], MAX_TORQUE[i])
+    return spec
+
+
+def build_mujoco_model() -> mujoco.MjModel:
+    """The arm scene's model."""
+    return arm_spec().compile()
 
 
 def build_grasp_scene(finger_torques: list[float]) -> tuple[mujoco.MjModel, list[str]]:
@@ -338,6 +332,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
+    # Our side refuses the same range; saying so here names the flag instead of a traceback.
+    if not 1 <= args.steps <= 10_000_000:
+        parser.error(f"--steps {args.steps}: allowed 1 to 10000000")
+    if not 0 <= args.warmup <= 10_000_000:
+        parser.error(f"--warmup {args.warmup}: allowed 0 to 10000000")
 
     home, ours = run_ours(args.steps, args.trigrasp_python)
     theirs = run_mujoco(home, args.steps, args.warmup)

@@ -110,13 +110,32 @@ fn flange_pose_matches_the_dh_model_and_takes_a_mount() {
                 .can_sleep(false),
         );
         let mount = Isometry3::translation(0.0, 0.0, 0.1);
-        arm.attach_to_flange(
-            &mut world,
-            body,
-            &mount,
-            FixedJointBuilder::new().build().into(),
-        )
-        .unwrap();
+        match mode {
+            // A multibody joint on the dynamic arm; a kinematic arm has no multibody to join
+            // (attach_to_flange says so) and takes an impulse joint.
+            ArmMode::Dynamic => {
+                arm.attach_to_flange(
+                    &mut world,
+                    body,
+                    &mount,
+                    FixedJointBuilder::new().build().into(),
+                )
+                .unwrap();
+            }
+            ArmMode::Kinematic => {
+                let err = arm
+                    .attach_to_flange(
+                        &mut world,
+                        body,
+                        &mount,
+                        FixedJointBuilder::new().build().into(),
+                    )
+                    .unwrap_err()
+                    .to_string();
+                assert!(err.contains("fix_to_flange"), "{err}");
+                arm.fix_to_flange(&mut world, body, &mount).unwrap();
+            }
+        }
         for _ in 0..200 {
             arm.command(&mut world, &home, &[0.0; 7]).unwrap();
             world.step().unwrap();

@@ -1,15 +1,18 @@
-//! The iiwa 14 in the physics world: a Rapier reduced-coordinate multibody built from the
-//! bundled URDF, in one of two [`ArmMode`]s, with a flange mount for the gripper.
+//! The iiwa 14 in the physics world, built from the bundled URDF, in one of two [`ArmMode`]s,
+//! with a flange mount for the gripper.
 //!
-//! Why one multibody for both modes: Rapier can mark multibody joints *kinematic* (the solver
-//! never changes their velocities, the user sets them), so the kinematic mode is the same
-//! chain with its seven joints driven by velocity commands that land exactly on the plan at
-//! the end of each step. The alternatives were worse: kinematic rigid bodies per link placed
-//! by forward kinematics cannot carry the gripper (a kinematic body as the root of a
-//! multibody did not follow `set_next_kinematic_translation`, issue 3), while here the flange
-//! link is a body that a gripper can be fixed to in both modes ([`SimArm::fix_to_flange`],
-//! which explains why the gripper is its own multibody), and the gripper's dynamics stay real. The links are dynamic bodies either way, so they collide with the environment
-//! (objects are pushed; a kinematic-mode arm is not pushed back).
+//! - [`ArmMode::Dynamic`]: a Rapier reduced-coordinate multibody with joint position motors.
+//! - [`ArmMode::Kinematic`]: one kinematic (position-based) rigid body per link, placed by the
+//!   URDF's forward kinematics (f64) at the commanded joints at the end of every step. An
+//!   earlier version used the same multibody with Rapier's *kinematic* joints; it tracked the
+//!   plan just as exactly, but Rapier still rebuilt and factored that multibody's mass matrix
+//!   every substep: a third of the grasp scene's step time went to an arm whose motion is
+//!   given (measured with `perf` on `benches/physics.rs`'s grasp scene). The gripper mounts on
+//!   link 7 with an impulse joint in both modes ([`SimArm::fix_to_flange`]), where a
+//!   kinematic body has zero inverse mass just as a kinematic multibody link had.
+//!
+//! The links collide with the environment in both modes (objects are pushed; a kinematic-mode
+//! arm is not pushed back).
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::{
@@ -32,8 +35,8 @@ pub enum ArmMode {
     /// [`ArmDriveConfig`]) track the commanded joints: the arm has its dynamics, lags under
     /// load and can be stopped by a contact.
     Dynamic,
-    /// The joints follow the commands exactly (Rapier kinematic multibody joints); contacts
-    /// act on the environment but never on the arm.
+    /// The joints follow the commands exactly (kinematic link bodies placed by forward
+    /// kinematics); contacts act on the environment but never on the arm.
     Kinematic,
 }
 
@@ -57,10 +60,10 @@ struct JointModel {
 pub struct SimArm {
     mode: ArmMode,
     drive: ArmDriveConfig,
-    dt: f64,
     base_pose: Isometry3<f64>,
     /// Link 0 (fixed) to link 7.
     links: Vec<RigidBodyHandle>,
+    /// The multibody's joints (dynamic mode; empty in kinematic mode).
     joints: Vec<MultibodyJointHandle>,
     /// Flange frame in the link-7 frame (the URDF's fixed flange joint).
     flange_in_link7: Isometry3<f64>,
@@ -244,7 +247,6 @@ impl SimArm {
             flange_in_link7,
         } = iiwa_model()?;
         let drive = world.config().arm.clone();
-        let dt = world.config().timestep_s;
         let joint_frames = joint_models.iter().map(|j| (j.origin, j.axis)).collect();
         let base = pose_to_rapier(base_pose);
         let gravity_scale = if drive.gravity_compensation { 0.0 } else { 1.0 };
@@ -257,10 +259,12 @@ impl SimArm {
                 if index > 0 {
                     pose *= pose_to_rapier(&joint_models[index - 1].origin);
                 }
-                let builder = if index == 0 {
-                    RigidBodyBuilder::fixed()
-                } else {
-                    RigidBodyBuilder::dynamic().gravity_scale(gravity_scale)
+                let builder = match (index, mode) {
+                    (0, _) => RigidBodyBuilder::fixed(),
+                    (_, ArmMode::Dynamic) => {
+                        RigidBodyBuilder::dynamic().gravity_scale(gravity_scale)
+                    }
+                    (_, ArmMode::Kinematic) => RigidBodyBuilder::kinematic_position_based(),
                 };
                 // Sleeping would freeze the kinematic drive and distort timings.
                 let body = builder
@@ -278,13 +282,16 @@ impl SimArm {
                 let _ = model.name;
                 links.push(handle);
             }
+            if mode == ArmMode::Kinematic {
+                return (links, handles);
+            }
             for (i, joint) in joint_models.iter().enumerate() {
                 let q = x_to(&joint.axis);
                 let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
                     .local_frame1(pose_to_rapier(&joint.origin) * Pose::from_rotation(q))
                     .local_frame2(Pose::from_rotation(q))
                     .contacts_enabled(false);
-                if mode == ArmMode::Dynamic {
+                {
                     builder = builder
                         .limits(
                             JointAxis::AngX,
@@ -301,20 +308,11 @@ impl SimArm {
                         .motor_max_force(JointAxis::AngX, drive.max_torque[i] as f32);
                 }
                 let data: GenericJoint = builder.build();
-                let handle = match mode {
-                    ArmMode::Dynamic => {
-                        physics
-                            .multibody_joints
-                            .insert(links[i], links[i + 1], data, true)
-                    }
-                    ArmMode::Kinematic => physics.multibody_joints.insert_kinematic(
-                        links[i],
-                        links[i + 1],
-                        data,
-                        true,
-                    ),
-                };
-                handles.push(handle);
+                handles.push(
+                    physics
+                        .multibody_joints
+                        .insert(links[i], links[i + 1], data, true),
+                );
             }
             (links, handles)
         })?;
@@ -326,18 +324,19 @@ impl SimArm {
         let mut arm = SimArm {
             mode,
             drive,
-            dt,
             base_pose: *base_pose,
             links,
             joints: joints_handles,
             flange_in_link7,
             joint_frames,
         };
-        world.guarded("configuring the arm multibody", |physics| {
-            if let Some((mb, _)) = physics.multibody_joints.get_mut(arm.joints[0]) {
-                mb.set_self_contacts_enabled(false);
-            }
-        })?;
+        if let Some(&first) = arm.joints.first() {
+            world.guarded("configuring the arm multibody", |physics| {
+                if let Some((mb, _)) = physics.multibody_joints.get_mut(first) {
+                    mb.set_self_contacts_enabled(false);
+                }
+            })?;
+        }
         arm.reset(world, joints)?;
         Ok(arm)
     }
@@ -382,9 +381,30 @@ impl SimArm {
         &self.flange_in_link7
     }
 
-    /// Joint positions (rad) read back from the multibody.
+    /// Joint positions (rad) read back from the physics: the multibody's coordinates, or (in
+    /// kinematic mode) the rotation of each link relative to its parent about the joint axis.
     pub fn joints(&self, world: &World) -> Result<Joints, SimError> {
         let mut q = [0.0; JOINT_COUNT];
+        if self.mode == ArmMode::Kinematic {
+            let bodies = &world.physics().bodies;
+            let pose = |i: usize| {
+                bodies
+                    .get(self.links[i])
+                    .map(|b| pose_from_rapier(b.position()))
+                    .ok_or_else(|| unknown("arm link"))
+            };
+            let mut parent = pose(0)?;
+            for (i, (origin, axis)) in self.joint_frames.iter().enumerate() {
+                let child = pose(i + 1)?;
+                let turn = ((parent * origin).inverse() * child).rotation;
+                // The twist about the joint axis (f32 rounding leaves tiny other components).
+                let c = turn.quaternion().coords;
+                let along = c.x * axis.x + c.y * axis.y + c.z * axis.z;
+                q[i] = wrap_angle(2.0 * along.atan2(c.w));
+                parent = child;
+            }
+            return Ok(q);
+        }
         for (i, handle) in self.joints.iter().enumerate() {
             let (mb, link) = world
                 .physics()
@@ -431,6 +451,13 @@ impl SimArm {
         if world.physics().bodies.get(body).is_none() {
             return Err(unknown("body"));
         }
+        if self.mode == ArmMode::Kinematic {
+            return Err(SimError::invalid(
+                "arm mode",
+                "kinematic",
+                "the dynamic mode (a kinematic arm has no multibody: use fix_to_flange)",
+            ));
+        }
         joint.set_local_frame1(pose_to_rapier(&(self.flange_in_link7 * mount)));
         let parent = self.flange_body();
         let handle = world.guarded("attaching to the flange", |physics| {
@@ -452,18 +479,13 @@ impl SimArm {
     /// in the flange frame, and `body` stays outside the arm multibody (it may be the root of
     /// its own multibody, e.g. the gripper palm with its fingers).
     ///
-    /// Use this instead of [`SimArm::attach_to_flange`] when the attached multibody has joint
-    /// limits or motors and the arm is in [`ArmMode::Kinematic`]: Rapier 0.36 factors a
-    /// multibody's mass matrix over its non-kinematic dofs only, but its joint limit and motor
-    /// constraints (`unit_multibody_joint.rs`) solve that factorisation against vectors of all
-    /// dofs, kinematic ones included, which panics ("LU solve matrix dimension mismatch 11 vs
-    /// 18" for 7 kinematic arm joints + 11 motorised gripper joints). Contacts and impulse
-    /// joints route through the kinematic-reduced ordering correctly, so keeping the kinematic
-    /// joints and the motorised joints in two multibodies joined by an impulse joint avoids the
-    /// bug. A kinematic arm's links have zero inverse mass in that joint (all their dofs are
-    /// kinematic), so the mount acts on `body` alone and makes it follow the flange; a dynamic
-    /// arm carries the body's weight through it. The joint is solved iteratively (not exact like
-    /// a multibody joint), so it lags by a small, load-dependent amount.
+    /// The mount for the gripper in both modes (and the only one for a kinematic arm, which
+    /// has no multibody). A kinematic arm's link 7 has zero inverse mass in the joint, so the
+    /// mount acts on `body` alone and makes it follow the flange; a dynamic arm carries the
+    /// body's weight through it. The joint is solved iteratively (not exact like a multibody
+    /// joint), so it lags by a small, load-dependent amount. (With the earlier kinematic
+    /// multibody arm this was also the way around a Rapier 0.36 bug: joint limits and motors
+    /// in a multibody with kinematic joints panicked with "LU solve matrix dimension mismatch".)
     pub fn fix_to_flange(
         &self,
         world: &mut World,
@@ -487,6 +509,19 @@ impl SimArm {
     /// Puts the arm at rest at `joints`: positions set, velocities zeroed, link poses updated.
     pub fn reset(&mut self, world: &mut World, joints: &Joints) -> Result<(), SimError> {
         check_joints("joints", joints)?;
+        if self.mode == ArmMode::Kinematic {
+            let poses = self.link_poses(joints);
+            let links = &self.links;
+            return world.guarded("resetting the arm", |physics| {
+                for (handle, pose) in links.iter().zip(&poses).skip(1) {
+                    if let Some(body) = physics.bodies.get_mut(*handle) {
+                        let p = pose_to_rapier(pose);
+                        body.set_position(p, true);
+                        body.set_next_kinematic_position(p);
+                    }
+                }
+            });
+        }
         let current = self.joints(world)?;
         let first = self.joints[0];
         let ok = world.guarded("resetting the arm", |physics| {
@@ -521,38 +556,47 @@ impl SimArm {
     pub fn command(&self, world: &mut World, q: &Joints, qd: &Joints) -> Result<(), SimError> {
         check_joints("q", q)?;
         check_joints("qd", qd)?;
-        let current = self.joints(world)?;
-        let (mode, dt, drive) = (self.mode, self.dt, &self.drive);
+        if self.mode == ArmMode::Kinematic {
+            let poses = self.link_poses(q);
+            let links = &self.links;
+            return world.guarded("commanding the arm", |physics| {
+                for (handle, pose) in links.iter().zip(&poses).skip(1) {
+                    if let Some(body) = physics.bodies.get_mut(*handle) {
+                        body.set_next_kinematic_position(pose_to_rapier(pose));
+                    }
+                }
+            });
+        }
+        let drive = &self.drive;
         let handles = &self.joints;
         world.guarded("commanding the arm", |physics| {
             for (i, handle) in handles.iter().enumerate() {
                 let Some((mb, link_id)) = physics.multibody_joints.get_mut(*handle) else {
                     continue;
                 };
-                match mode {
-                    ArmMode::Dynamic => {
-                        if let Some(link) = mb.link_mut(link_id) {
-                            link.joint.data.set_motor(
-                                JointAxis::AngX,
-                                q[i] as f32,
-                                qd[i] as f32,
-                                drive.stiffness[i] as f32,
-                                drive.damping[i] as f32,
-                            );
-                        }
-                    }
-                    ArmMode::Kinematic => {
-                        let dof = mb.link(link_id).map(|l| l.assembly_id());
-                        if let Some(dof) = dof {
-                            let mut v = mb.generalized_velocity_mut();
-                            if dof < v.len() {
-                                v[dof] = ((q[i] - current[i]) / dt) as f32;
-                            }
-                        }
-                    }
+                if let Some(link) = mb.link_mut(link_id) {
+                    link.joint.data.set_motor(
+                        JointAxis::AngX,
+                        q[i] as f32,
+                        qd[i] as f32,
+                        drive.stiffness[i] as f32,
+                        drive.damping[i] as f32,
+                    );
                 }
             }
         })
+    }
+}
+
+/// `a` wrapped into (-pi, pi].
+fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    if a > PI {
+        a - TAU
+    } else if a <= -PI {
+        a + TAU
+    } else {
+        a
     }
 }
 

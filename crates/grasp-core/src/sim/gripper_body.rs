@@ -24,14 +24,12 @@
 //! - [`GripperBody::build_on_arm`]: palm and fingers are their own multibody (the palm its
 //!   dynamic root, self-contacts off), and the palm is held on the arm's flange link by a fixed
 //!   *impulse* joint ([`SimArm::fix_to_flange`]); the collision groups keep gripper and arm
-//!   apart. Making palm and fingers links of the arm's multibody (a fixed multibody joint,
-//!   [`SimArm::attach_to_flange`]) panics in Rapier 0.36 with a kinematic arm: the mass matrix
-//!   is factored over the 11 dynamic gripper dofs, but the finger joints' limit and motor
-//!   constraints solve it with all 18 dofs ("LU solve matrix dimension mismatch 11 vs 18").
-//!   With two multibodies, neither mixes kinematic joints with limits or motors, and impulse
-//!   joints handle kinematic multibody links correctly (zero inverse mass: the palm follows
-//!   the flange exactly in velocity, with position drift corrected each substep). The same
-//!   mount serves the dynamic arm, which then carries the gripper's weight through the joint.
+//!   apart. The same mount serves both arm modes: a kinematic arm's link 7 is a kinematic body
+//!   (zero inverse mass in the joint, so the palm follows the flange, with position drift
+//!   corrected each substep), and a dynamic arm carries the gripper's weight through the
+//!   joint. Making palm and fingers links of the dynamic arm's multibody
+//!   ([`SimArm::attach_to_flange`]) would couple the gripper's 17 dofs into the arm's mass
+//!   matrix, which Rapier rebuilds and factors every substep.
 //!
 //! # Contacts
 //!

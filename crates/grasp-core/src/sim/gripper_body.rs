@@ -1,6 +1,20 @@
-//! The Robotiq 3-Finger gripper in the physics world: palm, scissor bases and nine phalanges as
-//! links of one Rapier multibody, driven by the [`Gripper`] controller's joint commands, with
-//! per-phalanx contact flags computed from real contact forces.
+//! The Robotiq 3-Finger gripper in the physics world: palm, scissor bases and nine phalanges,
+//! driven by the [`Gripper`] controller's joint commands, with per-phalanx contact flags
+//! computed from real contact forces.
+//!
+//! # Bodies and joints
+//!
+//! Three Rapier multibodies: the palm with finger A's three phalanges, and fingers B and C,
+//! each rooted at its scissor base; the two scissor joints (palm to base) are impulse joints
+//! with position motors. The phalanx joints, which carry the grip, stay exact multibody
+//! joints. Why not one multibody: Rapier rebuilds and LU-factors a multibody's mass matrix every
+//! substep, at a cost that grows with the square and cube of its dofs; the single 17-dof hand
+//! took about 70 % of the grasp scene's step (`perf`, `benches/physics.rs`), three of 9 dofs
+//! take a fraction of that (grasp scene 1.35x faster per step). Measured by the `hold` report:
+//! with 10 g scissor bases the impulse joints were too soft against the 126 g proximal
+//! phalanges (20 of 24 held: the sphere, the disc and cube_40 slipped 10-19 mm); with 150 g
+//! bases (taken from the palm's mass, so the hand weighs the same) 23 of 24 hold, one more than
+//! the single multibody did.
 //!
 //! # Frames
 //!
@@ -21,8 +35,8 @@
 //!   kinematic multibody root did not follow `set_next_kinematic_translation` (issue 3), a
 //!   motorised prismatic chain does; [`GripperBody::set_palm_target`] commands it and the
 //!   `sim_hold` test measures how closely it follows.
-//! - [`GripperBody::build_on_arm`]: palm and fingers are their own multibody (the palm its
-//!   dynamic root, self-contacts off), and the palm is held on the arm's flange link by a fixed
+//! - [`GripperBody::build_on_arm`]: the palm is the dynamic root of its multibody (with
+//!   finger A), and the palm is held on the arm's flange link by a fixed
 //!   *impulse* joint ([`SimArm::fix_to_flange`]); the collision groups keep gripper and arm
 //!   apart. The same mount serves both arm modes: a kinematic arm's link 7 is a kinematic body
 //!   (zero inverse mass in the joint, so the palm follows the flange, with position drift
@@ -42,14 +56,14 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::{
-    ColliderBuilder, ColliderHandle, GenericJoint, GenericJointBuilder, JointAxesMask, JointAxis,
-    MassProperties, MotorModel, MultibodyJointHandle, Pose, RigidBodyBuilder, RigidBodyHandle,
-    Rotation, Vector,
+    ColliderBuilder, ColliderHandle, GenericJoint, GenericJointBuilder, ImpulseJointHandle,
+    JointAxesMask, JointAxis, MassProperties, MotorModel, MultibodyJointHandle, Pose,
+    RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
 };
 use serde::{Deserialize, Serialize};
 
 use super::arm::SimArm;
-use super::convert::{pose_from_rapier, pose_to_rapier, vector_to_rapier};
+use super::convert::{pose_from_rapier, pose_to_rapier, rotation_from_rapier, vector_to_rapier};
 use super::error::SimError;
 use super::world::{groups, World};
 use crate::gripper::model::{
@@ -79,9 +93,10 @@ pub const TOOL_POINT_IN_PALM: [f64; 3] = [0.0, 0.095, 0.0];
 const PALM_HALF_EXTENTS: [f64; 3] = [0.070, 0.0382, 0.060];
 /// Centre of the palm box in the palm frame, m.
 const PALM_CENTER_Y: f64 = -0.0168;
-/// Mass of each scissor base link of fingers B and C, kg. The manufacturer counts it in the
-/// palm; Rapier needs a positive mass on every moving link.
-const SCISSOR_LINK_MASS: f64 = 0.010;
+/// Mass of each scissor base of fingers B and C, kg, taken out of the palm's mass (the
+/// manufacturer counts the bases in the palm). 150 g rather than a token mass keeps the
+/// impulse scissor joint stiff under the finger's load (module docs, `hold` report).
+const SCISSOR_LINK_MASS: f64 = 0.150;
 /// Mass of each prismatic drive carriage of the floating palm, kg (gravity-free, see
 /// [`GripperBody::build_floating`]).
 const CARRIAGE_MASS: f64 = 0.5;
@@ -231,7 +246,8 @@ pub struct GripperBody {
     phalanges: [[RigidBodyHandle; 3]; 3],
     colliders: [[ColliderHandle; 3]; 3],
     finger_joints: [[MultibodyJointHandle; 3]; 3],
-    scissor_joints: [MultibodyJointHandle; 2],
+    scissor_joints: [ImpulseJointHandle; 2],
+    scissor_bases: [RigidBodyHandle; 2],
     dt: f64,
 }
 
@@ -286,7 +302,8 @@ struct Fingers {
     phalanges: [[RigidBodyHandle; 3]; 3],
     colliders: [[ColliderHandle; 3]; 3],
     joints: [[Option<MultibodyJointHandle>; 3]; 3],
-    scissors: [Option<MultibodyJointHandle>; 2],
+    scissors: [ImpulseJointHandle; 2],
+    scissor_bases: [RigidBodyHandle; 2],
 }
 
 fn phalanx_collider(k: usize, friction: f64) -> rapier3d::prelude::Collider {
@@ -318,7 +335,8 @@ fn build_fingers(
     let mut phalanges = [[RigidBodyHandle::invalid(); 3]; 3];
     let mut colliders = [[ColliderHandle::invalid(); 3]; 3];
     let mut joints = [[None; 3]; 3];
-    let mut scissors = [None; 2];
+    let mut scissors = [ImpulseJointHandle::invalid(); 2];
+    let mut scissor_bases = [RigidBodyHandle::invalid(); 2];
     for (f, base) in FINGER_BASES.iter().enumerate() {
         let base_t = vector_to_rapier(&Vector3::from(*base));
         // Parent of joint 1 and the joint-1 frame in that parent.
@@ -355,7 +373,12 @@ fn build_fingers(
                 config.scissor_stiffness,
                 config.scissor_damping,
             );
-            scissors[f - 1] = physics.multibody_joints.insert(palm, handle, joint, true);
+            // An impulse joint, so that B and C are multibodies of their own (rooted at their
+            // scissor bases) instead of links of the palm's: the cost of Rapier's multibody
+            // step grows with the square (mass matrix) and cube (its factorisation) of the
+            // dofs, and three chains of 9 dofs cost a fraction of one of 17.
+            scissors[f - 1] = physics.impulse_joints.insert(palm, handle, joint, true);
+            scissor_bases[f - 1] = handle;
             (
                 handle,
                 Pose::from_parts(Vector::new(0.0, PALM_TO_JOINT1 as f32, 0.0), splay),
@@ -394,11 +417,21 @@ fn build_fingers(
             frame1 = Pose::from_translation(Vector::new(0.0, l as f32, 0.0));
         }
     }
+    // Each finger chain's multibody: no self-contacts, and the root's free joint (which
+    // Rapier starts at the origin) takes the root body's pose.
+    for first in joints.iter().filter_map(|j| j[0]) {
+        if let Some((mb, _)) = physics.multibody_joints.get_mut(first) {
+            mb.set_self_contacts_enabled(false);
+            mb.forward_kinematics(&physics.bodies, true);
+            mb.update_rigid_bodies(&mut physics.bodies, true);
+        }
+    }
     Fingers {
         phalanges,
         colliders,
         joints,
         scissors,
+        scissor_bases,
     }
 }
 
@@ -407,7 +440,7 @@ fn palm_body(pose: Pose, gravity_scale: f32) -> rapier3d::prelude::RigidBody {
         .pose(pose)
         .gravity_scale(gravity_scale)
         .additional_mass_properties(box_mass(
-            PALM_MASS,
+            PALM_MASS - 2.0 * SCISSOR_LINK_MASS,
             PALM_HALF_EXTENTS.map(|h| 2.0 * h),
             Vector::new(0.0, PALM_CENTER_Y as f32, 0.0),
         ))
@@ -527,10 +560,10 @@ impl GripperBody {
     }
 
     /// The gripper mounted on the arm's flange: the palm frame is `palm_in_flange` in the
-    /// flange frame (normally [`palm_in_mount`]: the mount face on the flange). Palm and
-    /// fingers form their own multibody rooted at the (dynamic, gravity-affected) palm, which
-    /// a fixed impulse joint holds on the flange link ([`SimArm::fix_to_flange`] documents why
-    /// not one multibody with the arm); it follows the arm in both arm modes.
+    /// flange frame (normally [`palm_in_mount`]: the mount face on the flange). The palm
+    /// (dynamic, gravity-affected) roots the multibody of finger A and carries B and C through
+    /// their scissor joints; a fixed impulse joint holds it on the flange link
+    /// ([`SimArm::fix_to_flange`]); it follows the arm in both arm modes.
     pub fn build_on_arm(
         world: &mut World,
         arm: &SimArm,
@@ -549,14 +582,6 @@ impl GripperBody {
                 &mut physics.bodies,
             );
             let fingers = build_fingers(physics, palm, palm_pose, &cfg);
-            if let Some(h) = fingers.scissors[0] {
-                if let Some((mb, _)) = physics.multibody_joints.get_mut(h) {
-                    mb.set_self_contacts_enabled(false);
-                    // The root's free joint starts at the origin: take the palm's pose.
-                    mb.forward_kinematics(&physics.bodies, true);
-                    mb.update_rigid_bodies(&mut physics.bodies, true);
-                }
-            }
             (palm, c, fingers)
         })?;
         arm.fix_to_flange(world, palm, palm_in_flange)?;
@@ -588,7 +613,8 @@ impl GripperBody {
             phalanges: fingers.phalanges,
             colliders: fingers.colliders,
             finger_joints,
-            scissor_joints: all_some(fingers.scissors, "scissor")?,
+            scissor_joints: fingers.scissors,
+            scissor_bases: fingers.scissor_bases,
             dt: world.config().timestep_s,
         })
     }
@@ -655,8 +681,8 @@ impl GripperBody {
     /// Simulated scissor angles of B and C, radians (positive towards each other).
     pub fn scissor_angles(&self, world: &World) -> Result<[f64; 2], SimError> {
         Ok([
-            joint_coordinate(world, self.scissor_joints[0], 3)?,
-            joint_coordinate(world, self.scissor_joints[1], 3)?,
+            revolute_angle(world, self.scissor_joints[0])?,
+            revolute_angle(world, self.scissor_joints[1])?,
         ])
     }
 
@@ -709,20 +735,38 @@ impl GripperBody {
     pub fn teleport(&self, world: &mut World, palm_pose: &Isometry3<f64>) -> Result<(), SimError> {
         check_pose(palm_pose)?;
         let pose = pose_to_rapier(palm_pose);
-        let (palm, scissor) = (self.palm, self.scissor_joints[0]);
+        let palm = self.palm;
+        let bases = self.scissor_bases;
+        let chains = self.finger_joints.map(|j| j[0]);
         let ok = world.guarded("placing the gripper", |physics| {
-            let Some(body) = physics.bodies.get_mut(palm) else {
+            let Some(old_palm) = physics.bodies.get(palm).map(|b| *b.position()) else {
                 return false;
             };
-            body.set_position(pose, true);
-            body.set_linvel(Vector::ZERO, true);
-            body.set_angvel(Vector::ZERO, true);
-            let Some((mb, _)) = physics.multibody_joints.get_mut(scissor) else {
-                return false;
-            };
-            mb.generalized_velocity_mut().fill(0.0);
-            mb.forward_kinematics(&physics.bodies, true);
-            mb.update_rigid_bodies(&mut physics.bodies, true);
+            // The palm and the two scissor bases (the roots of the three finger chains) keep
+            // their poses relative to each other.
+            let mut roots = vec![(palm, pose)];
+            for base in bases {
+                let Some(b) = physics.bodies.get(base) else {
+                    return false;
+                };
+                roots.push((base, pose * old_palm.inverse() * *b.position()));
+            }
+            for (handle, p) in roots {
+                let Some(body) = physics.bodies.get_mut(handle) else {
+                    return false;
+                };
+                body.set_position(p, true);
+                body.set_linvel(Vector::ZERO, true);
+                body.set_angvel(Vector::ZERO, true);
+            }
+            for chain in chains {
+                let Some((mb, _)) = physics.multibody_joints.get_mut(chain) else {
+                    return false;
+                };
+                mb.generalized_velocity_mut().fill(0.0);
+                mb.forward_kinematics(&physics.bodies, true);
+                mb.update_rigid_bodies(&mut physics.bodies, true);
+            }
             true
         })?;
         if ok {
@@ -773,28 +817,27 @@ impl GripperBody {
             }
         }
         let s = &outputs.scissor;
-        for (i, h) in self.scissor_joints.iter().enumerate() {
-            // Both joints' axes are set up so that +angle turns towards the other finger.
-            let _ = i;
-            commands.push((
-                *h,
-                s.angle,
-                s.velocity,
-                s.max_torque,
-                cfg.scissor_stiffness,
-                cfg.scissor_damping,
-            ));
-        }
+        // Both scissor joints' axes are set up so that +angle turns towards the other finger.
+        let scissor = (
+            s.angle,
+            s.velocity,
+            s.max_torque,
+            cfg.scissor_stiffness,
+            cfg.scissor_damping,
+        );
         if let Some(bad) = commands
             .iter()
-            .find(|c| !(c.1.is_finite() && c.2.is_finite() && c.3.is_finite() && c.3 >= 0.0))
+            .map(|c| (c.1, c.2, c.3))
+            .chain(std::iter::once((scissor.0, scissor.1, scissor.2)))
+            .find(|c| !(c.0.is_finite() && c.1.is_finite() && c.2.is_finite() && c.2 >= 0.0))
         {
             return Err(SimError::invalid(
                 "gripper joint command",
-                format!("target {} velocity {} torque {}", bad.1, bad.2, bad.3),
+                format!("target {} velocity {} torque {}", bad.0, bad.1, bad.2),
                 "finite, torque >= 0",
             ));
         }
+        let scissors = self.scissor_joints;
         world.guarded("commanding the gripper", |physics| {
             for (h, target, velocity, torque, k, d) in commands {
                 if let Some((mb, link)) = physics.multibody_joints.get_mut(h) {
@@ -812,6 +855,21 @@ impl GripperBody {
                     }
                 }
             }
+            let (target, velocity, torque, k, d) = scissor;
+            for h in scissors {
+                if let Some(joint) = physics.impulse_joints.get_mut(h, true) {
+                    joint
+                        .data
+                        .set_motor(
+                            JointAxis::AngX,
+                            target as f32,
+                            velocity as f32,
+                            k as f32,
+                            d as f32,
+                        )
+                        .set_motor_max_force(JointAxis::AngX, torque as f32);
+                }
+            }
         })
     }
 
@@ -824,8 +882,8 @@ impl GripperBody {
         for f in 0..3 {
             for k in 0..3 {
                 let c = self.colliders[f][k];
-                // Pairs with the gripper's own colliders are skipped: the multibody's
-                // self-contacts are off, but the narrow phase still lists such pairs.
+                // Pairs with the gripper's own colliders are skipped: the collision
+                // groups keep them apart, but the narrow phase may still list such pairs.
                 let impulse: f64 = physics
                     .narrow_phase
                     .contact_pairs_with(c)
@@ -871,6 +929,36 @@ fn joint_coordinate(world: &World, h: MultibodyJointHandle, index: usize) -> Res
         .ok_or_else(|| unknown("gripper joint"))?;
     let link = mb.link(link).ok_or_else(|| unknown("gripper link"))?;
     Ok(f64::from(link.joint.coords()[index]))
+}
+
+/// Angle of the revolute impulse joint `h` (its frame-2 rotation about frame 1's x axis, the
+/// same convention as a multibody revolute coordinate), radians in (-pi, pi].
+fn revolute_angle(world: &World, h: ImpulseJointHandle) -> Result<f64, SimError> {
+    let physics = world.physics();
+    let joint = physics
+        .impulse_joints
+        .get(h)
+        .ok_or_else(|| unknown("scissor joint"))?;
+    let pose = |b: RigidBodyHandle| {
+        physics
+            .bodies
+            .get(b)
+            .map(|b| *b.position())
+            .ok_or_else(|| unknown("scissor body"))
+    };
+    let frame1 = pose(joint.body1())? * joint.data.local_frame1;
+    let frame2 = pose(joint.body2())? * joint.data.local_frame2;
+    // The twist of the relative rotation about x (the joint's free axis); the solver's small
+    // errors about the locked axes do not enter it.
+    let q = rotation_from_rapier((frame1.inverse() * frame2).rotation);
+    let (x, w) = (q.coords.x, q.coords.w);
+    let mut angle = 2.0 * x.atan2(w);
+    if angle > std::f64::consts::PI {
+        angle -= std::f64::consts::TAU;
+    } else if angle <= -std::f64::consts::PI {
+        angle += std::f64::consts::TAU;
+    }
+    Ok(angle)
 }
 
 fn check_pose(p: &Isometry3<f64>) -> Result<(), SimError> {

@@ -16,7 +16,7 @@ use super::error::SimError;
 /// | collider of  | collides with                     |
 /// |--------------|-----------------------------------|
 /// | [`ROBOT`]    | objects, table                    |
-/// | [`GRIPPER`]  | objects, table, gripper           |
+/// | [`GRIPPER`]  | objects, table                    |
 /// | [`OBJECT`]   | robot, gripper, objects, table    |
 /// | [`TABLE`]    | robot, gripper, objects           |
 ///
@@ -25,8 +25,9 @@ use super::error::SimError;
 /// its motor constraint (measured while planning, issue 3); the arm multibody also has its
 /// self-contacts switched off. Robot and gripper do not collide either: the palm is mounted on
 /// the flange and overlaps the last link, and arm-gripper clearance is the planner's business.
-/// Gripper parts may collide with each other unless they belong to one multibody with
-/// self-contacts off (the gripper model decides).
+/// Gripper parts never collide with each other: the gripper is three multibodies (palm with
+/// finger A, fingers B and C on their scissor bases) whose neighbouring links overlap at the
+/// joints (as before, when the gripper was one multibody with its self-contacts off).
 ///
 /// [`ROBOT`]: groups::ROBOT
 /// [`GRIPPER`]: groups::GRIPPER
@@ -51,10 +52,8 @@ pub mod groups {
     /// Arm links.
     pub const ROBOT: InteractionGroups = groups(ROBOT_BIT, OBJECT_BIT.bits() | TABLE_BIT.bits());
     /// Gripper palm and phalanges.
-    pub const GRIPPER: InteractionGroups = groups(
-        GRIPPER_BIT,
-        OBJECT_BIT.bits() | TABLE_BIT.bits() | GRIPPER_BIT.bits(),
-    );
+    pub const GRIPPER: InteractionGroups =
+        groups(GRIPPER_BIT, OBJECT_BIT.bits() | TABLE_BIT.bits());
     /// Objects to grasp.
     pub const OBJECT: InteractionGroups = groups(
         OBJECT_BIT,
@@ -311,7 +310,7 @@ mod tests {
         assert!(!ROBOT.test(ROBOT));
         assert!(!ROBOT.test(GRIPPER));
         assert!(ROBOT.test(OBJECT) && ROBOT.test(TABLE));
-        assert!(GRIPPER.test(OBJECT) && GRIPPER.test(TABLE) && GRIPPER.test(GRIPPER));
+        assert!(GRIPPER.test(OBJECT) && GRIPPER.test(TABLE) && !GRIPPER.test(GRIPPER));
         assert!(OBJECT.test(OBJECT) && !TABLE.test(TABLE));
     }
 

@@ -73,6 +73,57 @@ fn scripted_grasp_lifts_a_cube() {
     assert!(successes >= 3, "{successes} of {episodes}");
 }
 
+/// A hand that closes high above the object and rises empty ends its routine at the first lift
+/// step (nothing can lift the object any more), instead of lifting and holding for 3.5 s of
+/// physics; a real grasp still runs the whole lift and hold.
+#[test]
+fn an_empty_lift_ends_the_grasp_routine_early() {
+    let mut config = config_with(&["cube_60"]);
+    config.action.grasp_now = true;
+    let config = Arc::new(config);
+    let models = Arc::new(TaskModels::load(&config).unwrap());
+    let mut env = GraspEnv::new(config.clone(), models, 3);
+    let mut obs = vec![0.0f32; config.observation_dim()];
+    env.reset(Some(0), &mut obs).unwrap();
+    // The hand at home, well above the cube: close now.
+    let o = env.step(&[0.0, 0.0, 0.0, 0.0, 1.0], 0, &mut obs).unwrap();
+    let g = &config.grasp;
+    let dt = config.physics.timestep_s;
+    let lift_and_hold = ((g.lift_travel / g.lift_speed + g.hold_time) / dt).round() as u64;
+    let close_and_squeeze = ((g.close_timeout + g.squeeze_time) / dt).round() as u64;
+    println!(
+        "empty grasp: {} physics steps (close and squeeze at most {close_and_squeeze}, lift and hold {lift_and_hold}), lifted {:.4} m",
+        o.info.physics_steps, o.info.lifted
+    );
+    assert!(o.terminated && o.info.grasp_attempted);
+    assert!(!o.info.success);
+    assert_eq!(o.info.failure, Failure::Missed);
+    assert_eq!(o.info.contacts, 0);
+    assert!(
+        o.info.physics_steps <= close_and_squeeze + 1,
+        "{}",
+        o.info.physics_steps
+    );
+    assert!(o.info.lifted.abs() < 0.005, "{}", o.info.lifted);
+
+    // The scripted grasp of the same cube (the palm sensor triggers it): lifted, so every lift
+    // and hold step ran.
+    env.reset(Some(1), &mut obs).unwrap();
+    let last = loop {
+        let [x, y, z, yaw] = scripted(&obs, config.action.translation_step);
+        let o = env.step(&[x, y, z, yaw, -1.0], 0, &mut obs).unwrap();
+        if o.terminated || o.truncated {
+            break o.info;
+        }
+    };
+    assert!(last.success, "{:?}", last.failure);
+    assert!(
+        last.physics_steps >= lift_and_hold,
+        "{}",
+        last.physics_steps
+    );
+}
+
 /// The scripted planner (observation only) on every built-in object; prints the per-object
 /// table and asserts at least 90 % lift-verified success.
 #[test]

@@ -19,7 +19,11 @@
 //!    (state machine, force-based contacts) while the hand follows them down to keep the
 //!    fingertips just above the table and the palm clear of the object's top; squeeze; lift
 //!    `grasp.lift_travel` at `grasp.lift_speed`; hold `grasp.hold_time`. Success by lift
-//!    (default) or by contacts (the thesis). The episode ends either way.
+//!    (default) or by contacts (the thesis). The episode ends either way. A lift that leaves
+//!    the object behind (below the success height, untouched, the whole hand above it) ends
+//!    the routine there: nothing can lift the object any more, so the rest of the lift and the
+//!    hold would only confirm the failure (a closed hand rising empty skips about 1,700
+//!    physics steps).
 
 use std::sync::Arc;
 
@@ -165,7 +169,8 @@ pub struct StepInfo {
     /// The action's target was refused (out of reach or outside the joint limits); the arm
     /// held its pose.
     pub ik_refused: bool,
-    /// Rise of the object's centre of mass at the end of the grasp routine, m.
+    /// Rise of the object's centre of mass at the end of the grasp routine, m: after the
+    /// hold, or when a failed lift ended the routine early (the hand clear above the object).
     pub lifted: f64,
     /// Simulated time of the episode so far, s.
     pub sim_time: f64,
@@ -1601,10 +1606,19 @@ impl GraspEnv {
             self.track_to(&[x, y, z, yaw], &mut q);
             physics_steps += 1;
             self.physics_step(e, &q)?;
+            let rise = (e.object.pose(&e.world)? * com_local).z - z_start;
             if i >= lift_steps {
-                let rise = (e.object.pose(&e.world)? * com_local).z - z_start;
                 risen_min = risen_min.min(rise);
                 risen_max = risen_max.max(rise);
+            }
+            // The outcome is decided once the rising hand has left the object behind: the
+            // object is below the success height, nothing of the hand touches it, and all of
+            // the hand is above all of it. From then on the hand only rises (or holds still),
+            // so nothing can lift the object again; the remaining steps (up to the whole 2 s
+            // hold) would only confirm the failure.
+            if rise < cfg.success_height && hand_has_left_object(&e.world, &e.body, &e.object) {
+                risen_min = risen_min.min(rise);
+                break;
             }
         }
         self.read_object(e)?;
@@ -1691,6 +1705,40 @@ fn object_contacts(world: &World, body: &GripperBody, object: &SimObject) -> Vec
 }
 
 /// Phalanges whose normal force on the object exceeds the contact threshold.
+/// Clearance between the hand's lowest point and the object's highest, above which the two
+/// count as apart, m.
+const HAND_CLEAR_OF_OBJECT_M: f64 = 0.005;
+
+/// Whether no collider of the hand touches the object and the hand's lowest point is at least
+/// [`HAND_CLEAR_OF_OBJECT_M`] above the object's highest (bounding boxes of the colliders).
+fn hand_has_left_object(world: &World, body: &GripperBody, object: &SimObject) -> bool {
+    let physics = world.physics();
+    let mut object_top = f64::NEG_INFINITY;
+    for &oc in &object.colliders {
+        let Some(c) = physics.colliders.get(oc) else {
+            return false;
+        };
+        object_top = object_top.max(f64::from(c.compute_aabb().maxs.z));
+        let touched = physics.narrow_phase.contact_pairs_with(oc).any(|pair| {
+            (body.is_own_collider(pair.collider1) || body.is_own_collider(pair.collider2))
+                && pair.has_any_active_contact()
+        });
+        if touched {
+            return false;
+        }
+    }
+    let hand = std::iter::once(body.palm_collider())
+        .chain(body.phalanx_colliders().iter().flatten().copied());
+    let mut hand_bottom = f64::INFINITY;
+    for h in hand {
+        let Some(c) = physics.colliders.get(h) else {
+            return false;
+        };
+        hand_bottom = hand_bottom.min(f64::from(c.compute_aabb().mins.z));
+    }
+    hand_bottom > object_top + HAND_CLEAR_OF_OBJECT_M
+}
+
 fn touching_phalanges(world: &World, body: &GripperBody, object: &SimObject) -> u32 {
     let physics = world.physics();
     let dt = world.config().timestep_s;

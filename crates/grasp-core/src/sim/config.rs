@@ -29,6 +29,11 @@
 //! | 8        | 2   | 60         | **defaults**        | 22/24 | cube_40 dropped; flat_plate 10.5 mm               | 885 |
 //! | 4        | 2   | 60         |                     | 20/24 | + cylinder 10.7, cup 11.1 mm                      | 402 |
 //!
+//! The rows above are the single 17-dof gripper multibody. Since the gripper is three
+//! multibodies joined by impulse scissor joints (`gripper_body` module docs), at the defaults:
+//! 10 g scissor bases held 20/24 (cube_40 10.3, flat_plate 11.2, disc 17.5, sphere 19.0 mm);
+//! 150 g bases hold **23/24** (flat_plate 10.1 mm).
+//!
 //! On bowl + sphere + cube_40 only, at 8 substeps and 60 Hz: pgs 2 held bowl (3.8 mm) and
 //! sphere (1.0 mm); stabilization iterations 2 held the bowl but dropped the sphere (+35 %
 //! cost); contact damping ratio 5 held neither; static contact frequency 120 Hz held cube_40

@@ -3,16 +3,24 @@
 Agent steps per second and simulated seconds per wall second of the native batch for several
 batch sizes, the one-to-N-thread speed-up, and, as the peer measured in the same run, the
 same environments one per subprocess under Gymnasium's ``AsyncVectorEnv``.
+
+The speed-up is measured on two workloads. Random actions rarely trigger a grasp, and a batch
+step waits for its one grasping environment (a grasp routine is thousands of physics steps in
+one agent step), so threads cannot share that work. The scripted planner's actions grasp
+every few steps, as a policy in training does; there the grasps of one batch step spread
+over the threads.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from typing import Any
 
 import numpy as np
 
+from trigrasp import _native
 from trigrasp.env import GraspEnv, GraspVectorEnv
 
 
@@ -44,14 +52,71 @@ def _run(envs: Any, num_envs: int, steps: int, seed: int) -> dict[str, float]:
     }
 
 
+def _run_scripted(
+    envs: GraspVectorEnv, num_envs: int, steps: int, seed: int, config_json: str
+) -> dict[str, float]:
+    """Steps ``envs`` with the scripted planner's actions (native); returns rates."""
+    obs, _ = envs.reset(seed=seed)
+    episodes = 0
+    grasps = 0
+    start = time.perf_counter()
+    for _ in range(steps):
+        actions = _native.scripted_actions(config_json, np.asarray(obs, dtype=np.float32))
+        obs, _, term, trunc, info = envs.step(actions)
+        episodes += int((np.asarray(term) | np.asarray(trunc)).sum())
+        grasps += int(np.asarray(info["grasp_attempted"]).sum())
+    wall = time.perf_counter() - start
+    return {
+        "agent_steps": steps * num_envs,
+        "wall_s": wall,
+        "steps_per_s": steps * num_envs / wall,
+        "episodes": episodes,
+        "grasp_attempts": grasps,
+    }
+
+
+def scripted_scaling(
+    num_envs: int = 16,
+    steps: int = 30,
+    seed: int = 0,
+    config: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """One thread against every core on the scripted planner's actions (a grasp-heavy load)."""
+    config_json = json.dumps(config or {})
+    one = _run_scripted(
+        GraspVectorEnv(num_envs=num_envs, config=config, threads=1),
+        num_envs,
+        steps,
+        seed,
+        config_json,
+    )
+    every = _run_scripted(
+        GraspVectorEnv(num_envs=num_envs, config=config), num_envs, steps, seed, config_json
+    )
+    return {
+        "num_envs": num_envs,
+        "steps_per_env": steps,
+        "grasp_attempts": every["grasp_attempts"],
+        "one_thread_steps_per_s": one["steps_per_s"],
+        "all_threads_steps_per_s": every["steps_per_s"],
+        "speedup": every["steps_per_s"] / one["steps_per_s"],
+    }
+
+
 def bench_env(
     batch_sizes: tuple[int, ...] = (1, 4, 16, 64),
     steps: int = 200,
     seed: int = 0,
     config: dict[str, Any] | None = None,
     async_envs: int = 2,
+    scripted_envs: int = 16,
+    scripted_steps: int = 30,
 ) -> dict[str, Any]:
-    """Measures the native batch, its thread scaling and the ``AsyncVectorEnv`` peer."""
+    """Measures the native batch, its thread scaling and the ``AsyncVectorEnv`` peer.
+
+    The thread scaling is measured on random actions and (unless ``scripted_steps`` is 0) on
+    the scripted planner's actions.
+    """
     result: dict[str, Any] = {"cpus": os.cpu_count(), "steps_per_env": steps, "native": []}
     for n in batch_sizes:
         envs = GraspVectorEnv(num_envs=n, config=config)
@@ -66,6 +131,10 @@ def bench_env(
         "all_threads_steps_per_s": every["steps_per_s"],
         "speedup": every["steps_per_s"] / one["steps_per_s"],
     }
+    if scripted_steps > 0 and scripted_envs > 0:
+        result["scripted_thread_scaling"] = scripted_scaling(
+            scripted_envs, scripted_steps, seed, config
+        )
     if async_envs > 0:
         from gymnasium.vector import AsyncVectorEnv
 

@@ -267,8 +267,33 @@ def bench_physics(as_json: bool, steps: int) -> None:
     show_default=True,
     help="Environments of the AsyncVectorEnv peer (0: skip it).",
 )
-def bench_env(as_json: bool, steps: int, batch_sizes: str, async_envs: int) -> None:
-    """Agent steps per second of the native batch (random actions) and its peers."""
+@click.option(
+    "--scripted-envs",
+    type=click.IntRange(1, 4096),
+    default=16,
+    show_default=True,
+    help="Environments of the thread-scaling run on the scripted planner's actions.",
+)
+@click.option(
+    "--scripted-steps",
+    type=click.IntRange(0, 100_000),
+    default=30,
+    show_default=True,
+    help="Steps per environment of that run (0: skip it).",
+)
+def bench_env(
+    as_json: bool,
+    steps: int,
+    batch_sizes: str,
+    async_envs: int,
+    scripted_envs: int,
+    scripted_steps: int,
+) -> None:
+    """Agent steps per second of the native batch (random actions) and its peers.
+
+    The one-thread to all-threads speed-up is measured on random actions and on the scripted
+    planner's actions (grasp-heavy, like a policy in training).
+    """
     from trigrasp.benchmarks import bench_env as run_bench
 
     try:
@@ -277,7 +302,14 @@ def bench_env(as_json: bool, steps: int, batch_sizes: str, async_envs: int) -> N
         raise click.BadParameter(str(e), param_hint="--batch-sizes") from e
     if not sizes or min(sizes) < 1:
         raise click.BadParameter("give positive integers", param_hint="--batch-sizes")
-    _emit(run_bench(sizes, steps, async_envs=async_envs), as_json, reports.render_env_bench)
+    result = run_bench(
+        sizes,
+        steps,
+        async_envs=async_envs,
+        scripted_envs=scripted_envs,
+        scripted_steps=scripted_steps,
+    )
+    _emit(result, as_json, reports.render_env_bench)
 
 
 @main.command("evaluate")

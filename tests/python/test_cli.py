@@ -135,6 +135,26 @@ def test_bench_physics_reports_both_arm_modes():
     assert all(m["us_per_step"] > 0 and m["real_time_factor"] > 0 for m in report["modes"])
 
 
+def test_bench_env_measures_scaling_on_random_and_scripted_actions():
+    args = ["bench", "env", "--batch-sizes", "2", "--steps", "3", "--async-envs", "0"]
+    args += ["--scripted-envs", "2", "--scripted-steps", "14"]
+    result = CliRunner().invoke(main, [*args, "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert report["thread_scaling"]["num_envs"] == 2
+    s = report["scripted_thread_scaling"]
+    assert (s["num_envs"], s["steps_per_env"]) == (2, 14)
+    # The scripted planner reaches its object and grasps within 14 steps.
+    assert s["grasp_attempts"] >= 1, s
+    assert s["one_thread_steps_per_s"] > 0 and s["all_threads_steps_per_s"] > 0
+    assert abs(s["speedup"] - s["all_threads_steps_per_s"] / s["one_thread_steps_per_s"]) < 1e-9
+    text = CliRunner().invoke(main, [*args[:-2], "--scripted-steps", "0"])
+    assert text.exit_code == 0, text.output
+    assert "scripted planner" not in text.output
+    bad = CliRunner().invoke(main, [*args[:-2], "--scripted-steps", "-1"])
+    assert bad.exit_code == 2 and "--scripted-steps" in bad.output
+
+
 def test_validate_hold_reports_every_object():
     result = CliRunner().invoke(main, ["validate", "hold", "--json"])
     assert result.exit_code == 0, result.output

@@ -297,6 +297,13 @@ impl PsiParametrisation {
         })
     }
 
+    /// The same pose under another configuration set with the same elbow sign. The shoulder
+    /// and wrist signs only pick the branch of the joints, not the coefficients, so the four
+    /// sets of one elbow sign share them. `None` for a set with the other elbow sign.
+    pub fn with_configuration_set(&self, cs: ConfigurationSet) -> Option<Self> {
+        (cs.elbow() == self.cs.elbow()).then(|| PsiParametrisation { cs, ..self.clone() })
+    }
+
     /// Configuration set of this parametrisation.
     pub fn configuration_set(&self) -> ConfigurationSet {
         self.cs

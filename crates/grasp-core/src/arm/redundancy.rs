@@ -586,8 +586,10 @@ fn arc_around(
     // Nearest crossing ahead and behind, of any kind, with its direction.
     let (mut ahead, mut behind) = ((f64::INFINITY, 0i8, key), (f64::INFINITY, 0i8, key));
     let complete = for_each_crossing(constraints, &mut |k, delta| {
-        let forward = (k - key).rem_euclid(4.0);
-        let backward = (key - k).rem_euclid(4.0);
+        // Keys lie in [-2, 2], so one conditional turn replaces `rem_euclid(4.0)` (an fmod).
+        let wrap = |d: f64| if d < 0.0 { d + 4.0 } else { d };
+        let forward = wrap(k - key);
+        let backward = wrap(key - k);
         if forward < ahead.0 {
             ahead = (forward, delta, k);
         }
@@ -1031,16 +1033,17 @@ impl ArmModel {
         ensure_finite("previous", previous)?;
         let (previous_cs, previous_psi) = self.arm_angle(previous)?;
         let flange = self.flange_from_tool(tool_pose);
-        let candidate = |cs: ConfigurationSet| -> Result<Option<(Joints, f64)>, KinematicsError> {
-            let param = PsiParametrisation::new(self, &flange, cs)?;
-            let Some(psi) = param.choose_psi(self, &options.margins, previous_psi, options.policy)
-            else {
-                return Ok(None);
+        let candidate =
+            |param: &PsiParametrisation| -> Result<Option<(Joints, f64)>, KinematicsError> {
+                let Some(psi) =
+                    param.choose_psi(self, &options.margins, previous_psi, options.policy)
+                else {
+                    return Ok(None);
+                };
+                let q = param.joints_at(psi)?;
+                self.check_joints(&q, 0.0)?;
+                Ok(Some((q, psi)))
             };
-            let q = param.joints_at(psi)?;
-            self.check_joints(&q, 0.0)?;
-            Ok(Some((q, psi)))
-        };
         let finish = |joints: Joints, psi: f64, cs: ConfigurationSet| {
             let cs_switched = cs != previous_cs;
             Solution {
@@ -1052,11 +1055,12 @@ impl ArmModel {
                 cs_switched,
             }
         };
-        if let Some((q, psi)) = candidate(previous_cs)? {
+        let same_elbow = PsiParametrisation::new(self, &flange, previous_cs)?;
+        if let Some((q, psi)) = candidate(&same_elbow)? {
             return Ok(finish(q, psi, previous_cs));
         }
         if !options.allow_cs_switch {
-            let reason = PsiParametrisation::new(self, &flange, previous_cs)?
+            let reason = same_elbow
                 .feasible_psi(self, &options.margins)
                 .infeasible_reason
                 .unwrap_or_default();
@@ -1066,25 +1070,55 @@ impl ArmModel {
             });
         }
         let speed = self.max_joint_speed();
-        let mut best: Option<(f64, Joints, f64, ConfigurationSet)> = None;
-        for cs in ConfigurationSet::all() {
-            if cs == previous_cs {
-                continue;
+        // Joint 4 does not depend on psi, so its travel bounds a set's motion time from below
+        // before any analysis: sets are tried in order of that bound and skipped once it
+        // exceeds the best time found. Ties go to the lower set index, as in a plain scan.
+        let elbow = same_elbow.elbow().abs();
+        let mut order: ArrayVec<(f64, usize, ConfigurationSet), 8> = ConfigurationSet::all()
+            .into_iter()
+            .enumerate()
+            .filter(|(_, cs)| *cs != previous_cs)
+            .map(|(index, cs)| {
+                let bound = (cs.elbow() * elbow - previous[3]).abs() / speed[3];
+                (bound, index, cs)
+            })
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut opposite_elbow: Option<Option<PsiParametrisation>> = None;
+        let mut best: Option<(f64, usize, Joints, f64, ConfigurationSet)> = None;
+        for (bound, index, cs) in order {
+            if let Some(b) = &best {
+                if bound > b.0 || (bound == b.0 && index > b.1) {
+                    continue;
+                }
             }
+            let param = match same_elbow.with_configuration_set(cs) {
+                Some(param) => Some(param),
+                None => opposite_elbow
+                    .get_or_insert_with(|| PsiParametrisation::new(self, &flange, cs).ok())
+                    .as_ref()
+                    .and_then(|p| p.with_configuration_set(cs)),
+            };
+            let Some(param) = param else {
+                continue;
+            };
             // A singular candidate is simply not a candidate.
-            let Ok(Some((q, psi))) = candidate(cs) else {
+            let Ok(Some((q, psi))) = candidate(&param) else {
                 continue;
             };
             // Rank by the time the slowest joint needs to get there.
             let motion_time = (0..JOINT_COUNT)
                 .map(|i| (q[i] - previous[i]).abs() / speed[i])
                 .fold(0.0, f64::max);
-            if best.as_ref().is_none_or(|b| motion_time < b.0) {
-                best = Some((motion_time, q, psi, cs));
+            let better = best
+                .as_ref()
+                .is_none_or(|b| motion_time < b.0 || (motion_time == b.0 && index < b.1));
+            if better {
+                best = Some((motion_time, index, q, psi, cs));
             }
         }
         match best {
-            Some((_, q, psi, cs)) => Ok(finish(q, psi, cs)),
+            Some((_, _, q, psi, cs)) => Ok(finish(q, psi, cs)),
             None => Err(KinematicsError::NoFeasiblePsi {
                 cs: "all 8".into(),
                 reason: "every configuration set leaves a joint outside its limits or too close to a singularity".into(),
@@ -1182,6 +1216,75 @@ mod tests {
             let r = arm.joint_limits()[j];
             rng.random_range(r.lower..r.upper)
         })
+    }
+
+    /// The fall-back across configuration sets skips sets by a lower bound on their motion
+    /// time and shares coefficients between sets of one elbow sign; it must pick exactly what
+    /// trying all seven other sets in index order picks.
+    #[test]
+    fn configuration_set_fall_back_equals_an_exhaustive_scan() {
+        use rand::SeedableRng;
+        let arm = ArmModel::iiwa14();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
+        let speed = *arm.max_joint_speed();
+        let mut switched = 0;
+        // Wide margins make the previous set infeasible more often.
+        let wide = Margins {
+            joint_limit: 0.3,
+            singularity: 0.2,
+        };
+        for i in 0..100_000 {
+            let options = SolveOptions {
+                policy: if i % 2 == 0 {
+                    PsiPolicy::Midpoint
+                } else {
+                    PsiPolicy::NearestFeasible
+                },
+                margins: if i % 4 < 2 { Margins::default() } else { wide },
+                ..SolveOptions::default()
+            };
+            let target = random_joints(&arm, &mut rng);
+            let previous = random_joints(&arm, &mut rng);
+            let pose = arm.tool_pose(&target).unwrap();
+            let Ok(solution) = arm.solve(&pose, &previous, &options) else {
+                continue;
+            };
+            if !solution.cs_switched {
+                continue;
+            }
+            switched += 1;
+            let (previous_cs, previous_psi) = arm.arm_angle(&previous).unwrap();
+            let flange = arm.flange_from_tool(&pose);
+            let mut best: Option<(f64, Joints, f64, ConfigurationSet)> = None;
+            for cs in ConfigurationSet::all() {
+                if cs == previous_cs {
+                    continue;
+                }
+                let param = PsiParametrisation::new(&arm, &flange, cs).unwrap();
+                let Some(psi) =
+                    param.choose_psi(&arm, &options.margins, previous_psi, options.policy)
+                else {
+                    continue;
+                };
+                let Ok(q) = param.joints_at(psi) else {
+                    continue;
+                };
+                if arm.check_joints(&q, 0.0).is_err() {
+                    continue;
+                }
+                let time = (0..JOINT_COUNT)
+                    .map(|j| (q[j] - previous[j]).abs() / speed[j])
+                    .fold(0.0, f64::max);
+                if best.as_ref().is_none_or(|b| time < b.0) {
+                    best = Some((time, q, psi, cs));
+                }
+            }
+            let (_, q, psi, cs) = best.expect("solve found a set, so the scan must");
+            assert_eq!(solution.cs, cs, "pose {i}");
+            assert_eq!(solution.joints, q, "pose {i}");
+            assert_eq!(solution.psi, psi, "pose {i}");
+        }
+        assert!(switched > 1_000, "only {switched} poses switched sets");
     }
 
     #[test]

@@ -106,13 +106,24 @@ def validate_gripper(as_json: bool, speed: int, force: int) -> None:
     _emit(report, as_json, reports.render_empty_close)
 
 
+physics_option = click.option(
+    "--physics",
+    "physics",
+    default=None,
+    metavar="JSON",
+    help="Overrides of the physics parameters as a JSON object, e.g. '{\"substeps\": 4}'"
+    " (unknown keys and out-of-range values are refused).",
+)
+
+
 @validate.command("hold")
 @json_option
-def validate_hold(as_json: bool) -> None:
+@physics_option
+def validate_hold(as_json: bool, physics: str | None) -> None:
     """Grasp, lift 0.20 m and hold 2 s each built-in object; report which stay in the hand."""
     from trigrasp import _native
 
-    report = json.loads(_native.validate_hold_json())
+    report = json.loads(_native.validate_hold_json(physics))
     _emit(report, as_json, reports.render_hold)
 
 
@@ -243,11 +254,12 @@ def objects_import(
     show_default=True,
     help="Physics steps timed per arm mode (arm scene; the grasp scene holds steps - 1000).",
 )
-def bench_physics(as_json: bool, steps: int) -> None:
+@physics_option
+def bench_physics(as_json: bool, steps: int, physics: str | None) -> None:
     """Time the arm scene and the grasp scene per physics step, both arm modes, one thread."""
     from trigrasp import _native
 
-    report = json.loads(_native.bench_physics_json(steps))
+    report = json.loads(_native.bench_physics_json(steps, physics))
     _emit(report, as_json, reports.render_physics_bench)
 
 

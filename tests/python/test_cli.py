@@ -135,6 +135,23 @@ def test_bench_physics_reports_both_arm_modes():
     assert all(m["us_per_step"] > 0 and m["real_time_factor"] > 0 for m in report["modes"])
 
 
+def test_physics_overrides_are_used_and_bad_ones_named():
+    args = ["bench", "physics", "--json", "--steps", "200", "--physics", '{"substeps": 2}']
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["substeps"] == 2
+    for command in (["validate", "hold"], ["bench", "physics", "--steps", "200"]):
+        unknown = CliRunner().invoke(main, [*command, "--physics", '{"substep": 4}'])
+        assert unknown.exit_code != 0
+        assert "substep" in str(unknown.exception) and "physics" in str(unknown.exception)
+        out_of_range = CliRunner().invoke(main, [*command, "--physics", '{"substeps": 0}'])
+        assert out_of_range.exit_code != 0
+        message = str(out_of_range.exception)
+        assert "substeps" in message and "0" in message and "64" in message, message
+        not_json = CliRunner().invoke(main, [*command, "--physics", "substeps=4"])
+        assert not_json.exit_code != 0 and "physics" in str(not_json.exception)
+
+
 def test_bench_env_measures_scaling_on_random_and_scripted_actions():
     args = ["bench", "env", "--batch-sizes", "2", "--steps", "3", "--async-envs", "0"]
     args += ["--scripted-envs", "2", "--scripted-steps", "14"]

@@ -726,24 +726,44 @@ fn to_json<T: serde::Serialize>(value: &T) -> PyResult<String> {
         .map_err(|e| InternalError::new_err(format!("report serialisation: {e}")))
 }
 
+/// Physics parameters from a JSON object of overrides (the defaults fill the rest); unknown
+/// keys and out-of-range values are refused, naming the key. `None`: the defaults.
+fn physics_config(overrides: Option<&str>) -> PyResult<sim::PhysicsConfig> {
+    let Some(text) = overrides else {
+        return Ok(sim::PhysicsConfig::default());
+    };
+    let config: sim::PhysicsConfig = serde_json::from_str(text).map_err(|e| {
+        invalid(
+            "physics",
+            text,
+            &format!("a JSON object of physics parameters ({e})"),
+        )
+    })?;
+    config.validate().map_err(sim_err)?;
+    Ok(config)
+}
+
 /// Times the arm scene (both arm modes) for `steps` physics steps; JSON report.
+/// `physics_json`: overrides of the physics parameters ([`physics_config`]).
 #[pyfunction]
-#[pyo3(signature = (steps = 5000))]
-fn bench_physics_json(py: Python<'_>, steps: u64) -> PyResult<String> {
+#[pyo3(signature = (steps = 5000, physics_json = None))]
+fn bench_physics_json(py: Python<'_>, steps: u64, physics_json: Option<&str>) -> PyResult<String> {
+    let physics = physics_config(physics_json)?;
     compute(py, || {
-        let report = sim::benchmark::run_physics_benchmark(&sim::PhysicsConfig::default(), steps)
-            .map_err(sim_err)?;
+        let report = sim::benchmark::run_physics_benchmark(&physics, steps).map_err(sim_err)?;
         to_json(&report)
     })
 }
 
 /// The hold validation: scripted top-down grasp, lift and hold of every built-in object;
-/// JSON report with one row per object.
+/// JSON report with one row per object. `physics_json`: overrides of the physics parameters
+/// ([`physics_config`]), to check a setting against the report before adopting it.
 #[pyfunction]
-fn validate_hold_json(py: Python<'_>) -> PyResult<String> {
+#[pyo3(signature = (physics_json = None))]
+fn validate_hold_json(py: Python<'_>, physics_json: Option<&str>) -> PyResult<String> {
+    let physics = physics_config(physics_json)?;
     compute(py, || {
-        let report =
-            sim::run_hold_validation(&sim::PhysicsConfig::default(), &sim::HoldOptions::default());
+        let report = sim::run_hold_validation(&physics, &sim::HoldOptions::default());
         to_json(&report)
     })
 }

@@ -118,6 +118,8 @@ pub struct HoldReport {
     pub held: usize,
     /// The options used.
     pub options: HoldOptions,
+    /// The physics parameters used.
+    pub physics: PhysicsConfig,
     /// Wall-clock time per physics step, averaged over all runs, s.
     pub step_time_s: f64,
 }
@@ -364,6 +366,7 @@ pub fn run_hold_validation(config: &PhysicsConfig, options: &HoldOptions) -> Hol
         held: rows.iter().filter(|r| r.held).count(),
         rows,
         options: options.clone(),
+        physics: config.clone(),
         step_time_s: if steps > 0 {
             wall * threads / steps as f64
         } else {

@@ -356,7 +356,8 @@ def main(argv: list[str] | None = None) -> int:
             "solver": {
                 "engine": "rapier (TGS-soft)",
                 "substeps": ours.get("substeps"),
-                "note": "PhysicsConfig defaults: substeps 8, pgs_iterations 2, stabilization 1",
+                "pgs_iterations": ours.get("pgs_iterations"),
+                "stabilization_iterations": ours.get("stabilization_iterations"),
             },
         },
         "mujoco": theirs,
@@ -381,7 +382,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     s = theirs["solver"]
     print(
-        f"trigrasp: rapier, {ours.get('substeps')} substeps per step (pgs 2, stabilization 1); "
+        f"trigrasp: rapier, {ours.get('substeps')} substeps per step "
+        f"(pgs {ours.get('pgs_iterations')}, stabilization {ours.get('stabilization_iterations')}); "
         f"mujoco {s['version']}: {s['solver']} up to {s['max_iterations']} iterations, "
         f"{s['integrator']}, 1 step per step, mean contacts {theirs['mean_contacts']:.2f}"
     )

@@ -130,7 +130,8 @@ def render_physics_bench(report: dict[str, Any]) -> str:
     """Render the physics throughput report."""
     lines = [
         f"Physics: arm scene, {report['timestep_s'] * 1000:g} ms step,"
-        f" {report['substeps']} substeps, {report['steps']} steps per mode, one thread"
+        f" {report['substeps']} substeps x {report['pgs_iterations']} PGS iterations,"
+        f" {report['steps']} steps per mode, one thread"
     ]
     for m in report["modes"]:
         lines.append(

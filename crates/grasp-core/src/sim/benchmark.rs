@@ -343,6 +343,10 @@ pub struct PhysicsBenchReport {
     pub timestep_s: f64,
     /// Substeps per step.
     pub substeps: usize,
+    /// PGS iterations per substep.
+    pub pgs_iterations: usize,
+    /// Stabilisation iterations per substep.
+    pub stabilization_iterations: usize,
     /// Steps timed per mode.
     pub steps: u64,
     /// One entry per arm mode.
@@ -389,6 +393,8 @@ pub fn run_physics_benchmark(
     Ok(PhysicsBenchReport {
         timestep_s: config.timestep_s,
         substeps: config.substeps,
+        pgs_iterations: config.pgs_iterations,
+        stabilization_iterations: config.stabilization_iterations,
         steps,
         modes,
         grasp_scene,

@@ -34,6 +34,37 @@
 //! 10 g scissor bases held 20/24 (cube_40 10.3, flat_plate 11.2, disc 17.5, sphere 19.0 mm);
 //! 150 g bases hold **23/24** (flat_plate 10.1 mm).
 //!
+//! Stop 13 swept substeps against PGS iterations on the three-multibody gripper, all 24
+//! objects, contact 60 Hz (`trigrasp validate hold --physics '{"substeps": S,
+//! "pgs_iterations": P}'`; us/step from the same report, both cores, partly loaded machine,
+//! so compare within the column only):
+//!
+//! | substeps | pgs | held  | failures (mm of creep, or dropped)                        | us/step |
+//! |---------:|----:|------:|-----------------------------------------------------------|--------:|
+//! | 8        | 2   | 23/24 | flat_plate 10.1 (the stop-12 defaults)                    | 1,061   |
+//! | 6        | 2   | 20/24 | cube_40 dropped; flat_plate 10.6, sphere 12.6, mouse 10.5 | 945     |
+//! | 5        | 3   | 21/24 | flat_plate 10.8, sphere 11.9, mouse 12.3                  | 746     |
+//! | 4        | 2   | 19/24 | ... smartphone 28.0                                       | 613     |
+//! | 4        | 4   | 22/24 | cube_40 dropped; flat_plate 10.5                          | 593     |
+//! | 4        | 5   | 22/24 | cube_40 dropped; flat_plate 10.1                          | 667     |
+//! | 4        | 6   | 22/24 | cube_40 dropped; cube_80 19.1                             | 687     |
+//! | 4        | 4   | 21/24 | stabilization 2: + sphere 12.5                            | 725     |
+//! | 3        | 4   | 19/24 | cube_40, disc dropped; flat_plate, sphere, smartphone     | 569     |
+//! | 3        | 5   | 22/24 | cube_40 dropped; flat_plate 10.2                          | 560     |
+//! | **3**    | **6** | **23/24** | **flat_plate 10.1 (the defaults)**                | **483** |
+//! | 3        | 7   | 21/24 | cube_40 dropped; cube_80 20.9, cup 11.9                   | 538     |
+//! | 3        | 8   | 21/24 | cube_40 dropped; cube_80 19.1, cup 11.2                   | 644     |
+//! | 2        | 6   | 22/24 | cube_40 dropped; flat_plate 10.1                          | 378     |
+//! | 2        | 8   | 22/24 | cube_40, smartphone dropped                               | 473     |
+//! | 2        | 12  | 21/24 | cube_40 dropped; cube_60 15.2, cup 10.1                   | 507     |
+//!
+//! Few substeps with more PGS iterations hold as well as many substeps with few (21-23 of
+//! 24 either way; cube_40, 40 mm on a 0.2 m lift, is the marginal object everywhere) at half
+//! the cost. 3 x 6 holds as many as 8 x 2 and also matched it on the bundled policy's
+//! held-out evaluation (seed 0: 88 of 96 both) and on the arm and gripper validations (RMSE
+//! in the field docs below); `trigrasp bench physics`, idle machine, two runs: grasp scene
+//! 397 / 532 -> 272 / 303 us per step (kinematic arm), 743 / 780 -> 335 / 352 (dynamic).
+//!
 //! On bowl + sphere + cube_40 only, at 8 substeps and 60 Hz: pgs 2 held bowl (3.8 mm) and
 //! sphere (1.0 mm); stabilization iterations 2 held the bowl but dropped the sphere (+35 %
 //! cost); contact damping ratio 5 held neither; static contact frequency 120 Hz held cube_40
@@ -94,17 +125,21 @@ pub struct PhysicsConfig {
     /// `physics` (cost per step).
     pub timestep_s: f64,
     /// Solver substeps per step (Rapier's `num_solver_iterations`: its TGS-soft solver takes
-    /// one small step per iteration). 8, chosen by the `hold` report together with
-    /// `pgs_iterations` and `contact_frequency_hz` (see the table in the module docs): with 4
-    /// the grasped objects creep in the fingers (slips of 10-28 mm). Also measured on the `sim_arm` validation (dynamic arm, largest joint RMSE grid / circle):
-    /// 1 substep 1.70e-3 / 1.73e-3 rad, 2: 1.27e-3 / 1.30e-3, 4: 1.06e-3 / 1.20e-3,
-    /// 8: 0.96e-3 / 1.18e-3; the cost per step grows about linearly (1 substep is about 3x
-    /// faster than 4), so an arm-only task may lower it.
+    /// one small step per iteration). 3, chosen by the `hold` report together with
+    /// `pgs_iterations` (the stop-13 table in the module docs): 3 x 6 holds 23 of 24 like
+    /// 8 x 2 did, at about half the cost per step; with 4 substeps and 1-2 PGS iterations the
+    /// grasped objects creep in the fingers (slips of 10-28 mm). Also measured on the
+    /// `sim_arm` validation (dynamic arm, largest joint RMSE grid / circle): 3 x 6 1.13e-3 /
+    /// 1.16e-3 rad (position 5.9e-4 / 7.7e-4 m); with 1 PGS iteration: 1 substep 1.70e-3 /
+    /// 1.73e-3 rad, 2: 1.27e-3 / 1.30e-3, 4: 1.06e-3 / 1.20e-3, 8: 0.96e-3 / 1.18e-3. The
+    /// gripper's empty close against eq. 4.4.4: RMSE 0.27 / 0.29 / 0.14 deg at 3 x 6, 0.28 /
+    /// 0.30 / 0.15 at 8 x 2.
     pub substeps: usize,
-    /// Projected Gauss-Seidel iterations inside each substep (Rapier default 1). 2, measured
-    /// by the `hold` report: it is what keeps the 50 mm sphere out of the table under the
-    /// fingers' squeeze and stops the bowl's rim sliding (module docs' table), for about 5 %
-    /// more time per step at 8 substeps.
+    /// Projected Gauss-Seidel iterations inside each substep (Rapier default 1). 6 with 3
+    /// substeps, measured by the `hold` report (module docs' tables): at 8 substeps 2
+    /// iterations were what kept the 50 mm sphere out of the table under the fingers'
+    /// squeeze and stopped the bowl's rim sliding; with fewer substeps more iterations do
+    /// that job more cheaply (an iteration costs less than a substep).
     pub pgs_iterations: usize,
     /// Stabilisation (position correction) iterations inside each substep (Rapier default 1).
     pub stabilization_iterations: usize,
@@ -145,8 +180,8 @@ impl Default for PhysicsConfig {
     fn default() -> Self {
         PhysicsConfig {
             timestep_s: 0.002,
-            substeps: 8,
-            pgs_iterations: 2,
+            substeps: 3,
+            pgs_iterations: 6,
             stabilization_iterations: 1,
             gravity: [0.0, 0.0, -9.81],
             friction: 0.8,

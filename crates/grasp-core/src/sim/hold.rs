@@ -8,8 +8,10 @@
 //!
 //! # Measured result (defaults; the parameter sweep is tabled in [`super::config`])
 //!
-//! 22 of 24 hold (8 substeps, 2 PGS iterations, 60 Hz contacts, pad friction 1.5; about
-//! 0.82-0.89 ms per step of this scene, the test about 23 s on 2 cores). The two failures:
+//! 23 of 24 hold (3 substeps, 6 PGS iterations, 60 Hz contacts, pad friction 1.5, the
+//! three-multibody gripper; about 0.3 ms per step of this scene, the test about 10 s on 2
+//! cores); only `flat_plate` fails, by 0.1 mm. With one gripper multibody at 8 substeps and 2
+//! PGS iterations (stop 11) 22 held, and the two failures were:
 //!
 //! - `cube_40`, dropped: the 40 mm cube is exactly as wide as the 40 mm gap between B's and
 //!   C's inner pad edges (32 mm phalanges, see `PHALANX_WIDTH`), so A's push slides it between

@@ -842,32 +842,13 @@ impl GripperBody {
             for (h, target, velocity, torque, k, d) in commands {
                 if let Some((mb, link)) = physics.multibody_joints.get_mut(h) {
                     if let Some(link) = mb.link_mut(link) {
-                        link.joint
-                            .data
-                            .set_motor(
-                                JointAxis::AngX,
-                                target as f32,
-                                velocity as f32,
-                                k as f32,
-                                d as f32,
-                            )
-                            .set_motor_max_force(JointAxis::AngX, torque as f32);
+                        set_angular_motor(&mut link.joint.data, (target, velocity, torque, k, d));
                     }
                 }
             }
-            let (target, velocity, torque, k, d) = scissor;
             for h in scissors {
                 if let Some(joint) = physics.impulse_joints.get_mut(h, true) {
-                    joint
-                        .data
-                        .set_motor(
-                            JointAxis::AngX,
-                            target as f32,
-                            velocity as f32,
-                            k as f32,
-                            d as f32,
-                        )
-                        .set_motor_max_force(JointAxis::AngX, torque as f32);
+                    set_angular_motor(&mut joint.data, scissor);
                 }
             }
         })
@@ -970,3 +951,21 @@ fn check_pose(p: &Isometry3<f64>) -> Result<(), SimError> {
         Err(SimError::invalid("pose", format!("{p:?}"), "a finite pose"))
     }
 }
+
+/// Sets the angular position motor of a finger or scissor joint, `(target rad, velocity
+/// rad/s, max torque N m, stiffness, damping)`: multibody and impulse joints share the joint
+/// data type, so the one command serves both kinds.
+fn set_angular_motor(joint: &mut GenericJoint, (target, velocity, torque, k, d): MotorCommand) {
+    joint
+        .set_motor(
+            JointAxis::AngX,
+            target as f32,
+            velocity as f32,
+            k as f32,
+            d as f32,
+        )
+        .set_motor_max_force(JointAxis::AngX, torque as f32);
+}
+
+/// `(target, velocity, max torque, stiffness, damping)` of one joint motor.
+type MotorCommand = (f64, f64, f64, f64, f64);

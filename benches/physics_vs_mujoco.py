@@ -381,9 +381,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{theirs['steps_per_second']:>12.0f}{theirs['real_time_factor']:>9.1f}"
     )
     s = theirs["solver"]
+    pgs, stabilization = ours.get("pgs_iterations"), ours.get("stabilization_iterations")
     print(
         f"trigrasp: rapier, {ours.get('substeps')} substeps per step "
-        f"(pgs {ours.get('pgs_iterations')}, stabilization {ours.get('stabilization_iterations')}); "
+        f"(pgs {pgs}, stabilization {stabilization}); "
         f"mujoco {s['version']}: {s['solver']} up to {s['max_iterations']} iterations, "
         f"{s['integrator']}, 1 step per step, mean contacts {theirs['mean_contacts']:.2f}"
     )

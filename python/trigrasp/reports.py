@@ -117,12 +117,11 @@ def render_hold(report: dict[str, Any]) -> str:
         )
     held = sum(r["held"] for r in report["rows"])
     lines.append(f"{held} of {len(report['rows'])} objects held")
-    physics = report.get("physics")
-    if physics:
-        lines.append(
-            f"physics: {physics['substeps']} substeps, {physics['pgs_iterations']} PGS iterations,"
-            f" {1e6 * report['step_time_s']:.0f} us per physics step"
-        )
+    physics = report["physics"]
+    lines.append(
+        f"physics: {physics['substeps']} substeps, {physics['pgs_iterations']} PGS iterations,"
+        f" {1e6 * report['step_time_s']:.0f} us per physics step"
+    )
     return "\n".join(lines)
 
 

@@ -726,21 +726,13 @@ fn to_json<T: serde::Serialize>(value: &T) -> PyResult<String> {
         .map_err(|e| InternalError::new_err(format!("report serialisation: {e}")))
 }
 
-/// Physics parameters from a JSON object of overrides (the defaults fill the rest); unknown
-/// keys and out-of-range values are refused, naming the key. `None`: the defaults.
+/// Physics parameters from a JSON object of overrides ([`sim::PhysicsConfig::from_json`]);
+/// `None`: the defaults.
 fn physics_config(overrides: Option<&str>) -> PyResult<sim::PhysicsConfig> {
-    let Some(text) = overrides else {
-        return Ok(sim::PhysicsConfig::default());
-    };
-    let config: sim::PhysicsConfig = serde_json::from_str(text).map_err(|e| {
-        invalid(
-            "physics",
-            text,
-            &format!("a JSON object of physics parameters ({e})"),
-        )
-    })?;
-    config.validate().map_err(sim_err)?;
-    Ok(config)
+    overrides.map_or_else(
+        || Ok(sim::PhysicsConfig::default()),
+        |text| sim::PhysicsConfig::from_json(text).map_err(sim_err),
+    )
 }
 
 /// Times the arm scene (both arm modes) for `steps` physics steps; JSON report.

@@ -1084,7 +1084,7 @@ impl ArmModel {
             })
             .collect();
         order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let mut opposite_elbow: Option<Option<PsiParametrisation>> = None;
+        let mut opposite_elbow: Option<PsiParametrisation> = None;
         let mut best: Option<(f64, usize, Joints, f64, ConfigurationSet)> = None;
         for (bound, index, cs) in order {
             if let Some(b) = &best {
@@ -1092,12 +1092,16 @@ impl ArmModel {
                     continue;
                 }
             }
-            let param = match same_elbow.with_configuration_set(cs) {
-                Some(param) => Some(param),
-                None => opposite_elbow
-                    .get_or_insert_with(|| PsiParametrisation::new(self, &flange, cs).ok())
+            // The sets of the other elbow sign share one parametrisation, built when needed.
+            let param = if cs.elbow() == previous_cs.elbow() {
+                same_elbow.with_configuration_set(cs)
+            } else {
+                if opposite_elbow.is_none() {
+                    opposite_elbow = PsiParametrisation::new(self, &flange, cs).ok();
+                }
+                opposite_elbow
                     .as_ref()
-                    .and_then(|p| p.with_configuration_set(cs)),
+                    .and_then(|p| p.with_configuration_set(cs))
             };
             let Some(param) = param else {
                 continue;

@@ -222,6 +222,22 @@ fn count_in(field: &str, value: usize, lo: usize, hi: usize) -> Result<(), SimEr
 }
 
 impl PhysicsConfig {
+    /// Parameters from a JSON object of overrides, the defaults filling the rest (as in
+    /// [`TaskConfig::from_json`](crate::task::TaskConfig::from_json)), validated. Errors:
+    /// [`SimError::InvalidParameter`] for text that is not such an object, an unknown key
+    /// (serde names it and lists the known ones) or a value out of range.
+    pub fn from_json(text: &str) -> Result<Self, SimError> {
+        let config: PhysicsConfig = serde_json::from_str(text).map_err(|e| {
+            SimError::invalid(
+                "physics",
+                text,
+                format!("a JSON object of physics parameters ({e})"),
+            )
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
     /// Checks every field; the error names the field, its value and the allowed range.
     pub fn validate(&self) -> Result<(), SimError> {
         in_range("timestep_s", self.timestep_s, 1e-4, 0.02, "s")?;
@@ -297,6 +313,24 @@ impl PhysicsConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn from_json_fills_defaults_and_names_bad_keys_and_values() {
+        let config = PhysicsConfig::from_json(r#"{"substeps": 4}"#).unwrap();
+        assert_eq!(config.substeps, 4);
+        assert_eq!(
+            config.pgs_iterations,
+            PhysicsConfig::default().pgs_iterations
+        );
+        for (text, named) in [
+            (r#"{"substep": 4}"#, "substep"),
+            (r#"{"substeps": 0}"#, "substeps"),
+            ("substeps=4", "physics"),
+        ] {
+            let e = PhysicsConfig::from_json(text).unwrap_err().to_string();
+            assert!(e.contains(named), "{text}: {e}");
+        }
+    }
 
     #[test]
     fn defaults_are_valid_and_round_trip() {

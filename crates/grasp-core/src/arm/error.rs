@@ -85,7 +85,13 @@ impl KinematicsError {
 }
 
 /// Checks that every element is finite, naming the first offender.
+#[inline]
 pub(crate) fn ensure_finite(field: &str, values: &[f64]) -> Result<(), KinematicsError> {
+    // `v * 0` is 0 for every finite v and NaN otherwise: one branch-free sum (it vectorises)
+    // settles the common case; the search for the culprit runs only when there is one.
+    if values.iter().fold(0.0, |sum, v| sum + v * 0.0) == 0.0 {
+        return Ok(());
+    }
     match values.iter().position(|v| !v.is_finite()) {
         Some(i) => Err(KinematicsError::not_finite(
             format!("{field}[{i}]"),

@@ -2,6 +2,7 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
 use super::error::{ensure_finite, KinematicsError};
 use super::model::{ArmModel, Joints, JOINT_COUNT};
+use super::trig;
 
 /// Rotation part of one DH transform, `Rz(q) Rx(alpha)`, given `(sin q, cos q)` and
 /// `(sin alpha, cos alpha)`.
@@ -69,7 +70,7 @@ impl ArmModel {
         for i in 0..JOINT_COUNT {
             // T_i = Rz(q) Tz(d) Rx(alpha): the offset is along the z axis before the twist.
             p += r.column(2) * d[i];
-            r *= dh_rotation_sc(q[i].sin_cos(), self.twist_trig(i));
+            r *= dh_rotation_sc(trig::sin_cos(q[i]), self.twist_trig(i));
             origins[i] = p;
             rotations[i] = r;
         }

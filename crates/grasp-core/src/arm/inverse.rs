@@ -13,6 +13,7 @@ use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
 use super::forward::dh_rotation_sc;
 use super::model::{ArmModel, Joints};
+use super::trig;
 
 /// Below this |sin q2| (or |sin q6|) joints 1 and 3 (5 and 7) are treated as aligned.
 ///
@@ -68,7 +69,7 @@ impl Sinusoid {
     /// Arm angle at which the oscillating part is largest, `a sin + b cos = amplitude`.
     #[inline]
     pub fn argmax(&self) -> f64 {
-        self.a.atan2(self.b)
+        trig::atan2(self.a, self.b)
     }
 
     /// Where `value(psi) = level`, as points `(sin psi, cos psi)` on the unit circle: the
@@ -104,6 +105,20 @@ impl Sinusoid {
 #[inline]
 pub fn wrap_angle(angle: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
+    // Most callers pass a difference of two wrapped angles: one turn fixes those without the
+    // fmod, which cost more than the rest of a fast IK solve's bookkeeping.
+    if (-3.0 * PI..3.0 * PI).contains(&angle) {
+        let a = if angle >= PI {
+            angle - TAU
+        } else if angle < -PI {
+            angle + TAU
+        } else {
+            angle
+        };
+        if (-PI..PI).contains(&a) {
+            return a;
+        }
+    }
     let mut a = angle % TAU;
     if a >= PI {
         a -= TAU;
@@ -159,13 +174,15 @@ pub enum JointFunction {
 impl JointFunction {
     /// Joint angle at `psi`.
     pub fn angle(&self, psi: f64) -> f64 {
-        let (s, c) = psi.sin_cos();
+        let (s, c) = trig::sin_cos(psi);
         match self {
             JointFunction::Pivot {
                 numerator,
                 denominator,
-            } => numerator.at(s, c).atan2(denominator.at(s, c)),
-            JointFunction::Hinge { cosine, sign } => sign * cosine.at(s, c).clamp(-1.0, 1.0).acos(),
+            } => trig::atan2(numerator.at(s, c), denominator.at(s, c)),
+            JointFunction::Hinge { cosine, sign } => {
+                sign * trig::acos(cosine.at(s, c).clamp(-1.0, 1.0))
+            }
         }
     }
 }
@@ -272,7 +289,7 @@ impl PsiParametrisation {
         cs: ConfigurationSet,
     ) -> Result<Self, KinematicsError> {
         let (x_sw, c4) = shoulder_wrist(arm, rotation, position)?;
-        let q4 = cs.elbow() * c4.acos();
+        let q4 = cs.elbow() * trig::acos(c4);
         let s4 = cs.elbow() * (1.0 - c4 * c4).max(0.0).sqrt();
         let reference = reference_shoulder(arm, &x_sw, (s4, c4));
         let u = x_sw / x_sw.norm();
@@ -319,7 +336,7 @@ impl PsiParametrisation {
         if !psi.is_finite() {
             return Err(KinematicsError::not_finite("psi", psi));
         }
-        let (s, c) = psi.sin_cos();
+        let (s, c) = trig::sin_cos(psi);
         let r03 = self.shoulder.at(s, c);
         let r47 = self.wrist.at(s, c);
         let gc2 = self.cs.shoulder();
@@ -329,7 +346,7 @@ impl PsiParametrisation {
         if s2 < SINGULARITY_TOLERANCE {
             return Err(KinematicsError::ShoulderSingularity {
                 psi,
-                joint2: s2.atan2(r03[(2, 1)]),
+                joint2: trig::atan2(s2, r03[(2, 1)]),
                 tolerance: SINGULARITY_TOLERANCE,
             });
         }
@@ -337,18 +354,18 @@ impl PsiParametrisation {
         if s6 < SINGULARITY_TOLERANCE {
             return Err(KinematicsError::WristSingularity {
                 psi,
-                joint6: s6.atan2(r47[(2, 2)]),
+                joint6: trig::atan2(s6, r47[(2, 2)]),
                 tolerance: SINGULARITY_TOLERANCE,
             });
         }
         Ok([
-            (gc2 * r03[(1, 1)]).atan2(gc2 * r03[(0, 1)]),
-            gc2 * s2.atan2(r03[(2, 1)]),
-            (-gc2 * r03[(2, 2)]).atan2(-gc2 * r03[(2, 0)]),
+            trig::atan2(gc2 * r03[(1, 1)], gc2 * r03[(0, 1)]),
+            gc2 * trig::atan2(s2, r03[(2, 1)]),
+            trig::atan2(-gc2 * r03[(2, 2)], -gc2 * r03[(2, 0)]),
             self.q4,
-            (gc6 * r47[(1, 2)]).atan2(gc6 * r47[(0, 2)]),
-            gc6 * s6.atan2(r47[(2, 2)]),
-            (gc6 * r47[(2, 1)]).atan2(-gc6 * r47[(2, 0)]),
+            trig::atan2(gc6 * r47[(1, 2)], gc6 * r47[(0, 2)]),
+            gc6 * trig::atan2(s6, r47[(2, 2)]),
+            trig::atan2(gc6 * r47[(2, 1)], -gc6 * r47[(2, 0)]),
         ])
     }
 
@@ -415,7 +432,7 @@ impl ArmModel {
         let mut r03 = Matrix3::identity();
         for (i, (qi, di)) in q.iter().zip(d).take(4).enumerate() {
             p += r.column(2) * di;
-            r *= dh_rotation_sc(qi.sin_cos(), self.twist_trig(i));
+            r *= dh_rotation_sc(trig::sin_cos(*qi), self.twist_trig(i));
             if i == 2 {
                 r03 = r;
             }
@@ -431,7 +448,7 @@ impl ArmModel {
             });
         }
         let u = x_sw / norm;
-        let reference = reference_shoulder(self, &x_sw, q[3].sin_cos());
+        let reference = reference_shoulder(self, &x_sw, trig::sin_cos(q[3]));
         let rotation = r03 * reference.transpose();
         // Rot(u, psi): the skew part is sin psi [u]x, the trace is 1 + 2 cos psi.
         let skew_part = Vector3::new(
@@ -441,7 +458,7 @@ impl ArmModel {
         ) * 0.5;
         let sin = u.dot(&skew_part);
         let cos = (rotation.trace() - 1.0) * 0.5;
-        Ok((ConfigurationSet::of_joints(q), sin.atan2(cos)))
+        Ok((ConfigurationSet::of_joints(q), trig::atan2(sin, cos)))
     }
 
     /// All joints for a tool pose, configuration set and arm angle, ignoring joint limits.

@@ -15,6 +15,7 @@ pub mod numeric_ik;
 mod pose;
 mod redundancy;
 mod trajectory;
+mod trig;
 pub mod urdf;
 pub mod validation;
 

@@ -25,6 +25,7 @@ use serde::{Deserialize, Serialize};
 use super::error::{ensure_finite, KinematicsError};
 use super::forward::JointFrames;
 use super::model::{ArmModel, Joints, JOINT_COUNT};
+use super::trig;
 
 /// 6 x 7 geometric Jacobian (rows: linear velocity, then angular velocity).
 type Jacobian = SMatrix<f64, 6, JOINT_COUNT>;
@@ -121,7 +122,7 @@ pub fn rotation_log(r: &Matrix3<f64>) -> Vector3<f64> {
         );
     let cos = (0.5 * (r.trace() - 1.0)).clamp(-1.0, 1.0);
     let sin = s.norm();
-    let theta = sin.atan2(cos);
+    let theta = trig::atan2(sin, cos);
     if cos > -0.9 {
         // theta < ~2.69 rad: sin(theta) is not small unless theta is, and then theta/sin -> 1.
         if sin < 1e-300 {

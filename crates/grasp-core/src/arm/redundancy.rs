@@ -30,6 +30,7 @@ use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
 use super::inverse::{wrap_angle, JointFunction, PsiParametrisation, Sinusoid};
 use super::model::{ArmModel, Joints, JOINT_COUNT};
+use super::trig;
 
 /// Safety margins of the feasible-psi analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -241,7 +242,7 @@ impl CirclePoint {
         } else if self.key >= 2.0 {
             PI
         } else {
-            self.sin.atan2(self.cos)
+            trig::atan2(self.sin, self.cos)
         }
     }
 }
@@ -669,7 +670,7 @@ fn psi_near(
     previous: f64,
     policy: PsiPolicy,
 ) -> Option<f64> {
-    let Some((lower, upper)) = arc_around(constraints, previous.sin_cos())? else {
+    let Some((lower, upper)) = arc_around(constraints, trig::sin_cos(previous))? else {
         return Some(previous);
     };
     let lower = CirclePoint::from_key(lower).angle();
@@ -820,7 +821,7 @@ impl PsiParametrisation {
         let margin_trig = if margins.joint_limit == 0.0 {
             (0.0, 1.0)
         } else {
-            margins.joint_limit.sin_cos()
+            trig::sin_cos(margins.joint_limit)
         };
         let cos_singularity = if margins.singularity == Margins::DEFAULT_SINGULARITY {
             COS_DEFAULT_SINGULARITY
@@ -962,7 +963,7 @@ fn choose_psi_from_segments(
     if segments.len() == 1 && first.0 <= CirclePoint::START.key && first.1 >= CirclePoint::END.key {
         return Some(previous);
     }
-    let (s, c) = previous.sin_cos();
+    let (s, c) = trig::sin_cos(previous);
     let key = CirclePoint::from_unit(s, c).key;
     let Some(index) = segments
         .iter()

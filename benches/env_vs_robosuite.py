@@ -80,6 +80,7 @@ def main() -> None:
         "steps_per_s_per_core_ratio": one_thread / peer["steps_per_s"],
         "one_to_all_cores_speedup": ours["thread_scaling"]["speedup"],
         "one_to_all_cores_speedup_scripted": ours.get("scripted_thread_scaling", {}).get("speedup"),
+        "one_to_all_cores_bound": ours["thread_scaling"]["scheduling_bound"],
     }
     if args.json:
         print(json.dumps(result, indent=2))
@@ -93,7 +94,8 @@ def main() -> None:
     t = ours["thread_scaling"]
     print(
         f"  N={t['num_envs']} one thread {t['one_thread_steps_per_s']:.0f} steps/s,"
-        f" all cores {t['all_threads_steps_per_s']:.0f} steps/s ({t['speedup']:.2f}x)"
+        f" all cores {t['all_threads_steps_per_s']:.0f} steps/s ({t['speedup']:.2f}x;"
+        f" at most {t['scheduling_bound']:.2f}x for this work)"
     )
     if "scripted_thread_scaling" in ours:
         s = ours["scripted_thread_scaling"]
@@ -101,7 +103,8 @@ def main() -> None:
             f"  scripted planner's actions (grasp-heavy), N={s['num_envs']} x"
             f" {s['steps_per_env']} steps, {s['grasp_attempts']} grasps: one thread"
             f" {s['one_thread_steps_per_s']:.1f} steps/s, all cores"
-            f" {s['all_threads_steps_per_s']:.1f} steps/s ({s['speedup']:.2f}x)"
+            f" {s['all_threads_steps_per_s']:.1f} steps/s ({s['speedup']:.2f}x;"
+            f" at most {s['scheduling_bound']:.2f}x)"
         )
     print(
         f"robosuite Lift (IIWA + Robotiq 3F, 20 Hz): {peer['steps_per_s']:.1f} steps/s,"

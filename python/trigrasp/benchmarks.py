@@ -9,6 +9,11 @@ step waits for its one grasping environment (a grasp routine is thousands of phy
 one agent step), so threads cannot share that work. The scripted planner's actions grasp
 every few steps, as a policy in training does; there the grasps of one batch step spread
 over the threads.
+
+Beside each speed-up stands the most that any scheduler could reach on the same work: from
+the one-thread run's per-environment step times, a batch step on P threads cannot take less
+than its costliest environment nor less than its total over P, so the bound is
+``sum(total) / sum(max(costliest, total / P))`` over the steps.
 """
 
 from __future__ import annotations
@@ -24,6 +29,34 @@ from trigrasp import _native
 from trigrasp.env import GraspEnv, GraspVectorEnv
 
 
+class SchedulingBound:
+    """Accumulates the speed-up bound of the module docs over batch steps."""
+
+    def __init__(self, threads: int) -> None:
+        self.threads = max(1, threads)
+        self.work = 0.0
+        self.floor = 0.0
+
+    def add(self, envs: Any) -> None:
+        """Adds the last step of ``envs`` (native batches only; others are skipped)."""
+        if isinstance(envs, GraspVectorEnv):
+            self.add_seconds(envs.last_step_seconds())
+
+    def add_seconds(self, seconds: np.ndarray) -> None:
+        """Adds one batch step given each environment's part of it, s."""
+        total = float(seconds.sum())
+        self.work += total
+        self.floor += max(float(seconds.max(initial=0.0)), total / self.threads)
+
+    def speedup(self) -> float:
+        """The bound, or 1.0 before any step."""
+        return self.work / self.floor if self.floor > 0 else 1.0
+
+
+def _threads() -> int:
+    return os.cpu_count() or 1
+
+
 def _run(envs: Any, num_envs: int, steps: int, seed: int) -> dict[str, float]:
     """Steps ``envs`` with uniform random actions; returns rates."""
     rng = np.random.default_rng(seed)
@@ -32,9 +65,11 @@ def _run(envs: Any, num_envs: int, steps: int, seed: int) -> dict[str, float]:
     sim_time = 0.0
     episodes = 0
     grasps = 0
+    bound = SchedulingBound(_threads())
     start = time.perf_counter()
     for k in range(steps):
         _, _, term, trunc, info = envs.step(actions[k])
+        bound.add(envs)
         done = np.asarray(term) | np.asarray(trunc)
         episodes += int(done.sum())
         # sim_time is the episode's running total: count it where episodes end.
@@ -49,6 +84,7 @@ def _run(envs: Any, num_envs: int, steps: int, seed: int) -> dict[str, float]:
         "episodes": episodes,
         "grasp_attempts": grasps,
         "sim_s_per_wall_s": sim_time / wall if wall > 0 else 0.0,
+        "scheduling_bound": bound.speedup(),
     }
 
 
@@ -59,10 +95,12 @@ def _run_scripted(
     obs, _ = envs.reset(seed=seed)
     episodes = 0
     grasps = 0
+    bound = SchedulingBound(_threads())
     start = time.perf_counter()
     for _ in range(steps):
         actions = _native.scripted_actions(config_json, np.asarray(obs, dtype=np.float32))
         obs, _, term, trunc, info = envs.step(actions)
+        bound.add(envs)
         episodes += int((np.asarray(term) | np.asarray(trunc)).sum())
         grasps += int(np.asarray(info["grasp_attempted"]).sum())
     wall = time.perf_counter() - start
@@ -72,6 +110,7 @@ def _run_scripted(
         "steps_per_s": steps * num_envs / wall,
         "episodes": episodes,
         "grasp_attempts": grasps,
+        "scheduling_bound": bound.speedup(),
     }
 
 
@@ -100,6 +139,8 @@ def scripted_scaling(
         "one_thread_steps_per_s": one["steps_per_s"],
         "all_threads_steps_per_s": every["steps_per_s"],
         "speedup": every["steps_per_s"] / one["steps_per_s"],
+        "threads": _threads(),
+        "scheduling_bound": one["scheduling_bound"],
     }
 
 
@@ -130,6 +171,8 @@ def bench_env(
         "one_thread_steps_per_s": one["steps_per_s"],
         "all_threads_steps_per_s": every["steps_per_s"],
         "speedup": every["steps_per_s"] / one["steps_per_s"],
+        "threads": _threads(),
+        "scheduling_bound": one["scheduling_bound"],
     }
     if scripted_steps > 0 and scripted_envs > 0:
         result["scripted_thread_scaling"] = scripted_scaling(

@@ -164,6 +164,13 @@ class GraspVectorEnv(VectorEnv):
         """Records every ``every``-th episode of each environment to ``directory`` (MCAP)."""
         self._batch.record(directory, every)
 
+    def last_step_seconds(self) -> np.ndarray:
+        """Wall time of each environment's part of the last step, s (float64, shape [N]).
+
+        Includes the reset where the step reset the environment; zeros before the first step.
+        """
+        return np.asarray(self._batch.last_step_seconds())
+
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:

@@ -195,6 +195,7 @@ def render_env_bench(result: dict[str, Any]) -> str:
     lines.append(
         f"  {t['num_envs']} envs: 1 thread {t['one_thread_steps_per_s']:.0f} steps/s, all threads"
         f" {t['all_threads_steps_per_s']:.0f} steps/s, speed-up {t['speedup']:.2f}x"
+        f" (at most {t['scheduling_bound']:.2f}x on {t['threads']} threads for this work)"
     )
     if "scripted_thread_scaling" in result:
         s = result["scripted_thread_scaling"]
@@ -202,7 +203,7 @@ def render_env_bench(result: dict[str, Any]) -> str:
             f"  scripted planner's actions, {s['num_envs']} envs x {s['steps_per_env']} steps"
             f" ({s['grasp_attempts']} grasps): 1 thread {s['one_thread_steps_per_s']:.1f}"
             f" steps/s, all threads {s['all_threads_steps_per_s']:.1f} steps/s,"
-            f" speed-up {s['speedup']:.2f}x"
+            f" speed-up {s['speedup']:.2f}x (at most {s['scheduling_bound']:.2f}x)"
         )
     if "async_vector_env" in result:
         a = result["async_vector_env"]

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import click
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -165,11 +166,27 @@ def test_bench_env_measures_scaling_on_random_and_scripted_actions():
     assert s["grasp_attempts"] >= 1, s
     assert s["one_thread_steps_per_s"] > 0 and s["all_threads_steps_per_s"] > 0
     assert abs(s["speedup"] - s["all_threads_steps_per_s"] / s["one_thread_steps_per_s"]) < 1e-9
+    for scaling in (report["thread_scaling"], s):
+        assert 1.0 <= scaling["scheduling_bound"] <= scaling["threads"], scaling
     text = CliRunner().invoke(main, [*args[:-2], "--scripted-steps", "0"])
     assert text.exit_code == 0, text.output
     assert "scripted planner" not in text.output
     bad = CliRunner().invoke(main, [*args[:-2], "--scripted-steps", "-1"])
     assert bad.exit_code == 2 and "--scripted-steps" in bad.output
+
+
+def test_scheduling_bound_is_work_over_the_longest_or_shared_step():
+    from trigrasp.benchmarks import SchedulingBound
+
+    bound = SchedulingBound(threads=2)
+    assert bound.speedup() == 1.0
+    bound.add_seconds(np.array([1.0, 1.0]))  # splits evenly: 2 s of work in 1 s
+    assert bound.speedup() == 2.0
+    bound.add_seconds(np.array([3.0, 1.0]))  # the 3 s environment sets the pace
+    assert abs(bound.speedup() - 6.0 / 4.0) < 1e-12
+    one = SchedulingBound(threads=1)
+    one.add_seconds(np.array([0.5, 0.25, 0.25]))
+    assert one.speedup() == 1.0
 
 
 def test_validate_hold_reports_every_object():

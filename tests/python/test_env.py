@@ -53,6 +53,17 @@ def test_next_step_autoreset_follows_gymnasium():
     assert (info["steps"] == 0).all()
 
 
+def test_last_step_seconds_times_each_environment():
+    envs = GraspVectorEnv(num_envs=3, config={**SMALL, "max_steps": 3})
+    assert envs.last_step_seconds().tolist() == [0.0, 0.0, 0.0]
+    envs.reset(seed=0)
+    envs.step(np.zeros((3, 4), np.float32))
+    seconds = envs.last_step_seconds()
+    assert seconds.shape == (3,) and seconds.dtype == np.float64
+    # Each environment's step (IK, motion, observation) takes some time, well under a minute.
+    assert ((seconds > 0) & (seconds < 60)).all(), seconds
+
+
 def test_same_seed_same_episodes_and_independent_of_batch_size():
     a = _rollout(GraspVectorEnv(num_envs=3, config=SMALL), seed=11, steps=15)
     b = _rollout(GraspVectorEnv(num_envs=3, config=SMALL, threads=1), seed=11, steps=15)

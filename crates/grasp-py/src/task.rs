@@ -216,6 +216,14 @@ impl PyGraspBatch {
         Failure::ALL.iter().map(|f| f.name()).collect()
     }
 
+    /// Wall time of each environment's part of the last step (its step, and its reset where
+    /// the step reset it), s; zeros before the first step. A step cannot end before its
+    /// costliest environment has, whatever the thread count.
+    fn last_step_seconds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let seconds = self.batch()?.last_step_seconds().to_vec();
+        Ok(seconds.into_pyarray(py))
+    }
+
     /// Lower and upper observation bounds.
     fn observation_bounds<'py>(
         &self,

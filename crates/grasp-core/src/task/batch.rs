@@ -5,6 +5,7 @@
 //! trajectory depends on neither N nor the thread count nor the scheduling.
 
 use std::sync::Arc;
+use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -57,6 +58,8 @@ pub struct GraspBatch {
     needs_reset: Vec<bool>,
     autoreset: AutoresetMode,
     pool: Option<rayon::ThreadPool>,
+    /// Wall time of each environment's part of the last step, s.
+    step_seconds: Vec<f64>,
 }
 
 impl GraspBatch {
@@ -95,6 +98,7 @@ impl GraspBatch {
             needs_reset: vec![true; num_envs],
             autoreset,
             pool,
+            step_seconds: vec![0.0; num_envs],
         })
     }
 
@@ -104,6 +108,14 @@ impl GraspBatch {
         for (i, env) in self.envs.iter_mut().enumerate() {
             env.record_episodes(dir.clone(), every, i);
         }
+    }
+
+    /// Wall time of each environment's part of the last [`GraspBatch::step`] (its step, and
+    /// its reset where the step reset it), s; 0 before the first step. A batch step cannot
+    /// end before its costliest environment has, whatever the thread count: the benchmarks
+    /// read these to report the speed-up the workload allows (`trigrasp bench env`).
+    pub fn last_step_seconds(&self) -> &[f64] {
+        &self.step_seconds
     }
 
     /// Number of environments.
@@ -295,7 +307,8 @@ impl GraspBatch {
             (0..n).map(|_| None).collect()
         };
         type Row = Result<(f64, bool, bool, StepInfo, bool, bool), TaskError>;
-        let results: Vec<Row> = self.run(|| {
+        type Timed = (Row, f64);
+        let timed: Vec<Timed> = self.run(|| {
             envs.par_iter_mut()
                 .zip(out.observations.par_chunks_mut(odim))
                 .zip(actions.par_chunks(adim))
@@ -307,32 +320,41 @@ impl GraspBatch {
                 // would serialise two of them on one thread while the other idles.
                 .with_max_len(1)
                 .map(
-                    |(i, ((((env, obs), action), final_obs), &pending))| -> Row {
-                        if pending {
-                            let info = env.reset(None, obs)?;
-                            return Ok((0.0, false, false, info, false, true));
-                        }
-                        let o = env.step(action, i, obs)?;
-                        let done = o.terminated || o.truncated;
-                        if done {
-                            if let Some(f) = final_obs {
-                                f.copy_from_slice(obs);
-                                env.reset(None, obs)?;
-                                return Ok((
-                                    o.reward,
-                                    o.terminated,
-                                    o.truncated,
-                                    o.info,
-                                    true,
-                                    false,
-                                ));
+                    |(i, ((((env, obs), action), final_obs), &pending))| -> Timed {
+                        let started = Instant::now();
+                        let row = (|| -> Row {
+                            if pending {
+                                let info = env.reset(None, obs)?;
+                                return Ok((0.0, false, false, info, false, true));
                             }
-                        }
-                        Ok((o.reward, o.terminated, o.truncated, o.info, false, false))
+                            let o = env.step(action, i, obs)?;
+                            let done = o.terminated || o.truncated;
+                            if done {
+                                if let Some(f) = final_obs {
+                                    f.copy_from_slice(obs);
+                                    env.reset(None, obs)?;
+                                    return Ok((
+                                        o.reward,
+                                        o.terminated,
+                                        o.truncated,
+                                        o.info,
+                                        true,
+                                        false,
+                                    ));
+                                }
+                            }
+                            Ok((o.reward, o.terminated, o.truncated, o.info, false, false))
+                        })();
+                        (row, started.elapsed().as_secs_f64())
                     },
                 )
                 .collect()
         });
+        let mut results = Vec::with_capacity(n);
+        for (i, (row, seconds)) in timed.into_iter().enumerate() {
+            self.step_seconds[i] = seconds;
+            results.push(row);
+        }
         self.envs = envs;
         let mut next_reset = vec![false; n];
         for (i, r) in results.into_iter().enumerate() {

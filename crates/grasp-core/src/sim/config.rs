@@ -58,6 +58,19 @@
 //! | 2        | 8   | 22/24 | cube_40, smartphone dropped                               | 473     |
 //! | 2        | 12  | 21/24 | cube_40 dropped; cube_60 15.2, cup 10.1                   | 507     |
 //!
+//! Stop 14, one substep (same command, same report; us/step with the other core idle):
+//!
+//! | substeps | pgs | held  | failures (mm of creep, or dropped)                              | us/step |
+//! |---------:|----:|------:|-----------------------------------------------------------------|--------:|
+//! | 1        | 12  | 20/24 | cube_40, disc, smartphone dropped; flat_plate 45.3              | 146     |
+//! | 1        | 18  | 19/24 | cube_40, smartphone dropped; flat_plate 46.5, can 12.8, remote 37.5 | 251 |
+//! | 3        | 6   | 23/24 | flat_plate 10.1 (the defaults, same session)                    | 288     |
+//!
+//! One substep does not hold (the fingers' contacts are too soft at a 2 ms step whatever the
+//! iterations), and it saves little: the cost follows the total of substeps x PGS iterations
+//! more than the substeps (1 x 18 cost 251 us against 288 us for 3 x 6), because the
+//! multibody constraint solve is paid in every iteration.
+//!
 //! Few substeps with more PGS iterations hold as well as many substeps with few (21-23 of
 //! 24 either way; cube_40, 40 mm on a 0.2 m lift, is the marginal object everywhere) at half
 //! the cost. 3 x 6 holds as many as 8 x 2 and also matched it on the bundled policy's

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from trigrasp import _native
+from trigrasp._native import InvalidInputError
 from trigrasp.env import GraspEnv, GraspVectorEnv
 
 
@@ -33,7 +34,9 @@ class SchedulingBound:
     """Accumulates the speed-up bound of the module docs over batch steps."""
 
     def __init__(self, threads: int) -> None:
-        self.threads = max(1, threads)
+        if threads < 1:
+            raise InvalidInputError(f"invalid input: threads = {threads}; expected an integer >= 1")
+        self.threads = threads
         self.work = 0.0
         self.floor = 0.0
 

@@ -187,6 +187,8 @@ def test_scheduling_bound_is_work_over_the_longest_or_shared_step():
     one = SchedulingBound(threads=1)
     one.add_seconds(np.array([0.5, 0.25, 0.25]))
     assert one.speedup() == 1.0
+    with pytest.raises(ValueError, match="threads = 0; expected an integer >= 1"):
+        SchedulingBound(threads=0)
 
 
 def test_validate_hold_reports_every_object():

@@ -306,9 +306,7 @@ impl GraspBatch {
         } else {
             (0..n).map(|_| None).collect()
         };
-        type Row = Result<(f64, bool, bool, StepInfo, bool, bool), TaskError>;
-        type Timed = (Row, f64);
-        let timed: Vec<Timed> = self.run(|| {
+        let timed: Vec<(StepRow, f64)> = self.run(|| {
             envs.par_iter_mut()
                 .zip(out.observations.par_chunks_mut(odim))
                 .zip(actions.par_chunks(adim))
@@ -319,35 +317,11 @@ impl GraspBatch {
                 // plain steps, and rayon's default leaves (runs of adjacent environments)
                 // would serialise two of them on one thread while the other idles.
                 .with_max_len(1)
-                .map(
-                    |(i, ((((env, obs), action), final_obs), &pending))| -> Timed {
-                        let started = Instant::now();
-                        let row = (|| -> Row {
-                            if pending {
-                                let info = env.reset(None, obs)?;
-                                return Ok((0.0, false, false, info, false, true));
-                            }
-                            let o = env.step(action, i, obs)?;
-                            let done = o.terminated || o.truncated;
-                            if done {
-                                if let Some(f) = final_obs {
-                                    f.copy_from_slice(obs);
-                                    env.reset(None, obs)?;
-                                    return Ok((
-                                        o.reward,
-                                        o.terminated,
-                                        o.truncated,
-                                        o.info,
-                                        true,
-                                        false,
-                                    ));
-                                }
-                            }
-                            Ok((o.reward, o.terminated, o.truncated, o.info, false, false))
-                        })();
-                        (row, started.elapsed().as_secs_f64())
-                    },
-                )
+                .map(|(i, ((((env, obs), action), final_obs), &pending))| {
+                    let started = Instant::now();
+                    let row = advance(env, i, obs, action, final_obs, pending);
+                    (row, started.elapsed().as_secs_f64())
+                })
                 .collect()
         });
         let mut results = Vec::with_capacity(n);
@@ -378,4 +352,33 @@ impl GraspBatch {
         self.needs_reset = next_reset;
         Ok(out)
     }
+}
+
+/// One environment's part of a batch step: (reward, terminated, truncated, info, final
+/// observation kept, reset instead of stepped).
+type StepRow = Result<(f64, bool, bool, StepInfo, bool, bool), TaskError>;
+
+/// Resets environment `i` if it is pending, otherwise steps it; with `final_obs` (same-step
+/// autoreset) an ending step keeps its last observation there and resets at once.
+fn advance(
+    env: &mut GraspEnv,
+    i: usize,
+    obs: &mut [f32],
+    action: &[f32],
+    final_obs: Option<&mut [f32]>,
+    pending: bool,
+) -> StepRow {
+    if pending {
+        let info = env.reset(None, obs)?;
+        return Ok((0.0, false, false, info, false, true));
+    }
+    let o = env.step(action, i, obs)?;
+    if o.terminated || o.truncated {
+        if let Some(f) = final_obs {
+            f.copy_from_slice(obs);
+            env.reset(None, obs)?;
+            return Ok((o.reward, o.terminated, o.truncated, o.info, true, false));
+        }
+    }
+    Ok((o.reward, o.terminated, o.truncated, o.info, false, false))
 }

@@ -14,6 +14,11 @@ Beside each speed-up stands the most that any scheduler could reach on the same 
 the one-thread run's per-environment step times, a batch step on P threads cannot take less
 than its costliest environment nor less than its total over P, so the bound is
 ``sum(total) / sum(max(costliest, total / P))`` over the steps.
+
+The asynchronous pool (:class:`trigrasp.pool.GraspEnvPool`) is not held to that bound: it
+returns whichever environments are ready, so the others run on while one grasps. Its scaling
+is measured on the same random actions as the batch's (environment i gets the batch's
+column i), so both do exactly the same work and their rates compare directly.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import numpy as np
 from trigrasp import _native
 from trigrasp._native import InvalidInputError
 from trigrasp.env import GraspEnv, GraspVectorEnv
+from trigrasp.pool import GraspEnvPool
 
 
 class SchedulingBound:
@@ -147,6 +153,94 @@ def scripted_scaling(
     }
 
 
+def _run_pool(pool: GraspEnvPool, steps: int, seed: int) -> dict[str, float]:
+    """Steps every environment of ``pool`` exactly ``steps`` times; returns rates.
+
+    The actions are the random ones ``_run`` gives a batch of the same size. The reset is not
+    timed.
+    """
+    n = pool.num_envs
+    actions = np.random.default_rng(seed).uniform(-1, 1, size=(steps, n, 4)).astype(np.float32)
+    pool.async_reset(seed)
+    while pool.in_flight() > 0:
+        pool.recv()
+    sent = np.zeros(n, dtype=np.int64)
+    rows = episodes = grasps = 0
+    sim_time = 0.0
+    start = time.perf_counter()
+    everyone = np.arange(n)
+    pool.send(actions[0], everyone)
+    sent[:] = 1
+    while pool.in_flight() > 0:
+        _, _, term, trunc, info = pool.recv()
+        rows += len(term)
+        done = term | trunc
+        episodes += int(done.sum())
+        sim_time += float(info["sim_time"][done].sum())
+        grasps += int(info["grasp_attempted"].sum())
+        ids = info["env_id"]
+        ids = ids[sent[ids] < steps]
+        if len(ids):
+            pool.send(actions[sent[ids], ids], ids)
+            sent[ids] += 1
+    wall = time.perf_counter() - start
+    return {
+        "agent_steps": rows,
+        "wall_s": wall,
+        "steps_per_s": rows / wall,
+        "episodes": episodes,
+        "grasp_attempts": grasps,
+        "sim_s_per_wall_s": sim_time / wall if wall > 0 else 0.0,
+    }
+
+
+def pool_scaling(
+    num_envs: int = 64,
+    batch_size: int | None = None,
+    steps: int = 200,
+    seed: int = 0,
+    config: dict[str, Any] | None = None,
+    repeats: int = 2,
+) -> dict[str, Any]:
+    """One worker thread against one per core for the asynchronous pool, random actions.
+
+    ``batch_size`` defaults to half the environments (the other half steps meanwhile). Each
+    of the ``repeats`` rounds runs the same work on both pools, in the order 1-all, all-1,
+    1-all, ..., so that a drift of the machine's speed cancels; the rates are over all rounds.
+    """
+    if repeats < 1:
+        raise InvalidInputError(f"invalid input: repeats = {repeats}; expected an integer >= 1")
+    batch = batch_size or max(1, num_envs // 2)
+    pools = {
+        "one": GraspEnvPool(num_envs, batch, config, seed, threads=1),
+        "all": GraspEnvPool(num_envs, batch, config, seed),
+    }
+    runs: dict[str, list[dict[str, float]]] = {"one": [], "all": []}
+    for r in range(repeats):
+        for name in ("one", "all") if r % 2 == 0 else ("all", "one"):
+            runs[name].append(_run_pool(pools[name], steps, seed))
+
+    def rate(name: str) -> float:
+        rows = sum(run["agent_steps"] for run in runs[name])
+        return rows / sum(run["wall_s"] for run in runs[name])
+
+    return {
+        "num_envs": num_envs,
+        "batch_size": batch,
+        "steps_per_env": steps,
+        "repeats": repeats,
+        "grasp_attempts": runs["all"][0]["grasp_attempts"],
+        "one_thread_steps_per_s": rate("one"),
+        "all_threads_steps_per_s": rate("all"),
+        "speedup": rate("all") / rate("one"),
+        "round_speedups": [
+            a["steps_per_s"] / o["steps_per_s"]
+            for o, a in zip(runs["one"], runs["all"], strict=True)
+        ],
+        "threads": pools["all"].threads,
+    }
+
+
 def bench_env(
     batch_sizes: tuple[int, ...] = (1, 4, 16, 64),
     steps: int = 200,
@@ -155,11 +249,13 @@ def bench_env(
     async_envs: int = 2,
     scripted_envs: int = 16,
     scripted_steps: int = 30,
+    pool: bool = True,
 ) -> dict[str, Any]:
     """Measures the native batch, its thread scaling and the ``AsyncVectorEnv`` peer.
 
-    The thread scaling is measured on random actions and (unless ``scripted_steps`` is 0) on
-    the scripted planner's actions.
+    The thread scaling is measured on random actions, (unless ``scripted_steps`` is 0) on the
+    scripted planner's actions, and (unless ``pool`` is false) for the asynchronous pool on
+    the same random actions as the batch.
     """
     result: dict[str, Any] = {"cpus": os.cpu_count(), "steps_per_env": steps, "native": []}
     for n in batch_sizes:
@@ -177,6 +273,10 @@ def bench_env(
         "threads": _threads(),
         "scheduling_bound": one["scheduling_bound"],
     }
+    if pool:
+        scaling = pool_scaling(scaling_n, None, steps, seed, config)
+        scaling["over_batch"] = scaling["all_threads_steps_per_s"] / every["steps_per_s"]
+        result["pool_thread_scaling"] = scaling
     if scripted_steps > 0 and scripted_envs > 0:
         result["scripted_thread_scaling"] = scripted_scaling(
             scripted_envs, scripted_steps, seed, config

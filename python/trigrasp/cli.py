@@ -293,6 +293,12 @@ def bench_physics(as_json: bool, steps: int, physics: str | None) -> None:
     show_default=True,
     help="Steps per environment of that run (0: skip it).",
 )
+@click.option(
+    "--pool/--no-pool",
+    default=True,
+    show_default=True,
+    help="Also measure the asynchronous pool's thread scaling on the same random actions.",
+)
 def bench_env(
     as_json: bool,
     steps: int,
@@ -300,11 +306,14 @@ def bench_env(
     async_envs: int,
     scripted_envs: int,
     scripted_steps: int,
+    pool: bool,
 ) -> None:
     """Agent steps per second of the native batch (random actions) and its peers.
 
-    The one-thread to all-threads speed-up is measured on random actions and on the scripted
-    planner's actions (grasp-heavy, like a policy in training).
+    The one-thread to all-threads speed-up is measured on random actions, on the scripted
+    planner's actions (grasp-heavy, like a policy in training), and for the asynchronous pool
+    (trigrasp.pool.GraspEnvPool, which hands back whichever environments are ready) on the
+    same random actions as the batch.
     """
     from trigrasp.benchmarks import bench_env as run_bench
 
@@ -320,6 +329,7 @@ def bench_env(
         async_envs=async_envs,
         scripted_envs=scripted_envs,
         scripted_steps=scripted_steps,
+        pool=pool,
     )
     _emit(result, as_json, reports.render_env_bench)
 

@@ -197,6 +197,15 @@ def render_env_bench(result: dict[str, Any]) -> str:
         f" {t['all_threads_steps_per_s']:.0f} steps/s, speed-up {t['speedup']:.2f}x"
         f" (at most {t['scheduling_bound']:.2f}x on {t['threads']} threads for this work)"
     )
+    if "pool_thread_scaling" in result:
+        p = result["pool_thread_scaling"]
+        lines.append(
+            f"  asynchronous pool, {p['num_envs']} envs, batches of {p['batch_size']}, the same"
+            f" actions ({p['grasp_attempts']} grasps): 1 thread {p['one_thread_steps_per_s']:.0f}"
+            f" steps/s, all threads {p['all_threads_steps_per_s']:.0f} steps/s, speed-up"
+            f" {p['speedup']:.2f}x (rounds: {', '.join(f'{x:.2f}' for x in p['round_speedups'])};"
+            f" {p['over_batch']:.2f}x the batch on all threads)"
+        )
     if "scripted_thread_scaling" in result:
         s = result["scripted_thread_scaling"]
         lines.append(

@@ -442,3 +442,145 @@ fn batch_snapshot_restores_episodes_in_flight_exactly() {
         assert!(err.contains("envs[1].episode.actions"), "{err}");
     }
 }
+
+/// The asynchronous pool steps each environment exactly as the synchronous batch does: the
+/// same seeds and each environment's own observation-driven actions give bit-identical rows,
+/// whatever order the pool's two worker threads finish in (grasps, episode ends and
+/// next-step resets included).
+#[test]
+fn pool_trajectories_equal_the_batch() {
+    use grasp_core::task::GraspPool;
+    let config = TaskConfig {
+        max_steps: 30,
+        ..config_with(&["cube_60", "procedural"])
+    };
+    let (n, seed, steps) = (4usize, 5u64, 60usize);
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let act = |obs: &[f32], k: usize| {
+        // A small yaw wobble, so that the row index matters too.
+        let mut a = planner.act(&config, obs);
+        a[3] = ((k % 3) as f32 - 1.0) * 0.1;
+        a
+    };
+    type Row = (Vec<f32>, u64, bool, bool, bool);
+    let mut reference: Vec<Vec<Row>> = vec![Vec::new(); n];
+    let mut batch = GraspBatch::new(config.clone(), n, seed, AutoresetMode::NextStep, 1).unwrap();
+    let dim = batch.observation_dim();
+    let (mut obs, _) = batch.reset(Some(seed)).unwrap();
+    let mut grasps = 0;
+    for (i, rows) in reference.iter_mut().enumerate() {
+        rows.push((obs[i * dim..(i + 1) * dim].to_vec(), 0, false, false, true));
+    }
+    for k in 0..steps {
+        let actions: Vec<f32> = (0..n)
+            .flat_map(|i| act(&obs[i * dim..(i + 1) * dim], k))
+            .collect();
+        let out = batch.step(&actions).unwrap();
+        grasps += out.infos.iter().filter(|i| i.grasp_attempted).count();
+        for (i, rows) in reference.iter_mut().enumerate() {
+            rows.push((
+                out.observations[i * dim..(i + 1) * dim].to_vec(),
+                out.rewards[i].to_bits(),
+                out.terminated[i],
+                out.truncated[i],
+                out.reset[i],
+            ));
+        }
+        obs = out.observations;
+    }
+
+    let mut pool = GraspPool::new(config.clone(), n, 2, seed, 2).unwrap();
+    assert_eq!((pool.len(), pool.batch_size(), pool.threads()), (n, 2, 2));
+    let mut rows: Vec<Vec<Row>> = vec![Vec::new(); n];
+    pool.async_reset(Some(seed)).unwrap();
+    let mut order = Vec::new();
+    // How many rows the most advanced environment got ahead of the least: a synchronous
+    // batch keeps them within one, the pool lets the others run on during a grasp.
+    let mut lead = 0;
+    while rows.iter().any(|r| r.len() <= steps) {
+        let got = pool.recv().unwrap();
+        assert_eq!(got.env_ids.len(), 2);
+        let mut ids = Vec::new();
+        let mut actions = Vec::new();
+        for (j, &i) in got.env_ids.iter().enumerate() {
+            let o = got.observations[j * dim..(j + 1) * dim].to_vec();
+            let k = rows[i].len();
+            actions.extend(act(&o, k));
+            rows[i].push((
+                o,
+                got.rewards[j].to_bits(),
+                got.terminated[j],
+                got.truncated[j],
+                got.reset[j],
+            ));
+            ids.push(i);
+        }
+        order.extend(ids.iter().copied());
+        let lengths = rows.iter().map(Vec::len);
+        lead = lead.max(lengths.clone().max().unwrap_or(0) - lengths.min().unwrap_or(0));
+        pool.send(&ids, &actions).unwrap();
+    }
+    let mut episodes = 0;
+    for i in 0..n {
+        let first_difference = (0..=steps).find(|&k| rows[i][k] != reference[i][k]);
+        assert_eq!(
+            first_difference, None,
+            "environment {i}: first differing row"
+        );
+        episodes += reference[i].iter().filter(|r| r.4).count();
+    }
+    println!(
+        "pool: {n} environments x {steps} steps identical to the batch, {episodes} episodes, \
+         {grasps} grasps, lead up to {lead} rows, first ids received {:?}",
+        &order[..8]
+    );
+    assert!(
+        lead > 2,
+        "{lead}: environments must run on while another grasps"
+    );
+    assert!(
+        episodes > n,
+        "{episodes}: episodes must end and reset within the test"
+    );
+    assert!(
+        grasps >= n,
+        "{grasps}: the grasp routine must run within the test"
+    );
+}
+
+/// The pool refuses what would corrupt or hang it, naming the field and the value.
+#[test]
+fn pool_refuses_bad_calls() {
+    use grasp_core::task::GraspPool;
+    let config = config_with(&["cube_60"]);
+    for (n, m, t) in [(0, 1, 1), (2, 0, 1), (2, 3, 1), (2, 1, 2000)] {
+        let err = GraspPool::new(config.clone(), n, m, 0, t)
+            .err()
+            .expect("refused");
+        assert!(
+            matches!(err, grasp_core::task::TaskError::InvalidParameter { .. }),
+            "{err}"
+        );
+    }
+    let mut pool = GraspPool::new(config, 2, 1, 0, 1).unwrap();
+    let message = |e: grasp_core::task::TaskError| e.to_string();
+    assert!(message(pool.recv().unwrap_err()).contains("0 environments in flight"));
+    let zero = [0.0f32; 4];
+    assert!(message(pool.send(&[2], &zero).unwrap_err()).contains("env_ids[0] = 2"));
+    assert!(message(pool.send(&[0, 0], &[0.0; 8]).unwrap_err()).contains("env_ids[1] = 0"));
+    assert!(message(pool.send(&[0], &[0.0; 3]).unwrap_err()).contains("actions = 3 values"));
+    let bad = [0.0, f32::NAN, 0.0, 0.0];
+    assert!(message(pool.send(&[1], &bad).unwrap_err()).contains("env[1].action[1]"));
+    assert_eq!(pool.in_flight(), 0, "a refused send queues nothing");
+    pool.send(&[1], &zero).unwrap();
+    assert!(message(pool.send(&[1], &zero).unwrap_err()).contains("env_ids[0] = 1"));
+    let first = pool.recv().unwrap();
+    assert_eq!(
+        (first.env_ids.clone(), first.reset.clone()),
+        (vec![1], vec![true])
+    );
+    pool.send(&[1], &zero).unwrap();
+    let second = pool.recv().unwrap();
+    assert_eq!((second.env_ids, second.reset), (vec![1], vec![false]));
+    assert_eq!(pool.in_flight(), 0);
+}

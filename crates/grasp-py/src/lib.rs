@@ -19,6 +19,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 mod policy;
+mod pool;
 mod rerun;
 mod task;
 
@@ -907,6 +908,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<Arm>()?;
     m.add_class::<task::PyGraspBatch>()?;
+    m.add_class::<pool::PyGraspPool>()?;
     m.add_function(wrap_pyfunction!(task::evaluate_scripted_json, m)?)?;
     m.add_function(wrap_pyfunction!(task::replay_json, m)?)?;
     m.add_function(wrap_pyfunction!(rerun::render_episodes_json, m)?)?;

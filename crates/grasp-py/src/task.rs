@@ -30,6 +30,7 @@ pub(crate) fn task_err(error: TaskError) -> PyErr {
             InvalidInputError::new_err(e.to_string())
         }
         TaskError::Camera(e) => super::TriGraspError::new_err(e.to_string()),
+        TaskError::Internal(_) => InternalError::new_err(error.to_string()),
     }
 }
 
@@ -48,7 +49,7 @@ pub(crate) struct PyGraspBatch {
     object_names: Vec<String>,
 }
 
-fn obs_array<'py>(
+pub(crate) fn obs_array<'py>(
     py: Python<'py>,
     data: Vec<f32>,
     rows: usize,
@@ -60,7 +61,7 @@ fn obs_array<'py>(
 }
 
 /// The infos of a step or reset as a dict of arrays (Gymnasium's vector info layout).
-fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let col_f = |f: &dyn Fn(&StepInfo) -> f64| infos.iter().map(f).collect::<Vec<f64>>();
     let col_b = |f: &dyn Fn(&StepInfo) -> bool| infos.iter().map(f).collect::<Vec<bool>>();

@@ -272,15 +272,7 @@ impl GraspBatch {
             ));
         }
         for (i, row) in actions.chunks(adim).enumerate() {
-            for (j, v) in row.iter().enumerate() {
-                if !(v.is_finite() && v.abs() <= 1.0 + 1e-4) {
-                    return Err(TaskError::invalid(
-                        format!("env[{i}].action[{j}]"),
-                        v,
-                        "[-1, 1] (finite)",
-                    ));
-                }
-            }
+            check_action(i, row)?;
         }
         let mut out = BatchStep {
             observations: vec![0.0; n * odim],
@@ -354,13 +346,28 @@ impl GraspBatch {
     }
 }
 
+/// Refuses an action row of environment `env` with a value that is not finite or outside
+/// [-1, 1] (a rounding tolerance of 1e-4 aside), naming the element.
+pub(super) fn check_action(env: usize, row: &[f32]) -> Result<(), TaskError> {
+    for (j, v) in row.iter().enumerate() {
+        if !(v.is_finite() && v.abs() <= 1.0 + 1e-4) {
+            return Err(TaskError::invalid(
+                format!("env[{env}].action[{j}]"),
+                v,
+                "[-1, 1] (finite)",
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// One environment's part of a batch step: (reward, terminated, truncated, info, final
 /// observation kept, reset instead of stepped).
-type StepRow = Result<(f64, bool, bool, StepInfo, bool, bool), TaskError>;
+pub(super) type StepRow = Result<(f64, bool, bool, StepInfo, bool, bool), TaskError>;
 
 /// Resets environment `i` if it is pending, otherwise steps it; with `final_obs` (same-step
 /// autoreset) an ending step keeps its last observation there and resets at once.
-fn advance(
+pub(super) fn advance(
     env: &mut GraspEnv,
     i: usize,
     obs: &mut [f32],

@@ -40,6 +40,10 @@ pub enum TaskError {
     /// A picture of an episode could not be rendered or written.
     #[error(transparent)]
     Camera(#[from] crate::camera::CameraError),
+    /// A bug in the native core (a caught panic, a worker thread gone); the message says
+    /// where. Never caused by input.
+    #[error("internal error in the native core (please report): {0}")]
+    Internal(String),
 }
 
 impl TaskError {

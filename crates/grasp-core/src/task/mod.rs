@@ -6,6 +6,8 @@
 //!   configuration);
 //! - [`GraspEnv`]: one environment (reset, step, observation, reward, termination);
 //! - [`GraspBatch`]: N environments stepped in parallel with Gymnasium or SB3 autoreset;
+//! - [`GraspPool`]: N environments stepped asynchronously, EnvPool's send / recv model (the
+//!   agent acts on whichever are ready, so one long grasp does not stall the others);
 //! - [`observation`]: the observation layout and bounds; [`quality`]: grasp quality measures;
 //!   [`outline`]: the object outline from geometry;
 //! - [`snapshot`]: environments in flight saved and restored exactly (checkpoints);
@@ -19,6 +21,7 @@ mod error;
 pub mod evaluate;
 pub mod observation;
 pub mod outline;
+mod pool;
 pub mod quality;
 mod record;
 pub mod replay;
@@ -36,6 +39,7 @@ pub use env::{
 };
 pub use error::TaskError;
 pub use evaluate::{evaluate, EpisodeRecord};
+pub use pool::{GraspPool, PoolStep};
 pub use replay::{replay, ReplayReport};
 pub use rerun::{rerun_episode, rerun_episodes, EpisodeView, RerunReport, RerunRequest};
 pub use scripted::ScriptedPlanner;

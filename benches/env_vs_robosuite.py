@@ -81,6 +81,7 @@ def main() -> None:
         "one_to_all_cores_speedup": ours["thread_scaling"]["speedup"],
         "one_to_all_cores_speedup_scripted": ours.get("scripted_thread_scaling", {}).get("speedup"),
         "one_to_all_cores_bound": ours["thread_scaling"]["scheduling_bound"],
+        "one_to_all_cores_speedup_pool": ours.get("pool_thread_scaling", {}).get("speedup"),
     }
     if args.json:
         print(json.dumps(result, indent=2))
@@ -97,6 +98,13 @@ def main() -> None:
         f" all cores {t['all_threads_steps_per_s']:.0f} steps/s ({t['speedup']:.2f}x;"
         f" at most {t['scheduling_bound']:.2f}x for this work)"
     )
+    if "pool_thread_scaling" in ours:
+        p = ours["pool_thread_scaling"]
+        print(
+            f"  asynchronous pool on the same actions, N={p['num_envs']} in batches of"
+            f" {p['batch_size']}: one thread {p['one_thread_steps_per_s']:.0f} steps/s, all"
+            f" cores {p['all_threads_steps_per_s']:.0f} steps/s ({p['speedup']:.2f}x)"
+        )
     if "scripted_thread_scaling" in ours:
         s = ours["scripted_thread_scaling"]
         print(

@@ -18,12 +18,15 @@ than its costliest environment nor less than its total over P, so the bound is
 The asynchronous pool (:class:`trigrasp.pool.GraspEnvPool`) is not held to that bound: it
 returns whichever environments are ready, so the others run on while one grasps. Its scaling
 is measured on the same random actions as the batch's (environment i gets the batch's
-column i), so both do exactly the same work and their rates compare directly.
+column i), so both do exactly the same work and their rates compare directly. Beside it
+stands the speed-up of the same one-thread job run in two processes at once: what the
+machine's second core gives at that moment, which no in-process speed-up can beat.
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import time
 from typing import Any
@@ -194,6 +197,40 @@ def _run_pool(pool: GraspEnvPool, steps: int, seed: int) -> dict[str, float]:
     }
 
 
+def _solo_pool_job(
+    num_envs: int,
+    batch: int,
+    steps: int,
+    seed: int,
+    config: dict[str, Any] | None,
+    barrier: Any,
+    results: Any,
+) -> None:
+    """A one-thread pool run in its own process, started together with its twin."""
+    pool = GraspEnvPool(num_envs, batch, config, seed, threads=1)
+    barrier.wait()
+    results.put(_run_pool(pool, steps, seed))
+
+
+def _two_processes(
+    num_envs: int, batch: int, steps: int, seed: int, config: dict[str, Any] | None
+) -> float:
+    """Wall time of the slower of two one-thread pool runs in two processes at once, s."""
+    context = multiprocessing.get_context("spawn")
+    barrier = context.Barrier(2)
+    results = context.Queue()
+    args = (num_envs, batch, steps, seed, config, barrier, results)
+    processes = [context.Process(target=_solo_pool_job, args=args) for _ in range(2)]
+    for process in processes:
+        process.start()
+    try:
+        walls = [results.get(timeout=3600)["wall_s"] for _ in processes]
+    finally:
+        for process in processes:
+            process.join(timeout=60)
+    return max(walls)
+
+
 def pool_scaling(
     num_envs: int = 64,
     batch_size: int | None = None,
@@ -201,12 +238,16 @@ def pool_scaling(
     seed: int = 0,
     config: dict[str, Any] | None = None,
     repeats: int = 2,
+    processes: bool = True,
 ) -> dict[str, Any]:
     """One worker thread against one per core for the asynchronous pool, random actions.
 
     ``batch_size`` defaults to half the environments (the other half steps meanwhile). Each
     of the ``repeats`` rounds runs the same work on both pools, in the order 1-all, all-1,
     1-all, ..., so that a drift of the machine's speed cancels; the rates are over all rounds.
+    With ``processes``, each round also runs the one-thread job in two processes at once: the
+    speed-up two independent processes get is what the machine's second core gives at that
+    time, the ceiling of any in-process speed-up.
     """
     if repeats < 1:
         raise InvalidInputError(f"invalid input: repeats = {repeats}; expected an integer >= 1")
@@ -216,15 +257,21 @@ def pool_scaling(
         "all": GraspEnvPool(num_envs, batch, config, seed),
     }
     runs: dict[str, list[dict[str, float]]] = {"one": [], "all": []}
+    together: list[float] = []
     for r in range(repeats):
-        for name in ("one", "all") if r % 2 == 0 else ("all", "one"):
-            runs[name].append(_run_pool(pools[name], steps, seed))
+        order = ["one", "all", "two"] if r % 2 == 0 else ["two", "all", "one"]
+        for name in order:
+            if name == "two":
+                if processes:
+                    together.append(_two_processes(num_envs, batch, steps, seed, config))
+            else:
+                runs[name].append(_run_pool(pools[name], steps, seed))
 
     def rate(name: str) -> float:
         rows = sum(run["agent_steps"] for run in runs[name])
         return rows / sum(run["wall_s"] for run in runs[name])
 
-    return {
+    result: dict[str, Any] = {
         "num_envs": num_envs,
         "batch_size": batch,
         "steps_per_env": steps,
@@ -239,6 +286,10 @@ def pool_scaling(
         ],
         "threads": pools["all"].threads,
     }
+    if together:
+        alone = sum(run["wall_s"] for run in runs["one"])
+        result["two_processes_speedup"] = 2.0 * alone / sum(together)
+    return result
 
 
 def bench_env(

@@ -206,6 +206,11 @@ def render_env_bench(result: dict[str, Any]) -> str:
             f" {p['speedup']:.2f}x (rounds: {', '.join(f'{x:.2f}' for x in p['round_speedups'])};"
             f" {p['over_batch']:.2f}x the batch on all threads)"
         )
+        if "two_processes_speedup" in p:
+            lines.append(
+                "    the same one-thread job in two processes at once:"
+                f" {p['two_processes_speedup']:.2f}x (what this machine's second core gives now)"
+            )
     if "scripted_thread_scaling" in result:
         s = result["scripted_thread_scaling"]
         lines.append(

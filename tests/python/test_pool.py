@@ -83,11 +83,15 @@ def test_pool_refuses_bad_calls_and_names_the_field():
 def test_bench_reports_the_pool_on_the_batch_actions():
     from trigrasp.benchmarks import pool_scaling
 
-    scaling = pool_scaling(num_envs=2, steps=3, config=SMALL, repeats=3)
+    scaling = pool_scaling(num_envs=2, steps=3, config=SMALL, repeats=3, processes=False)
     assert (scaling["num_envs"], scaling["batch_size"], scaling["steps_per_env"]) == (2, 1, 3)
-    assert len(scaling["round_speedups"]) == 3
+    assert len(scaling["round_speedups"]) == 3 and "two_processes_speedup" not in scaling
     assert scaling["one_thread_steps_per_s"] > 0 and scaling["all_threads_steps_per_s"] > 0
     ratio = scaling["all_threads_steps_per_s"] / scaling["one_thread_steps_per_s"]
     assert abs(scaling["speedup"] - ratio) < 1e-9
+    # Two processes at once can at best double the throughput of one (a little more when the
+    # machine speeds up between runs): anything far outside means the timing is wrong.
+    both = pool_scaling(num_envs=2, steps=3, config=SMALL, repeats=1)
+    assert 0.2 < both["two_processes_speedup"] < 4.0, both
     with pytest.raises(InvalidInputError, match="repeats = 0"):
         pool_scaling(num_envs=2, steps=1, config=SMALL, repeats=0)

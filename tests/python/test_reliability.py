@@ -1,7 +1,8 @@
 """Reliability of the environment API (issue 7): random call sequences never crash or corrupt
 the process, and a soak of random steps stays finite with a bounded fault rate and memory.
 
-The CI soak is short; the full one (1,000,000 steps across 16 environments) runs by hand:
+The CI soaks are short; the full ones (1,000,000 steps across 16 environments, through the
+synchronous batch and through the asynchronous pool) run by hand:
 ``TRIGRASP_SOAK_STEPS=1000000 .venv/bin/pytest -m slow tests/python/test_reliability.py -s``.
 """
 
@@ -17,6 +18,7 @@ from hypothesis import strategies as st
 
 import trigrasp
 from trigrasp.env import GraspVectorEnv
+from trigrasp.pool import GraspEnvPool
 
 CONFIG = {"objects": ["can", "cube_40", "procedural"], "max_steps": 6}
 
@@ -71,6 +73,59 @@ def test_random_call_sequences_never_crash(num_envs, calls):
             envs.close()
 
 
+pool_call = st.one_of(
+    st.tuples(st.just("reset"), st.one_of(st.none(), st.integers(0, 2**32))),
+    st.tuples(
+        st.just("send"),
+        st.tuples(
+            st.lists(st.integers(-1, 3), max_size=4),
+            st.sampled_from([0.3, -1.0, np.nan, 2.0]),
+        ),
+    ),
+    st.tuples(st.just("recv"), st.none()),
+)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(batch=st.integers(1, 3), calls=st.lists(pool_call, min_size=1, max_size=14))
+def test_random_pool_call_sequences_keep_the_pool_consistent(batch, calls):
+    """Against a model of which environments are in flight: a refused call changes nothing,
+    recv hands back only environments in flight, and dropping a busy pool does not hang."""
+    n = 3
+    pool = GraspEnvPool(num_envs=n, batch_size=batch, config=CONFIG, threads=2)
+    in_flight: set[int] = set()
+    for name, arg in calls:
+        if name == "reset":
+            pool.async_reset(arg)
+            in_flight = set(range(n))
+        elif name == "send":
+            ids, value = arg
+            valid = (
+                all(0 <= i < n for i in ids)
+                and len(set(ids)) == len(ids)
+                and not in_flight & set(ids)
+                and (not ids or abs(value) <= 1.0)
+            )
+            actions = np.full((len(ids), 4), value, dtype=np.float32)
+            if valid:
+                pool.send(actions, np.array(ids, dtype=np.int64))
+                in_flight |= set(ids)
+            else:
+                with pytest.raises(trigrasp.InvalidInputError):
+                    pool.send(actions, np.array(ids, dtype=np.int64))
+        elif not in_flight:
+            with pytest.raises(trigrasp.InvalidInputError, match="0 environments in flight"):
+                pool.recv()
+        else:
+            obs, reward, *_, info = pool.recv()
+            ids = set(info["env_id"].tolist())
+            assert len(ids) == len(info["env_id"]) == min(batch, len(in_flight))
+            assert ids <= in_flight
+            assert np.isfinite(obs).all() and np.isfinite(reward).all()
+            in_flight -= ids
+        assert pool.in_flight() == len(in_flight)
+
+
 def _soak(steps: int, num_envs: int) -> dict:
     envs = GraspVectorEnv(num_envs=num_envs, config={"objects": [], "max_steps": 30})
     rng = np.random.default_rng(1)
@@ -112,6 +167,61 @@ def test_short_soak():
     print(s)
     assert s["fault_rate"] < 1e-3
     assert s["rss_growth"] < 0.10
+
+
+def _soak_pool(steps: int, num_envs: int) -> dict:
+    """The soak through the asynchronous pool: half the environments step while the agent
+    acts on the other half."""
+    pool = GraspEnvPool(
+        num_envs=num_envs, batch_size=num_envs // 2, config={"objects": [], "max_steps": 30}
+    )
+    rng = np.random.default_rng(1)
+    pool.async_reset(1)
+    proc = psutil.Process()
+    faults = episodes = grasps = rows = 0
+    rss = []
+    start = time.perf_counter()
+    while rows < steps:
+        obs, r, term, trunc, info = pool.recv()
+        assert np.isfinite(obs).all() and np.isfinite(r).all()
+        rows += len(r)
+        faults += int((info["failure"] == "sim_fault").sum())
+        episodes += int((term | trunc).sum())
+        grasps += int(info["grasp_attempted"].sum())
+        if not rss and rows >= steps // 10:
+            rss.append(proc.memory_info().rss)
+        ids = info["env_id"]
+        pool.send(rng.uniform(-1, 1, size=(len(ids), 4)).astype(np.float32), ids)
+    rss.append(proc.memory_info().rss)
+    wall = time.perf_counter() - start
+    return {
+        "steps": rows,
+        "num_envs": num_envs,
+        "episodes": episodes,
+        "grasp_attempts": grasps,
+        "sim_faults": faults,
+        "fault_rate": faults / rows,
+        "rss_growth": rss[-1] / rss[0] - 1.0,
+        "wall_s": round(wall, 1),
+        "steps_per_s": round(rows / wall, 1),
+    }
+
+
+def test_short_pool_soak():
+    s = _soak_pool(3_000, 8)
+    print(s)
+    assert s["episodes"] > 0
+    assert s["fault_rate"] < 1e-3
+    assert s["rss_growth"] < 0.10
+
+
+@pytest.mark.slow
+def test_full_pool_soak():
+    steps = int(os.environ.get("TRIGRASP_SOAK_STEPS", "1000000"))
+    s = _soak_pool(steps, 16)
+    print(json.dumps(s))
+    assert s["fault_rate"] < 1e-4
+    assert s["rss_growth"] < 0.05
 
 
 @pytest.mark.slow

@@ -168,9 +168,16 @@ def test_bench_env_measures_scaling_on_random_and_scripted_actions():
     assert abs(s["speedup"] - s["all_threads_steps_per_s"] / s["one_thread_steps_per_s"]) < 1e-9
     for scaling in (report["thread_scaling"], s):
         assert 1.0 <= scaling["scheduling_bound"] <= scaling["threads"], scaling
+    pool = report["pool_thread_scaling"]
+    assert (pool["num_envs"], pool["batch_size"], pool["steps_per_env"]) == (2, 1, 3)
+    assert pool["grasp_attempts"] == report["native"][0]["grasp_attempts"]
+    assert pool["two_processes_speedup"] > 0 and len(pool["round_speedups"]) == 2
     text = CliRunner().invoke(main, [*args[:-2], "--scripted-steps", "0"])
     assert text.exit_code == 0, text.output
     assert "scripted planner" not in text.output
+    assert "asynchronous pool" in text.output and "two processes" in text.output
+    no_pool = CliRunner().invoke(main, [*args[:-2], "--scripted-steps", "0", "--no-pool"])
+    assert no_pool.exit_code == 0 and "asynchronous pool" not in no_pool.output
     bad = CliRunner().invoke(main, [*args[:-2], "--scripted-steps", "-1"])
     assert bad.exit_code == 2 and "--scripted-steps" in bad.output
 

@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from trigrasp._native import GraspBatch, InvalidInputError
+from trigrasp._native import GraspBatch, InvalidInputError, TaskEnvironments
 
 ENV_ID = "trigrasp/Grasp-v0"
 
@@ -30,7 +30,7 @@ def default_config() -> dict[str, Any]:
     return json.loads(GraspBatch("{}", 1, 0).config_json)
 
 
-def _spaces(batch: GraspBatch) -> tuple[gym.spaces.Box, gym.spaces.Box]:
+def _spaces(batch: TaskEnvironments) -> tuple[gym.spaces.Box, gym.spaces.Box]:
     low, high = batch.observation_bounds()
     observation = gym.spaces.Box(low=low, high=high, dtype=np.float32)
     action = gym.spaces.Box(low=-1.0, high=1.0, shape=(batch.action_dim,), dtype=np.float32)
@@ -50,9 +50,9 @@ def _actions(actions: Any, shape: tuple[int, int]) -> np.ndarray:
     return array
 
 
-def _names(batch: GraspBatch, infos: dict[str, Any]) -> dict[str, Any]:
+def _names(batch: TaskEnvironments, infos: dict[str, Any]) -> dict[str, Any]:
     """Adds readable failure and object names to an info dict of arrays."""
-    failures = GraspBatch.failure_names()
+    failures = batch.failure_names()
     objects = batch.object_names
     infos["failure"] = np.array([failures[c] for c in infos["failure_code"]], dtype=object)
     infos["object_name"] = np.array([objects[i] for i in infos["object"]], dtype=object)

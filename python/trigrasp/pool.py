@@ -26,11 +26,10 @@ from __future__ import annotations
 import json
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from trigrasp._native import GraspPool, InvalidInputError
-from trigrasp.env import _actions, _names
+from trigrasp.env import _actions, _names, _spaces
 
 
 class GraspEnvPool:
@@ -61,11 +60,7 @@ class GraspEnvPool:
         self.num_envs: int = self._pool.num_envs
         self.batch_size: int = self._pool.batch_size
         self.threads: int = self._pool.threads
-        low, high = self._pool.observation_bounds()
-        self.single_observation_space = gym.spaces.Box(low=low, high=high, dtype=np.float32)
-        self.single_action_space = gym.spaces.Box(
-            low=-1.0, high=1.0, shape=(self._pool.action_dim,), dtype=np.float32
-        )
+        self.single_observation_space, self.single_action_space = _spaces(self._pool)
 
     @property
     def object_names(self) -> list[str]:

@@ -216,18 +216,10 @@ def test_short_pool_soak():
 
 
 @pytest.mark.slow
-def test_full_pool_soak():
+@pytest.mark.parametrize("soak", [_soak, _soak_pool], ids=["batch", "pool"])
+def test_full_soak(soak):
     steps = int(os.environ.get("TRIGRASP_SOAK_STEPS", "1000000"))
-    s = _soak_pool(steps, 16)
-    print(json.dumps(s))
-    assert s["fault_rate"] < 1e-4
-    assert s["rss_growth"] < 0.05
-
-
-@pytest.mark.slow
-def test_full_soak():
-    steps = int(os.environ.get("TRIGRASP_SOAK_STEPS", "1000000"))
-    s = _soak(steps, 16)
+    s = soak(steps, 16)
     print(json.dumps(s))
     assert s["fault_rate"] < 1e-4
     assert s["rss_growth"] < 0.05

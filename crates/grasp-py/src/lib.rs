@@ -907,6 +907,7 @@ fn bench_camera_json(py: Python<'_>, frames: usize) -> PyResult<String> {
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add_class::<Arm>()?;
+    m.add_class::<task::PyTaskEnvironments>()?;
     m.add_class::<task::PyGraspBatch>()?;
     m.add_class::<pool::PyGraspPool>()?;
     m.add_function(wrap_pyfunction!(task::evaluate_scripted_json, m)?)?;

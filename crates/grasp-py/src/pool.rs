@@ -10,9 +10,10 @@ use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use pyo3::PyClassInitializer;
 
-use super::task::{infos_dict, obs_array, task_err};
-use super::{compute, InternalError, InvalidInputError};
+use super::task::{check_record_dir, infos_dict, lock, obs_array, task_err, PyTaskEnvironments};
+use super::{compute, InvalidInputError};
 
 /// Grasping environments stepped asynchronously by native worker threads.
 ///
@@ -22,7 +23,7 @@ use super::{compute, InternalError, InvalidInputError};
 /// follows exactly the trajectory it would in a `GraspBatch`; finished episodes reset on the
 /// environment's next step (Gymnasium's next-step autoreset). `threads` 0 starts one worker
 /// per core; `batch_size` 0 means `num_envs`.
-#[pyclass(module = "trigrasp._native", name = "GraspPool")]
+#[pyclass(module = "trigrasp._native", name = "GraspPool", extends = PyTaskEnvironments)]
 pub(crate) struct PyGraspPool {
     inner: Mutex<GraspPool>,
     num_envs: usize,
@@ -30,15 +31,11 @@ pub(crate) struct PyGraspPool {
     threads: usize,
     observation_dim: usize,
     action_dim: usize,
-    config_json: String,
-    object_names: Vec<String>,
 }
 
 impl PyGraspPool {
     fn pool(&self) -> PyResult<MutexGuard<'_, GraspPool>> {
-        self.inner
-            .lock()
-            .map_err(|_| InternalError::new_err("the pool is poisoned by an earlier panic"))
+        lock(&self.inner, "pool")
     }
 }
 
@@ -53,7 +50,7 @@ impl PyGraspPool {
         batch_size: usize,
         seed: u64,
         threads: usize,
-    ) -> PyResult<Self> {
+    ) -> PyResult<PyClassInitializer<Self>> {
         let config = TaskConfig::from_json(config_json).map_err(task_err)?;
         let batch_size = if batch_size == 0 {
             num_envs
@@ -63,24 +60,16 @@ impl PyGraspPool {
         let pool = compute(py, move || {
             GraspPool::new(config, num_envs, batch_size, seed, threads).map_err(task_err)
         })?;
-        let config_json = serde_json::to_string(pool.config())
-            .map_err(|e| InternalError::new_err(e.to_string()))?;
-        Ok(PyGraspPool {
+        let base = PyTaskEnvironments::describe(pool.config(), pool.models(), pool.len())?;
+        let pool = PyGraspPool {
             num_envs: pool.len(),
             batch_size: pool.batch_size(),
             threads: pool.threads(),
             observation_dim: pool.observation_dim(),
             action_dim: pool.action_dim(),
-            object_names: pool.models().object_names(),
-            config_json,
             inner: Mutex::new(pool),
-        })
-    }
-
-    /// Number of environments.
-    #[getter]
-    fn num_envs(&self) -> usize {
-        self.num_envs
+        };
+        Ok(PyClassInitializer::from(base).add_subclass(pool))
     }
 
     /// Rows per `recv`.
@@ -95,56 +84,16 @@ impl PyGraspPool {
         self.threads
     }
 
-    /// Length of one observation.
-    #[getter]
-    fn observation_dim(&self) -> usize {
-        self.observation_dim
-    }
-
-    /// Length of one action.
-    #[getter]
-    fn action_dim(&self) -> usize {
-        self.action_dim
-    }
-
-    /// The resolved configuration (every default filled in), JSON.
-    #[getter]
-    fn config_json(&self) -> String {
-        self.config_json.clone()
-    }
-
-    /// Object names by index (the `object` info).
-    #[getter]
-    fn object_names(&self) -> Vec<String> {
-        self.object_names.clone()
-    }
-
     /// Environments sent and not yet received.
     fn in_flight(&self) -> PyResult<usize> {
         Ok(self.pool()?.in_flight())
-    }
-
-    /// Lower and upper observation bounds.
-    fn observation_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
-        let (lo, hi) = grasp_core::task::observation::observation_bounds(self.observation_dim);
-        (lo.into_pyarray(py), hi.into_pyarray(py))
     }
 
     /// Records every `every`-th episode of each environment to the folder `dir` as MCAP;
     /// `None` stops. Refused while environments are in flight.
     #[pyo3(signature = (dir, every = 1))]
     fn record(&self, dir: Option<std::path::PathBuf>, every: u64) -> PyResult<()> {
-        if let Some(d) = &dir {
-            if !d.is_dir() {
-                return Err(InvalidInputError::new_err(format!(
-                    "invalid input: record dir = {}; expected an existing folder",
-                    d.display()
-                )));
-            }
-        }
+        check_record_dir(dir.as_deref())?;
         self.pool()?.record_episodes(dir, every).map_err(task_err)
     }
 

@@ -7,13 +7,14 @@ use std::sync::{Mutex, MutexGuard};
 
 use grasp_core::camera::CameraError;
 use grasp_core::task::{
-    AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskError,
+    AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskError, TaskModels,
 };
 use numpy::ndarray::Array2;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use pyo3::PyClassInitializer;
 
 use super::{compute, sim_err, InternalError, InvalidInputError, ObjectError};
 
@@ -39,14 +40,105 @@ pub(crate) fn task_err(error: TaskError) -> PyErr {
 /// `config_json` is a JSON task configuration (every key optional; unknown keys are refused);
 /// environment i is seeded `seed + i`. `autoreset` is "next_step" (Gymnasium 1.x) or
 /// "same_step" (SB3). `threads` 0 uses every core.
-#[pyclass(module = "trigrasp._native", name = "GraspBatch")]
+#[pyclass(module = "trigrasp._native", name = "GraspBatch", extends = PyTaskEnvironments)]
 pub(crate) struct PyGraspBatch {
     inner: Mutex<GraspBatch>,
     num_envs: usize,
     observation_dim: usize,
     action_dim: usize,
+}
+
+/// What every set of native environments of one configuration tells about itself (the base
+/// class of `GraspBatch` and `GraspPool`): sizes, the resolved configuration, names.
+#[pyclass(
+    module = "trigrasp._native",
+    name = "TaskEnvironments",
+    subclass,
+    frozen
+)]
+pub(crate) struct PyTaskEnvironments {
+    num_envs: usize,
+    observation_dim: usize,
+    action_dim: usize,
     config_json: String,
     object_names: Vec<String>,
+}
+
+impl PyTaskEnvironments {
+    /// The description of `num_envs` environments of `config` over `models`.
+    pub(crate) fn describe(
+        config: &TaskConfig,
+        models: &TaskModels,
+        num_envs: usize,
+    ) -> PyResult<Self> {
+        Ok(PyTaskEnvironments {
+            num_envs,
+            observation_dim: config.observation_dim(),
+            action_dim: config.action_dim(),
+            config_json: serde_json::to_string(config)
+                .map_err(|e| InternalError::new_err(e.to_string()))?,
+            object_names: models.object_names(),
+        })
+    }
+}
+
+#[pymethods]
+impl PyTaskEnvironments {
+    /// Number of environments.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.num_envs
+    }
+
+    /// Length of one observation.
+    #[getter]
+    fn observation_dim(&self) -> usize {
+        self.observation_dim
+    }
+
+    /// Length of one action.
+    #[getter]
+    fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+
+    /// The resolved configuration (every default filled in), JSON.
+    #[getter]
+    fn config_json(&self) -> String {
+        self.config_json.clone()
+    }
+
+    /// Object names by index (the `object` info).
+    #[getter]
+    fn object_names(&self) -> Vec<String> {
+        self.object_names.clone()
+    }
+
+    /// Failure reason names by code (the `failure_code` info).
+    #[staticmethod]
+    fn failure_names() -> Vec<&'static str> {
+        Failure::ALL.iter().map(|f| f.name()).collect()
+    }
+
+    /// Lower and upper observation bounds.
+    fn observation_bounds<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
+        let (lo, hi) = grasp_core::task::observation::observation_bounds(self.observation_dim);
+        (lo.into_pyarray(py), hi.into_pyarray(py))
+    }
+}
+
+/// Refuses an episode-log folder that does not exist (`record(dir)` of a batch or a pool).
+pub(crate) fn check_record_dir(dir: Option<&std::path::Path>) -> PyResult<()> {
+    match dir {
+        Some(d) if !d.is_dir() => Err(InvalidInputError::new_err(format!(
+            "invalid input: record dir = {}; expected an existing folder",
+            d.display()
+        ))),
+        _ => Ok(()),
+    }
 }
 
 pub(crate) fn obs_array<'py>(
@@ -117,13 +209,17 @@ pub(crate) fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<B
     Ok(d)
 }
 
+/// The environments behind `mutex`, or an error when an earlier panic poisoned it (they are
+/// then explicitly broken, never silently reused); `what` names them in the message.
+pub(crate) fn lock<'a, T>(mutex: &'a Mutex<T>, what: &str) -> PyResult<MutexGuard<'a, T>> {
+    mutex
+        .lock()
+        .map_err(|_| InternalError::new_err(format!("the {what} is poisoned by an earlier panic")))
+}
+
 impl PyGraspBatch {
-    /// The batch, or an error when an earlier panic poisoned it (the environment is then
-    /// explicitly broken, never silently reused).
     fn batch(&self) -> PyResult<MutexGuard<'_, GraspBatch>> {
-        self.inner
-            .lock()
-            .map_err(|_| InternalError::new_err("the batch is poisoned by an earlier panic"))
+        lock(&self.inner, "batch")
     }
 }
 
@@ -138,7 +234,7 @@ impl PyGraspBatch {
         seed: u64,
         autoreset: &str,
         threads: usize,
-    ) -> PyResult<Self> {
+    ) -> PyResult<PyClassInitializer<Self>> {
         let mode = match autoreset {
             "next_step" => AutoresetMode::NextStep,
             "same_step" => AutoresetMode::SameStep,
@@ -152,69 +248,24 @@ impl PyGraspBatch {
         let batch = compute(py, move || {
             GraspBatch::new(config, num_envs, seed, mode, threads).map_err(task_err)
         })?;
-        let config_json = serde_json::to_string(batch.config())
-            .map_err(|e| InternalError::new_err(e.to_string()))?;
-        Ok(PyGraspBatch {
+        let base = PyTaskEnvironments::describe(batch.config(), batch.models(), batch.len())?;
+        let batch = PyGraspBatch {
             num_envs: batch.len(),
             observation_dim: batch.observation_dim(),
             action_dim: batch.action_dim(),
-            object_names: batch.models().object_names(),
-            config_json,
             inner: Mutex::new(batch),
-        })
+        };
+        Ok(PyClassInitializer::from(base).add_subclass(batch))
     }
 
     /// Records every `every`-th episode of each environment to the folder `dir` as MCAP
     /// (`env{i}_episode{n}.mcap`, Foxglove-readable, replayable); `None` stops.
     #[pyo3(signature = (dir, every = 1))]
     fn record(&self, dir: Option<std::path::PathBuf>, every: u64) -> PyResult<()> {
-        if let Some(d) = &dir {
-            if !d.is_dir() {
-                return Err(InvalidInputError::new_err(format!(
-                    "invalid input: record dir = {}; expected an existing folder",
-                    d.display()
-                )));
-            }
-        }
+        check_record_dir(dir.as_deref())?;
         let mut batch = self.batch()?;
         batch.record_episodes(dir, every);
         Ok(())
-    }
-
-    /// Number of environments.
-    #[getter]
-    fn num_envs(&self) -> usize {
-        self.num_envs
-    }
-
-    /// Length of one observation.
-    #[getter]
-    fn observation_dim(&self) -> usize {
-        self.observation_dim
-    }
-
-    /// Length of one action.
-    #[getter]
-    fn action_dim(&self) -> usize {
-        self.action_dim
-    }
-
-    /// The resolved configuration (every default filled in), JSON.
-    #[getter]
-    fn config_json(&self) -> String {
-        self.config_json.clone()
-    }
-
-    /// Object names by index (the `object` info).
-    #[getter]
-    fn object_names(&self) -> Vec<String> {
-        self.object_names.clone()
-    }
-
-    /// Failure reason names by code (the `failure_code` info).
-    #[staticmethod]
-    fn failure_names() -> Vec<&'static str> {
-        Failure::ALL.iter().map(|f| f.name()).collect()
     }
 
     /// Wall time of each environment's part of the last step (its step, and its reset where
@@ -223,15 +274,6 @@ impl PyGraspBatch {
     fn last_step_seconds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let seconds = self.batch()?.last_step_seconds().to_vec();
         Ok(seconds.into_pyarray(py))
-    }
-
-    /// Lower and upper observation bounds.
-    fn observation_bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<f32>>) {
-        let (lo, hi) = grasp_core::task::observation::observation_bounds(self.observation_dim);
-        (lo.into_pyarray(py), hi.into_pyarray(py))
     }
 
     /// Every environment's state as JSON: its random stream and the episode in flight as

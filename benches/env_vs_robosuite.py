@@ -103,7 +103,8 @@ def main() -> None:
         print(
             f"  asynchronous pool on the same actions, N={p['num_envs']} in batches of"
             f" {p['batch_size']}: one thread {p['one_thread_steps_per_s']:.0f} steps/s, all"
-            f" cores {p['all_threads_steps_per_s']:.0f} steps/s ({p['speedup']:.2f}x)"
+            f" cores {p['all_threads_steps_per_s']:.0f} steps/s ({p['speedup']:.2f}x; two"
+            f" processes at once {p.get('two_processes_speedup', float('nan')):.2f}x)"
         )
     if "scripted_thread_scaling" in ours:
         s = ours["scripted_thread_scaling"]

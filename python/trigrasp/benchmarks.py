@@ -69,11 +69,19 @@ def _threads() -> int:
     return os.cpu_count() or 1
 
 
+def _random_actions(steps: int, num_envs: int, seed: int) -> np.ndarray:
+    """The random actions of the throughput runs, shape [steps, num_envs, 4].
+
+    The batch's and the pool's runs of one seed share them, so both do the same work.
+    """
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1, 1, size=(steps, num_envs, 4)).astype(np.float32)
+
+
 def _run(envs: Any, num_envs: int, steps: int, seed: int) -> dict[str, float]:
     """Steps ``envs`` with uniform random actions; returns rates."""
-    rng = np.random.default_rng(seed)
     envs.reset(seed=seed)
-    actions = rng.uniform(-1, 1, size=(steps, num_envs, 4)).astype(np.float32)
+    actions = _random_actions(steps, num_envs, seed)
     sim_time = 0.0
     episodes = 0
     grasps = 0
@@ -163,7 +171,7 @@ def _run_pool(pool: GraspEnvPool, steps: int, seed: int) -> dict[str, float]:
     timed.
     """
     n = pool.num_envs
-    actions = np.random.default_rng(seed).uniform(-1, 1, size=(steps, n, 4)).astype(np.float32)
+    actions = _random_actions(steps, n, seed)
     pool.async_reset(seed)
     while pool.in_flight() > 0:
         pool.recv()
@@ -249,8 +257,9 @@ def pool_scaling(
     speed-up two independent processes get is what the machine's second core gives at that
     time, the ceiling of any in-process speed-up.
     """
-    if repeats < 1:
-        raise InvalidInputError(f"invalid input: repeats = {repeats}; expected an integer >= 1")
+    for name, value in (("repeats", repeats), ("steps", steps)):
+        if value < 1:
+            raise InvalidInputError(f"invalid input: {name} = {value}; expected an integer >= 1")
     batch = batch_size or max(1, num_envs // 2)
     pools = {
         "one": GraspEnvPool(num_envs, batch, config, seed, threads=1),

@@ -37,6 +37,13 @@ def _spaces(batch: TaskEnvironments) -> tuple[gym.spaces.Box, gym.spaces.Box]:
     return observation, action
 
 
+def _non_negative(**values: int) -> None:
+    """Refuses a negative count or seed by name (the native layer takes unsigned integers)."""
+    for name, value in values.items():
+        if value < 0:
+            raise InvalidInputError(f"invalid input: {name} = {value}; expected an integer >= 0")
+
+
 def _actions(actions: Any, shape: tuple[int, int]) -> np.ndarray:
     """Actions as a C-contiguous float32 array of ``shape``; a clear error otherwise."""
     array = np.asarray(actions)
@@ -142,6 +149,7 @@ class GraspVectorEnv(VectorEnv):
         seed: int = 0,
         render_mode: str | None = None,
     ) -> None:
+        _non_negative(num_envs=num_envs, threads=threads, seed=seed)
         self._batch = GraspBatch(json.dumps(config or {}), num_envs, seed, "next_step", threads)
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self._batch)

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from trigrasp._native import GraspPool, InvalidInputError
-from trigrasp.env import _actions, _names, _spaces
+from trigrasp.env import _actions, _names, _non_negative, _spaces
 
 
 class GraspEnvPool:
@@ -56,6 +56,7 @@ class GraspEnvPool:
             raise InvalidInputError(
                 f"invalid input: batch_size = {batch_size}; expected [1, num_envs = {num_envs}]"
             )
+        _non_negative(num_envs=num_envs, seed=seed, threads=threads)
         self._pool = GraspPool(json.dumps(config or {}), num_envs, batch_size or 0, seed, threads)
         self.num_envs: int = self._pool.num_envs
         self.batch_size: int = self._pool.batch_size

@@ -66,6 +66,16 @@ def test_pool_refuses_bad_calls_and_names_the_field():
         pool.send(np.array([[0, 0, np.nan, 0]]), [1])
     with pytest.raises(InvalidInputError, match="batch_size = 3"):
         GraspEnvPool(num_envs=2, batch_size=3, config=SMALL)
+    for kw, message in [
+        ({"num_envs": -1}, "num_envs = -1; expected an integer >= 0"),
+        ({"seed": -3}, "seed = -3"),
+        ({"threads": -1}, "threads = -1"),
+        ({"threads": 5000}, r"threads = 5000; allowed: \[0, 1024\]"),
+    ]:
+        with pytest.raises(InvalidInputError, match=message):
+            GraspEnvPool(**{"num_envs": 2, "config": SMALL, **kw})
+        with pytest.raises(InvalidInputError, match=message):
+            GraspVectorEnv(**{"num_envs": 2, "config": SMALL, **kw})
     assert pool.in_flight() == 0
     pool.send(zero, [1])
     with pytest.raises(InvalidInputError, match="record"):
@@ -95,3 +105,5 @@ def test_bench_reports_the_pool_on_the_batch_actions():
     assert 0.2 < both["two_processes_speedup"] < 4.0, both
     with pytest.raises(InvalidInputError, match="repeats = 0"):
         pool_scaling(num_envs=2, steps=1, config=SMALL, repeats=0)
+    with pytest.raises(InvalidInputError, match="steps = 0; expected an integer >= 1"):
+        pool_scaling(num_envs=2, steps=0, config=SMALL)

@@ -261,7 +261,8 @@ impl std::fmt::Debug for World {
     }
 }
 
-fn panic_text(payload: &Box<dyn std::any::Any + Send>) -> String {
+/// The message of a caught panic (its `&str` or `String` payload).
+pub(crate) fn panic_text(payload: &Box<dyn std::any::Any + Send>) -> String {
     if let Some(s) = payload.downcast_ref::<&str>() {
         (*s).to_string()
     } else if let Some(s) = payload.downcast_ref::<String>() {

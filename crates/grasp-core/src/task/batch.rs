@@ -81,6 +81,7 @@ impl GraspBatch {
         let envs = (0..num_envs)
             .map(|i| GraspEnv::new(config.clone(), models.clone(), seed.wrapping_add(i as u64)))
             .collect();
+        check_threads(threads)?;
         let pool = if threads == 0 {
             None
         } else {
@@ -316,14 +317,10 @@ impl GraspBatch {
                 })
                 .collect()
         });
-        let mut results = Vec::with_capacity(n);
-        for (i, (row, seconds)) in timed.into_iter().enumerate() {
-            self.step_seconds[i] = seconds;
-            results.push(row);
-        }
         self.envs = envs;
         let mut next_reset = vec![false; n];
-        for (i, r) in results.into_iter().enumerate() {
+        for (i, (r, seconds)) in timed.into_iter().enumerate() {
+            self.step_seconds[i] = seconds;
             let (reward, term, trunc, info, has_final, was_reset) = match r {
                 Ok(row) => row,
                 Err(e) => {
@@ -344,6 +341,22 @@ impl GraspBatch {
         self.needs_reset = next_reset;
         Ok(out)
     }
+}
+
+/// Most worker threads a batch or a pool may start: far beyond any machine's cores, low
+/// enough that a mistyped count cannot exhaust the process's threads.
+pub(super) const MAX_THREADS: usize = 1024;
+
+/// Refuses a thread count above [`MAX_THREADS`] (0 means one per core).
+pub(super) fn check_threads(threads: usize) -> Result<(), TaskError> {
+    if threads > MAX_THREADS {
+        return Err(TaskError::invalid(
+            "threads",
+            threads,
+            format!("[0, {MAX_THREADS}] (0: one per core)"),
+        ));
+    }
+    Ok(())
 }
 
 /// Refuses an action row of environment `env` with a value that is not finite or outside

@@ -24,10 +24,11 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-use super::batch::{advance, check_action, StepRow};
+use super::batch::{advance, check_action, check_threads, StepRow};
 use super::config::TaskConfig;
 use super::env::{GraspEnv, StepInfo, TaskModels};
 use super::error::TaskError;
+use crate::sim::world::panic_text;
 
 /// What one [`GraspPool::recv`] returns: `batch_size` rows (fewer only when fewer environments
 /// were in flight), one per environment, in the order the environments finished.
@@ -119,13 +120,7 @@ impl GraspPool {
                 format!("[1, num_envs = {num_envs}]"),
             ));
         }
-        if threads > 1024 {
-            return Err(TaskError::invalid(
-                "threads",
-                threads,
-                "[0, 1024] (0: one per core)",
-            ));
-        }
+        check_threads(threads)?;
         let threads = if threads == 0 {
             std::thread::available_parallelism().map_or(1, |n| n.get())
         } else {
@@ -438,12 +433,10 @@ fn work(queue: &Mutex<Receiver<Job>>, done: &Sender<Finished>, observation_dim: 
             ),
         }))
         .unwrap_or_else(|panic| {
-            let what = panic
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_string()))
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(TaskError::Internal(format!("environment {env_id}: {what}")))
+            Err(TaskError::Internal(format!(
+                "environment {env_id}: {}",
+                panic_text(&panic)
+            )))
         });
         let finished = Finished {
             env_id,

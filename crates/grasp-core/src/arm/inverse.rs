@@ -128,28 +128,26 @@ pub fn wrap_angle(angle: f64) -> f64 {
     a
 }
 
-/// Elementwise `A sin + B cos + C` of three matrices.
+/// The five elements of the shoulder rotation `R_0^3(psi)` that the joints are read from
+/// (row, column): joints 1 and 2 from column 1, joint 3 from (2, 0) and (2, 2).
 #[derive(Debug, Clone, Copy)]
-struct MatrixSinusoid {
-    sin: Matrix3<f64>,
-    cos: Matrix3<f64>,
-    constant: Matrix3<f64>,
+struct ShoulderElements {
+    e01: Sinusoid,
+    e11: Sinusoid,
+    e21: Sinusoid,
+    e20: Sinusoid,
+    e22: Sinusoid,
 }
 
-impl MatrixSinusoid {
-    #[inline]
-    fn at(&self, sin: f64, cos: f64) -> Matrix3<f64> {
-        self.sin * sin + self.cos * cos + self.constant
-    }
-
-    #[inline]
-    fn element(&self, row: usize, col: usize) -> Sinusoid {
-        Sinusoid {
-            a: self.sin[(row, col)],
-            b: self.cos[(row, col)],
-            c: self.constant[(row, col)],
-        }
-    }
+/// The five elements of the wrist rotation `R_4^7(psi)` that the joints are read from:
+/// joints 5 and 6 from column 2, joint 7 from (2, 0) and (2, 1).
+#[derive(Debug, Clone, Copy)]
+struct WristElements {
+    e02: Sinusoid,
+    e12: Sinusoid,
+    e22: Sinusoid,
+    e20: Sinusoid,
+    e21: Sinusoid,
 }
 
 /// How one joint angle depends on the arm angle.
@@ -192,13 +190,8 @@ impl JointFunction {
 pub struct PsiParametrisation {
     cs: ConfigurationSet,
     q4: f64,
-    shoulder: MatrixSinusoid,
-    wrist: MatrixSinusoid,
-}
-
-/// Skew-symmetric cross-product matrix of `u`.
-fn skew(u: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -u.z, u.y, u.z, 0.0, -u.x, -u.y, u.x, 0.0)
+    shoulder: ShoulderElements,
+    wrist: WristElements,
 }
 
 /// Shoulder rotation `R_0^3` of the reference plane (q3 = 0) that places the wrist at `x_sw`
@@ -293,18 +286,59 @@ impl PsiParametrisation {
         let s4 = cs.elbow() * (1.0 - c4 * c4).max(0.0).sqrt();
         let reference = reference_shoulder(arm, &x_sw, (s4, c4));
         let u = x_sw / x_sw.norm();
-        let k = skew(&u);
-        // Rodrigues: Rot(u, psi) = u u^T + sin psi [u]x - cos psi [u]x^2.
-        let shoulder = MatrixSinusoid {
-            sin: k * reference,
-            cos: -(k * k) * reference,
-            constant: (u * u.transpose()) * reference,
+        // Rodrigues: R_0^3(psi) = Rot(u, psi) Ref with Rot(u, psi) = u u^T + sin psi [u]x
+        // - cos psi [u]x^2, and [u]x^2 = u u^T - I. So with v = Ref^T u:
+        //   sin part      [u]x Ref       (column j is u x Ref_j),
+        //   constant part u v^T,
+        //   cos part      Ref - u v^T.
+        // Only the ten elements the joints are read from are formed.
+        let column = |j: usize| -> Vector3<f64> { reference.column(j).into_owned() };
+        let (ref0, ref1, ref2) = (column(0), column(1), column(2));
+        let v = Vector3::new(u.dot(&ref0), u.dot(&ref1), u.dot(&ref2));
+        let sin1 = u.cross(&ref1);
+        let sin0z = u.x * ref0.y - u.y * ref0.x;
+        let sin2z = u.x * ref2.y - u.y * ref2.x;
+        let shoulder_element = |row: usize, col: usize, sin: f64| {
+            let constant = u[row] * v[col];
+            Sinusoid {
+                a: sin,
+                b: reference[(row, col)] - constant,
+                c: constant,
+            }
         };
-        let r34_t = dh_rotation_sc((s4, c4), arm.twist_trig(3)).transpose();
-        let wrist = MatrixSinusoid {
-            sin: r34_t * shoulder.sin.transpose() * rotation,
-            cos: r34_t * shoulder.cos.transpose() * rotation,
-            constant: r34_t * shoulder.constant.transpose() * rotation,
+        let shoulder = ShoulderElements {
+            e01: shoulder_element(0, 1, sin1.x),
+            e11: shoulder_element(1, 1, sin1.y),
+            e21: shoulder_element(2, 1, sin1.z),
+            e20: shoulder_element(2, 0, sin0z),
+            e22: shoulder_element(2, 2, sin2z),
+        };
+        // R_4^7(psi) = R_3^4^T R_0^3(psi)^T R. With M = R_3^4^T Ref^T (row i is Ref r_i for the
+        // columns r_i of R_3^4), a = R_3^4^T v and b = R^T u:
+        //   sin part      -M [u]x R     (column j of [u]x R is u x R_j),
+        //   constant part a b^T,
+        //   cos part      M R - a b^T.
+        let r34 = dh_rotation_sc((s4, c4), arm.twist_trig(3));
+        let m_row = |i: usize| -> Vector3<f64> { reference * r34.column(i) };
+        let m = [m_row(0), m_row(1), m_row(2)];
+        let a = r34.transpose() * v;
+        let b = rotation.transpose() * u;
+        let flange_column = |j: usize| -> Vector3<f64> { rotation.column(j).into_owned() };
+        let wrist_element = |row: usize, col: usize| {
+            let r = flange_column(col);
+            let constant = a[row] * b[col];
+            Sinusoid {
+                a: -m[row].dot(&u.cross(&r)),
+                b: m[row].dot(&r) - constant,
+                c: constant,
+            }
+        };
+        let wrist = WristElements {
+            e02: wrist_element(0, 2),
+            e12: wrist_element(1, 2),
+            e22: wrist_element(2, 2),
+            e20: wrist_element(2, 0),
+            e21: wrist_element(2, 1),
         };
         Ok(PsiParametrisation {
             cs,
@@ -337,42 +371,55 @@ impl PsiParametrisation {
             return Err(KinematicsError::not_finite("psi", psi));
         }
         let (s, c) = trig::sin_cos(psi);
-        let r03 = self.shoulder.at(s, c);
-        let r47 = self.wrist.at(s, c);
+        self.joints_at_unit(psi, s, c)
+    }
+
+    /// [`PsiParametrisation::joints_at`] with the sine and cosine of `psi` already known.
+    pub(crate) fn joints_at_unit(
+        &self,
+        psi: f64,
+        s: f64,
+        c: f64,
+    ) -> Result<Joints, KinematicsError> {
+        let (sh, wr) = (&self.shoulder, &self.wrist);
+        let (r01, r11, r21) = (sh.e01.at(s, c), sh.e11.at(s, c), sh.e21.at(s, c));
+        let (r20, r22) = (sh.e20.at(s, c), sh.e22.at(s, c));
+        let (w02, w12, w22) = (wr.e02.at(s, c), wr.e12.at(s, c), wr.e22.at(s, c));
+        let (w20, w21) = (wr.e20.at(s, c), wr.e21.at(s, c));
         let gc2 = self.cs.shoulder();
         let gc6 = self.cs.wrist();
         // sin q2 from the two other elements of the column keeps q2 accurate near 0 and pi.
-        let s2 = (r03[(0, 1)] * r03[(0, 1)] + r03[(1, 1)] * r03[(1, 1)]).sqrt();
+        let s2 = (r01 * r01 + r11 * r11).sqrt();
         if s2 < SINGULARITY_TOLERANCE {
             return Err(KinematicsError::ShoulderSingularity {
                 psi,
-                joint2: trig::atan2(s2, r03[(2, 1)]),
+                joint2: trig::atan2(s2, r21),
                 tolerance: SINGULARITY_TOLERANCE,
             });
         }
-        let s6 = (r47[(0, 2)] * r47[(0, 2)] + r47[(1, 2)] * r47[(1, 2)]).sqrt();
+        let s6 = (w02 * w02 + w12 * w12).sqrt();
         if s6 < SINGULARITY_TOLERANCE {
             return Err(KinematicsError::WristSingularity {
                 psi,
-                joint6: trig::atan2(s6, r47[(2, 2)]),
+                joint6: trig::atan2(s6, w22),
                 tolerance: SINGULARITY_TOLERANCE,
             });
         }
         Ok([
-            trig::atan2(gc2 * r03[(1, 1)], gc2 * r03[(0, 1)]),
-            gc2 * trig::atan2(s2, r03[(2, 1)]),
-            trig::atan2(-gc2 * r03[(2, 2)], -gc2 * r03[(2, 0)]),
+            trig::atan2(gc2 * r11, gc2 * r01),
+            gc2 * trig::atan2(s2, r21),
+            trig::atan2(-gc2 * r22, -gc2 * r20),
             self.q4,
-            trig::atan2(gc6 * r47[(1, 2)], gc6 * r47[(0, 2)]),
-            gc6 * trig::atan2(s6, r47[(2, 2)]),
-            trig::atan2(gc6 * r47[(2, 1)], -gc6 * r47[(2, 0)]),
+            trig::atan2(gc6 * w12, gc6 * w02),
+            gc6 * trig::atan2(s6, w22),
+            trig::atan2(gc6 * w21, -gc6 * w20),
         ])
     }
 
     /// cos q2 and cos q6 as functions of psi: the hinges whose +-1 crossings are the shoulder
     /// and wrist singularities.
     pub fn hinge_cosines(&self) -> (Sinusoid, Sinusoid) {
-        (self.shoulder.element(2, 1), self.wrist.element(2, 2))
+        (self.shoulder.e21, self.wrist.e22)
     }
 
     /// Each psi-dependent joint as a function of psi: indices 0, 1, 2, 4, 5, 6 of the joint
@@ -389,33 +436,33 @@ impl PsiParametrisation {
         [
             (
                 0,
-                pivot(s.element(1, 1).scaled(gc2), s.element(0, 1).scaled(gc2)),
+                pivot(s.e11.scaled(gc2), s.e01.scaled(gc2)),
             ),
             (
                 1,
                 JointFunction::Hinge {
-                    cosine: s.element(2, 1),
+                    cosine: s.e21,
                     sign: gc2,
                 },
             ),
             (
                 2,
-                pivot(s.element(2, 2).scaled(-gc2), s.element(2, 0).scaled(-gc2)),
+                pivot(s.e22.scaled(-gc2), s.e20.scaled(-gc2)),
             ),
             (
                 4,
-                pivot(w.element(1, 2).scaled(gc6), w.element(0, 2).scaled(gc6)),
+                pivot(w.e12.scaled(gc6), w.e02.scaled(gc6)),
             ),
             (
                 5,
                 JointFunction::Hinge {
-                    cosine: w.element(2, 2),
+                    cosine: w.e22,
                     sign: gc6,
                 },
             ),
             (
                 6,
-                pivot(w.element(2, 1).scaled(gc6), w.element(2, 0).scaled(-gc6)),
+                pivot(w.e21.scaled(gc6), w.e20.scaled(-gc6)),
             ),
         ]
     }

@@ -207,7 +207,14 @@ fn solve_midpoint_is_inside_limits_and_reaches_the_pose() {
             .unwrap();
         let interval = feasible.interval_for(solution.previous_psi).unwrap();
         if !feasible.is_full_circle() && !solution.cs_switched {
-            assert!((interval.midpoint() - solution.psi).abs() < 1e-12);
+            // Compared on the circle: a midpoint at the +-pi seam may come out as either end.
+            let apart = (interval.midpoint() - solution.psi).rem_euclid(std::f64::consts::TAU);
+            assert!(
+                apart.min(std::f64::consts::TAU - apart) < 1e-12,
+                "pose {i}: psi {} but the midpoint is {}",
+                solution.psi,
+                interval.midpoint()
+            );
         }
         switched += usize::from(solution.cs_switched);
     }

@@ -13,6 +13,7 @@ use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
 use super::forward::dh_rotation_sc;
 use super::model::{ArmModel, Joints};
+use super::redundancy::ArmAngle;
 use super::trig;
 
 /// Below this |sin q2| (or |sin q6|) joints 1 and 3 (5 and 7) are treated as aligned.
@@ -471,6 +472,16 @@ impl PsiParametrisation {
 impl ArmModel {
     /// Configuration set and arm angle psi of a joint vector (thesis eqs. 4.3.5 to 4.3.13).
     pub fn arm_angle(&self, q: &Joints) -> Result<(ConfigurationSet, f64), KinematicsError> {
+        let (cs, angle) = self.arm_angle_unit(q)?;
+        Ok((cs, angle.psi))
+    }
+
+    /// [`ArmModel::arm_angle`] with the sine and cosine of psi, read off the rotation about the
+    /// shoulder-wrist axis instead of recomputed from the angle.
+    pub(crate) fn arm_angle_unit(
+        &self,
+        q: &Joints,
+    ) -> Result<(ConfigurationSet, ArmAngle), KinematicsError> {
         ensure_finite("joints", q)?;
         // Only the shoulder rotation and the wrist position matter: the first four joints.
         let d = self.dh_offsets();
@@ -505,7 +516,15 @@ impl ArmModel {
         ) * 0.5;
         let sin = u.dot(&skew_part);
         let cos = (rotation.trace() - 1.0) * 0.5;
-        Ok((ConfigurationSet::of_joints(q), trig::atan2(sin, cos)))
+        // Both come from a product of rotations, so they are a unit pair to rounding; the
+        // analyses want an exact one.
+        let inverse_norm = 1.0 / (sin * sin + cos * cos).sqrt();
+        let angle = ArmAngle {
+            psi: trig::atan2(sin, cos),
+            sin: sin * inverse_norm,
+            cos: cos * inverse_norm,
+        };
+        Ok((ConfigurationSet::of_joints(q), angle))
     }
 
     /// All joints for a tool pose, configuration set and arm angle, ignoring joint limits.

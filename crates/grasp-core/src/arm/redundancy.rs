@@ -492,7 +492,7 @@ fn push_crossings(
     level: f64,
     entering_when_rising: bool,
     keep: impl Fn(f64, f64) -> bool,
-    visit: &mut impl FnMut(f64, i8),
+    visit: &mut impl FnMut(CirclePoint, i8),
 ) -> Option<()> {
     let Some((roots, band)) = f.unit_roots(level) else {
         return Some(());
@@ -514,7 +514,7 @@ fn push_crossings(
         } else {
             1
         };
-        visit(point.key, delta);
+        visit(point, delta);
     }
     Some(())
 }
@@ -523,12 +523,12 @@ fn push_crossings(
 /// the sweep cannot order reliably; the segment analysis handles those.
 const TANGENCY_BAND: f64 = 1e-12;
 
-/// Calls `visit(key, delta)` for every boundary crossing of every joint. Returns
+/// Calls `visit(point, delta)` for every boundary crossing of every joint. Returns
 /// `Some(false)` when a joint can never be satisfied, `None` where the crossings cannot be
 /// trusted (a pivot near its singularity, a tangency, a root at +-pi).
 fn for_each_crossing(
     constraints: &[(usize, Constraint); 6],
-    visit: &mut impl FnMut(f64, i8),
+    visit: &mut impl FnMut(CirclePoint, i8),
 ) -> Option<bool> {
     for (_, constraint) in constraints {
         match constraint {
@@ -572,30 +572,32 @@ fn for_each_crossing(
 
 /// The feasible arc around a feasible arm angle, found without building the whole set:
 /// walking forward from a feasible psi the first crossing met must be a joint leaving its
-/// range, walking backward the first must be one entering it. Returns the arc as
-/// `(lower, upper)` keys (upper below lower when the arc crosses +-pi), `Some(None)` for the
+/// range, walking backward the first must be one entering it. Returns the arc as its
+/// `(lower, upper)` ends (upper below lower when the arc crosses +-pi), `Some(None)` for the
 /// whole circle, and `None` when `psi` is infeasible or the case is degenerate - the caller
 /// then runs the full analysis.
 fn arc_around(
     constraints: &[(usize, Constraint); 6],
-    (sin, cos): (f64, f64),
-) -> Option<Option<(f64, f64)>> {
+    previous: &ArmAngle,
+) -> Option<Option<(CirclePoint, CirclePoint)>> {
+    let (sin, cos) = (previous.sin, previous.cos);
     if !constraints.iter().all(|(_, c)| c.holds(sin, cos)) {
         return None;
     }
     let key = CirclePoint::from_unit(sin, cos).key;
     // Nearest crossing ahead and behind, of any kind, with its direction.
-    let (mut ahead, mut behind) = ((f64::INFINITY, 0i8, key), (f64::INFINITY, 0i8, key));
-    let complete = for_each_crossing(constraints, &mut |k, delta| {
+    let none = (f64::INFINITY, 0i8, CirclePoint::START);
+    let (mut ahead, mut behind) = (none, none);
+    let complete = for_each_crossing(constraints, &mut |point, delta| {
         // Keys lie in [-2, 2], so one conditional turn replaces `rem_euclid(4.0)` (an fmod).
         let wrap = |d: f64| if d < 0.0 { d + 4.0 } else { d };
-        let forward = wrap(k - key);
-        let backward = wrap(key - k);
+        let forward = wrap(point.key - key);
+        let backward = wrap(key - point.key);
         if forward < ahead.0 {
-            ahead = (forward, delta, k);
+            ahead = (forward, delta, point);
         }
         if backward < behind.0 {
-            behind = (backward, delta, k);
+            behind = (backward, delta, point);
         }
     })?;
     // From a feasible psi the first crossing ahead must take a joint out of its range and the
@@ -606,11 +608,39 @@ fn arc_around(
     if !complete || !trusted {
         return None;
     }
-    let (upper, lower) = (ahead.2, behind.2);
     if ahead.0.is_infinite() {
         Some(None)
     } else {
-        Some(Some((lower, upper)))
+        Some(Some((behind.2, ahead.2)))
+    }
+}
+
+/// The middle of the arc that runs counter-clockwise from `lower` to `upper`, as a unit
+/// vector: the normalised sum of the ends (negated for arcs wider than pi), or, where the ends
+/// are nearly opposite and their sum is ill-conditioned, the chord turned a quarter clockwise.
+/// Since |sum|^2 + |chord|^2 = 4, the one used has a norm of at least sqrt 2.
+fn arc_middle(lower: &CirclePoint, upper: &CirclePoint) -> ArmAngle {
+    let mut span = upper.key - lower.key;
+    if span <= 0.0 {
+        span += 4.0;
+    }
+    // A key span of 2 is half a turn (the pseudo-angle of the opposite point differs by 2).
+    let (sum_s, sum_c) = (lower.sin + upper.sin, lower.cos + upper.cos);
+    let (chord_s, chord_c) = (upper.sin - lower.sin, upper.cos - lower.cos);
+    let (s, c) = if sum_s * sum_s + sum_c * sum_c >= chord_s * chord_s + chord_c * chord_c {
+        let sign = if span > 2.0 { -1.0 } else { 1.0 };
+        (sign * sum_s, sign * sum_c)
+    } else {
+        // (c, s) turned by -90 degrees is (s, -c): as (sin, cos) that is (-chord_c, chord_s).
+        (-chord_c, chord_s)
+    };
+    let inverse_norm = 1.0 / (s * s + c * c).sqrt();
+    let (s, c) = (s * inverse_norm, c * inverse_norm);
+    ArmAngle {
+        // atan2 gives (-pi, pi]; arm angles live in [-pi, pi).
+        psi: wrap_angle(trig::atan2(s, c)),
+        sin: s,
+        cos: c,
     }
 }
 
@@ -619,7 +649,7 @@ fn arc_around(
 /// cannot be trusted (a pivot near its singularity, a tangency, an inconsistent count).
 fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
     let mut events = Events::new();
-    if !for_each_crossing(constraints, &mut |key, delta| events.push((key, delta)))? {
+    if !for_each_crossing(constraints, &mut |point, delta| events.push((point.key, delta)))? {
         return Some(Segments::new());
     }
     events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
@@ -663,18 +693,38 @@ fn segments_of(constraints: &[(usize, Constraint); 6]) -> Result<Segments<MAX_AR
     intersect_joints(constraints)
 }
 
+/// An arm angle with its sine and cosine, so that the analyses and the IK at that angle need
+/// no trigonometric call to get from one to the other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ArmAngle {
+    pub(crate) psi: f64,
+    pub(crate) sin: f64,
+    pub(crate) cos: f64,
+}
+
+impl ArmAngle {
+    /// The angle `psi`, with its sine and cosine computed.
+    pub(crate) fn new(psi: f64) -> Self {
+        let (sin, cos) = trig::sin_cos(psi);
+        ArmAngle { psi, sin, cos }
+    }
+}
+
 /// The arm angle `policy` picks when `previous` is itself feasible, found from the arc
 /// around it alone; `None` sends the caller to the full analysis.
 fn psi_near(
     constraints: &[(usize, Constraint); 6],
-    previous: f64,
+    previous: &ArmAngle,
     policy: PsiPolicy,
-) -> Option<f64> {
-    let Some((lower, upper)) = arc_around(constraints, trig::sin_cos(previous))? else {
-        return Some(previous);
+) -> Option<ArmAngle> {
+    let Some((lower, upper)) = arc_around(constraints, previous)? else {
+        return Some(*previous);
     };
-    let lower = CirclePoint::from_key(lower).angle();
-    let mut upper = CirclePoint::from_key(upper).angle();
+    if policy == PsiPolicy::Midpoint {
+        return Some(arc_middle(&lower, &upper));
+    }
+    let lower = lower.angle();
+    let mut upper = upper.angle();
     if upper <= lower {
         upper += TAU;
     }
@@ -682,9 +732,11 @@ fn psi_near(
         lower: wrap_angle(lower),
         upper: wrap_angle(lower) + (upper - lower),
     };
-    Some(match policy {
-        PsiPolicy::Midpoint => arc.midpoint(),
-        PsiPolicy::NearestFeasible => arc.nearest(previous, ARC_END_INSET),
+    let psi = arc.nearest(previous.psi, ARC_END_INSET);
+    Some(if psi == previous.psi {
+        *previous
+    } else {
+        ArmAngle::new(psi)
     })
 }
 
@@ -797,21 +849,20 @@ impl PsiParametrisation {
         &self,
         arm: &ArmModel,
         margins: &Margins,
-        previous: f64,
+        previous: &ArmAngle,
         policy: PsiPolicy,
-    ) -> Option<f64> {
+    ) -> Option<ArmAngle> {
         self.check_elbow(arm, margins).ok()?;
         let constraints = self.joint_constraints(arm, margins);
-        if let Some(psi) = psi_near(&constraints, previous, policy) {
-            return Some(psi);
+        if let Some(chosen) = psi_near(&constraints, previous, policy) {
+            return Some(chosen);
         }
         let segments = segments_of(&constraints).ok()?;
-        choose_psi_from_segments(&segments, previous, policy)
+        choose_psi_from_segments(&segments, previous.psi, policy).map(ArmAngle::new)
     }
 
     /// What each psi-dependent joint demands, in the form both analyses read.
     fn joint_constraints(&self, arm: &ArmModel, margins: &Margins) -> [(usize, Constraint); 6] {
-        let limits = arm.joint_limits();
         let functions = self.joint_functions();
         let (shoulder_hinge, wrist_hinge) = self.hinge_cosines();
         // A hinge whose cosine reaches +-1 for some psi makes its pivots jump there.
@@ -828,62 +879,27 @@ impl PsiParametrisation {
         } else {
             margins.effective_singularity().cos()
         };
-        functions.map(|(joint, function)| {
-            let constraint = match function {
-                JointFunction::Pivot {
-                    numerator,
-                    denominator,
-                } => {
-                    let range = PivotRange::new(arm, joint, margins.joint_limit, margin_trig);
-                    if range.width <= 0.0 {
-                        Constraint::Never
-                    } else {
-                        let (hinge, near_singular) = if joint < 3 {
-                            (shoulder_hinge, shoulder_near_singular)
-                        } else {
-                            (wrist_hinge, wrist_near_singular)
-                        };
-                        Constraint::Pivot {
-                            numerator,
-                            denominator,
-                            range,
-                            hinge,
-                            near_singular,
-                        }
-                    }
-                }
-                JointFunction::Hinge { cosine, sign } => {
-                    let range = limits[joint];
-                    let (min, max) = hinge_magnitude_range(
-                        range.lower + margins.joint_limit,
-                        range.upper - margins.joint_limit,
-                        sign,
-                        margins.effective_singularity(),
-                    );
-                    let (cos_min, cos_max) = hinge_cosine_bounds(
-                        arm,
-                        joint,
-                        sign,
-                        margins.joint_limit,
-                        margin_trig,
-                        cos_singularity,
-                    );
-                    let amplitude = cosine.amplitude();
-                    if min > max {
-                        Constraint::Never
-                    } else if cosine.c - amplitude >= cos_min && cosine.c + amplitude <= cos_max {
-                        Constraint::Always
-                    } else {
-                        Constraint::Hinge {
-                            cosine,
-                            cos_min,
-                            cos_max,
-                        }
-                    }
-                }
-            };
-            (joint, constraint)
-        })
+        // Written out joint by joint: through `array::map` the builder was an out-of-line call
+        // per joint returning its large value through memory, a sixth of a whole solve.
+        let context = ConstraintContext {
+            arm,
+            margins,
+            shoulder_hinge,
+            wrist_hinge,
+            shoulder_near_singular,
+            wrist_near_singular,
+            margin_trig,
+            cos_singularity,
+        };
+        let [f0, f1, f2, f4, f5, f6] = functions;
+        [
+            context.constraint(f0),
+            context.constraint(f1),
+            context.constraint(f2),
+            context.constraint(f4),
+            context.constraint(f5),
+            context.constraint(f6),
+        ]
     }
 
     /// Whether `q` (the joints at some psi) satisfies the limits and margins the analysis uses.
@@ -896,6 +912,82 @@ impl PsiParametrisation {
             && [q[1], q[3], q[5]]
                 .iter()
                 .all(|v| v.abs() >= margins.effective_singularity())
+    }
+}
+
+/// What every joint's constraint is built from, shared by the six of one parametrisation.
+struct ConstraintContext<'a> {
+    arm: &'a ArmModel,
+    margins: &'a Margins,
+    shoulder_hinge: Sinusoid,
+    wrist_hinge: Sinusoid,
+    shoulder_near_singular: bool,
+    wrist_near_singular: bool,
+    margin_trig: (f64, f64),
+    cos_singularity: f64,
+}
+
+impl ConstraintContext<'_> {
+    /// The constraint of one psi-dependent joint.
+    #[inline(always)]
+    fn constraint(&self, (joint, function): (usize, JointFunction)) -> (usize, Constraint) {
+        let (arm, margins, margin_trig, cos_singularity) =
+            (self.arm, self.margins, self.margin_trig, self.cos_singularity);
+        let limits = arm.joint_limits();
+        let constraint = match function {
+            JointFunction::Pivot {
+                numerator,
+                denominator,
+            } => {
+                let range = PivotRange::new(arm, joint, margins.joint_limit, margin_trig);
+                if range.width <= 0.0 {
+                    Constraint::Never
+                } else {
+                    let (hinge, near_singular) = if joint < 3 {
+                        (self.shoulder_hinge, self.shoulder_near_singular)
+                    } else {
+                        (self.wrist_hinge, self.wrist_near_singular)
+                    };
+                    Constraint::Pivot {
+                        numerator,
+                        denominator,
+                        range,
+                        hinge,
+                        near_singular,
+                    }
+                }
+            }
+            JointFunction::Hinge { cosine, sign } => {
+                let range = limits[joint];
+                let (min, max) = hinge_magnitude_range(
+                    range.lower + margins.joint_limit,
+                    range.upper - margins.joint_limit,
+                    sign,
+                    margins.effective_singularity(),
+                );
+                let (cos_min, cos_max) = hinge_cosine_bounds(
+                    arm,
+                    joint,
+                    sign,
+                    margins.joint_limit,
+                    margin_trig,
+                    cos_singularity,
+                );
+                let amplitude = cosine.amplitude();
+                if min > max {
+                    Constraint::Never
+                } else if cosine.c - amplitude >= cos_min && cosine.c + amplitude <= cos_max {
+                    Constraint::Always
+                } else {
+                    Constraint::Hinge {
+                        cosine,
+                        cos_min,
+                        cos_max,
+                    }
+                }
+            }
+        };
+        (joint, constraint)
     }
 }
 
@@ -1032,18 +1124,19 @@ impl ArmModel {
     ) -> Result<Solution, KinematicsError> {
         options.margins.validate()?;
         ensure_finite("previous", previous)?;
-        let (previous_cs, previous_psi) = self.arm_angle(previous)?;
+        let (previous_cs, previous_angle) = self.arm_angle_unit(previous)?;
+        let previous_psi = previous_angle.psi;
         let flange = self.flange_from_tool(tool_pose);
         let candidate =
             |param: &PsiParametrisation| -> Result<Option<(Joints, f64)>, KinematicsError> {
-                let Some(psi) =
-                    param.choose_psi(self, &options.margins, previous_psi, options.policy)
+                let Some(chosen) =
+                    param.choose_psi(self, &options.margins, &previous_angle, options.policy)
                 else {
                     return Ok(None);
                 };
-                let q = param.joints_at(psi)?;
+                let q = param.joints_at_unit(chosen.psi, chosen.sin, chosen.cos)?;
                 self.check_joints(&q, 0.0)?;
-                Ok(Some((q, psi)))
+                Ok(Some((q, chosen.psi)))
             };
         let finish = |joints: Joints, psi: f64, cs: ConfigurationSet| {
             let cs_switched = cs != previous_cs;
@@ -1258,7 +1351,7 @@ mod tests {
                 continue;
             }
             switched += 1;
-            let (previous_cs, previous_psi) = arm.arm_angle(&previous).unwrap();
+            let (previous_cs, previous_angle) = arm.arm_angle_unit(&previous).unwrap();
             let flange = arm.flange_from_tool(&pose);
             let mut best: Option<(f64, Joints, f64, ConfigurationSet)> = None;
             for cs in ConfigurationSet::all() {
@@ -1266,12 +1359,13 @@ mod tests {
                     continue;
                 }
                 let param = PsiParametrisation::new(&arm, &flange, cs).unwrap();
-                let Some(psi) =
-                    param.choose_psi(&arm, &options.margins, previous_psi, options.policy)
+                let Some(chosen) =
+                    param.choose_psi(&arm, &options.margins, &previous_angle, options.policy)
                 else {
                     continue;
                 };
-                let Ok(q) = param.joints_at(psi) else {
+                let psi = chosen.psi;
+                let Ok(q) = param.joints_at_unit(psi, chosen.sin, chosen.cos) else {
                     continue;
                 };
                 if arm.check_joints(&q, 0.0).is_err() {
@@ -1386,9 +1480,10 @@ mod tests {
             total += 1;
             for policy in [PsiPolicy::Midpoint, PsiPolicy::NearestFeasible] {
                 let constraints = param.joint_constraints(&arm, &margins);
-                let Some(fast) = psi_near(&constraints, previous, policy) else {
+                let Some(fast) = psi_near(&constraints, &ArmAngle::new(previous), policy) else {
                     continue;
                 };
+                let fast = fast.psi;
                 let full = choose_psi_from_segments(&segments, previous, policy).unwrap();
                 assert!(
                     wrap_angle(fast - full).abs() < 1e-12,

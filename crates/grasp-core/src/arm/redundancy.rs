@@ -858,7 +858,7 @@ impl PsiParametrisation {
             return Some(chosen);
         }
         let segments = segments_of(&constraints).ok()?;
-        choose_psi_from_segments(&segments, previous.psi, policy).map(ArmAngle::new)
+        choose_psi_from_segments(&segments, previous, policy)
     }
 
     /// What each psi-dependent joint demands, in the form both analyses read.
@@ -1044,52 +1044,75 @@ pub struct Solution {
 /// limit is not pushed over it by rounding.
 const ARC_END_INSET: f64 = 1e-9;
 
-/// [`choose_psi`] straight from the segments: when the previous arm angle lies inside one,
-/// only that arc's ends are turned into angles.
+/// [`choose_psi`] straight from the segments, without building the arcs: only the ends of the
+/// arc that is used are turned into points. An arc across +-pi is split into a first segment
+/// from -pi and a last one to +pi; they are joined here.
 fn choose_psi_from_segments(
     segments: &Segments<MAX_ARCS>,
-    previous: f64,
+    previous: &ArmAngle,
     policy: PsiPolicy,
-) -> Option<f64> {
+) -> Option<ArmAngle> {
     let (first, last) = (*segments.first()?, *segments.last()?);
     if segments.len() == 1 && first.0 <= CirclePoint::START.key && first.1 >= CirclePoint::END.key {
-        return Some(previous);
+        return Some(*previous);
     }
-    let (s, c) = trig::sin_cos(previous);
-    let key = CirclePoint::from_unit(s, c).key;
-    let Some(index) = segments
+    let wraps =
+        segments.len() >= 2 && first.0 <= CirclePoint::START.key && last.1 >= CirclePoint::END.key;
+    let arc_of = |index: usize| {
+        if wraps && (index == 0 || index + 1 == segments.len()) {
+            (last.0, first.1)
+        } else {
+            segments[index]
+        }
+    };
+    let key = CirclePoint::from_unit(previous.sin, previous.cos).key;
+    let (lower, upper) = match segments
         .iter()
         .position(|(lo, hi)| *lo <= key && key <= *hi)
-    else {
-        let feasible = FeasiblePsi {
-            intervals: into_arcs(segments),
-            infeasible_reason: None,
-        };
-        return choose_psi(&feasible, previous, policy);
-    };
-    let angle = |k: f64| CirclePoint::from_key(k).angle();
-    let wraps = segments.len() >= 2
-        && first.0 <= CirclePoint::START.key
-        && last.1 >= CirclePoint::END.key
-        && (index == 0 || index + 1 == segments.len());
-    let interval = if wraps {
-        PsiInterval {
-            lower: angle(last.0),
-            upper: angle(first.1) + TAU,
+    {
+        Some(index) => {
+            let (lo, hi) = arc_of(index);
+            (CirclePoint::from_key(lo), CirclePoint::from_key(hi))
         }
+        None => {
+            // The nearest arc is the one with the nearest end, and on the circle the nearest
+            // end is the one with the largest dot product with the previous direction. Ends at
+            // the +-pi seam of a joined arc are not ends; ties go to the first arc, as in
+            // `FeasiblePsi::interval_for`.
+            let mut best: Option<(f64, CirclePoint, CirclePoint)> = None;
+            for index in usize::from(wraps)..segments.len() {
+                let (lo, hi) = arc_of(index);
+                let (lo, hi) = (CirclePoint::from_key(lo), CirclePoint::from_key(hi));
+                let closeness = |p: &CirclePoint| p.sin * previous.sin + p.cos * previous.cos;
+                let nearest_end = closeness(&lo).max(closeness(&hi));
+                if best.as_ref().is_none_or(|b| nearest_end > b.0) {
+                    best = Some((nearest_end, lo, hi));
+                }
+            }
+            let (_, lo, hi) = best?;
+            (lo, hi)
+        }
+    };
+    if policy == PsiPolicy::Midpoint {
+        return Some(arc_middle(&lower, &upper));
+    }
+    let lower = lower.angle();
+    let mut upper = upper.angle();
+    if upper <= lower {
+        upper += TAU;
+    }
+    let interval = PsiInterval { lower, upper };
+    let psi = interval.nearest(previous.psi, ARC_END_INSET);
+    Some(if psi == previous.psi {
+        *previous
     } else {
-        let (lo, hi) = segments[index];
-        PsiInterval {
-            lower: angle(lo),
-            upper: angle(hi),
-        }
-    };
-    Some(match policy {
-        PsiPolicy::Midpoint => interval.midpoint(),
-        PsiPolicy::NearestFeasible => interval.nearest(previous, ARC_END_INSET),
+        ArmAngle::new(psi)
     })
 }
 
+/// The psi rules read off the arcs as documented, one angle at a time: the reference the tests
+/// hold [`choose_psi_from_segments`] to.
+#[cfg(test)]
 fn choose_psi(feasible: &FeasiblePsi, previous: f64, policy: PsiPolicy) -> Option<f64> {
     if feasible.is_full_circle() {
         return Some(previous);
@@ -1445,7 +1468,9 @@ mod tests {
             };
             let previous = rng.random_range(-PI..PI);
             for policy in [PsiPolicy::Midpoint, PsiPolicy::NearestFeasible] {
-                let fast = choose_psi_from_segments(&segments, previous, policy).unwrap();
+                let fast = choose_psi_from_segments(&segments, &ArmAngle::new(previous), policy)
+                    .unwrap()
+                    .psi;
                 let slow = choose_psi(&arcs, previous, policy).unwrap();
                 assert!(wrap_angle(fast - slow).abs() < 1e-12, "{fast} vs {slow}");
             }
@@ -1484,7 +1509,9 @@ mod tests {
                     continue;
                 };
                 let fast = fast.psi;
-                let full = choose_psi_from_segments(&segments, previous, policy).unwrap();
+                let full = choose_psi_from_segments(&segments, &ArmAngle::new(previous), policy)
+                    .unwrap()
+                    .psi;
                 assert!(
                     wrap_angle(fast - full).abs() < 1e-12,
                     "pose {i}: {fast} vs {full}"

@@ -27,6 +27,13 @@ pub const SINGULARITY_TOLERANCE: f64 = 1e-8;
 /// Largest deviation from 1 accepted in the norm of a pose's rotation quaternion.
 const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
 
+/// Below this, `sin^2 + cos^2` of the arm angle read from the upper arm (the product of the
+/// squared distances of the actual and the reference upper arm from the shoulder-wrist axis)
+/// is too small to trust, and the angle is read from the whole shoulder rotation instead. It
+/// is about 6e-9 at the singularity margin of one degree on q4, and the error of the angle
+/// grows like 1e-16 / sqrt of it.
+const ELBOW_OFF_AXIS_MIN: f64 = 1e-10;
+
 /// Relative slack on the reach check, so that a pose computed from a stretched arm by forward
 /// kinematics is not refused for rounding.
 const REACH_TOLERANCE: f64 = 1e-12;
@@ -195,11 +202,15 @@ pub struct PsiParametrisation {
     wrist: WristElements,
 }
 
-/// Shoulder rotation `R_0^3` of the reference plane (q3 = 0) that places the wrist at `x_sw`
+/// (sin, cos) of q1 and q2 of the reference plane (q3 = 0) that places the wrist at `x_sw`
 /// from the shoulder with elbow angle q4 given as `(sin q4, cos q4)`.
 ///
 /// Built from normalised vectors instead of angles: no trigonometric call on this hot path.
-fn reference_shoulder(arm: &ArmModel, x_sw: &Vector3<f64>, (s4, c4): (f64, f64)) -> Matrix3<f64> {
+fn reference_shoulder_trig(
+    arm: &ArmModel,
+    x_sw: &Vector3<f64>,
+    (s4, c4): (f64, f64),
+) -> ((f64, f64), (f64, f64)) {
     let p = arm.parameters();
     // In frame 3 the wrist is at (a, b, 0) with a = -d_ew sin q4, b = d_se + d_ew cos q4.
     let a = -p.elbow_to_wrist * s4;
@@ -220,9 +231,29 @@ fn reference_shoulder(arm: &ArmModel, x_sw: &Vector3<f64>, (s4, c4): (f64, f64))
     let (s_p, c_p) = (a / n_plane, b / n_plane);
     let s2 = s_w * c_p - c_w * s_p;
     let c2 = c_w * c_p + s_w * s_p;
-    dh_rotation_sc((s1, c1), arm.twist_trig(0))
-        * dh_rotation_sc((s2, c2), arm.twist_trig(1))
+    ((s1, c1), (s2, c2))
+}
+
+/// Shoulder rotation `R_0^3` of the reference plane (see [`reference_shoulder_trig`]).
+fn reference_shoulder(arm: &ArmModel, x_sw: &Vector3<f64>, q4_trig: (f64, f64)) -> Matrix3<f64> {
+    let (q1_trig, q2_trig) = reference_shoulder_trig(arm, x_sw, q4_trig);
+    dh_rotation_sc(q1_trig, arm.twist_trig(0))
+        * dh_rotation_sc(q2_trig, arm.twist_trig(1))
         * dh_rotation_sc((0.0, 1.0), arm.twist_trig(2))
+}
+
+/// Direction of the upper arm (shoulder to elbow, the z axis of DH frame 2) for joints 1 and 2
+/// given as (sin, cos): column 2 of `R_0^1 R_1^2`.
+fn upper_arm_direction(arm: &ArmModel, (s1, c1): (f64, f64), (s2, c2): (f64, f64)) -> Vector3<f64> {
+    let (sa1, ca1) = arm.twist_trig(0);
+    let (sa2, ca2) = arm.twist_trig(1);
+    // Column 2 of R_1^2 in frame 1, then R_0^1 applied to it.
+    let (x, y, z) = (s2 * sa2, -c2 * sa2, ca2);
+    Vector3::new(
+        c1 * x - s1 * ca1 * y + s1 * sa1 * z,
+        s1 * x + c1 * ca1 * y - c1 * sa1 * z,
+        sa1 * y + ca1 * z,
+    )
 }
 
 /// Shoulder-wrist vector and cos q4 for a flange pose.
@@ -483,20 +514,18 @@ impl ArmModel {
         q: &Joints,
     ) -> Result<(ConfigurationSet, ArmAngle), KinematicsError> {
         ensure_finite("joints", q)?;
-        // Only the shoulder rotation and the wrist position matter: the first four joints.
+        // Only the upper arm and the wrist position matter: the first four joints.
+        let joint_trig = [0, 1, 2, 3].map(|i| trig::sin_cos(q[i]));
         let d = self.dh_offsets();
-        let mut r = Matrix3::identity();
-        let mut p = Vector3::zeros();
-        let mut r03 = Matrix3::identity();
-        for (i, (qi, di)) in q.iter().zip(d).take(4).enumerate() {
-            p += r.column(2) * di;
-            r *= dh_rotation_sc(trig::sin_cos(*qi), self.twist_trig(i));
-            if i == 2 {
-                r03 = r;
-            }
-        }
-        let wrist = p + r.column(2) * d[4];
-        let x_sw = wrist - self.shoulder_position();
+        let r02 = dh_rotation_sc(joint_trig[0], self.twist_trig(0))
+            * dh_rotation_sc(joint_trig[1], self.twist_trig(1));
+        let upper_arm = r02.column(2).into_owned();
+        // The forearm (z axis of frame 4) is column 2 of R_2^3 R_3^4, turned into the base.
+        let forearm = r02
+            * (dh_rotation_sc(joint_trig[2], self.twist_trig(2))
+                * dh_rotation_sc(joint_trig[3], self.twist_trig(3)).column(2));
+        // The S-R-S chain has no offsets at joints 2 and 4, so the wrist is two segments away.
+        let x_sw = upper_arm * d[2] + forearm * d[4];
         let norm = x_sw.norm();
         if norm < 1e-12 {
             return Err(KinematicsError::InvalidInput {
@@ -506,18 +535,23 @@ impl ArmModel {
             });
         }
         let u = x_sw / norm;
-        let reference = reference_shoulder(self, &x_sw, trig::sin_cos(q[3]));
-        let rotation = r03 * reference.transpose();
-        // Rot(u, psi): the skew part is sin psi [u]x, the trace is 1 + 2 cos psi.
-        let skew_part = Vector3::new(
-            rotation[(2, 1)] - rotation[(1, 2)],
-            rotation[(0, 2)] - rotation[(2, 0)],
-            rotation[(1, 0)] - rotation[(0, 1)],
-        ) * 0.5;
-        let sin = u.dot(&skew_part);
-        let cos = (rotation.trace() - 1.0) * 0.5;
-        // Both come from a product of rotations, so they are a unit pair to rounding; the
-        // analyses want an exact one.
+        // R_0^3 = Rot(u, psi) R_0^3(reference), and the upper arm is fixed in frame 3 (it is
+        // R_0^3 (0, sin a3, cos a3) whatever q3), so psi also turns the reference upper arm
+        // into the actual one about u: the angle between their parts normal to u.
+        let (reference_q1, reference_q2) = reference_shoulder_trig(self, &x_sw, joint_trig[3]);
+        let reference_upper_arm = upper_arm_direction(self, reference_q1, reference_q2);
+        let along = u.dot(&upper_arm);
+        let sin = u.dot(&reference_upper_arm.cross(&upper_arm));
+        let cos = reference_upper_arm.dot(&upper_arm) - u.dot(&reference_upper_arm) * along;
+        // |sin|, |cos| scale with the squared distance of the elbow from the shoulder-wrist
+        // line. Near the stretched elbow (q4 -> 0) that vanishes and the angle is read from
+        // the whole shoulder rotation instead.
+        let (sin, cos) = if sin * sin + cos * cos > ELBOW_OFF_AXIS_MIN {
+            (sin, cos)
+        } else {
+            let r03 = r02 * dh_rotation_sc(joint_trig[2], self.twist_trig(2));
+            self.psi_from_shoulder_rotation(&r03, &x_sw, joint_trig[3])
+        };
         let inverse_norm = 1.0 / (sin * sin + cos * cos).sqrt();
         let angle = ArmAngle {
             psi: trig::atan2(sin, cos),
@@ -525,6 +559,26 @@ impl ArmModel {
             cos: cos * inverse_norm,
         };
         Ok((ConfigurationSet::of_joints(q), angle))
+    }
+
+    /// (sin psi, cos psi) read from the whole shoulder rotation `r03`: the rotation
+    /// `R_0^3 R_0^3(reference)^T` about the shoulder-wrist axis. Well defined near the
+    /// stretched elbow too, where the upper arm alone no longer shows psi.
+    fn psi_from_shoulder_rotation(
+        &self,
+        r03: &Matrix3<f64>,
+        x_sw: &Vector3<f64>,
+        q4_trig: (f64, f64),
+    ) -> (f64, f64) {
+        let u = x_sw / x_sw.norm();
+        let rotation = r03 * reference_shoulder(self, x_sw, q4_trig).transpose();
+        // Rot(u, psi): the skew part is sin psi [u]x, the trace is 1 + 2 cos psi.
+        let skew_part = Vector3::new(
+            rotation[(2, 1)] - rotation[(1, 2)],
+            rotation[(0, 2)] - rotation[(2, 0)],
+            rotation[(1, 0)] - rotation[(0, 1)],
+        ) * 0.5;
+        (u.dot(&skew_part), (rotation.trace() - 1.0) * 0.5)
     }
 
     /// All joints for a tool pose, configuration set and arm angle, ignoring joint limits.
@@ -594,6 +648,43 @@ mod tests {
         for (a, b) in q.iter().zip(back) {
             assert!((a - b).abs() < 1e-10, "{q:?} vs {back:?}");
         }
+    }
+
+    #[test]
+    fn arm_angle_from_the_upper_arm_equals_the_shoulder_rotation_reading() {
+        use rand::{RngExt, SeedableRng};
+        let arm = ArmModel::iiwa14();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut fallbacks = 0;
+        for i in 0..20_000 {
+            let mut q: Joints = std::array::from_fn(|_| rng.random_range(-2.0..2.0));
+            // Down to the stretched elbow, where the upper arm alone no longer shows psi.
+            q[3] = q[3].signum() * 10f64.powf(-(i % 9) as f64 * 0.75);
+            let (_, angle) = arm.arm_angle_unit(&q).unwrap();
+            let d = arm.dh_offsets();
+            let mut r = Matrix3::identity();
+            let mut r03 = r;
+            let mut p = Vector3::zeros();
+            for j in 0..4 {
+                p += r.column(2) * d[j];
+                r *= dh_rotation_sc(trig::sin_cos(q[j]), arm.twist_trig(j));
+                if j == 2 {
+                    r03 = r;
+                }
+            }
+            let x_sw = p + r.column(2) * d[4] - arm.shoulder_position();
+            let (s, c) = arm.psi_from_shoulder_rotation(&r03, &x_sw, trig::sin_cos(q[3]));
+            let reference = trig::atan2(s, c);
+            let apart = wrap_angle(angle.psi - reference).abs();
+            // The reading degrades with the elbow angle; both agree to 1e-9 rad wherever
+            // |q4| >= 1e-4 rad.
+            let tolerance = if q[3].abs() >= 1e-4 { 1e-9 } else { 1e-4 };
+            assert!(apart < tolerance, "q = {q:?}: {} vs {reference}", angle.psi);
+            assert!((angle.sin.hypot(angle.cos) - 1.0).abs() < 1e-15);
+            assert!(wrap_angle(trig::atan2(angle.sin, angle.cos) - angle.psi).abs() < 1e-15);
+            fallbacks += usize::from(q[3].abs() < 1e-4);
+        }
+        assert!(fallbacks > 1000);
     }
 
     #[test]

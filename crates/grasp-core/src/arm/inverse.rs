@@ -437,15 +437,11 @@ impl PsiParametrisation {
                 tolerance: SINGULARITY_TOLERANCE,
             });
         }
-        Ok([
-            trig::atan2(gc2 * r11, gc2 * r01),
-            gc2 * trig::atan2(s2, r21),
-            trig::atan2(-gc2 * r22, -gc2 * r20),
-            self.q4,
-            trig::atan2(gc6 * w12, gc6 * w02),
-            gc6 * trig::atan2(s6, w22),
-            trig::atan2(gc6 * w21, -gc6 * w20),
-        ])
+        let [q1, q2, q3, q5, q6, q7] = trig::atan2_lanes(
+            [gc2 * r11, s2, -gc2 * r22, gc6 * w12, s6, gc6 * w21],
+            [gc2 * r01, r21, -gc2 * r20, gc6 * w02, w22, -gc6 * w20],
+        );
+        Ok([q1, gc2 * q2, q3, self.q4, q5, gc6 * q6, q7])
     }
 
     /// cos q2 and cos q6 as functions of psi: the hinges whose +-1 crossings are the shoulder

@@ -252,9 +252,11 @@ impl CirclePoint {
 type Cuts = ArrayVec<f64, 8>;
 /// Sorted, disjoint, non-touching arcs of the unwrapped circle [-pi, pi], as key pairs.
 type Segments<const N: usize> = ArrayVec<(f64, f64), N>;
-/// Capacity of the running intersection: the six joints contribute at most 32 split points,
-/// so at most 17 disjoint arcs can survive.
-const MAX_ARCS: usize = 40;
+/// Capacity of the running intersection and of the sweep's arcs: the six joints contribute at
+/// most 32 split points, so at most 17 disjoint arcs can survive. A little slack, but not much:
+/// these lists are returned by value on every solve that needs the full analysis, and at 40 their
+/// copies were 3 % of such a solve.
+const MAX_ARCS: usize = 20;
 
 /// Points where `f(psi) = level`: the unit circle cut by the line `a s + b c + (c - level) = 0`.
 #[inline]

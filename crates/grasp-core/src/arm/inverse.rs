@@ -462,10 +462,7 @@ impl PsiParametrisation {
             denominator: d,
         };
         [
-            (
-                0,
-                pivot(s.e11.scaled(gc2), s.e01.scaled(gc2)),
-            ),
+            (0, pivot(s.e11.scaled(gc2), s.e01.scaled(gc2))),
             (
                 1,
                 JointFunction::Hinge {
@@ -473,14 +470,8 @@ impl PsiParametrisation {
                     sign: gc2,
                 },
             ),
-            (
-                2,
-                pivot(s.e22.scaled(-gc2), s.e20.scaled(-gc2)),
-            ),
-            (
-                4,
-                pivot(w.e12.scaled(gc6), w.e02.scaled(gc6)),
-            ),
+            (2, pivot(s.e22.scaled(-gc2), s.e20.scaled(-gc2))),
+            (4, pivot(w.e12.scaled(gc6), w.e02.scaled(gc6))),
             (
                 5,
                 JointFunction::Hinge {
@@ -488,10 +479,7 @@ impl PsiParametrisation {
                     sign: gc6,
                 },
             ),
-            (
-                6,
-                pivot(w.e21.scaled(gc6), w.e20.scaled(-gc6)),
-            ),
+            (6, pivot(w.e21.scaled(gc6), w.e20.scaled(-gc6))),
         ]
     }
 }

@@ -651,7 +651,9 @@ fn arc_middle(lower: &CirclePoint, upper: &CirclePoint) -> ArmAngle {
 /// cannot be trusted (a pivot near its singularity, a tangency, an inconsistent count).
 fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
     let mut events = Events::new();
-    if !for_each_crossing(constraints, &mut |point, delta| events.push((point.key, delta)))? {
+    if !for_each_crossing(constraints, &mut |point, delta| {
+        events.push((point.key, delta))
+    })? {
         return Some(Segments::new());
     }
     events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
@@ -933,8 +935,12 @@ impl ConstraintContext<'_> {
     /// The constraint of one psi-dependent joint.
     #[inline(always)]
     fn constraint(&self, (joint, function): (usize, JointFunction)) -> (usize, Constraint) {
-        let (arm, margins, margin_trig, cos_singularity) =
-            (self.arm, self.margins, self.margin_trig, self.cos_singularity);
+        let (arm, margins, margin_trig, cos_singularity) = (
+            self.arm,
+            self.margins,
+            self.margin_trig,
+            self.cos_singularity,
+        );
         let limits = arm.joint_limits();
         let constraint = match function {
             JointFunction::Pivot {

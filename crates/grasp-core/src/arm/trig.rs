@@ -92,8 +92,7 @@ fn atan2_ordinary(y: f64, x: f64) -> f64 {
     let w2 = w * w;
     let w4 = w2 * w2;
     let c = &ATAN_COEFFICIENTS;
-    let odd = z
-        * ((c[0] + w * c[2]) + w2 * (c[4] + w * c[6]) + w4 * (c[8] + w * c[10]));
+    let odd = z * ((c[0] + w * c[2]) + w2 * (c[4] + w * c[6]) + w4 * (c[8] + w * c[10]));
     let even = w * ((c[1] + w * c[3]) + w2 * (c[5] + w * c[7]) + w4 * c[9]);
     // With hi = lo = 0 this is fdlibm's t - t (odd + even).
     let first_octant = hi - ((t * (odd + even) - lo) - t);
@@ -162,7 +161,13 @@ mod tests {
                 }
             }
         }
-        assert!(worst.0 <= 2, "atan2({}, {}) is {} ulp from libm", worst.1, worst.2, worst.0);
+        assert!(
+            worst.0 <= 2,
+            "atan2({}, {}) is {} ulp from libm",
+            worst.1,
+            worst.2,
+            worst.0
+        );
     }
 
     #[test]
@@ -171,7 +176,10 @@ mod tests {
             for (sy, sx) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
                 for (y, x) in [(t * sy, sx), (sy, t * sx)] {
                     let [ours] = atan2_lanes([y], [x]);
-                    assert!(ulps(ours, libm::atan2(y, x)) <= 2, "atan2({y}, {x}) = {ours}");
+                    assert!(
+                        ulps(ours, libm::atan2(y, x)) <= 2,
+                        "atan2({y}, {x}) = {ours}"
+                    );
                 }
             }
         }

@@ -218,17 +218,19 @@ fn reference_shoulder_trig(
     let horizontal = (x_sw.x * x_sw.x + x_sw.y * x_sw.y).sqrt();
     // With the wrist straight above the shoulder the reference plane is not unique; q1 = 0
     // picks one, and arm_angle() makes the same choice, so psi stays well defined.
+    // One reciprocal per normalisation: divisions are among the slowest steps of a solve.
     let (s1, c1) = if horizontal > 1e-12 {
-        (x_sw.y / horizontal, x_sw.x / horizontal)
+        let inverse = 1.0 / horizontal;
+        (x_sw.y * inverse, x_sw.x * inverse)
     } else {
         (0.0, 1.0)
     };
     let r = x_sw.x * c1 + x_sw.y * s1;
     // q2 = atan2(r, z) - atan2(a, b), by the angle-difference identities.
-    let n_wrist = (r * r + x_sw.z * x_sw.z).sqrt();
-    let n_plane = (a * a + b * b).sqrt();
-    let (s_w, c_w) = (r / n_wrist, x_sw.z / n_wrist);
-    let (s_p, c_p) = (a / n_plane, b / n_plane);
+    let inverse_wrist = 1.0 / (r * r + x_sw.z * x_sw.z).sqrt();
+    let inverse_plane = 1.0 / (a * a + b * b).sqrt();
+    let (s_w, c_w) = (r * inverse_wrist, x_sw.z * inverse_wrist);
+    let (s_p, c_p) = (a * inverse_plane, b * inverse_plane);
     let s2 = s_w * c_p - c_w * s_p;
     let c2 = c_w * c_p + s_w * s_p;
     ((s1, c1), (s2, c2))

@@ -870,9 +870,12 @@ impl PsiParametrisation {
         let functions = self.joint_functions();
         let (shoulder_hinge, wrist_hinge) = self.hinge_cosines();
         // A hinge whose cosine reaches +-1 for some psi makes its pivots jump there.
-        let near_singular = |h: &Sinusoid| h.amplitude() + h.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND;
-        let shoulder_near_singular = near_singular(&shoulder_hinge);
-        let wrist_near_singular = near_singular(&wrist_hinge);
+        let (shoulder_amplitude, wrist_amplitude) =
+            (shoulder_hinge.amplitude(), wrist_hinge.amplitude());
+        let shoulder_near_singular =
+            shoulder_amplitude + shoulder_hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND;
+        let wrist_near_singular =
+            wrist_amplitude + wrist_hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND;
         let margin_trig = if margins.joint_limit == 0.0 {
             (0.0, 1.0)
         } else {
@@ -892,6 +895,8 @@ impl PsiParametrisation {
             wrist_hinge,
             shoulder_near_singular,
             wrist_near_singular,
+            shoulder_amplitude,
+            wrist_amplitude,
             margin_trig,
             cos_singularity,
         };
@@ -927,6 +932,9 @@ struct ConstraintContext<'a> {
     wrist_hinge: Sinusoid,
     shoulder_near_singular: bool,
     wrist_near_singular: bool,
+    /// Amplitudes of the two hinge cosines (each hinge joint's own function).
+    shoulder_amplitude: f64,
+    wrist_amplitude: f64,
     margin_trig: (f64, f64),
     cos_singularity: f64,
 }
@@ -981,7 +989,11 @@ impl ConstraintContext<'_> {
                     margin_trig,
                     cos_singularity,
                 );
-                let amplitude = cosine.amplitude();
+                let amplitude = if joint < 3 {
+                    self.shoulder_amplitude
+                } else {
+                    self.wrist_amplitude
+                };
                 if min > max {
                     Constraint::Never
                 } else if cosine.c - amplitude >= cos_min && cosine.c + amplitude <= cos_max {

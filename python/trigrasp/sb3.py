@@ -25,7 +25,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from trigrasp._native import GraspBatch
-from trigrasp.env import _actions, _names, _spaces
+from trigrasp.env import _actions, _names, _non_negative, _spaces
 
 
 class GraspSB3VecEnv(VecEnv):
@@ -46,6 +46,7 @@ class GraspSB3VecEnv(VecEnv):
         threads: int = 0,
         seed: int = 0,
     ) -> None:
+        _non_negative(num_envs=num_envs, threads=threads, seed=seed)
         self._batch = GraspBatch(json.dumps(config or {}), num_envs, seed, "same_step", threads)
         observation_space, action_space = _spaces(self._batch)
         # Before the base class asks for it.

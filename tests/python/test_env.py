@@ -151,6 +151,19 @@ def test_sb3_vecenv_trains_td3_without_subprocesses():
     assert saw_done
 
 
+@pytest.mark.torch
+@pytest.mark.parametrize(
+    ("arguments", "field"),
+    [({"num_envs": -1}, "num_envs = -1"), ({"threads": -2}, "threads = -2"), ({"seed": -3}, "seed = -3")],
+)
+def test_sb3_vecenv_refuses_negative_counts_by_name(arguments: dict, field: str):
+    from trigrasp import InvalidInputError
+    from trigrasp.sb3 import GraspSB3VecEnv
+
+    with pytest.raises(InvalidInputError, match=field):
+        GraspSB3VecEnv(config=SMALL, **arguments)
+
+
 def test_evaluate_scripted_summary_and_wilson():
     from trigrasp.evaluation import evaluate_scripted, wilson_interval
 

@@ -303,11 +303,7 @@ pub fn decompose(
     })
     .map_err(|payload| DecompositionError::Failed {
         mesh: name.to_owned(),
-        message: payload
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_default(),
+        message: crate::sim::world::panic_text(&payload),
     })?;
     let mut hulls = Vec::with_capacity(raw.len());
     for (verts, _) in raw {

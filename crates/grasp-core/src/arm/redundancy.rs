@@ -724,8 +724,19 @@ fn psi_near(
     let Some((lower, upper)) = arc_around(constraints, previous)? else {
         return Some(*previous);
     };
+    Some(psi_on_arc(&lower, &upper, previous, policy))
+}
+
+/// The arm angle `policy` picks on the arc running counter-clockwise from `lower` to `upper`,
+/// coming from `previous`.
+fn psi_on_arc(
+    lower: &CirclePoint,
+    upper: &CirclePoint,
+    previous: &ArmAngle,
+    policy: PsiPolicy,
+) -> ArmAngle {
     if policy == PsiPolicy::Midpoint {
-        return Some(arc_middle(&lower, &upper));
+        return arc_middle(lower, upper);
     }
     let lower = lower.angle();
     let mut upper = upper.angle();
@@ -737,11 +748,11 @@ fn psi_near(
         upper: wrap_angle(lower) + (upper - lower),
     };
     let psi = arc.nearest(previous.psi, ARC_END_INSET);
-    Some(if psi == previous.psi {
+    if psi == previous.psi {
         *previous
     } else {
         ArmAngle::new(psi)
-    })
+    }
 }
 
 /// The robust analysis: per-joint segments, classified one evaluation each, intersected.
@@ -1113,21 +1124,7 @@ fn choose_psi_from_segments(
             (lo, hi)
         }
     };
-    if policy == PsiPolicy::Midpoint {
-        return Some(arc_middle(&lower, &upper));
-    }
-    let lower = lower.angle();
-    let mut upper = upper.angle();
-    if upper <= lower {
-        upper += TAU;
-    }
-    let interval = PsiInterval { lower, upper };
-    let psi = interval.nearest(previous.psi, ARC_END_INSET);
-    Some(if psi == previous.psi {
-        *previous
-    } else {
-        ArmAngle::new(psi)
-    })
+    Some(psi_on_arc(&lower, &upper, previous, policy))
 }
 
 /// The psi rules read off the arcs as documented, one angle at a time: the reference the tests

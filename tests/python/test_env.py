@@ -154,7 +154,11 @@ def test_sb3_vecenv_trains_td3_without_subprocesses():
 @pytest.mark.torch
 @pytest.mark.parametrize(
     ("arguments", "field"),
-    [({"num_envs": -1}, "num_envs = -1"), ({"threads": -2}, "threads = -2"), ({"seed": -3}, "seed = -3")],
+    [
+        ({"num_envs": -1}, "num_envs = -1"),
+        ({"threads": -2}, "threads = -2"),
+        ({"seed": -3}, "seed = -3"),
+    ],
 )
 def test_sb3_vecenv_refuses_negative_counts_by_name(arguments: dict, field: str):
     from trigrasp import InvalidInputError

@@ -13,7 +13,6 @@ use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
 use super::forward::dh_rotation_sc;
 use super::model::{ArmModel, Joints};
-use super::redundancy::ArmAngle;
 use super::trig;
 
 /// Below this |sin q2| (or |sin q6|) joints 1 and 3 (5 and 7) are treated as aligned.
@@ -106,6 +105,23 @@ impl Sinusoid {
             ],
             discriminant * inverse,
         ))
+    }
+}
+
+/// An arm angle with its sine and cosine, so that the analyses and the IK at that angle need
+/// no trigonometric call to get from one to the other.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ArmAngle {
+    pub(crate) psi: f64,
+    pub(crate) sin: f64,
+    pub(crate) cos: f64,
+}
+
+impl ArmAngle {
+    /// The angle `psi`, with its sine and cosine computed.
+    pub(crate) fn new(psi: f64) -> Self {
+        let (sin, cos) = trig::sin_cos(psi);
+        ArmAngle { psi, sin, cos }
     }
 }
 
@@ -258,12 +274,12 @@ fn upper_arm_direction(arm: &ArmModel, (s1, c1): (f64, f64), (s2, c2): (f64, f64
     )
 }
 
-/// Shoulder-wrist vector and cos q4 for a flange pose.
+/// Shoulder-wrist vector, its length and cos q4 for a flange pose.
 fn shoulder_wrist(
     arm: &ArmModel,
     flange_rotation: &Matrix3<f64>,
     flange_position: &Vector3<f64>,
-) -> Result<(Vector3<f64>, f64), KinematicsError> {
+) -> Result<(Vector3<f64>, f64, f64), KinematicsError> {
     let p = arm.parameters();
     let wrist = flange_position - flange_rotation.column(2) * p.wrist_to_flange;
     let x_sw = wrist - arm.shoulder_position();
@@ -277,7 +293,7 @@ fn shoulder_wrist(
         - p.shoulder_to_elbow * p.shoulder_to_elbow
         - p.elbow_to_wrist * p.elbow_to_wrist)
         / (2.0 * p.shoulder_to_elbow * p.elbow_to_wrist);
-    Ok((x_sw, cos_q4.clamp(-1.0, 1.0)))
+    Ok((x_sw, distance, cos_q4.clamp(-1.0, 1.0)))
 }
 
 impl PsiParametrisation {
@@ -315,11 +331,11 @@ impl PsiParametrisation {
         position: &Vector3<f64>,
         cs: ConfigurationSet,
     ) -> Result<Self, KinematicsError> {
-        let (x_sw, c4) = shoulder_wrist(arm, rotation, position)?;
+        let (x_sw, distance, c4) = shoulder_wrist(arm, rotation, position)?;
         let q4 = cs.elbow() * trig::acos(c4);
         let s4 = cs.elbow() * (1.0 - c4 * c4).max(0.0).sqrt();
         let reference = reference_shoulder(arm, &x_sw, (s4, c4));
-        let u = x_sw / x_sw.norm();
+        let u = x_sw / distance;
         // Rodrigues: R_0^3(psi) = Rot(u, psi) Ref with Rot(u, psi) = u u^T + sin psi [u]x
         // - cos psi [u]x^2, and [u]x^2 = u u^T - I. So with v = Ref^T u:
         //   sin part      [u]x Ref       (column j is u x Ref_j),
@@ -647,19 +663,11 @@ mod tests {
             // Down to the stretched elbow, where the upper arm alone no longer shows psi.
             q[3] = q[3].signum() * 10f64.powf(-(i % 9) as f64 * 0.75);
             let (_, angle) = arm.arm_angle_unit(&q).unwrap();
-            let d = arm.dh_offsets();
-            let mut r = Matrix3::identity();
-            let mut r03 = r;
-            let mut p = Vector3::zeros();
-            for j in 0..4 {
-                p += r.column(2) * d[j];
-                r *= dh_rotation_sc(trig::sin_cos(q[j]), arm.twist_trig(j));
-                if j == 2 {
-                    r03 = r;
-                }
-            }
-            let x_sw = p + r.column(2) * d[4] - arm.shoulder_position();
-            let (s, c) = arm.psi_from_shoulder_rotation(&r03, &x_sw, trig::sin_cos(q[3]));
+            // R_0^3 and the wrist centre (the origin of DH frame 5) from the forward kinematics.
+            let frames = arm.joint_frames(&q).unwrap();
+            let x_sw = frames.origins[4] - arm.shoulder_position();
+            let (s, c) =
+                arm.psi_from_shoulder_rotation(&frames.rotations[2], &x_sw, trig::sin_cos(q[3]));
             let reference = trig::atan2(s, c);
             let apart = wrap_angle(angle.psi - reference).abs();
             // The reading degrades with the elbow angle; both agree to 1e-9 rad wherever

@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
-use super::inverse::{wrap_angle, JointFunction, PsiParametrisation, Sinusoid};
+use super::inverse::{wrap_angle, ArmAngle, JointFunction, PsiParametrisation, Sinusoid};
 use super::model::{ArmModel, Joints, JOINT_COUNT};
 use super::trig;
 
@@ -695,23 +695,6 @@ fn segments_of(constraints: &[(usize, Constraint); 6]) -> Result<Segments<MAX_AR
         }
     }
     intersect_joints(constraints)
-}
-
-/// An arm angle with its sine and cosine, so that the analyses and the IK at that angle need
-/// no trigonometric call to get from one to the other.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct ArmAngle {
-    pub(crate) psi: f64,
-    pub(crate) sin: f64,
-    pub(crate) cos: f64,
-}
-
-impl ArmAngle {
-    /// The angle `psi`, with its sine and cosine computed.
-    pub(crate) fn new(psi: f64) -> Self {
-        let (sin, cos) = trig::sin_cos(psi);
-        ArmAngle { psi, sin, cos }
-    }
 }
 
 /// The arm angle `policy` picks when `previous` is itself feasible, found from the arc

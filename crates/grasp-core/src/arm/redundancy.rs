@@ -862,14 +862,7 @@ impl PsiParametrisation {
     /// What each psi-dependent joint demands, in the form both analyses read.
     fn joint_constraints(&self, arm: &ArmModel, margins: &Margins) -> [(usize, Constraint); 6] {
         let functions = self.joint_functions();
-        let (shoulder_hinge, wrist_hinge) = self.hinge_cosines();
-        // A hinge whose cosine reaches +-1 for some psi makes its pivots jump there.
-        let (shoulder_amplitude, wrist_amplitude) =
-            (shoulder_hinge.amplitude(), wrist_hinge.amplitude());
-        let shoulder_near_singular =
-            shoulder_amplitude + shoulder_hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND;
-        let wrist_near_singular =
-            wrist_amplitude + wrist_hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND;
+        let (shoulder, wrist) = self.hinge_cosines();
         let margin_trig = if margins.joint_limit == 0.0 {
             (0.0, 1.0)
         } else {
@@ -885,12 +878,8 @@ impl PsiParametrisation {
         let context = ConstraintContext {
             arm,
             margins,
-            shoulder_hinge,
-            wrist_hinge,
-            shoulder_near_singular,
-            wrist_near_singular,
-            shoulder_amplitude,
-            wrist_amplitude,
+            shoulder: HingeCosine::new(shoulder),
+            wrist: HingeCosine::new(wrist),
             margin_trig,
             cos_singularity,
         };
@@ -922,18 +911,46 @@ impl PsiParametrisation {
 struct ConstraintContext<'a> {
     arm: &'a ArmModel,
     margins: &'a Margins,
-    shoulder_hinge: Sinusoid,
-    wrist_hinge: Sinusoid,
-    shoulder_near_singular: bool,
-    wrist_near_singular: bool,
-    /// Amplitudes of the two hinge cosines (each hinge joint's own function).
-    shoulder_amplitude: f64,
-    wrist_amplitude: f64,
+    /// cos q2, for joint 2 and its pivot neighbours 1 and 3.
+    shoulder: HingeCosine,
+    /// cos q6, for joint 6 and its pivot neighbours 5 and 7.
+    wrist: HingeCosine,
     margin_trig: (f64, f64),
     cos_singularity: f64,
 }
 
+/// A hinge's cosine as a function of psi, with what its constraint and its pivot neighbours'
+/// read from it.
+#[derive(Clone, Copy)]
+struct HingeCosine {
+    cosine: Sinusoid,
+    amplitude: f64,
+    /// Whether the cosine reaches +-1 for some psi, where the neighbouring pivots jump.
+    near_singular: bool,
+}
+
+impl HingeCosine {
+    fn new(cosine: Sinusoid) -> Self {
+        let amplitude = cosine.amplitude();
+        HingeCosine {
+            cosine,
+            amplitude,
+            near_singular: amplitude + cosine.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND,
+        }
+    }
+}
+
 impl ConstraintContext<'_> {
+    /// The hinge of the shoulder (joints 1 to 3) or of the wrist (joints 5 to 7).
+    #[inline]
+    fn hinge_of(&self, joint: usize) -> &HingeCosine {
+        if joint < 3 {
+            &self.shoulder
+        } else {
+            &self.wrist
+        }
+    }
+
     /// The constraint of one psi-dependent joint.
     #[inline(always)]
     fn constraint(&self, (joint, function): (usize, JointFunction)) -> (usize, Constraint) {
@@ -953,17 +970,13 @@ impl ConstraintContext<'_> {
                 if range.width <= 0.0 {
                     Constraint::Never
                 } else {
-                    let (hinge, near_singular) = if joint < 3 {
-                        (self.shoulder_hinge, self.shoulder_near_singular)
-                    } else {
-                        (self.wrist_hinge, self.wrist_near_singular)
-                    };
+                    let hinge = self.hinge_of(joint);
                     Constraint::Pivot {
                         numerator,
                         denominator,
                         range,
-                        hinge,
-                        near_singular,
+                        hinge: hinge.cosine,
+                        near_singular: hinge.near_singular,
                     }
                 }
             }
@@ -983,11 +996,7 @@ impl ConstraintContext<'_> {
                     margin_trig,
                     cos_singularity,
                 );
-                let amplitude = if joint < 3 {
-                    self.shoulder_amplitude
-                } else {
-                    self.wrist_amplitude
-                };
+                let amplitude = self.hinge_of(joint).amplitude;
                 if min > max {
                     Constraint::Never
                 } else if cosine.c - amplitude >= cos_min && cosine.c + amplitude <= cos_max {

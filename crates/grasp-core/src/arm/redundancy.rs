@@ -647,14 +647,17 @@ fn arc_middle(lower: &CirclePoint, upper: &CirclePoint) -> ArmAngle {
 }
 
 /// The fast analysis: every joint's boundary crossings become events on one sorted sweep
-/// over psi, with a running count of joints outside their range. Returns `None` where it
-/// cannot be trusted (a pivot near its singularity, a tangency, an inconsistent count).
-fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
+/// over psi, with a running count of joints outside their range. The arcs are written into
+/// `arcs` (filled in place: returned by value, these lists were copied three times on the way
+/// to the psi choice). Returns `None` where it cannot be trusted (a pivot near its
+/// singularity, a tangency, an inconsistent count), and `arcs` must then be ignored.
+fn sweep(constraints: &[(usize, Constraint); 6], arcs: &mut Segments<MAX_ARCS>) -> Option<()> {
+    arcs.clear();
     let mut events = Events::new();
     if !for_each_crossing(constraints, &mut |point, delta| {
         events.push((point.key, delta))
     })? {
-        return Some(Segments::new());
+        return Some(());
     }
     events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let start = CirclePoint::START;
@@ -663,7 +666,6 @@ fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
         .filter(|(_, c)| !c.holds(start.sin, start.cos))
         .count() as i32;
     let mut violated = initial;
-    let mut arcs = Segments::<MAX_ARCS>::new();
     let mut arc_start = start.key;
     for &(key, delta) in &events {
         let before = violated;
@@ -683,18 +685,20 @@ fn sweep(constraints: &[(usize, Constraint); 6]) -> Option<Segments<MAX_ARCS>> {
     if violated == 0 && CirclePoint::END.key > arc_start {
         arcs.push((arc_start, CirclePoint::END.key));
     }
-    Some(arcs)
+    Some(())
 }
 
 /// Both analyses on the same constraints: the sweep, and the segment analysis where the
-/// sweep cannot be trusted or finds nothing (it then also names the joint at fault).
-fn segments_of(constraints: &[(usize, Constraint); 6]) -> Result<Segments<MAX_ARCS>, String> {
-    if let Some(segments) = sweep(constraints) {
-        if !segments.is_empty() {
-            return Ok(segments);
-        }
+/// sweep cannot be trusted or finds nothing (it then also names the joint at fault). The
+/// segments are written into `out`.
+fn segments_of(
+    constraints: &[(usize, Constraint); 6],
+    out: &mut Segments<MAX_ARCS>,
+) -> Result<(), String> {
+    if sweep(constraints, out).is_some() && !out.is_empty() {
+        return Ok(());
     }
-    intersect_joints(constraints)
+    intersect_joints(constraints, out)
 }
 
 /// The arm angle `policy` picks when `previous` is itself feasible, found from the arc
@@ -739,10 +743,14 @@ fn psi_on_arc(
 }
 
 /// The robust analysis: per-joint segments, classified one evaluation each, intersected.
-/// Gives the joint that empties the set when it does.
-fn intersect_joints(constraints: &[(usize, Constraint); 6]) -> Result<Segments<MAX_ARCS>, String> {
-    let mut feasible = Segments::<MAX_ARCS>::new();
+/// Gives the joint that empties the set when it does. The segments are written into
+/// `feasible`.
+fn intersect_joints(
+    constraints: &[(usize, Constraint); 6],
+    feasible: &mut Segments<MAX_ARCS>,
+) -> Result<(), String> {
     let mut scratch = Segments::<MAX_ARCS>::new();
+    feasible.clear();
     feasible.push((CirclePoint::START.key, CirclePoint::END.key));
     for (joint, constraint) in constraints {
         let segments = match constraint {
@@ -761,8 +769,8 @@ fn intersect_joints(constraints: &[(usize, Constraint); 6]) -> Result<Segments<M
                 cos_max,
             } => hinge_segments(cosine, *cos_min, *cos_max),
         };
-        intersect_into(&feasible, &segments, &mut scratch);
-        std::mem::swap(&mut feasible, &mut scratch);
+        intersect_into(feasible, &segments, &mut scratch);
+        std::mem::swap(feasible, &mut scratch);
         if feasible.is_empty() {
             return Err(if segments.is_empty() {
                 format!("joint {} is outside its limits for every psi", joint + 1)
@@ -774,7 +782,7 @@ fn intersect_joints(constraints: &[(usize, Constraint); 6]) -> Result<Segments<M
             });
         }
     }
-    Ok(feasible)
+    Ok(())
 }
 
 /// Turns segments of [-pi, pi] into arcs, joining the pieces that meet at +-pi.
@@ -817,7 +825,9 @@ impl PsiParametrisation {
         margins: &Margins,
     ) -> Result<Segments<MAX_ARCS>, String> {
         self.check_elbow(arm, margins)?;
-        segments_of(&self.joint_constraints(arm, margins))
+        let mut segments = Segments::new();
+        segments_of(&self.joint_constraints(arm, margins), &mut segments)?;
+        Ok(segments)
     }
 
     /// Joint 4 does not depend on psi: it alone can rule a pose out.
@@ -855,7 +865,8 @@ impl PsiParametrisation {
         if let Some(chosen) = psi_near(&constraints, previous, policy) {
             return Some(chosen);
         }
-        let segments = segments_of(&constraints).ok()?;
+        let mut segments = Segments::new();
+        segments_of(&constraints, &mut segments).ok()?;
         choose_psi_from_segments(&segments, previous, policy)
     }
 
@@ -1437,11 +1448,15 @@ mod tests {
             let flange = arm.flange_pose(&q).unwrap();
             let param = PsiParametrisation::new(&arm, &flange, cs).unwrap();
             let constraints = param.joint_constraints(&arm, &margins[i % 2]);
-            let robust = intersect_joints(&constraints).unwrap_or_default();
-            let Some(fast) = sweep(&constraints) else {
+            let mut robust = Segments::new();
+            if intersect_joints(&constraints, &mut robust).is_err() {
+                robust.clear();
+            }
+            let mut fast = Segments::new();
+            if sweep(&constraints, &mut fast).is_none() {
                 fell_back += 1;
                 continue;
-            };
+            }
             assert_eq!(fast.len(), robust.len(), "pose {i}: {fast:?} vs {robust:?}");
             for (a, b) in fast.iter().zip(&robust) {
                 assert!(

@@ -471,33 +471,43 @@ impl PsiParametrisation {
     /// Each psi-dependent joint as a function of psi: indices 0, 1, 2, 4, 5, 6 of the joint
     /// vector (joint 4 is constant, see [`PsiParametrisation::elbow`]).
     pub fn joint_functions(&self) -> [(usize, JointFunction); 6] {
+        let pivot = |(numerator, denominator): (Sinusoid, Sinusoid)| JointFunction::Pivot {
+            numerator,
+            denominator,
+        };
+        let hinge = |(cosine, sign): (Sinusoid, f64)| JointFunction::Hinge { cosine, sign };
+        let [p1, p3, p5, p7] = self.pivot_functions();
+        let [h2, h6] = self.hinge_functions();
+        [
+            (0, pivot(p1)),
+            (1, hinge(h2)),
+            (2, pivot(p3)),
+            (4, pivot(p5)),
+            (5, hinge(h6)),
+            (6, pivot(p7)),
+        ]
+    }
+
+    /// Joints 1, 3, 5 and 7 as `atan2(numerator, denominator)` of psi, as
+    /// `(numerator, denominator)`.
+    pub(crate) fn pivot_functions(&self) -> [(Sinusoid, Sinusoid); 4] {
         let gc2 = self.cs.shoulder();
         let gc6 = self.cs.wrist();
         let s = &self.shoulder;
         let w = &self.wrist;
-        let pivot = |n: Sinusoid, d: Sinusoid| JointFunction::Pivot {
-            numerator: n,
-            denominator: d,
-        };
         [
-            (0, pivot(s.e11.scaled(gc2), s.e01.scaled(gc2))),
-            (
-                1,
-                JointFunction::Hinge {
-                    cosine: s.e21,
-                    sign: gc2,
-                },
-            ),
-            (2, pivot(s.e22.scaled(-gc2), s.e20.scaled(-gc2))),
-            (4, pivot(w.e12.scaled(gc6), w.e02.scaled(gc6))),
-            (
-                5,
-                JointFunction::Hinge {
-                    cosine: w.e22,
-                    sign: gc6,
-                },
-            ),
-            (6, pivot(w.e21.scaled(gc6), w.e20.scaled(-gc6))),
+            (s.e11.scaled(gc2), s.e01.scaled(gc2)),
+            (s.e22.scaled(-gc2), s.e20.scaled(-gc2)),
+            (w.e12.scaled(gc6), w.e02.scaled(gc6)),
+            (w.e21.scaled(gc6), w.e20.scaled(-gc6)),
+        ]
+    }
+
+    /// Joints 2 and 6 as `sign * acos(cosine)` of psi, as `(cosine, sign)`.
+    pub(crate) fn hinge_functions(&self) -> [(Sinusoid, f64); 2] {
+        [
+            (self.shoulder.e21, self.cs.shoulder()),
+            (self.wrist.e22, self.cs.wrist()),
         ]
     }
 }

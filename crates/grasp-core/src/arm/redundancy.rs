@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
-use super::inverse::{wrap_angle, ArmAngle, JointFunction, PsiParametrisation, Sinusoid};
+use super::inverse::{wrap_angle, ArmAngle, PsiParametrisation, Sinusoid};
 use super::model::{ArmModel, Joints, JOINT_COUNT};
 use super::trig;
 
@@ -435,49 +435,105 @@ fn hinge_segments(h: &Sinusoid, cos_min: f64, cos_max: f64) -> Segments<9> {
 
 /// What one psi-dependent joint demands of the arm angle.
 #[derive(Clone, Copy)]
-enum Constraint {
+enum Demand<T> {
     /// No arm angle works (the range is empty).
     Never,
     /// Every arm angle works.
     Always,
-    /// `atan2(numerator, denominator)` inside `range`; `hinge` is the neighbouring hinge's
-    /// cosine, whose +-1 crossings are the pivot's singular arm angles.
-    Pivot {
-        numerator: Sinusoid,
-        denominator: Sinusoid,
-        range: PivotRange,
-        hinge: Sinusoid,
-        near_singular: bool,
-    },
-    /// `cos_min <= cosine(psi) <= cos_max`.
-    Hinge {
-        cosine: Sinusoid,
-        cos_min: f64,
-        cos_max: f64,
-    },
+    /// The arm angles that satisfy `T`.
+    Where(T),
 }
 
-impl Constraint {
-    /// Whether the constraint holds at the arm angle with sine `s` and cosine `c`.
+/// A pivot joint's demand: `atan2(numerator, denominator)` inside `range`; `hinge` is the
+/// neighbouring hinge's cosine, whose +-1 crossings are the pivot's singular arm angles.
+#[derive(Clone, Copy)]
+struct PivotDemand {
+    numerator: Sinusoid,
+    denominator: Sinusoid,
+    range: PivotRange,
+    hinge: Sinusoid,
+    near_singular: bool,
+}
+
+/// A hinge joint's demand: `cos_min <= cosine(psi) <= cos_max`.
+#[derive(Clone, Copy)]
+struct HingeDemand {
+    cosine: Sinusoid,
+    cos_min: f64,
+    cos_max: f64,
+}
+
+/// What the six psi-dependent joints demand, kept by kind: the analyses' loops then branch on
+/// a three-way `Demand` per joint, not on a four-way enum whose jump table was an indirect
+/// branch per joint and visit.
+#[derive(Clone, Copy)]
+struct JointDemands {
+    /// Joints 1, 3, 5 and 7 (indices 0, 2, 4, 6).
+    pivots: [Demand<PivotDemand>; 4],
+    /// Joints 2 and 6 (indices 1 and 5).
+    hinges: [Demand<HingeDemand>; 2],
+}
+
+impl PivotDemand {
     #[inline]
     fn holds(&self, s: f64, c: f64) -> bool {
+        self.range
+            .contains((self.denominator.at(s, c), self.numerator.at(s, c)))
+    }
+}
+
+impl HingeDemand {
+    #[inline]
+    fn holds(&self, s: f64, c: f64) -> bool {
+        let value = self.cosine.at(s, c);
+        value >= self.cos_min && value <= self.cos_max
+    }
+}
+
+impl<T> Demand<T> {
+    #[inline]
+    fn holds(&self, holds: impl Fn(&T) -> bool) -> bool {
         match self {
-            Constraint::Never => false,
-            Constraint::Always => true,
-            Constraint::Pivot {
-                numerator,
-                denominator,
-                range,
-                ..
-            } => range.contains((denominator.at(s, c), numerator.at(s, c))),
-            Constraint::Hinge {
-                cosine,
-                cos_min,
-                cos_max,
-            } => {
-                let value = cosine.at(s, c);
-                value >= *cos_min && value <= *cos_max
-            }
+            Demand::Never => false,
+            Demand::Always => true,
+            Demand::Where(demand) => holds(demand),
+        }
+    }
+}
+
+impl JointDemands {
+    /// Whether every joint's demand holds at the arm angle with sine `s` and cosine `c`.
+    #[inline]
+    fn all_hold(&self, s: f64, c: f64) -> bool {
+        self.pivots.iter().all(|d| d.holds(|p| p.holds(s, c)))
+            && self.hinges.iter().all(|d| d.holds(|h| h.holds(s, c)))
+    }
+
+    /// How many joints' demands fail at the arm angle with sine `s` and cosine `c`.
+    fn count_failing(&self, s: f64, c: f64) -> usize {
+        let pivots = self.pivots.iter().filter(|d| !d.holds(|p| p.holds(s, c)));
+        let hinges = self.hinges.iter().filter(|d| !d.holds(|h| h.holds(s, c)));
+        pivots.count() + hinges.count()
+    }
+
+    /// Feasible segments of joint index `joint` on its own, `None` when every psi works.
+    fn joint_segments(&self, joint: usize) -> Option<Segments<9>> {
+        if joint == 1 || joint == 5 {
+            self.hinges[joint / 4].segments(|h| hinge_segments(&h.cosine, h.cos_min, h.cos_max))
+        } else {
+            self.pivots[joint / 2]
+                .segments(|p| pivot_segments(&p.numerator, &p.denominator, &p.range, &p.hinge))
+        }
+    }
+}
+
+impl<T> Demand<T> {
+    /// The joint's feasible segments (`of` computes them), `None` when every psi works.
+    fn segments(&self, of: impl Fn(&T) -> Segments<9>) -> Option<Segments<9>> {
+        match self {
+            Demand::Never => Some(Segments::new()),
+            Demand::Always => None,
+            Demand::Where(demand) => Some(of(demand)),
         }
     }
 }
@@ -529,20 +585,20 @@ const TANGENCY_BAND: f64 = 1e-12;
 /// `Some(false)` when a joint can never be satisfied, `None` where the crossings cannot be
 /// trusted (a pivot near its singularity, a tangency, a root at +-pi).
 fn for_each_crossing(
-    constraints: &[(usize, Constraint); 6],
+    demands: &JointDemands,
     visit: &mut impl FnMut(CirclePoint, i8),
 ) -> Option<bool> {
-    for (_, constraint) in constraints {
-        match constraint {
-            Constraint::Never => return Some(false),
-            Constraint::Always => {}
-            Constraint::Pivot {
+    for demand in &demands.pivots {
+        match demand {
+            Demand::Never => return Some(false),
+            Demand::Always => {}
+            Demand::Where(PivotDemand {
                 numerator: n,
                 denominator: d,
                 range,
                 near_singular,
                 ..
-            } => {
+            }) => {
                 if *near_singular {
                     return None;
                 }
@@ -559,11 +615,17 @@ fn for_each_crossing(
                     push_crossings(&crossing, 0.0, lower, along_limit, visit)?;
                 }
             }
-            Constraint::Hinge {
+        }
+    }
+    for demand in &demands.hinges {
+        match demand {
+            Demand::Never => return Some(false),
+            Demand::Always => {}
+            Demand::Where(HingeDemand {
                 cosine,
                 cos_min,
                 cos_max,
-            } => {
+            }) => {
                 push_crossings(cosine, *cos_min, true, |_, _| true, visit)?;
                 push_crossings(cosine, *cos_max, false, |_, _| true, visit)?;
             }
@@ -579,18 +641,18 @@ fn for_each_crossing(
 /// whole circle, and `None` when `psi` is infeasible or the case is degenerate - the caller
 /// then runs the full analysis.
 fn arc_around(
-    constraints: &[(usize, Constraint); 6],
+    demands: &JointDemands,
     previous: &ArmAngle,
 ) -> Option<Option<(CirclePoint, CirclePoint)>> {
     let (sin, cos) = (previous.sin, previous.cos);
-    if !constraints.iter().all(|(_, c)| c.holds(sin, cos)) {
+    if !demands.all_hold(sin, cos) {
         return None;
     }
     let key = CirclePoint::from_unit(sin, cos).key;
     // Nearest crossing ahead and behind, of any kind, with its direction.
     let none = (f64::INFINITY, 0i8, CirclePoint::START);
     let (mut ahead, mut behind) = (none, none);
-    let complete = for_each_crossing(constraints, &mut |point, delta| {
+    let complete = for_each_crossing(demands, &mut |point, delta| {
         // Keys lie in [-2, 2], so one conditional turn replaces `rem_euclid(4.0)` (an fmod).
         let wrap = |d: f64| if d < 0.0 { d + 4.0 } else { d };
         let forward = wrap(point.key - key);
@@ -651,20 +713,15 @@ fn arc_middle(lower: &CirclePoint, upper: &CirclePoint) -> ArmAngle {
 /// `arcs` (filled in place: returned by value, these lists were copied three times on the way
 /// to the psi choice). Returns `None` where it cannot be trusted (a pivot near its
 /// singularity, a tangency, an inconsistent count), and `arcs` must then be ignored.
-fn sweep(constraints: &[(usize, Constraint); 6], arcs: &mut Segments<MAX_ARCS>) -> Option<()> {
+fn sweep(demands: &JointDemands, arcs: &mut Segments<MAX_ARCS>) -> Option<()> {
     arcs.clear();
     let mut events = Events::new();
-    if !for_each_crossing(constraints, &mut |point, delta| {
-        events.push((point.key, delta))
-    })? {
+    if !for_each_crossing(demands, &mut |point, delta| events.push((point.key, delta)))? {
         return Some(());
     }
     events.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
     let start = CirclePoint::START;
-    let initial = constraints
-        .iter()
-        .filter(|(_, c)| !c.holds(start.sin, start.cos))
-        .count() as i32;
+    let initial = demands.count_failing(start.sin, start.cos) as i32;
     let mut violated = initial;
     let mut arc_start = start.key;
     for &(key, delta) in &events {
@@ -688,27 +745,20 @@ fn sweep(constraints: &[(usize, Constraint); 6], arcs: &mut Segments<MAX_ARCS>) 
     Some(())
 }
 
-/// Both analyses on the same constraints: the sweep, and the segment analysis where the
+/// Both analyses on the same demands: the sweep, and the segment analysis where the
 /// sweep cannot be trusted or finds nothing (it then also names the joint at fault). The
 /// segments are written into `out`.
-fn segments_of(
-    constraints: &[(usize, Constraint); 6],
-    out: &mut Segments<MAX_ARCS>,
-) -> Result<(), String> {
-    if sweep(constraints, out).is_some() && !out.is_empty() {
+fn segments_of(demands: &JointDemands, out: &mut Segments<MAX_ARCS>) -> Result<(), String> {
+    if sweep(demands, out).is_some() && !out.is_empty() {
         return Ok(());
     }
-    intersect_joints(constraints, out)
+    intersect_joints(demands, out)
 }
 
 /// The arm angle `policy` picks when `previous` is itself feasible, found from the arc
 /// around it alone; `None` sends the caller to the full analysis.
-fn psi_near(
-    constraints: &[(usize, Constraint); 6],
-    previous: &ArmAngle,
-    policy: PsiPolicy,
-) -> Option<ArmAngle> {
-    let Some((lower, upper)) = arc_around(constraints, previous)? else {
+fn psi_near(demands: &JointDemands, previous: &ArmAngle, policy: PsiPolicy) -> Option<ArmAngle> {
+    let Some((lower, upper)) = arc_around(demands, previous)? else {
         return Some(*previous);
     };
     Some(psi_on_arc(&lower, &upper, previous, policy))
@@ -746,28 +796,15 @@ fn psi_on_arc(
 /// Gives the joint that empties the set when it does. The segments are written into
 /// `feasible`.
 fn intersect_joints(
-    constraints: &[(usize, Constraint); 6],
+    demands: &JointDemands,
     feasible: &mut Segments<MAX_ARCS>,
 ) -> Result<(), String> {
     let mut scratch = Segments::<MAX_ARCS>::new();
     feasible.clear();
     feasible.push((CirclePoint::START.key, CirclePoint::END.key));
-    for (joint, constraint) in constraints {
-        let segments = match constraint {
-            Constraint::Always => continue,
-            Constraint::Never => Segments::<9>::new(),
-            Constraint::Pivot {
-                numerator,
-                denominator,
-                range,
-                hinge,
-                ..
-            } => pivot_segments(numerator, denominator, range, hinge),
-            Constraint::Hinge {
-                cosine,
-                cos_min,
-                cos_max,
-            } => hinge_segments(cosine, *cos_min, *cos_max),
+    for joint in [0, 1, 2, 4, 5, 6] {
+        let Some(segments) = demands.joint_segments(joint) else {
+            continue;
         };
         intersect_into(feasible, &segments, &mut scratch);
         std::mem::swap(feasible, &mut scratch);
@@ -826,7 +863,7 @@ impl PsiParametrisation {
     ) -> Result<Segments<MAX_ARCS>, String> {
         self.check_elbow(arm, margins)?;
         let mut segments = Segments::new();
-        segments_of(&self.joint_constraints(arm, margins), &mut segments)?;
+        segments_of(&self.joint_demands(arm, margins), &mut segments)?;
         Ok(segments)
     }
 
@@ -861,18 +898,17 @@ impl PsiParametrisation {
         policy: PsiPolicy,
     ) -> Option<ArmAngle> {
         self.check_elbow(arm, margins).ok()?;
-        let constraints = self.joint_constraints(arm, margins);
-        if let Some(chosen) = psi_near(&constraints, previous, policy) {
+        let demands = self.joint_demands(arm, margins);
+        if let Some(chosen) = psi_near(&demands, previous, policy) {
             return Some(chosen);
         }
         let mut segments = Segments::new();
-        segments_of(&constraints, &mut segments).ok()?;
+        segments_of(&demands, &mut segments).ok()?;
         choose_psi_from_segments(&segments, previous, policy)
     }
 
     /// What each psi-dependent joint demands, in the form both analyses read.
-    fn joint_constraints(&self, arm: &ArmModel, margins: &Margins) -> [(usize, Constraint); 6] {
-        let functions = self.joint_functions();
+    fn joint_demands(&self, arm: &ArmModel, margins: &Margins) -> JointDemands {
         let (shoulder, wrist) = self.hinge_cosines();
         let margin_trig = if margins.joint_limit == 0.0 {
             (0.0, 1.0)
@@ -886,7 +922,7 @@ impl PsiParametrisation {
         };
         // Written out joint by joint: through `array::map` the builder was an out-of-line call
         // per joint returning its large value through memory, a sixth of a whole solve.
-        let context = ConstraintContext {
+        let context = DemandContext {
             arm,
             margins,
             shoulder: HingeCosine::new(shoulder),
@@ -894,15 +930,17 @@ impl PsiParametrisation {
             margin_trig,
             cos_singularity,
         };
-        let [f0, f1, f2, f4, f5, f6] = functions;
-        [
-            context.constraint(f0),
-            context.constraint(f1),
-            context.constraint(f2),
-            context.constraint(f4),
-            context.constraint(f5),
-            context.constraint(f6),
-        ]
+        let [p1, p3, p5, p7] = self.pivot_functions();
+        let [h2, h6] = self.hinge_functions();
+        JointDemands {
+            pivots: [
+                context.pivot(0, p1),
+                context.pivot(2, p3),
+                context.pivot(4, p5),
+                context.pivot(6, p7),
+            ],
+            hinges: [context.hinge(1, h2), context.hinge(5, h6)],
+        }
     }
 
     /// Whether `q` (the joints at some psi) satisfies the limits and margins the analysis uses.
@@ -919,7 +957,7 @@ impl PsiParametrisation {
 }
 
 /// What every joint's constraint is built from, shared by the six of one parametrisation.
-struct ConstraintContext<'a> {
+struct DemandContext<'a> {
     arm: &'a ArmModel,
     margins: &'a Margins,
     /// cos q2, for joint 2 and its pivot neighbours 1 and 3.
@@ -951,7 +989,7 @@ impl HingeCosine {
     }
 }
 
-impl ConstraintContext<'_> {
+impl DemandContext<'_> {
     /// The hinge of the shoulder (joints 1 to 3) or of the wrist (joints 5 to 7).
     #[inline]
     fn hinge_of(&self, joint: usize) -> &HingeCosine {
@@ -962,66 +1000,58 @@ impl ConstraintContext<'_> {
         }
     }
 
-    /// The constraint of one psi-dependent joint.
+    /// The demand of pivot joint `joint`, `atan2(numerator, denominator)`.
     #[inline(always)]
-    fn constraint(&self, (joint, function): (usize, JointFunction)) -> (usize, Constraint) {
-        let (arm, margins, margin_trig, cos_singularity) = (
+    fn pivot(
+        &self,
+        joint: usize,
+        (numerator, denominator): (Sinusoid, Sinusoid),
+    ) -> Demand<PivotDemand> {
+        let range = PivotRange::new(self.arm, joint, self.margins.joint_limit, self.margin_trig);
+        if range.width <= 0.0 {
+            return Demand::Never;
+        }
+        let hinge = self.hinge_of(joint);
+        Demand::Where(PivotDemand {
+            numerator,
+            denominator,
+            range,
+            hinge: hinge.cosine,
+            near_singular: hinge.near_singular,
+        })
+    }
+
+    /// The demand of hinge joint `joint`, `sign * acos(cosine)`.
+    #[inline(always)]
+    fn hinge(&self, joint: usize, (cosine, sign): (Sinusoid, f64)) -> Demand<HingeDemand> {
+        let margins = self.margins;
+        let range = self.arm.joint_limits()[joint];
+        let (min, max) = hinge_magnitude_range(
+            range.lower + margins.joint_limit,
+            range.upper - margins.joint_limit,
+            sign,
+            margins.effective_singularity(),
+        );
+        let (cos_min, cos_max) = hinge_cosine_bounds(
             self.arm,
-            self.margins,
+            joint,
+            sign,
+            margins.joint_limit,
             self.margin_trig,
             self.cos_singularity,
         );
-        let limits = arm.joint_limits();
-        let constraint = match function {
-            JointFunction::Pivot {
-                numerator,
-                denominator,
-            } => {
-                let range = PivotRange::new(arm, joint, margins.joint_limit, margin_trig);
-                if range.width <= 0.0 {
-                    Constraint::Never
-                } else {
-                    let hinge = self.hinge_of(joint);
-                    Constraint::Pivot {
-                        numerator,
-                        denominator,
-                        range,
-                        hinge: hinge.cosine,
-                        near_singular: hinge.near_singular,
-                    }
-                }
-            }
-            JointFunction::Hinge { cosine, sign } => {
-                let range = limits[joint];
-                let (min, max) = hinge_magnitude_range(
-                    range.lower + margins.joint_limit,
-                    range.upper - margins.joint_limit,
-                    sign,
-                    margins.effective_singularity(),
-                );
-                let (cos_min, cos_max) = hinge_cosine_bounds(
-                    arm,
-                    joint,
-                    sign,
-                    margins.joint_limit,
-                    margin_trig,
-                    cos_singularity,
-                );
-                let amplitude = self.hinge_of(joint).amplitude;
-                if min > max {
-                    Constraint::Never
-                } else if cosine.c - amplitude >= cos_min && cosine.c + amplitude <= cos_max {
-                    Constraint::Always
-                } else {
-                    Constraint::Hinge {
-                        cosine,
-                        cos_min,
-                        cos_max,
-                    }
-                }
-            }
-        };
-        (joint, constraint)
+        let amplitude = self.hinge_of(joint).amplitude;
+        if min > max {
+            Demand::Never
+        } else if cosine.c - amplitude >= cos_min && cosine.c + amplitude <= cos_max {
+            Demand::Always
+        } else {
+            Demand::Where(HingeDemand {
+                cosine,
+                cos_min,
+                cos_max,
+            })
+        }
     }
 }
 
@@ -1447,13 +1477,13 @@ mod tests {
             let cs = ConfigurationSet::of_joints(&q);
             let flange = arm.flange_pose(&q).unwrap();
             let param = PsiParametrisation::new(&arm, &flange, cs).unwrap();
-            let constraints = param.joint_constraints(&arm, &margins[i % 2]);
+            let demands = param.joint_demands(&arm, &margins[i % 2]);
             let mut robust = Segments::new();
-            if intersect_joints(&constraints, &mut robust).is_err() {
+            if intersect_joints(&demands, &mut robust).is_err() {
                 robust.clear();
             }
             let mut fast = Segments::new();
-            if sweep(&constraints, &mut fast).is_none() {
+            if sweep(&demands, &mut fast).is_none() {
                 fell_back += 1;
                 continue;
             }
@@ -1528,8 +1558,8 @@ mod tests {
             };
             total += 1;
             for policy in [PsiPolicy::Midpoint, PsiPolicy::NearestFeasible] {
-                let constraints = param.joint_constraints(&arm, &margins);
-                let Some(fast) = psi_near(&constraints, &ArmAngle::new(previous), policy) else {
+                let demands = param.joint_demands(&arm, &margins);
+                let Some(fast) = psi_near(&demands, &ArmAngle::new(previous), policy) else {
                     continue;
                 };
                 let fast = fast.psi;

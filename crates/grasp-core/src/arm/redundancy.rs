@@ -386,10 +386,10 @@ impl PivotRange {
         if self.width >= TAU {
             true
         } else if self.width <= PI {
-            cross(self.lower, v) >= 0.0 && cross(v, self.upper) >= 0.0
+            (cross(self.lower, v) >= 0.0) & (cross(v, self.upper) >= 0.0)
         } else {
             // A wide range: test against the excluded arc, which is narrower than pi.
-            !(cross(self.upper, v) > 0.0 && cross(v, self.lower) > 0.0)
+            !((cross(self.upper, v) > 0.0) & (cross(v, self.lower) > 0.0))
         }
     }
 }
@@ -486,7 +486,7 @@ impl HingeDemand {
     #[inline]
     fn holds(&self, s: f64, c: f64) -> bool {
         let value = self.cosine.at(s, c);
-        value >= self.cos_min && value <= self.cos_max
+        (value >= self.cos_min) & (value <= self.cos_max)
     }
 }
 
@@ -730,9 +730,9 @@ fn sweep(demands: &JointDemands, arcs: &mut Segments<MAX_ARCS>) -> Option<()> {
         if violated < 0 {
             return None;
         }
-        if before == 0 && violated > 0 && key > arc_start {
+        if (before == 0) & (violated > 0) & (key > arc_start) {
             arcs.push((arc_start, key));
-        } else if before > 0 && violated == 0 {
+        } else if (before > 0) & (violated == 0) {
             arc_start = key;
         }
     }
@@ -1043,7 +1043,7 @@ impl DemandContext<'_> {
         let amplitude = self.hinge_of(joint).amplitude;
         if min > max {
             Demand::Never
-        } else if cosine.c - amplitude >= cos_min && cosine.c + amplitude <= cos_max {
+        } else if (cosine.c - amplitude >= cos_min) & (cosine.c + amplitude <= cos_max) {
             Demand::Always
         } else {
             Demand::Where(HingeDemand {

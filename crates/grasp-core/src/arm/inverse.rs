@@ -33,6 +33,12 @@ const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
 /// grows like 1e-16 / sqrt of it.
 const ELBOW_OFF_AXIS_MIN: f64 = 1e-10;
 
+/// Below this horizontal distance of the wrist from joint 1's axis, m, the arm angle of a joint
+/// vector is read in the arm's own frame rather than with q1 = 0 (see
+/// `ArmModel::arm_angle_unit`). A thousand times the 1e-12 m below which the reference plane is
+/// pinned, so rounding in the turned frame cannot put a pose on the other side of that.
+const WRIST_ABOVE_SHOULDER_BAND: f64 = 1e-9;
+
 /// Relative slack on the reach check, so that a pose computed from a stretched arm by forward
 /// kinematics is not refused for rounding.
 const REACH_TOLERANCE: f64 = 1e-12;
@@ -526,16 +532,41 @@ impl ArmModel {
         q: &Joints,
     ) -> Result<(ConfigurationSet, ArmAngle), KinematicsError> {
         ensure_finite("joints", q)?;
-        // Only the upper arm and the wrist position matter: the first four joints.
-        let joint_trig = [0, 1, 2, 3].map(|i| trig::sin_cos(q[i]));
+        // Only the upper arm and the wrist position matter: the first four joints. And psi
+        // does not depend on q1: joint 1 turns the whole arm about the base z axis, and the
+        // reference plane (through that axis and the wrist) turns with it. So the angle is
+        // read with q1 = 0, one sin_cos fewer, unless the wrist is nearly above the shoulder.
+        // There the reference plane is pinned at q1 = 0 (see `reference_shoulder_trig`) and
+        // does not turn with the arm; the band is far wider than the one that pins it, so both
+        // frames agree on which side of it a pose lies.
+        let trig_2_to_4 = [1, 2, 3].map(|i| trig::sin_cos(q[i]));
+        let (angle, horizontal) = self.arm_angle_from_trig((0.0, 1.0), trig_2_to_4, q)?;
+        let angle = if horizontal >= WRIST_ABOVE_SHOULDER_BAND {
+            angle
+        } else {
+            self.arm_angle_from_trig(trig::sin_cos(q[0]), trig_2_to_4, q)?
+                .0
+        };
+        Ok((ConfigurationSet::of_joints(q), angle))
+    }
+
+    /// The arm angle of joints whose first four are given as (sin, cos), and the horizontal
+    /// distance of the wrist from the shoulder's axis. `q` only names the joints in errors.
+    #[inline(always)]
+    fn arm_angle_from_trig(
+        &self,
+        q1_trig: (f64, f64),
+        [q2_trig, q3_trig, q4_trig]: [(f64, f64); 3],
+        q: &Joints,
+    ) -> Result<(ArmAngle, f64), KinematicsError> {
         let d = self.dh_offsets();
-        let r02 = dh_rotation_sc(joint_trig[0], self.twist_trig(0))
-            * dh_rotation_sc(joint_trig[1], self.twist_trig(1));
+        let r02 = dh_rotation_sc(q1_trig, self.twist_trig(0))
+            * dh_rotation_sc(q2_trig, self.twist_trig(1));
         let upper_arm = r02.column(2).into_owned();
         // The forearm (z axis of frame 4) is column 2 of R_2^3 R_3^4, turned into the base.
         let forearm = r02
-            * (dh_rotation_sc(joint_trig[2], self.twist_trig(2))
-                * dh_rotation_sc(joint_trig[3], self.twist_trig(3)).column(2));
+            * (dh_rotation_sc(q3_trig, self.twist_trig(2))
+                * dh_rotation_sc(q4_trig, self.twist_trig(3)).column(2));
         // The S-R-S chain has no offsets at joints 2 and 4, so the wrist is two segments away.
         let x_sw = upper_arm * d[2] + forearm * d[4];
         let norm = x_sw.norm();
@@ -550,7 +581,7 @@ impl ArmModel {
         // R_0^3 = Rot(u, psi) R_0^3(reference), and the upper arm is fixed in frame 3 (it is
         // R_0^3 (0, sin a3, cos a3) whatever q3), so psi also turns the reference upper arm
         // into the actual one about u: the angle between their parts normal to u.
-        let (reference_q1, reference_q2) = reference_shoulder_trig(self, &x_sw, joint_trig[3]);
+        let (reference_q1, reference_q2) = reference_shoulder_trig(self, &x_sw, q4_trig);
         let reference_upper_arm = upper_arm_direction(self, reference_q1, reference_q2);
         let along = u.dot(&upper_arm);
         let sin = u.dot(&reference_upper_arm.cross(&upper_arm));
@@ -561,8 +592,8 @@ impl ArmModel {
         let (sin, cos) = if sin * sin + cos * cos > ELBOW_OFF_AXIS_MIN {
             (sin, cos)
         } else {
-            let r03 = r02 * dh_rotation_sc(joint_trig[2], self.twist_trig(2));
-            self.psi_from_shoulder_rotation(&r03, &x_sw, joint_trig[3])
+            let r03 = r02 * dh_rotation_sc(q3_trig, self.twist_trig(2));
+            self.psi_from_shoulder_rotation(&r03, &x_sw, q4_trig)
         };
         let inverse_norm = 1.0 / (sin * sin + cos * cos).sqrt();
         let angle = ArmAngle {
@@ -570,7 +601,8 @@ impl ArmModel {
             sin: sin * inverse_norm,
             cos: cos * inverse_norm,
         };
-        Ok((ConfigurationSet::of_joints(q), angle))
+        let horizontal = (x_sw.x * x_sw.x + x_sw.y * x_sw.y).sqrt();
+        Ok((angle, horizontal))
     }
 
     /// (sin psi, cos psi) read from the whole shoulder rotation `r03`: the rotation
@@ -689,6 +721,41 @@ mod tests {
             fallbacks += usize::from(q[3].abs() < 1e-4);
         }
         assert!(fallbacks > 1000);
+    }
+
+    #[test]
+    fn arm_angle_round_trips_with_the_wrist_above_the_shoulder() {
+        // There the reference plane is pinned at q1 = 0 and does not turn with joint 1, so the
+        // arm angle must be read in the arm's own frame: a reading with q1 = 0 would be off by
+        // q1 and the IK would return other joints.
+        let arm = ArmModel::iiwa14();
+        let joints = |q2: f64| [1.1, q2, 0.0, -1.0, 0.4, 0.8, -0.3];
+        // With q3 = 0 the arm is planar; the wrist's signed offset from joint 1's axis along
+        // the plane changes sign as q2 sweeps, and bisection puts it on the axis.
+        let offset = |q2: f64| {
+            let frames = arm.joint_frames(&joints(q2)).unwrap();
+            let x_sw = frames.origins[4] - arm.shoulder_position();
+            x_sw.x * 1.1f64.cos() + x_sw.y * 1.1f64.sin()
+        };
+        let (mut lo, mut hi) = (-1.5, 1.5);
+        assert!(offset(lo).signum() != offset(hi).signum());
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if offset(mid).signum() == offset(lo).signum() {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        // On the axis, and just off it on either side of the band.
+        for q2 in [lo, lo + 2e-10, lo - 5e-9, lo + 5e-9] {
+            let q = joints(q2);
+            let (cs, psi) = arm.arm_angle(&q).unwrap();
+            let back = arm.ik(&arm.tool_pose(&q).unwrap(), cs, psi).unwrap();
+            for (a, b) in q.iter().zip(back) {
+                assert!((a - b).abs() < 1e-6, "q2 = {q2}: {q:?} vs {back:?}");
+            }
+        }
     }
 
     #[test]

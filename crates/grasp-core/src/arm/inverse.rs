@@ -247,15 +247,14 @@ fn reference_shoulder_trig(
     } else {
         (0.0, 1.0)
     };
-    let r = x_sw.x * c1 + x_sw.y * s1;
-    // q2 = atan2(r, z) - atan2(a, b), by the angle-difference identities.
-    let inverse_wrist = 1.0 / (r * r + x_sw.z * x_sw.z).sqrt();
-    let inverse_plane = 1.0 / (a * a + b * b).sqrt();
-    let (s_w, c_w) = (r * inverse_wrist, x_sw.z * inverse_wrist);
-    let (s_p, c_p) = (a * inverse_plane, b * inverse_plane);
-    let s2 = s_w * c_p - c_w * s_p;
-    let c2 = c_w * c_p + s_w * s_p;
-    ((s1, c1), (s2, c2))
+    // q2 = atan2(r, z) - atan2(a, b), by the angle-difference identities on the unnormalised
+    // directions, normalised once at the end: one square root and one division instead of two
+    // of each.
+    let (r, z) = (x_sw.x * c1 + x_sw.y * s1, x_sw.z);
+    let s2 = r * b - z * a;
+    let c2 = z * b + r * a;
+    let inverse = 1.0 / ((r * r + z * z) * (a * a + b * b)).sqrt();
+    ((s1, c1), (s2 * inverse, c2 * inverse))
 }
 
 /// Shoulder rotation `R_0^3` of the reference plane (see [`reference_shoulder_trig`]).

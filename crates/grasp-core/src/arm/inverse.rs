@@ -470,7 +470,8 @@ impl PsiParametrisation {
     /// cos q2 and cos q6 as functions of psi: the hinges whose +-1 crossings are the shoulder
     /// and wrist singularities.
     pub fn hinge_cosines(&self) -> (Sinusoid, Sinusoid) {
-        (self.shoulder.e21, self.wrist.e22)
+        let [(shoulder, _), (wrist, _)] = self.hinge_functions();
+        (shoulder, wrist)
     }
 
     /// Each psi-dependent joint as a function of psi: indices 0, 1, 2, 4, 5, 6 of the joint
@@ -539,8 +540,8 @@ impl ArmModel {
         // does not turn with the arm; the band is far wider than the one that pins it, so both
         // frames agree on which side of it a pose lies.
         let trig_2_to_4 = [1, 2, 3].map(|i| trig::sin_cos(q[i]));
-        let (angle, horizontal) = self.arm_angle_from_trig((0.0, 1.0), trig_2_to_4, q)?;
-        let angle = if horizontal >= WRIST_ABOVE_SHOULDER_BAND {
+        let (angle, horizontal_squared) = self.arm_angle_from_trig((0.0, 1.0), trig_2_to_4, q)?;
+        let angle = if horizontal_squared >= WRIST_ABOVE_SHOULDER_BAND * WRIST_ABOVE_SHOULDER_BAND {
             angle
         } else {
             self.arm_angle_from_trig(trig::sin_cos(q[0]), trig_2_to_4, q)?
@@ -549,8 +550,9 @@ impl ArmModel {
         Ok((ConfigurationSet::of_joints(q), angle))
     }
 
-    /// The arm angle of joints whose first four are given as (sin, cos), and the horizontal
-    /// distance of the wrist from the shoulder's axis. `q` only names the joints in errors.
+    /// The arm angle of joints whose first four are given as (sin, cos), and the squared
+    /// horizontal distance of the wrist from the shoulder's axis (squared: it is only compared,
+    /// so no square root). `q` only names the joints in errors.
     #[inline(always)]
     fn arm_angle_from_trig(
         &self,
@@ -600,8 +602,7 @@ impl ArmModel {
             sin: sin * inverse_norm,
             cos: cos * inverse_norm,
         };
-        let horizontal = (x_sw.x * x_sw.x + x_sw.y * x_sw.y).sqrt();
-        Ok((angle, horizontal))
+        Ok((angle, x_sw.x * x_sw.x + x_sw.y * x_sw.y))
     }
 
     /// (sin psi, cos psi) read from the whole shoulder rotation `r03`: the rotation

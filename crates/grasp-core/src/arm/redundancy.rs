@@ -254,8 +254,8 @@ type Cuts = ArrayVec<f64, 8>;
 type Segments<const N: usize> = ArrayVec<(f64, f64), N>;
 /// Capacity of the running intersection and of the sweep's arcs: the six joints contribute at
 /// most 32 split points, so at most 17 disjoint arcs can survive. A little slack, but not much:
-/// these lists are returned by value on every solve that needs the full analysis, and at 40 their
-/// copies were 3 % of such a solve.
+/// these lists live on the stack of every solve that needs the full analysis (at 40, when they
+/// were still returned by value, their copies were 3 % of such a solve).
 const MAX_ARCS: usize = 20;
 
 /// Points where `f(psi) = level`: the unit circle cut by the line `a s + b c + (c - level) = 0`.
@@ -499,6 +499,15 @@ impl<T> Demand<T> {
             Demand::Where(demand) => holds(demand),
         }
     }
+
+    /// The joint's feasible segments (`of` computes them), `None` when every psi works.
+    fn segments(&self, of: impl Fn(&T) -> Segments<9>) -> Option<Segments<9>> {
+        match self {
+            Demand::Never => Some(Segments::new()),
+            Demand::Always => None,
+            Demand::Where(demand) => Some(of(demand)),
+        }
+    }
 }
 
 impl JointDemands {
@@ -523,17 +532,6 @@ impl JointDemands {
         } else {
             self.pivots[joint / 2]
                 .segments(|p| pivot_segments(&p.numerator, &p.denominator, &p.range, &p.hinge))
-        }
-    }
-}
-
-impl<T> Demand<T> {
-    /// The joint's feasible segments (`of` computes them), `None` when every psi works.
-    fn segments(&self, of: impl Fn(&T) -> Segments<9>) -> Option<Segments<9>> {
-        match self {
-            Demand::Never => Some(Segments::new()),
-            Demand::Always => None,
-            Demand::Where(demand) => Some(of(demand)),
         }
     }
 }
@@ -909,7 +907,7 @@ impl PsiParametrisation {
 
     /// What each psi-dependent joint demands, in the form both analyses read.
     fn joint_demands(&self, arm: &ArmModel, margins: &Margins) -> JointDemands {
-        let (shoulder, wrist) = self.hinge_cosines();
+        let [h2, h6] = self.hinge_functions();
         let margin_trig = if margins.joint_limit == 0.0 {
             (0.0, 1.0)
         } else {
@@ -925,13 +923,12 @@ impl PsiParametrisation {
         let context = DemandContext {
             arm,
             margins,
-            shoulder: HingeCosine::new(shoulder),
-            wrist: HingeCosine::new(wrist),
+            shoulder: HingeCosine::new(h2.0),
+            wrist: HingeCosine::new(h6.0),
             margin_trig,
             cos_singularity,
         };
         let [p1, p3, p5, p7] = self.pivot_functions();
-        let [h2, h6] = self.hinge_functions();
         JointDemands {
             pivots: [
                 context.pivot(0, p1),

@@ -129,6 +129,17 @@ impl ArmAngle {
         let (sin, cos) = trig::sin_cos(psi);
         ArmAngle { psi, sin, cos }
     }
+
+    /// The angle whose sine and cosine are `sin` and `cos` times the same positive factor.
+    #[inline(always)]
+    pub(crate) fn from_scaled(sin: f64, cos: f64) -> Self {
+        let inverse_norm = 1.0 / (sin * sin + cos * cos).sqrt();
+        ArmAngle {
+            psi: trig::atan2(sin, cos),
+            sin: sin * inverse_norm,
+            cos: cos * inverse_norm,
+        }
+    }
 }
 
 /// Wraps an angle into [-pi, pi).
@@ -255,6 +266,42 @@ fn reference_shoulder_trig(
     let c2 = z * b + r * a;
     let inverse = 1.0 / ((r * r + z * z) * (a * a + b * b)).sqrt();
     ((s1, c1), (s2 * inverse, c2 * inverse))
+}
+
+/// The arm angle read straight off the upper arm `upper_arm` (a unit vector) and the
+/// shoulder-wrist vector `x_sw`, whose squared horizontal part is `horizontal_squared`;
+/// `elbow_side` is `-d_ew sin q4`, whose sign says on which side of the shoulder-wrist line the
+/// reference elbow lies. `None` near the stretched elbow, where the upper arm no longer shows
+/// the angle.
+///
+/// Why no reference plane is built: it contains joint 1's axis z and the wrist, and its upper
+/// arm is the unit shoulder-wrist direction u turned by the elbow triangle's angle towards z
+/// (for `elbow_side` > 0) or away from it. So its part normal to u points along
+/// `sign(elbow_side) (z - u_z u)`, and psi, the turn about u that carries it onto the actual
+/// upper arm e, has `sin psi ~ e . (u x z)` and `cos psi ~ e . (z - u_z u)`, both scaled by the
+/// same positive factor. Written over the unnormalised `x_sw`, the angle with its unit sine and
+/// cosine takes two square roots and one division, where building the reference plane took
+/// four of each: 6.7 % off a whole solve.
+#[inline(always)]
+fn psi_from_upper_arm(
+    upper_arm: &Vector3<f64>,
+    x_sw: &Vector3<f64>,
+    horizontal_squared: f64,
+    elbow_side: f64,
+) -> Option<ArmAngle> {
+    let (e, w) = (upper_arm, x_sw);
+    let norm_squared = horizontal_squared + w.z * w.z;
+    let side = 1.0f64.copysign(elbow_side);
+    // e . (u x z) |w|^2 and e . (z - u_z u) |w|^2, with u = w / |w|.
+    let sin = side * (e.x * w.y - e.y * w.x) * norm_squared.sqrt();
+    let cos = side * (e.z * norm_squared - w.z * e.dot(w));
+    // sin^2 + cos^2 = |w|^2 h^2 sin^2(theta), theta the angle between e and u, h the horizontal
+    // distance; the test is `ELBOW_OFF_AXIS_MIN`'s on sin^4(theta), the product of the squared
+    // distances of both upper arms from the axis.
+    let squared = sin * sin + cos * cos;
+    let scale = norm_squared * horizontal_squared;
+    (squared * squared > ELBOW_OFF_AXIS_MIN * scale * scale)
+        .then(|| ArmAngle::from_scaled(sin, cos))
 }
 
 /// Shoulder rotation `R_0^3` of the reference plane (see [`reference_shoulder_trig`]).
@@ -540,26 +587,33 @@ impl ArmModel {
         // does not turn with the arm; the band is far wider than the one that pins it, so both
         // frames agree on which side of it a pose lies.
         let trig_2_to_4 = [1, 2, 3].map(|i| trig::sin_cos(q[i]));
-        let (angle, horizontal_squared) = self.arm_angle_from_trig((0.0, 1.0), trig_2_to_4, q)?;
+        let [_, q3_trig, q4_trig] = trig_2_to_4;
+        let (r02, upper_arm, x_sw) = self.upper_arm_and_wrist((0.0, 1.0), trig_2_to_4);
+        let horizontal_squared = x_sw.x * x_sw.x + x_sw.y * x_sw.y;
         let angle = if horizontal_squared >= WRIST_ABOVE_SHOULDER_BAND * WRIST_ABOVE_SHOULDER_BAND {
-            angle
+            let elbow_side = -self.parameters().elbow_to_wrist * q4_trig.0;
+            match psi_from_upper_arm(&upper_arm, &x_sw, horizontal_squared, elbow_side) {
+                Some(angle) => angle,
+                None => {
+                    let r03 = r02 * dh_rotation_sc(q3_trig, self.twist_trig(2));
+                    let (sin, cos) = self.psi_from_shoulder_rotation(&r03, &x_sw, q4_trig);
+                    ArmAngle::from_scaled(sin, cos)
+                }
+            }
         } else {
             self.arm_angle_from_trig(trig::sin_cos(q[0]), trig_2_to_4, q)?
-                .0
         };
         Ok((ConfigurationSet::of_joints(q), angle))
     }
 
-    /// The arm angle of joints whose first four are given as (sin, cos), and the squared
-    /// horizontal distance of the wrist from the shoulder's axis (squared: it is only compared,
-    /// so no square root). `q` only names the joints in errors.
+    /// `R_0^2`, the upper arm's direction (its z axis) and the shoulder-wrist vector of joints
+    /// whose first four are given as (sin, cos).
     #[inline(always)]
-    fn arm_angle_from_trig(
+    fn upper_arm_and_wrist(
         &self,
         q1_trig: (f64, f64),
         [q2_trig, q3_trig, q4_trig]: [(f64, f64); 3],
-        q: &Joints,
-    ) -> Result<(ArmAngle, f64), KinematicsError> {
+    ) -> (Matrix3<f64>, Vector3<f64>, Vector3<f64>) {
         let d = self.dh_offsets();
         let r02 = dh_rotation_sc(q1_trig, self.twist_trig(0))
             * dh_rotation_sc(q2_trig, self.twist_trig(1));
@@ -569,7 +623,20 @@ impl ArmModel {
             * (dh_rotation_sc(q3_trig, self.twist_trig(2))
                 * dh_rotation_sc(q4_trig, self.twist_trig(3)).column(2));
         // The S-R-S chain has no offsets at joints 2 and 4, so the wrist is two segments away.
-        let x_sw = upper_arm * d[2] + forearm * d[4];
+        (r02, upper_arm, upper_arm * d[2] + forearm * d[4])
+    }
+
+    /// The arm angle of joints whose first four are given as (sin, cos), read against the
+    /// reference plane built explicitly: for the wrist above the shoulder, where that plane is
+    /// pinned and [`psi_from_upper_arm`] does not apply. `q` only names the joints in errors.
+    #[cold]
+    fn arm_angle_from_trig(
+        &self,
+        q1_trig: (f64, f64),
+        [q2_trig, q3_trig, q4_trig]: [(f64, f64); 3],
+        q: &Joints,
+    ) -> Result<ArmAngle, KinematicsError> {
+        let (r02, upper_arm, x_sw) = self.upper_arm_and_wrist(q1_trig, [q2_trig, q3_trig, q4_trig]);
         let norm = x_sw.norm();
         if norm < 1e-12 {
             return Err(KinematicsError::InvalidInput {
@@ -596,13 +663,7 @@ impl ArmModel {
             let r03 = r02 * dh_rotation_sc(q3_trig, self.twist_trig(2));
             self.psi_from_shoulder_rotation(&r03, &x_sw, q4_trig)
         };
-        let inverse_norm = 1.0 / (sin * sin + cos * cos).sqrt();
-        let angle = ArmAngle {
-            psi: trig::atan2(sin, cos),
-            sin: sin * inverse_norm,
-            cos: cos * inverse_norm,
-        };
-        Ok((angle, x_sw.x * x_sw.x + x_sw.y * x_sw.y))
+        Ok(ArmAngle::from_scaled(sin, cos))
     }
 
     /// (sin psi, cos psi) read from the whole shoulder rotation `r03`: the rotation

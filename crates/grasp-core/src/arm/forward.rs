@@ -11,6 +11,39 @@ pub(crate) fn dh_rotation_sc((sq, cq): (f64, f64), (sa, ca): (f64, f64)) -> Matr
     Matrix3::new(cq, -sq * ca, sq * sa, sq, cq * ca, -cq * sa, 0.0, sa, ca)
 }
 
+/// `R_0^3` for joints 1 to 3 given as (sin, cos), written out for the chain's twists
+/// alpha1..alpha3 = (-pi/2, pi/2, pi/2).
+///
+/// Why written out: the IK builds it on every solve, and the product of three
+/// [`dh_rotation_sc`] multiplies by the twists' sines and cosines (+-1 and 0) 54 times, which
+/// the compiler cannot drop. The two agree to rounding (a test holds them to 1e-15).
+#[inline(always)]
+pub(crate) fn shoulder_rotation_sc(
+    (s1, c1): (f64, f64),
+    (s2, c2): (f64, f64),
+    (s3, c3): (f64, f64),
+) -> Matrix3<f64> {
+    let (c1c2, s1c2) = (c1 * c2, s1 * c2);
+    Matrix3::new(
+        c1c2 * c3 - s1 * s3,
+        c1 * s2,
+        c1c2 * s3 + s1 * c3,
+        s1c2 * c3 + c1 * s3,
+        s1 * s2,
+        s1c2 * s3 - c1 * c3,
+        -s2 * c3,
+        c2,
+        -s2 * s3,
+    )
+}
+
+/// The elbow's z axis in frame 3, column 2 of `R_3^4` for alpha4 = -pi/2: `(-sin q4, cos q4,
+/// 0)`. Columns 0 and 1 are `(cos q4, sin q4, 0)` and `(0, 0, -1)`.
+#[inline(always)]
+pub(crate) fn elbow_axis_sc((s4, c4): (f64, f64)) -> Vector3<f64> {
+    Vector3::new(-s4, c4, 0.0)
+}
+
 /// Every frame of the chain for one joint vector, in the base frame.
 ///
 /// `origins[i]` and `rotations[i]` are frame `i + 1` of the DH table (frame 7 is the flange),
@@ -102,6 +135,27 @@ impl ArmModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn written_out_rotations_equal_the_dh_products() {
+        use rand::{RngExt, SeedableRng};
+        let arm = ArmModel::iiwa14();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..10_000 {
+            let q: [f64; 4] = std::array::from_fn(|_| rng.random_range(-4.0..4.0));
+            let t = q.map(f64::sin_cos);
+            let generic = dh_rotation_sc(t[0], arm.twist_trig(0))
+                * dh_rotation_sc(t[1], arm.twist_trig(1))
+                * dh_rotation_sc(t[2], arm.twist_trig(2));
+            let written = shoulder_rotation_sc(t[0], t[1], t[2]);
+            assert!((generic - written).amax() < 1e-15, "{q:?}");
+            let r34 = dh_rotation_sc(t[3], arm.twist_trig(3));
+            assert!((r34.column(2) - elbow_axis_sc(t[3])).amax() < 1e-15);
+            let (s4, c4) = t[3];
+            assert!((r34.column(0) - Vector3::new(c4, s4, 0.0)).amax() < 1e-15);
+            assert!((r34.column(1) - Vector3::new(0.0, 0.0, -1.0)).amax() < 1e-15);
+        }
+    }
 
     #[test]
     fn zero_configuration_is_straight_up() {

@@ -11,7 +11,7 @@ use nalgebra::{Isometry3, Matrix3, Vector3};
 
 use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
-use super::forward::dh_rotation_sc;
+use super::forward::{elbow_axis_sc, shoulder_rotation_sc};
 use super::model::{ArmModel, Joints};
 use super::trig;
 
@@ -307,23 +307,13 @@ fn psi_from_upper_arm(
 /// Shoulder rotation `R_0^3` of the reference plane (see [`reference_shoulder_trig`]).
 fn reference_shoulder(arm: &ArmModel, x_sw: &Vector3<f64>, q4_trig: (f64, f64)) -> Matrix3<f64> {
     let (q1_trig, q2_trig) = reference_shoulder_trig(arm, x_sw, q4_trig);
-    dh_rotation_sc(q1_trig, arm.twist_trig(0))
-        * dh_rotation_sc(q2_trig, arm.twist_trig(1))
-        * dh_rotation_sc((0.0, 1.0), arm.twist_trig(2))
+    shoulder_rotation_sc(q1_trig, q2_trig, (0.0, 1.0))
 }
 
-/// Direction of the upper arm (shoulder to elbow, the z axis of DH frame 2) for joints 1 and 2
-/// given as (sin, cos): column 2 of `R_0^1 R_1^2`.
-fn upper_arm_direction(arm: &ArmModel, (s1, c1): (f64, f64), (s2, c2): (f64, f64)) -> Vector3<f64> {
-    let (sa1, ca1) = arm.twist_trig(0);
-    let (sa2, ca2) = arm.twist_trig(1);
-    // Column 2 of R_1^2 in frame 1, then R_0^1 applied to it.
-    let (x, y, z) = (s2 * sa2, -c2 * sa2, ca2);
-    Vector3::new(
-        c1 * x - s1 * ca1 * y + s1 * sa1 * z,
-        s1 * x + c1 * ca1 * y - c1 * sa1 * z,
-        sa1 * y + ca1 * z,
-    )
+/// Direction of the upper arm (shoulder to elbow, the z axis of DH frame 2 and the y axis of
+/// frame 3) for joints 1 and 2 given as (sin, cos): column 1 of [`shoulder_rotation_sc`].
+fn upper_arm_direction((s1, c1): (f64, f64), (s2, c2): (f64, f64)) -> Vector3<f64> {
+    Vector3::new(c1 * s2, s1 * s2, c2)
 }
 
 /// Shoulder-wrist vector, its length and cos q4 for a flange pose.
@@ -420,10 +410,14 @@ impl PsiParametrisation {
         //   sin part      -M [u]x R     (column j of [u]x R is u x R_j),
         //   constant part a b^T,
         //   cos part      M R - a b^T.
-        let r34 = dh_rotation_sc((s4, c4), arm.twist_trig(3));
-        let m_row = |i: usize| -> Vector3<f64> { reference * r34.column(i) };
-        let m = [m_row(0), m_row(1), m_row(2)];
-        let a = r34.transpose() * v;
+        // R_3^4's columns are (c4, s4, 0), (0, 0, -1) and (-s4, c4, 0) (alpha4 = -pi/2), so
+        // M's rows and a are written out.
+        let m = [
+            ref0 * c4 + ref1 * s4,
+            -ref2,
+            reference * elbow_axis_sc((s4, c4)),
+        ];
+        let a = Vector3::new(v.x * c4 + v.y * s4, -v.z, v.y * c4 - v.x * s4);
         let b = rotation.transpose() * u;
         let flange_column = |j: usize| -> Vector3<f64> { rotation.column(j).into_owned() };
         let wrist_element = |row: usize, col: usize| {
@@ -587,15 +581,14 @@ impl ArmModel {
         // does not turn with the arm; the band is far wider than the one that pins it, so both
         // frames agree on which side of it a pose lies.
         let trig_2_to_4 = [1, 2, 3].map(|i| trig::sin_cos(q[i]));
-        let [_, q3_trig, q4_trig] = trig_2_to_4;
-        let (r02, upper_arm, x_sw) = self.upper_arm_and_wrist((0.0, 1.0), trig_2_to_4);
+        let q4_trig = trig_2_to_4[2];
+        let (r03, upper_arm, x_sw) = self.upper_arm_and_wrist((0.0, 1.0), trig_2_to_4);
         let horizontal_squared = x_sw.x * x_sw.x + x_sw.y * x_sw.y;
         let angle = if horizontal_squared >= WRIST_ABOVE_SHOULDER_BAND * WRIST_ABOVE_SHOULDER_BAND {
             let elbow_side = -self.parameters().elbow_to_wrist * q4_trig.0;
             match psi_from_upper_arm(&upper_arm, &x_sw, horizontal_squared, elbow_side) {
                 Some(angle) => angle,
                 None => {
-                    let r03 = r02 * dh_rotation_sc(q3_trig, self.twist_trig(2));
                     let (sin, cos) = self.psi_from_shoulder_rotation(&r03, &x_sw, q4_trig);
                     ArmAngle::from_scaled(sin, cos)
                 }
@@ -606,8 +599,8 @@ impl ArmModel {
         Ok((ConfigurationSet::of_joints(q), angle))
     }
 
-    /// `R_0^2`, the upper arm's direction (its z axis) and the shoulder-wrist vector of joints
-    /// whose first four are given as (sin, cos).
+    /// `R_0^3`, the upper arm's direction and the shoulder-wrist vector of joints whose first
+    /// four are given as (sin, cos).
     #[inline(always)]
     fn upper_arm_and_wrist(
         &self,
@@ -615,15 +608,13 @@ impl ArmModel {
         [q2_trig, q3_trig, q4_trig]: [(f64, f64); 3],
     ) -> (Matrix3<f64>, Vector3<f64>, Vector3<f64>) {
         let d = self.dh_offsets();
-        let r02 = dh_rotation_sc(q1_trig, self.twist_trig(0))
-            * dh_rotation_sc(q2_trig, self.twist_trig(1));
-        let upper_arm = r02.column(2).into_owned();
-        // The forearm (z axis of frame 4) is column 2 of R_2^3 R_3^4, turned into the base.
-        let forearm = r02
-            * (dh_rotation_sc(q3_trig, self.twist_trig(2))
-                * dh_rotation_sc(q4_trig, self.twist_trig(3)).column(2));
+        let r03 = shoulder_rotation_sc(q1_trig, q2_trig, q3_trig);
+        // The upper arm is the y axis of frame 3 (the z axis of frame 2), the forearm the z
+        // axis of frame 4.
+        let upper_arm = r03.column(1).into_owned();
+        let forearm = r03 * elbow_axis_sc(q4_trig);
         // The S-R-S chain has no offsets at joints 2 and 4, so the wrist is two segments away.
-        (r02, upper_arm, upper_arm * d[2] + forearm * d[4])
+        (r03, upper_arm, upper_arm * d[2] + forearm * d[4])
     }
 
     /// The arm angle of joints whose first four are given as (sin, cos), read against the
@@ -636,7 +627,7 @@ impl ArmModel {
         [q2_trig, q3_trig, q4_trig]: [(f64, f64); 3],
         q: &Joints,
     ) -> Result<ArmAngle, KinematicsError> {
-        let (r02, upper_arm, x_sw) = self.upper_arm_and_wrist(q1_trig, [q2_trig, q3_trig, q4_trig]);
+        let (r03, upper_arm, x_sw) = self.upper_arm_and_wrist(q1_trig, [q2_trig, q3_trig, q4_trig]);
         let norm = x_sw.norm();
         if norm < 1e-12 {
             return Err(KinematicsError::InvalidInput {
@@ -650,7 +641,7 @@ impl ArmModel {
         // R_0^3 (0, sin a3, cos a3) whatever q3), so psi also turns the reference upper arm
         // into the actual one about u: the angle between their parts normal to u.
         let (reference_q1, reference_q2) = reference_shoulder_trig(self, &x_sw, q4_trig);
-        let reference_upper_arm = upper_arm_direction(self, reference_q1, reference_q2);
+        let reference_upper_arm = upper_arm_direction(reference_q1, reference_q2);
         let along = u.dot(&upper_arm);
         let sin = u.dot(&reference_upper_arm.cross(&upper_arm));
         let cos = reference_upper_arm.dot(&upper_arm) - u.dot(&reference_upper_arm) * along;
@@ -660,7 +651,6 @@ impl ArmModel {
         let (sin, cos) = if sin * sin + cos * cos > ELBOW_OFF_AXIS_MIN {
             (sin, cos)
         } else {
-            let r03 = r02 * dh_rotation_sc(q3_trig, self.twist_trig(2));
             self.psi_from_shoulder_rotation(&r03, &x_sw, q4_trig)
         };
         Ok(ArmAngle::from_scaled(sin, cos))

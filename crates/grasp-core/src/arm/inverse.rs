@@ -352,10 +352,13 @@ impl PsiParametrisation {
         // `UnitQuaternion` does not guarantee a unit norm: `new_unchecked` takes anything and
         // normalising a quaternion whose norm overflows gives zero (found by `fuzz_ik`). A
         // scaled rotation matrix would give joints for some other pose.
-        let norm = flange_pose.rotation.quaternion().norm();
-        // Written so that a NaN norm is refused too.
-        let unit = (norm - 1.0).abs() <= UNIT_QUATERNION_TOLERANCE;
+        // Compared squared (the square root only for the message); written so that a NaN or
+        // overflowing norm is refused too.
+        let norm_squared = flange_pose.rotation.quaternion().norm_squared();
+        let unit = (norm_squared >= (1.0 - UNIT_QUATERNION_TOLERANCE).powi(2))
+            & (norm_squared <= (1.0 + UNIT_QUATERNION_TOLERANCE).powi(2));
         if !unit {
+            let norm = norm_squared.sqrt();
             return Err(KinematicsError::InvalidInput {
                 field: "pose.rotation".into(),
                 value: format!("a quaternion of norm {norm}"),

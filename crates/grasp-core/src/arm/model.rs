@@ -2,6 +2,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::error::{ensure_finite, KinematicsError};
+use super::redundancy::{DemandBounds, Margins};
 
 /// Number of joints of the iiwa.
 pub const JOINT_COUNT: usize = 7;
@@ -130,6 +131,9 @@ pub struct ArmModel {
     limit_trig: [[(f64, f64); 2]; JOINT_COUNT],
     tool: Isometry3<f64>,
     tool_inverse: Isometry3<f64>,
+    /// The joint ranges as the feasible-psi analysis reads them under the default margins,
+    /// computed once: they do not depend on the pose.
+    default_demand_bounds: DemandBounds,
 }
 
 impl ArmModel {
@@ -187,7 +191,7 @@ impl ArmModel {
             });
         }
         let tool = params.tool.isometry();
-        Ok(ArmModel {
+        let mut arm = ArmModel {
             twist_trig: Self::TWISTS.map(f64::sin_cos),
             limit_trig: params
                 .joint_limits
@@ -195,7 +199,16 @@ impl ArmModel {
             tool_inverse: tool.inverse(),
             tool,
             params,
-        })
+            default_demand_bounds: DemandBounds::EMPTY,
+        };
+        arm.default_demand_bounds = DemandBounds::new(&arm, &Margins::default());
+        Ok(arm)
+    }
+
+    /// The joint ranges as the feasible-psi analysis reads them under `Margins::default()`.
+    #[inline]
+    pub(crate) fn default_demand_bounds(&self) -> &DemandBounds {
+        &self.default_demand_bounds
     }
 
     /// The iiwa 14 R820 with the thesis's tool point.

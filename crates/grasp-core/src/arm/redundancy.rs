@@ -324,9 +324,6 @@ fn hinge_magnitude_range(lower: f64, upper: f64, sign: f64, singularity: f64) ->
     (min.max(singularity), max.min(PI))
 }
 
-/// cos of the default singularity margin (one degree).
-const COS_DEFAULT_SINGULARITY: f64 = 0.999_847_695_156_391_3;
-
 /// `(cos |q|max, cos |q|min)` of a hinge joint: the bounds on cos q that keep `sign * q`
 /// inside the limits shrunk by the margin whose (sin, cos) is `margin_trig`, and |q| at
 /// least the singularity margin. Derived from the precomputed limit trigonometry: cos is
@@ -361,7 +358,7 @@ fn cross(a: (f64, f64), b: (f64, f64)) -> f64 {
 }
 
 /// A pivot joint's range as two unit vectors (cos, sin) and the width of the arc between them.
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct PivotRange {
     lower: (f64, f64),
     upper: (f64, f64),
@@ -908,35 +905,29 @@ impl PsiParametrisation {
     /// What each psi-dependent joint demands, in the form both analyses read.
     fn joint_demands(&self, arm: &ArmModel, margins: &Margins) -> JointDemands {
         let [h2, h6] = self.hinge_functions();
-        let margin_trig = if margins.joint_limit == 0.0 {
-            (0.0, 1.0)
+        let computed;
+        let bounds = if *margins == Margins::default() {
+            arm.default_demand_bounds()
         } else {
-            trig::sin_cos(margins.joint_limit)
-        };
-        let cos_singularity = if margins.singularity == Margins::DEFAULT_SINGULARITY {
-            COS_DEFAULT_SINGULARITY
-        } else {
-            margins.effective_singularity().cos()
+            computed = DemandBounds::new(arm, margins);
+            &computed
         };
         // Written out joint by joint: through `array::map` the builder was an out-of-line call
         // per joint returning its large value through memory, a sixth of a whole solve.
         let context = DemandContext {
-            arm,
-            margins,
+            bounds,
             shoulder: HingeCosine::new(h2.0),
             wrist: HingeCosine::new(h6.0),
-            margin_trig,
-            cos_singularity,
         };
         let [p1, p3, p5, p7] = self.pivot_functions();
         JointDemands {
             pivots: [
                 context.pivot(0, p1),
-                context.pivot(2, p3),
-                context.pivot(4, p5),
-                context.pivot(6, p7),
+                context.pivot(1, p3),
+                context.pivot(2, p5),
+                context.pivot(3, p7),
             ],
-            hinges: [context.hinge(1, h2), context.hinge(5, h6)],
+            hinges: [context.hinge(0, h2), context.hinge(1, h6)],
         }
     }
 
@@ -953,16 +944,63 @@ impl PsiParametrisation {
     }
 }
 
+/// The joint ranges as the analyses read them. They depend on the limits and the margins
+/// alone, not on the pose, so the arm keeps them for the default margins
+/// ([`ArmModel::default_demand_bounds`]) and other margins compute them per solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct DemandBounds {
+    /// Joints 1, 3, 5 and 7: the range shrunk by the margin, `None` when nothing is left.
+    pivots: [Option<PivotRange>; 4],
+    /// Joints 2 and 6, for the negative and the positive configuration-set sign: the bounds
+    /// `(cos_min, cos_max)` on cos q, `None` when nothing is left.
+    hinges: [[Option<(f64, f64)>; 2]; 2],
+}
+
+impl DemandBounds {
+    /// A placeholder for an arm under construction: every joint infeasible.
+    pub(crate) const EMPTY: DemandBounds = DemandBounds {
+        pivots: [None; 4],
+        hinges: [[None; 2]; 2],
+    };
+
+    /// The bounds of `arm`'s joints under `margins`.
+    pub(crate) fn new(arm: &ArmModel, margins: &Margins) -> Self {
+        let margin = margins.joint_limit;
+        let margin_trig = trig::sin_cos(margin);
+        let cos_singularity = margins.effective_singularity().cos();
+        let pivot = |joint: usize| {
+            let range = PivotRange::new(arm, joint, margin, margin_trig);
+            (range.width > 0.0).then_some(range)
+        };
+        let hinge = |joint: usize, sign: f64| {
+            let range = arm.joint_limits()[joint];
+            let (min, max) = hinge_magnitude_range(
+                range.lower + margin,
+                range.upper - margin,
+                sign,
+                margins.effective_singularity(),
+            );
+            (min <= max).then(|| {
+                hinge_cosine_bounds(arm, joint, sign, margin, margin_trig, cos_singularity)
+            })
+        };
+        DemandBounds {
+            pivots: [pivot(0), pivot(2), pivot(4), pivot(6)],
+            hinges: [
+                [hinge(1, -1.0), hinge(1, 1.0)],
+                [hinge(5, -1.0), hinge(5, 1.0)],
+            ],
+        }
+    }
+}
+
 /// What every joint's constraint is built from, shared by the six of one parametrisation.
 struct DemandContext<'a> {
-    arm: &'a ArmModel,
-    margins: &'a Margins,
+    bounds: &'a DemandBounds,
     /// cos q2, for joint 2 and its pivot neighbours 1 and 3.
     shoulder: HingeCosine,
     /// cos q6, for joint 6 and its pivot neighbours 5 and 7.
     wrist: HingeCosine,
-    margin_trig: (f64, f64),
-    cos_singularity: f64,
 }
 
 /// A hinge's cosine as a function of psi, with what its constraint and its pivot neighbours'
@@ -987,28 +1025,29 @@ impl HingeCosine {
 }
 
 impl DemandContext<'_> {
-    /// The hinge of the shoulder (joints 1 to 3) or of the wrist (joints 5 to 7).
+    /// The hinge of the shoulder (pivots 0 and 1: joints 1 and 3) or of the wrist (pivots 2
+    /// and 3: joints 5 and 7).
     #[inline]
-    fn hinge_of(&self, joint: usize) -> &HingeCosine {
-        if joint < 3 {
+    fn hinge_of_pivot(&self, pivot: usize) -> &HingeCosine {
+        if pivot < 2 {
             &self.shoulder
         } else {
             &self.wrist
         }
     }
 
-    /// The demand of pivot joint `joint`, `atan2(numerator, denominator)`.
+    /// The demand of pivot `pivot` (0 to 3: joints 1, 3, 5, 7), `atan2(numerator,
+    /// denominator)`.
     #[inline(always)]
     fn pivot(
         &self,
-        joint: usize,
+        pivot: usize,
         (numerator, denominator): (Sinusoid, Sinusoid),
     ) -> Demand<PivotDemand> {
-        let range = PivotRange::new(self.arm, joint, self.margins.joint_limit, self.margin_trig);
-        if range.width <= 0.0 {
+        let Some(range) = self.bounds.pivots[pivot] else {
             return Demand::Never;
-        }
-        let hinge = self.hinge_of(joint);
+        };
+        let hinge = self.hinge_of_pivot(pivot);
         Demand::Where(PivotDemand {
             numerator,
             denominator,
@@ -1018,29 +1057,18 @@ impl DemandContext<'_> {
         })
     }
 
-    /// The demand of hinge joint `joint`, `sign * acos(cosine)`.
+    /// The demand of hinge `hinge` (0 or 1: joints 2 and 6), `sign * acos(cosine)`.
     #[inline(always)]
-    fn hinge(&self, joint: usize, (cosine, sign): (Sinusoid, f64)) -> Demand<HingeDemand> {
-        let margins = self.margins;
-        let range = self.arm.joint_limits()[joint];
-        let (min, max) = hinge_magnitude_range(
-            range.lower + margins.joint_limit,
-            range.upper - margins.joint_limit,
-            sign,
-            margins.effective_singularity(),
-        );
-        let (cos_min, cos_max) = hinge_cosine_bounds(
-            self.arm,
-            joint,
-            sign,
-            margins.joint_limit,
-            self.margin_trig,
-            self.cos_singularity,
-        );
-        let amplitude = self.hinge_of(joint).amplitude;
-        if min > max {
-            Demand::Never
-        } else if (cosine.c - amplitude >= cos_min) & (cosine.c + amplitude <= cos_max) {
+    fn hinge(&self, hinge: usize, (cosine, sign): (Sinusoid, f64)) -> Demand<HingeDemand> {
+        let Some((cos_min, cos_max)) = self.bounds.hinges[hinge][usize::from(sign > 0.0)] else {
+            return Demand::Never;
+        };
+        let amplitude = if hinge == 0 {
+            self.shoulder.amplitude
+        } else {
+            self.wrist.amplitude
+        };
+        if (cosine.c - amplitude >= cos_min) & (cosine.c + amplitude <= cos_max) {
             Demand::Always
         } else {
             Demand::Where(HingeDemand {

@@ -236,12 +236,14 @@ pub struct PsiParametrisation {
 }
 
 /// (sin, cos) of q1 and q2 of the reference plane (q3 = 0) that places the wrist at `x_sw`
-/// from the shoulder with elbow angle q4 given as `(sin q4, cos q4)`.
+/// from the shoulder with elbow angle q4 given as `(sin q4, cos q4)`; `inverse_distance` is
+/// `1 / |x_sw|`.
 ///
 /// Built from normalised vectors instead of angles: no trigonometric call on this hot path.
 fn reference_shoulder_trig(
     arm: &ArmModel,
     x_sw: &Vector3<f64>,
+    inverse_distance: f64,
     (s4, c4): (f64, f64),
 ) -> ((f64, f64), (f64, f64)) {
     let p = arm.parameters();
@@ -250,22 +252,23 @@ fn reference_shoulder_trig(
     let b = p.shoulder_to_elbow + p.elbow_to_wrist * c4;
     let horizontal = (x_sw.x * x_sw.x + x_sw.y * x_sw.y).sqrt();
     // With the wrist straight above the shoulder the reference plane is not unique; q1 = 0
-    // picks one, and arm_angle() makes the same choice, so psi stays well defined.
-    // One reciprocal per normalisation: divisions are among the slowest steps of a solve.
-    let (s1, c1) = if horizontal > 1e-12 {
+    // picks one, and arm_angle() makes the same choice, so psi stays well defined. `r` is the
+    // wrist's distance along the plane from joint 1's axis.
+    let (s1, c1, r) = if horizontal > 1e-12 {
         let inverse = 1.0 / horizontal;
-        (x_sw.y * inverse, x_sw.x * inverse)
+        (x_sw.y * inverse, x_sw.x * inverse, horizontal)
     } else {
-        (0.0, 1.0)
+        (0.0, 1.0, x_sw.x)
     };
     // q2 = atan2(r, z) - atan2(a, b), by the angle-difference identities on the unnormalised
-    // directions, normalised once at the end: one square root and one division instead of two
-    // of each.
-    let (r, z) = (x_sw.x * c1 + x_sw.y * s1, x_sw.z);
-    let s2 = r * b - z * a;
-    let c2 = z * b + r * a;
-    let inverse = 1.0 / ((r * r + z * z) * (a * a + b * b)).sqrt();
-    ((s1, c1), (s2 * inverse, c2 * inverse))
+    // directions. Both have the shoulder-wrist distance as their length ((a, b) is the wrist
+    // in frame 3, and cos q4 comes from that distance by the law of cosines), so one product
+    // with 1 / |x_sw|^2 normalises them: no square root or division of its own.
+    let z = x_sw.z;
+    let inverse_squared = inverse_distance * inverse_distance;
+    let s2 = (r * b - z * a) * inverse_squared;
+    let c2 = (z * b + r * a) * inverse_squared;
+    ((s1, c1), (s2, c2))
 }
 
 /// The arm angle read straight off the upper arm `upper_arm` (a unit vector) and the
@@ -305,8 +308,13 @@ fn psi_from_upper_arm(
 }
 
 /// Shoulder rotation `R_0^3` of the reference plane (see [`reference_shoulder_trig`]).
-fn reference_shoulder(arm: &ArmModel, x_sw: &Vector3<f64>, q4_trig: (f64, f64)) -> Matrix3<f64> {
-    let (q1_trig, q2_trig) = reference_shoulder_trig(arm, x_sw, q4_trig);
+fn reference_shoulder(
+    arm: &ArmModel,
+    x_sw: &Vector3<f64>,
+    inverse_distance: f64,
+    q4_trig: (f64, f64),
+) -> Matrix3<f64> {
+    let (q1_trig, q2_trig) = reference_shoulder_trig(arm, x_sw, inverse_distance, q4_trig);
     shoulder_rotation_sc(q1_trig, q2_trig, (0.0, 1.0))
 }
 
@@ -379,8 +387,9 @@ impl PsiParametrisation {
         let (x_sw, distance, c4) = shoulder_wrist(arm, rotation, position)?;
         let q4 = cs.elbow() * trig::acos(c4);
         let s4 = cs.elbow() * (1.0 - c4 * c4).max(0.0).sqrt();
-        let reference = reference_shoulder(arm, &x_sw, (s4, c4));
-        let u = x_sw / distance;
+        let inverse_distance = 1.0 / distance;
+        let reference = reference_shoulder(arm, &x_sw, inverse_distance, (s4, c4));
+        let u = x_sw * inverse_distance;
         // Rodrigues: R_0^3(psi) = Rot(u, psi) Ref with Rot(u, psi) = u u^T + sin psi [u]x
         // - cos psi [u]x^2, and [u]x^2 = u u^T - I. So with v = Ref^T u:
         //   sin part      [u]x Ref       (column j is u x Ref_j),
@@ -639,11 +648,13 @@ impl ArmModel {
                 expected: "a configuration with the wrist away from the shoulder".into(),
             });
         }
-        let u = x_sw / norm;
+        let inverse_norm = 1.0 / norm;
+        let u = x_sw * inverse_norm;
         // R_0^3 = Rot(u, psi) R_0^3(reference), and the upper arm is fixed in frame 3 (it is
         // R_0^3 (0, sin a3, cos a3) whatever q3), so psi also turns the reference upper arm
         // into the actual one about u: the angle between their parts normal to u.
-        let (reference_q1, reference_q2) = reference_shoulder_trig(self, &x_sw, q4_trig);
+        let (reference_q1, reference_q2) =
+            reference_shoulder_trig(self, &x_sw, inverse_norm, q4_trig);
         let reference_upper_arm = upper_arm_direction(reference_q1, reference_q2);
         let along = u.dot(&upper_arm);
         let sin = u.dot(&reference_upper_arm.cross(&upper_arm));
@@ -668,8 +679,9 @@ impl ArmModel {
         x_sw: &Vector3<f64>,
         q4_trig: (f64, f64),
     ) -> (f64, f64) {
-        let u = x_sw / x_sw.norm();
-        let rotation = r03 * reference_shoulder(self, x_sw, q4_trig).transpose();
+        let inverse_norm = 1.0 / x_sw.norm();
+        let u = x_sw * inverse_norm;
+        let rotation = r03 * reference_shoulder(self, x_sw, inverse_norm, q4_trig).transpose();
         // Rot(u, psi): the skew part is sin psi [u]x, the trace is 1 + 2 cos psi.
         let skew_part = Vector3::new(
             rotation[(2, 1)] - rotation[(1, 2)],

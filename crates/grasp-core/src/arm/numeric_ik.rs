@@ -155,6 +155,12 @@ pub fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
 }
 
 /// Tool rotation and position from the chain's frames.
+///
+/// `#[inline]` here and on [`error_vector`]: both run on every iteration, and whether LLVM
+/// inlined them on its own changed with unrelated edits elsewhere in the crate (2.4 % more
+/// instructions and 7 % more time per solve when it did not), which moved the benchmark's
+/// reference figure.
+#[inline]
 fn tool_from_frames(
     frames: &JointFrames,
     tool_rotation: &Matrix3<f64>,
@@ -181,6 +187,7 @@ fn geometric_jacobian(frames: &JointFrames, position: &Vector3<f64>) -> Jacobian
 }
 
 /// 6-D error `[p_target - p; log(R_target R^T)]`.
+#[inline]
 fn error_vector(
     target_rotation: &Matrix3<f64>,
     target_position: &Vector3<f64>,

@@ -339,11 +339,7 @@ fn shoulder_wrist(
     if distance > max * (1.0 + REACH_TOLERANCE) || distance < min * (1.0 - REACH_TOLERANCE) {
         return Err(KinematicsError::OutOfReach { distance, min, max });
     }
-    let cos_q4 = (distance * distance
-        - p.shoulder_to_elbow * p.shoulder_to_elbow
-        - p.elbow_to_wrist * p.elbow_to_wrist)
-        / (2.0 * p.shoulder_to_elbow * p.elbow_to_wrist);
-    Ok((x_sw, distance, cos_q4.clamp(-1.0, 1.0)))
+    Ok((x_sw, distance, arm.elbow_cosine(distance).clamp(-1.0, 1.0)))
 }
 
 impl PsiParametrisation {

@@ -134,6 +134,9 @@ pub struct ArmModel {
     /// The joint ranges as the feasible-psi analysis reads them under the default margins,
     /// computed once: they do not depend on the pose.
     default_demand_bounds: DemandBounds,
+    /// `d_se^2 + d_ew^2` and `1 / (2 d_se d_ew)`: cos q4 from the shoulder-wrist distance by
+    /// the law of cosines, with a multiplication where every solve had a division.
+    elbow_law: (f64, f64),
 }
 
 impl ArmModel {
@@ -191,6 +194,7 @@ impl ArmModel {
             });
         }
         let tool = params.tool.isometry();
+        let (d_se, d_ew) = (params.shoulder_to_elbow, params.elbow_to_wrist);
         let mut arm = ArmModel {
             twist_trig: Self::TWISTS.map(f64::sin_cos),
             limit_trig: params
@@ -200,9 +204,17 @@ impl ArmModel {
             tool,
             params,
             default_demand_bounds: DemandBounds::EMPTY,
+            elbow_law: (d_se * d_se + d_ew * d_ew, 1.0 / (2.0 * d_se * d_ew)),
         };
         arm.default_demand_bounds = DemandBounds::new(&arm, &Margins::default());
         Ok(arm)
+    }
+
+    /// cos q4 of the arm whose wrist centre is `distance` from its shoulder (unclamped).
+    #[inline]
+    pub(crate) fn elbow_cosine(&self, distance: f64) -> f64 {
+        let (sum_of_squares, inverse_product) = self.elbow_law;
+        (distance * distance - sum_of_squares) * inverse_product
     }
 
     /// The joint ranges as the feasible-psi analysis reads them under `Margins::default()`.

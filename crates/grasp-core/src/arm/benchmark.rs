@@ -203,6 +203,9 @@ pub struct MethodReport {
     pub mean_us_per_pose: f64,
     /// Mean wall time per pose of the slowest pass, nanoseconds (spread of the passes).
     pub worst_pass_ns_per_pose: f64,
+    /// Mean wall time per pose of the median pass, nanoseconds: on a noisy machine the best
+    /// pass is the solver's own cost, the median shows how much the noise moved it.
+    pub median_pass_ns_per_pose: f64,
     /// Poses solved successfully.
     pub successes: usize,
     /// Poses not solved.
@@ -230,6 +233,8 @@ pub struct IkBenchmarkReport {
     pub ratio_numerical_over_analytic: f64,
     /// Mean time ratio numerical warm start / analytic.
     pub ratio_warm_start_over_analytic: f64,
+    /// The ratio numerical (cold start) / analytic of the median passes.
+    pub ratio_of_median_passes: f64,
     /// Largest position error of the analytic solutions that returned joints, metres.
     pub analytic_max_position_error_m: f64,
     /// Largest rotation error of the analytic solutions that returned joints, radians.
@@ -242,21 +247,33 @@ pub struct IkBenchmarkReport {
 }
 
 struct Pass {
-    best: Duration,
-    worst: Duration,
+    elapsed: Vec<Duration>,
 }
 
 impl Pass {
     fn new() -> Self {
         Pass {
-            best: Duration::MAX,
-            worst: Duration::ZERO,
+            elapsed: Vec::new(),
         }
     }
 
     fn record(&mut self, elapsed: Duration) {
-        self.best = self.best.min(elapsed);
-        self.worst = self.worst.max(elapsed);
+        self.elapsed.push(elapsed);
+    }
+
+    fn best(&self) -> Duration {
+        self.elapsed.iter().copied().min().unwrap_or_default()
+    }
+
+    fn worst(&self) -> Duration {
+        self.elapsed.iter().copied().max().unwrap_or_default()
+    }
+
+    /// The middle pass (the slower of the two middle ones for an even count).
+    fn median(&self) -> Duration {
+        let mut sorted = self.elapsed.clone();
+        sorted.sort_unstable();
+        sorted.get(sorted.len() / 2).copied().unwrap_or_default()
     }
 }
 
@@ -368,13 +385,14 @@ pub fn run_ik_benchmark(
                   pass: &Pass,
                   successes: usize,
                   iterations: Option<f64>| {
-        let ns = per_pose_ns(pass.best, n);
+        let ns = per_pose_ns(pass.best(), n);
         MethodReport {
             name: name.into(),
             description,
             mean_ns_per_pose: ns,
             mean_us_per_pose: ns * 1e-3,
-            worst_pass_ns_per_pose: per_pose_ns(pass.worst, n),
+            worst_pass_ns_per_pose: per_pose_ns(pass.worst(), n),
+            median_pass_ns_per_pose: per_pose_ns(pass.median(), n),
             successes,
             failures: n - successes,
             success_rate: successes as f64 / n as f64,
@@ -417,6 +435,7 @@ pub fn run_ik_benchmark(
     );
     let ratio = numerical.mean_ns_per_pose / analytic.mean_ns_per_pose;
     let warm_ratio = numerical_warm_start.mean_ns_per_pose / analytic.mean_ns_per_pose;
+    let median_ratio = numerical.median_pass_ns_per_pose / analytic.median_pass_ns_per_pose;
     let meets_targets = analytic.mean_us_per_pose < targets::ANALYTIC_MAX_US
         && ratio >= targets::MIN_RATIO
         && analytic.success_rate >= targets::ANALYTIC_SUCCESS_RATE;
@@ -428,6 +447,7 @@ pub fn run_ik_benchmark(
         numerical_warm_start,
         ratio_numerical_over_analytic: ratio,
         ratio_warm_start_over_analytic: warm_ratio,
+        ratio_of_median_passes: median_ratio,
         analytic_max_position_error_m: max_position,
         analytic_max_rotation_error_rad: max_rotation,
         analytic_cs_switches: cs_switches,
@@ -445,9 +465,10 @@ impl fmt::Display for IkBenchmarkReport {
         for m in [&self.analytic, &self.numerical, &self.numerical_warm_start] {
             write!(
                 f,
-                "  {:<24} {:>10.3} us/pose (slowest pass {:>9.3})  success {:>6}/{} = {:>7.3} %",
+                "  {:<24} {:>10.3} us/pose (median pass {:>9.3}, slowest {:>9.3})  success {:>6}/{} = {:>7.3} %",
                 m.name,
                 m.mean_us_per_pose,
+                m.median_pass_ns_per_pose * 1e-3,
                 m.worst_pass_ns_per_pose * 1e-3,
                 m.successes,
                 self.pose_count,
@@ -467,6 +488,11 @@ impl fmt::Display for IkBenchmarkReport {
             f,
             "  ratio numerical_lm_warm_start / analytic_full_solve = {:.1}x",
             self.ratio_warm_start_over_analytic
+        )?;
+        writeln!(
+            f,
+            "  ratio of the median passes, numerical_lm / analytic = {:.1}x",
+            self.ratio_of_median_passes
         )?;
         writeln!(
             f,
@@ -541,7 +567,7 @@ mod tests {
         let arm = ArmModel::iiwa14();
         let config = IkBenchmarkConfig {
             poses: 50,
-            repeats: 1,
+            repeats: 3,
             ..IkBenchmarkConfig::default()
         };
         let report = run_ik_benchmark(&arm, &config).unwrap();
@@ -554,12 +580,15 @@ mod tests {
             &report.numerical_warm_start,
         ] {
             assert_eq!(m.successes + m.failures, 50);
-            assert!(m.mean_ns_per_pose > 0.0 && m.mean_ns_per_pose <= m.worst_pass_ns_per_pose);
+            assert!(m.mean_ns_per_pose > 0.0);
+            assert!(m.mean_ns_per_pose <= m.median_pass_ns_per_pose);
+            assert!(m.median_pass_ns_per_pose <= m.worst_pass_ns_per_pose);
         }
         // From 0.1 rad away LM must find the pose nearly always.
         assert!(report.numerical_warm_start.success_rate >= 0.9, "{report}");
         let json = serde_json::to_string(&report).unwrap();
         assert!(json.contains("ratio_numerical_over_analytic"));
+        assert!(json.contains("ratio_of_median_passes"));
         assert!(report.to_string().contains("numerical_lm_warm_start"));
     }
 

@@ -395,41 +395,6 @@ impl PivotRange {
 /// singular arm angles.
 const SINGULAR_SPLIT_BAND: f64 = 1e-6;
 
-/// Feasible segments of one pivot joint `atan2(n, d)` whose hinge neighbour is `hinge`.
-fn pivot_segments(n: &Sinusoid, d: &Sinusoid, range: &PivotRange, hinge: &Sinusoid) -> Segments<9> {
-    let mut cuts = Cuts::new();
-    for (cos_l, sin_l) in [range.lower, range.upper] {
-        // atan2(n, d) = level (or level + pi) where n cos(level) - d sin(level) = 0.
-        let crossing = Sinusoid {
-            a: n.a * cos_l - d.a * sin_l,
-            b: n.b * cos_l - d.b * sin_l,
-            c: n.c * cos_l - d.c * sin_l,
-        };
-        push_roots(&crossing, 0.0, &mut cuts);
-    }
-    // The pivot can jump where its hinge neighbour passes 0 or pi (|cos| = 1): split there
-    // too. Where the hinge stays clear of +-1 for every psi the pivot is continuous and the
-    // limit crossings alone decide.
-    let amplitude = hinge.amplitude();
-    if amplitude > 1e-300 && amplitude + hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND {
-        let (s, c) = (hinge.a / amplitude, hinge.b / amplitude);
-        cuts.push(CirclePoint::from_unit(s, c).key);
-        cuts.push(CirclePoint::from_unit(-s, -c).key);
-    }
-    classify(&mut cuts, |s, c| range.contains((d.at(s, c), n.at(s, c))))
-}
-
-/// Feasible segments of one hinge joint `sign acos(h)`.
-fn hinge_segments(h: &Sinusoid, cos_min: f64, cos_max: f64) -> Segments<9> {
-    let mut cuts = Cuts::new();
-    push_roots(h, cos_max, &mut cuts);
-    push_roots(h, cos_min, &mut cuts);
-    classify(&mut cuts, |s, c| {
-        let value = h.at(s, c);
-        value >= cos_min && value <= cos_max
-    })
-}
-
 /// What one psi-dependent joint demands of the arm angle.
 #[derive(Clone, Copy)]
 enum Demand<T> {
@@ -477,6 +442,32 @@ impl PivotDemand {
         self.range
             .contains((self.denominator.at(s, c), self.numerator.at(s, c)))
     }
+
+    /// The joint's feasible segments on its own, each classified by [`PivotDemand::holds`].
+    fn segments(&self) -> Segments<9> {
+        let (n, d) = (&self.numerator, &self.denominator);
+        let mut cuts = Cuts::new();
+        for (cos_l, sin_l) in [self.range.lower, self.range.upper] {
+            // atan2(n, d) = level (or level + pi) where n cos(level) - d sin(level) = 0.
+            let crossing = Sinusoid {
+                a: n.a * cos_l - d.a * sin_l,
+                b: n.b * cos_l - d.b * sin_l,
+                c: n.c * cos_l - d.c * sin_l,
+            };
+            push_roots(&crossing, 0.0, &mut cuts);
+        }
+        // The pivot can jump where its hinge neighbour passes 0 or pi (|cos| = 1): split there
+        // too. Where the hinge stays clear of +-1 for every psi the pivot is continuous and the
+        // limit crossings alone decide.
+        let hinge = &self.hinge;
+        let amplitude = hinge.amplitude();
+        if amplitude > 1e-300 && amplitude + hinge.c.abs() >= 1.0 - SINGULAR_SPLIT_BAND {
+            let (s, c) = (hinge.a / amplitude, hinge.b / amplitude);
+            cuts.push(CirclePoint::from_unit(s, c).key);
+            cuts.push(CirclePoint::from_unit(-s, -c).key);
+        }
+        classify(&mut cuts, |s, c| self.holds(s, c))
+    }
 }
 
 impl HingeDemand {
@@ -484,6 +475,14 @@ impl HingeDemand {
     fn holds(&self, s: f64, c: f64) -> bool {
         let value = self.cosine.at(s, c);
         (value >= self.cos_min) & (value <= self.cos_max)
+    }
+
+    /// The joint's feasible segments on its own, each classified by [`HingeDemand::holds`].
+    fn segments(&self) -> Segments<9> {
+        let mut cuts = Cuts::new();
+        push_roots(&self.cosine, self.cos_max, &mut cuts);
+        push_roots(&self.cosine, self.cos_min, &mut cuts);
+        classify(&mut cuts, |s, c| self.holds(s, c))
     }
 }
 
@@ -522,13 +521,17 @@ impl JointDemands {
         pivots.count() + hinges.count()
     }
 
-    /// Feasible segments of joint index `joint` on its own, `None` when every psi works.
+    /// Feasible segments of joint index `joint` on its own, `None` when every psi works (and
+    /// for joint index 3, q4, which does not depend on psi).
     fn joint_segments(&self, joint: usize) -> Option<Segments<9>> {
-        if joint == 1 || joint == 5 {
-            self.hinges[joint / 4].segments(|h| hinge_segments(&h.cosine, h.cos_min, h.cos_max))
-        } else {
-            self.pivots[joint / 2]
-                .segments(|p| pivot_segments(&p.numerator, &p.denominator, &p.range, &p.hinge))
+        match joint {
+            0 => self.pivots[0].segments(PivotDemand::segments),
+            1 => self.hinges[0].segments(HingeDemand::segments),
+            2 => self.pivots[1].segments(PivotDemand::segments),
+            4 => self.pivots[2].segments(PivotDemand::segments),
+            5 => self.hinges[1].segments(HingeDemand::segments),
+            6 => self.pivots[3].segments(PivotDemand::segments),
+            _ => None,
         }
     }
 }

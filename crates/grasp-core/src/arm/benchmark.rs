@@ -141,6 +141,17 @@ pub struct IkBenchmarkConfig {
     /// Warm start: the numerical solve also runs from the true joints with every joint moved by
     /// this many radians (random sign), clamped into the limits (default 0.1; allowed [0, 1]).
     pub warm_start_perturbation: f64,
+    /// Times the analytic solve sweeps the pose set in one timed pass (default 32; allowed
+    /// 1..=1000). Why: the analytic solve is about fifty times faster, so one sweep is a pass
+    /// fifty times shorter than a numerical one, and on a noisy machine the best of a few short
+    /// passes finds a quiet moment more easily than the best of long ones, which inflated the
+    /// ratio. 32 sweeps make both passes a few tenths of a second.
+    #[serde(default = "default_analytic_sweeps")]
+    pub analytic_sweeps: usize,
+}
+
+fn default_analytic_sweeps() -> usize {
+    32
 }
 
 impl Default for IkBenchmarkConfig {
@@ -153,6 +164,7 @@ impl Default for IkBenchmarkConfig {
             solve: SolveOptions::default(),
             lm: LmOptions::default(),
             warm_start_perturbation: 0.1,
+            analytic_sweeps: default_analytic_sweeps(),
         }
     }
 }
@@ -172,6 +184,13 @@ impl IkBenchmarkConfig {
                 field: "benchmark.repeats".into(),
                 value: self.repeats.to_string(),
                 expected: "a repeat count in 1..=1000".into(),
+            });
+        }
+        if !(1..=1000).contains(&self.analytic_sweeps) {
+            return Err(KinematicsError::InvalidInput {
+                field: "benchmark.analytic_sweeps".into(),
+                value: self.analytic_sweeps.to_string(),
+                expected: "a sweep count in 1..=1000".into(),
             });
         }
         let p = self.warm_start_perturbation;
@@ -283,7 +302,9 @@ fn per_pose_ns(d: Duration, poses: usize) -> f64 {
 
 /// Runs the benchmark: builds [`reachable_poses`]`(arm, config.poses, config.seed)`, then times
 /// three methods on them in the same run, their passes interleaved (analytic, numerical cold,
-/// numerical warm, repeated `config.repeats` times), and keeps the best pass of each.
+/// numerical warm, repeated `config.repeats` times), and keeps the best pass of each (and the
+/// median and slowest). An analytic pass sweeps the poses `config.analytic_sweeps` times, so
+/// that its passes last about as long as the numerical ones.
 ///
 /// * analytic: `arm.solve(pose, home, solve_options)`; success = `Ok`, the tool pose of the
 ///   joints within [`ANALYTIC_POSE_TOLERANCE`] of the target and the joints inside the limits;
@@ -321,10 +342,12 @@ pub fn run_ik_benchmark(
     let mut warm_pass = Pass::new();
     for _ in 0..config.repeats {
         let start = Instant::now();
-        for (_, pose) in &poses {
-            let _ = black_box(arm.solve(black_box(pose), black_box(&home), &config.solve));
+        for _ in 0..config.analytic_sweeps {
+            for (_, pose) in &poses {
+                let _ = black_box(arm.solve(black_box(pose), black_box(&home), &config.solve));
+            }
         }
-        analytic_pass.record(start.elapsed());
+        analytic_pass.record(start.elapsed() / config.analytic_sweeps as u32);
 
         let start = Instant::now();
         for (_, pose) in &poses {
@@ -459,8 +482,13 @@ impl fmt::Display for IkBenchmarkReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "IK benchmark: {} reachable tool poses (seed {:#x}), best of {} passes, home {:?}",
-            self.pose_count, self.config.seed, self.config.repeats, self.config.home
+            "IK benchmark: {} reachable tool poses (seed {:#x}), best of {} passes (an analytic \
+             pass sweeps the poses {} times), home {:?}",
+            self.pose_count,
+            self.config.seed,
+            self.config.repeats,
+            self.config.analytic_sweeps,
+            self.config.home
         )?;
         for m in [&self.analytic, &self.numerical, &self.numerical_warm_start] {
             write!(
@@ -601,6 +629,13 @@ mod tests {
             (
                 IkBenchmarkConfig { repeats: 0, ..base },
                 "benchmark.repeats",
+            ),
+            (
+                IkBenchmarkConfig {
+                    analytic_sweeps: 1001,
+                    ..base
+                },
+                "benchmark.analytic_sweeps",
             ),
             (
                 IkBenchmarkConfig {

@@ -26,9 +26,10 @@ pub const SINGULARITY_TOLERANCE: f64 = 1e-8;
 /// Largest deviation from 1 accepted in the norm of a pose's rotation quaternion.
 const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
 
-/// Below this, `sin^2 + cos^2` of the arm angle read from the upper arm (the product of the
-/// squared distances of the actual and the reference upper arm from the shoulder-wrist axis)
-/// is too small to trust, and the angle is read from the whole shoulder rotation instead. It
+/// Below this product of the squared distances of the actual and the reference upper arm from
+/// the shoulder-wrist axis (both are sin^2 of the elbow triangle's angle at the shoulder), the
+/// arm angle read from the upper arm ([`psi_from_upper_arm`]) is too small to trust, and the
+/// angle is read from the whole shoulder rotation instead. It
 /// is about 6e-9 at the singularity margin of one degree on q4, and the error of the angle
 /// grows like 1e-16 / sqrt of it.
 const ELBOW_OFF_AXIS_MIN: f64 = 1e-10;
@@ -318,12 +319,6 @@ fn reference_shoulder(
     shoulder_rotation_sc(q1_trig, q2_trig, (0.0, 1.0))
 }
 
-/// Direction of the upper arm (shoulder to elbow, the z axis of DH frame 2 and the y axis of
-/// frame 3) for joints 1 and 2 given as (sin, cos): column 1 of [`shoulder_rotation_sc`].
-fn upper_arm_direction((s1, c1): (f64, f64), (s2, c2): (f64, f64)) -> Vector3<f64> {
-    Vector3::new(c1 * s2, s1 * s2, c2)
-}
-
 /// Shoulder-wrist vector, its length and cos q4 for a flange pose.
 fn shoulder_wrist(
     arm: &ArmModel,
@@ -590,19 +585,16 @@ impl ArmModel {
         // frames agree on which side of it a pose lies.
         let trig_2_to_4 = [1, 2, 3].map(|i| trig::sin_cos(q[i]));
         let q4_trig = trig_2_to_4[2];
-        let (r03, upper_arm, x_sw) = self.upper_arm_and_wrist((0.0, 1.0), trig_2_to_4);
+        let (_, upper_arm, x_sw) = self.upper_arm_and_wrist((0.0, 1.0), trig_2_to_4);
         let horizontal_squared = x_sw.x * x_sw.x + x_sw.y * x_sw.y;
         let angle = if horizontal_squared >= WRIST_ABOVE_SHOULDER_BAND * WRIST_ABOVE_SHOULDER_BAND {
             let elbow_side = -self.parameters().elbow_to_wrist * q4_trig.0;
             match psi_from_upper_arm(&upper_arm, &x_sw, horizontal_squared, elbow_side) {
                 Some(angle) => angle,
-                None => {
-                    let (sin, cos) = self.psi_from_shoulder_rotation(&r03, &x_sw, q4_trig);
-                    ArmAngle::from_scaled(sin, cos)
-                }
+                None => self.arm_angle_from_shoulder_rotation((0.0, 1.0), trig_2_to_4, q)?,
             }
         } else {
-            self.arm_angle_from_trig(trig::sin_cos(q[0]), trig_2_to_4, q)?
+            self.arm_angle_from_shoulder_rotation(trig::sin_cos(q[0]), trig_2_to_4, q)?
         };
         Ok((ConfigurationSet::of_joints(q), angle))
     }
@@ -625,44 +617,26 @@ impl ArmModel {
         (r03, upper_arm, upper_arm * d[2] + forearm * d[4])
     }
 
-    /// The arm angle of joints whose first four are given as (sin, cos), read against the
-    /// reference plane built explicitly: for the wrist above the shoulder, where that plane is
-    /// pinned and [`psi_from_upper_arm`] does not apply. `q` only names the joints in errors.
+    /// The arm angle of joints whose first four are given as (sin, cos), read from the whole
+    /// shoulder rotation: for the two cases [`psi_from_upper_arm`] does not cover, the wrist
+    /// above the shoulder (where the reference plane is pinned) and the nearly stretched elbow.
+    /// `q` only names the joints in errors.
     #[cold]
-    fn arm_angle_from_trig(
+    fn arm_angle_from_shoulder_rotation(
         &self,
         q1_trig: (f64, f64),
-        [q2_trig, q3_trig, q4_trig]: [(f64, f64); 3],
+        trig_2_to_4: [(f64, f64); 3],
         q: &Joints,
     ) -> Result<ArmAngle, KinematicsError> {
-        let (r03, upper_arm, x_sw) = self.upper_arm_and_wrist(q1_trig, [q2_trig, q3_trig, q4_trig]);
-        let norm = x_sw.norm();
-        if norm < 1e-12 {
+        let (r03, _, x_sw) = self.upper_arm_and_wrist(q1_trig, trig_2_to_4);
+        if x_sw.norm() < 1e-12 {
             return Err(KinematicsError::InvalidInput {
                 field: "joints".into(),
                 value: format!("{q:?}"),
                 expected: "a configuration with the wrist away from the shoulder".into(),
             });
         }
-        let inverse_norm = 1.0 / norm;
-        let u = x_sw * inverse_norm;
-        // R_0^3 = Rot(u, psi) R_0^3(reference), and the upper arm is fixed in frame 3 (it is
-        // R_0^3 (0, sin a3, cos a3) whatever q3), so psi also turns the reference upper arm
-        // into the actual one about u: the angle between their parts normal to u.
-        let (reference_q1, reference_q2) =
-            reference_shoulder_trig(self, &x_sw, inverse_norm, q4_trig);
-        let reference_upper_arm = upper_arm_direction(reference_q1, reference_q2);
-        let along = u.dot(&upper_arm);
-        let sin = u.dot(&reference_upper_arm.cross(&upper_arm));
-        let cos = reference_upper_arm.dot(&upper_arm) - u.dot(&reference_upper_arm) * along;
-        // |sin|, |cos| scale with the squared distance of the elbow from the shoulder-wrist
-        // line. Near the stretched elbow (q4 -> 0) that vanishes and the angle is read from
-        // the whole shoulder rotation instead.
-        let (sin, cos) = if sin * sin + cos * cos > ELBOW_OFF_AXIS_MIN {
-            (sin, cos)
-        } else {
-            self.psi_from_shoulder_rotation(&r03, &x_sw, q4_trig)
-        };
+        let (sin, cos) = self.psi_from_shoulder_rotation(&r03, &x_sw, trig_2_to_4[2]);
         Ok(ArmAngle::from_scaled(sin, cos))
     }
 

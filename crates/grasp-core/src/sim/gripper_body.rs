@@ -16,6 +16,25 @@
 //! bases (taken from the palm's mass, so the hand weighs the same) 23 of 24 hold, one more than
 //! the single multibody did.
 //!
+//! Two cheaper hands were built and measured (stop 19; grasp scene with the kinematic arm,
+//! whole script, 1,804 steps; instructions per step by cachegrind, times alternated, objects
+//! held of 24 by the `hold` report at the default 3 substeps x 6 PGS iterations):
+//!
+//! | hand | instructions per step | us per step | held |
+//! |---|---:|---:|---:|
+//! | this one (three multibodies, dynamic roots) | 1.61 M | 147-225 | 23 |
+//! | every phalanx a plain body on a motorised revolute *impulse* joint | 0.70 M | 83-127 | 6 |
+//! | kinematic palm; each finger a 3-dof multibody rooted at a kinematic base carried by it, the root's motion given to the finger contacts as surface velocity (a contact hook) | 0.95 M | 94-178 | 9 |
+//!
+//! Both cheaper hands squeeze most objects up out of the grasp (15-50 mm past the lift) or drop
+//! them; without the contact hook the carried hand drops all 24 (its links move in jumps with
+//! the root and carry no velocity, see `Multibody::update_root_type`). At one substep and one
+//! iteration, where neither holds anything (1 and 6 of 24; this hand 5), they ran 34-54 and
+//! 46-80 us per step against this hand's 69-112 us, while MuJoCo steps the same scene in 35-60
+//! us (`benches/physics_vs_mujoco.py`). So no hand tried here is both held and as fast as
+//! MuJoCo: Rapier's per-substep multibody work and its scalar joint rows (SIMD batching starts
+//! at 64 joints per colour) set the cost.
+//!
 //! # Frames
 //!
 //! The palm frame is the one of `assets/robotiq3f/robotiq3f.urdf` (public URDF convention):

@@ -51,11 +51,9 @@ impl Margins {
 
     /// The smallest singularity margin the analysis applies, whatever `singularity` says
     /// (0 included). A margin of zero would keep the singular arm angles themselves in the
-    /// feasible set, where the IK refuses to answer (its [`SINGULARITY_TOLERANCE`] band), and
-    /// `cos` of anything below about 1.5e-8 rad rounds to 1, so the hinge bounds could not
-    /// express it anyway. Found by the `fuzz_ik` target.
-    ///
-    /// [`SINGULARITY_TOLERANCE`]: super::inverse::SINGULARITY_TOLERANCE
+    /// feasible set, where the IK refuses to answer (|sin q2| or |sin q6|
+    /// below its singularity tolerance of 1e-8), and `cos` of anything below about 1.5e-8 rad rounds to 1, so the hinge bounds
+    /// could not express it anyway. Found by the `fuzz_ik` target.
     pub const MIN_SINGULARITY: f64 = 1e-6;
 
     /// The singularity margin in effect: `singularity`, at least [`Margins::MIN_SINGULARITY`].

@@ -7,11 +7,11 @@
 //!
 //! | array | shape | meaning |
 //! |---|---|---|
-//! | `layers.{i}.weight` | [out, in] | weight of linear layer i (torch's `nn.Linear` layout) |
-//! | `layers.{i}.bias` | [out] | its bias |
-//! | `obs_mean`, `obs_scale` (optional) | [observation dim] | input normalisation: `(obs - mean) * scale` |
-//! | `obs_clip` (optional) | [] or [1] | clip of the normalised input to +-clip |
-//! | `activation` (optional) | [] or [1] | hidden activation: 0 ReLU (default), 1 tanh |
+//! | `layers.{i}.weight` | \[out, in\] | weight of linear layer i (torch's `nn.Linear` layout) |
+//! | `layers.{i}.bias` | \[out\] | its bias |
+//! | `obs_mean`, `obs_scale` (optional) | \[observation dim\] | input normalisation: `(obs - mean) * scale` |
+//! | `obs_clip` (optional) | \[\] or \[1\] | clip of the normalised input to +-clip |
+//! | `activation` (optional) | \[\] or \[1\] | hidden activation: 0 ReLU (default), 1 tanh |
 //!
 //! The action is `tanh` of the last layer: already in the task's [-1, 1] action box.
 
@@ -401,7 +401,7 @@ impl MlpPolicy {
     }
 }
 
-/// Evaluates `policy` like [`evaluate`] (every object of `config`'s set `episodes` times,
+/// Evaluates `policy` like [`evaluate()`] (every object of `config`'s set `episodes` times,
 /// lift-verified, episodes in parallel).
 pub fn evaluate_policy(
     config: &TaskConfig,

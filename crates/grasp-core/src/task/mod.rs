@@ -11,7 +11,7 @@
 //! - [`observation`]: the observation layout and bounds; [`quality`]: grasp quality measures;
 //!   [`outline`]: the object outline from geometry;
 //! - [`snapshot`]: environments in flight saved and restored exactly (checkpoints);
-//! - [`ScriptedPlanner`]: the scripted top-down baseline; [`evaluate`]: per-object evaluation;
+//! - [`ScriptedPlanner`]: the scripted top-down baseline; [`evaluate()`]: per-object evaluation;
 //!   [`rerun`]: evaluated episodes re-run with a picture and an episode log.
 
 mod batch;

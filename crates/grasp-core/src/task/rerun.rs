@@ -1,6 +1,6 @@
 //! Evaluated episodes re-run with a picture and an episode log (`trigrasp evaluate --out`).
 //!
-//! The simulation is deterministic, so an episode of [`evaluate`](super::evaluate) is
+//! The simulation is deterministic, so an episode of [`evaluate`](fn@super::evaluate) is
 //! rebuilt from the configuration, the policy, its record's seed and its object alone: the
 //! re-run goes through the same code as the evaluation and ends with the same
 //! [`EpisodeRecord`], bit for bit. This time the episode is recorded to MCAP (`trigrasp
@@ -141,7 +141,7 @@ pub struct RerunReport {
 }
 
 /// Re-runs one evaluated episode (see the module docs); `policy` as for
-/// [`evaluate`](super::evaluate).
+/// [`evaluate`](fn@super::evaluate).
 pub fn rerun_episode<P>(
     config: &TaskConfig,
     request: &RerunRequest,
@@ -158,7 +158,7 @@ where
 }
 
 /// Re-runs evaluated episodes in parallel, one report per request in order; `policy` as
-/// for [`evaluate`](super::evaluate).
+/// for [`evaluate`](fn@super::evaluate).
 pub fn rerun_episodes<P>(
     config: &TaskConfig,
     requests: &[RerunRequest],

@@ -6,7 +6,7 @@
 //! and the actions applied so far. The simulation is deterministic (the `task` tests check
 //! episodes bit-identical across runs, batch sizes and thread counts), so restoring re-runs
 //! the episode from its seed with the same actions and arrives at the same state - the same
-//! reasoning as the MCAP [`replay`](super::replay).
+//! reasoning as the MCAP [`replay`](fn@super::replay).
 
 use serde::{Deserialize, Serialize};
 

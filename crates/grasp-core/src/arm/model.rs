@@ -195,19 +195,20 @@ impl ArmModel {
         }
         let tool = params.tool.isometry();
         let (d_se, d_ew) = (params.shoulder_to_elbow, params.elbow_to_wrist);
-        let mut arm = ArmModel {
+        let limit_trig = params
+            .joint_limits
+            .map(|r| [r.lower.sin_cos(), r.upper.sin_cos()]);
+        let default_demand_bounds =
+            DemandBounds::new(&params.joint_limits, &limit_trig, &Margins::default());
+        Ok(ArmModel {
             twist_trig: Self::TWISTS.map(f64::sin_cos),
-            limit_trig: params
-                .joint_limits
-                .map(|r| [r.lower.sin_cos(), r.upper.sin_cos()]),
+            limit_trig,
             tool_inverse: tool.inverse(),
             tool,
             params,
-            default_demand_bounds: DemandBounds::EMPTY,
+            default_demand_bounds,
             elbow_law: (d_se * d_se + d_ew * d_ew, 1.0 / (2.0 * d_se * d_ew)),
-        };
-        arm.default_demand_bounds = DemandBounds::new(&arm, &Margins::default());
-        Ok(arm)
+        })
     }
 
     /// cos q4 of the arm whose wrist centre is `distance` from its shoulder (unclamped).
@@ -268,10 +269,10 @@ impl ArmModel {
         Self::TWISTS
     }
 
-    /// (sin, cos) of the lower and upper limit of joint `i` (0-based).
+    /// (sin, cos) of every joint's lower and upper limit.
     #[inline]
-    pub(crate) fn limit_trig(&self, i: usize) -> [(f64, f64); 2] {
-        self.limit_trig[i]
+    pub(crate) fn limit_trigs(&self) -> &[[(f64, f64); 2]; JOINT_COUNT] {
+        &self.limit_trig
     }
 
     /// (sin, cos) of the twist of joint `i` (0-based).

@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::config_set::ConfigurationSet;
 use super::error::{ensure_finite, KinematicsError};
 use super::inverse::{wrap_angle, ArmAngle, PsiParametrisation, Sinusoid};
-use super::model::{ArmModel, Joints, JOINT_COUNT};
+use super::model::{ArmModel, JointRange, Joints, JOINT_COUNT};
 use super::trig;
 
 /// Safety margins of the feasible-psi analysis.
@@ -327,15 +327,13 @@ fn hinge_magnitude_range(lower: f64, upper: f64, sign: f64, singularity: f64) ->
 /// least the singularity margin. Derived from the precomputed limit trigonometry: cos is
 /// even and decreasing on [0, pi], so the bounds of clipped ranges are minima and maxima.
 fn hinge_cosine_bounds(
-    arm: &ArmModel,
-    joint: usize,
+    range: JointRange,
+    [(sl, cl), (su, cu)]: [(f64, f64); 2],
     sign: f64,
     m: f64,
     (sm, cm): (f64, f64),
     cos_singularity: f64,
 ) -> (f64, f64) {
-    let range = arm.joint_limits()[joint];
-    let [(sl, cl), (su, cu)] = arm.limit_trig(joint);
     // cos(lower + m) and cos(upper - m).
     let cos_lower = cl * cm - sl * sm;
     let cos_upper = cu * cm + su * sm;
@@ -364,10 +362,14 @@ struct PivotRange {
 }
 
 impl PivotRange {
-    /// The range of joint `joint` shrunk by `margin`, whose (sin, cos) is `margin_trig`.
-    fn new(arm: &ArmModel, joint: usize, margin: f64, (sm, cm): (f64, f64)) -> Self {
-        let range = arm.joint_limits()[joint];
-        let [(sl, cl), (su, cu)] = arm.limit_trig(joint);
+    /// `range`, whose limits' (sin, cos) are `limit_trig`, shrunk by `margin`, whose
+    /// (sin, cos) is `margin_trig`.
+    fn new(
+        range: JointRange,
+        [(sl, cl), (su, cu)]: [(f64, f64); 2],
+        margin: f64,
+        (sm, cm): (f64, f64),
+    ) -> Self {
         PivotRange {
             lower: (cl * cm - sl * sm, sl * cm + cl * sm),
             upper: (cu * cm + su * sm, su * cm - cu * sm),
@@ -910,7 +912,7 @@ impl PsiParametrisation {
         let bounds = if *margins == Margins::default() {
             arm.default_demand_bounds()
         } else {
-            computed = DemandBounds::new(arm, margins);
+            computed = DemandBounds::new(arm.joint_limits(), arm.limit_trigs(), margins);
             &computed
         };
         // Written out joint by joint: through `array::map` the builder was an out-of-line call
@@ -958,23 +960,22 @@ pub(crate) struct DemandBounds {
 }
 
 impl DemandBounds {
-    /// A placeholder for an arm under construction: every joint infeasible.
-    pub(crate) const EMPTY: DemandBounds = DemandBounds {
-        pivots: [None; 4],
-        hinges: [[None; 2]; 2],
-    };
-
-    /// The bounds of `arm`'s joints under `margins`.
-    pub(crate) fn new(arm: &ArmModel, margins: &Margins) -> Self {
+    /// The bounds of joints with the ranges `limits`, whose limits' (sin, cos) are
+    /// `limit_trig`, under `margins`.
+    pub(crate) fn new(
+        limits: &[JointRange; JOINT_COUNT],
+        limit_trig: &[[(f64, f64); 2]; JOINT_COUNT],
+        margins: &Margins,
+    ) -> Self {
         let margin = margins.joint_limit;
         let margin_trig = trig::sin_cos(margin);
         let cos_singularity = margins.effective_singularity().cos();
         let pivot = |joint: usize| {
-            let range = PivotRange::new(arm, joint, margin, margin_trig);
+            let range = PivotRange::new(limits[joint], limit_trig[joint], margin, margin_trig);
             (range.width > 0.0).then_some(range)
         };
         let hinge = |joint: usize, sign: f64| {
-            let range = arm.joint_limits()[joint];
+            let range = limits[joint];
             let (min, max) = hinge_magnitude_range(
                 range.lower + margin,
                 range.upper - margin,
@@ -982,7 +983,14 @@ impl DemandBounds {
                 margins.effective_singularity(),
             );
             (min <= max).then(|| {
-                hinge_cosine_bounds(arm, joint, sign, margin, margin_trig, cos_singularity)
+                hinge_cosine_bounds(
+                    range,
+                    limit_trig[joint],
+                    sign,
+                    margin,
+                    margin_trig,
+                    cos_singularity,
+                )
             })
         };
         DemandBounds {
@@ -1395,14 +1403,19 @@ mod tests {
     #[test]
     fn pivot_range_membership() {
         let arm = ArmModel::iiwa14();
-        let range = PivotRange::new(&arm, 0, 0.0, (0.0, 1.0));
+        let range = PivotRange::new(arm.joint_limits()[0], arm.limit_trigs()[0], 0.0, (0.0, 1.0));
         for q in [-2.96, -1.0, 0.0, 2.9] {
             assert!(range.contains((f64::cos(q), f64::sin(q))), "{q}");
         }
         for q in [-3.0, 3.0, PI] {
             assert!(!range.contains((f64::cos(q), f64::sin(q))), "{q}");
         }
-        let narrow = PivotRange::new(&arm, 0, 2.8, 2.8f64.sin_cos());
+        let narrow = PivotRange::new(
+            arm.joint_limits()[0],
+            arm.limit_trigs()[0],
+            2.8,
+            2.8f64.sin_cos(),
+        );
         assert!(narrow.contains((1.0, 0.0)));
         assert!(!narrow.contains((f64::cos(0.3), f64::sin(0.3))));
     }

@@ -29,9 +29,8 @@ const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
 /// Below this product of the squared distances of the actual and the reference upper arm from
 /// the shoulder-wrist axis (both are sin^2 of the elbow triangle's angle at the shoulder), the
 /// arm angle read from the upper arm ([`psi_from_upper_arm`]) is too small to trust, and the
-/// angle is read from the whole shoulder rotation instead. It
-/// is about 6e-9 at the singularity margin of one degree on q4, and the error of the angle
-/// grows like 1e-16 / sqrt of it.
+/// angle is read from the whole shoulder rotation instead. It is about 6e-9 at the singularity
+/// margin of one degree on q4, and the error of the angle grows like 1e-16 / sqrt of it.
 const ELBOW_OFF_AXIS_MIN: f64 = 1e-10;
 
 /// Below this horizontal distance of the wrist from joint 1's axis, m, the arm angle of a joint

@@ -51,9 +51,9 @@ impl Margins {
 
     /// The smallest singularity margin the analysis applies, whatever `singularity` says
     /// (0 included). A margin of zero would keep the singular arm angles themselves in the
-    /// feasible set, where the IK refuses to answer (|sin q2| or |sin q6|
-    /// below its singularity tolerance of 1e-8), and `cos` of anything below about 1.5e-8 rad rounds to 1, so the hinge bounds
-    /// could not express it anyway. Found by the `fuzz_ik` target.
+    /// feasible set, where the IK refuses to answer (|sin q2| or |sin q6| below its
+    /// singularity tolerance of 1e-8), and `cos` of anything below about 1.5e-8 rad rounds to
+    /// 1, so the hinge bounds could not express it anyway. Found by the `fuzz_ik` target.
     pub const MIN_SINGULARITY: f64 = 1e-6;
 
     /// The singularity margin in effect: `singularity`, at least [`Margins::MIN_SINGULARITY`].
@@ -969,7 +969,8 @@ impl DemandBounds {
     ) -> Self {
         let margin = margins.joint_limit;
         let margin_trig = trig::sin_cos(margin);
-        let cos_singularity = margins.effective_singularity().cos();
+        let singularity = margins.effective_singularity();
+        let cos_singularity = singularity.cos();
         let pivot = |joint: usize| {
             let range = PivotRange::new(limits[joint], limit_trig[joint], margin, margin_trig);
             (range.width > 0.0).then_some(range)
@@ -980,7 +981,7 @@ impl DemandBounds {
                 range.lower + margin,
                 range.upper - margin,
                 sign,
-                margins.effective_singularity(),
+                singularity,
             );
             (min <= max).then(|| {
                 hinge_cosine_bounds(
@@ -1034,15 +1035,21 @@ impl HingeCosine {
 }
 
 impl DemandContext<'_> {
-    /// The hinge of the shoulder (pivots 0 and 1: joints 1 and 3) or of the wrist (pivots 2
-    /// and 3: joints 5 and 7).
+    /// Hinge `hinge`'s cosine: 0 the shoulder (joint 2), 1 the wrist (joint 6).
     #[inline]
-    fn hinge_of_pivot(&self, pivot: usize) -> &HingeCosine {
-        if pivot < 2 {
+    fn hinge_cosine(&self, hinge: usize) -> &HingeCosine {
+        if hinge == 0 {
             &self.shoulder
         } else {
             &self.wrist
         }
+    }
+
+    /// The hinge next to pivot `pivot`: the shoulder's for pivots 0 and 1 (joints 1 and 3),
+    /// the wrist's for pivots 2 and 3 (joints 5 and 7).
+    #[inline]
+    fn hinge_of_pivot(&self, pivot: usize) -> &HingeCosine {
+        self.hinge_cosine(pivot / 2)
     }
 
     /// The demand of pivot `pivot` (0 to 3: joints 1, 3, 5, 7), `atan2(numerator,
@@ -1072,11 +1079,7 @@ impl DemandContext<'_> {
         let Some((cos_min, cos_max)) = self.bounds.hinges[hinge][usize::from(sign > 0.0)] else {
             return Demand::Never;
         };
-        let amplitude = if hinge == 0 {
-            self.shoulder.amplitude
-        } else {
-            self.wrist.amplitude
-        };
+        let amplitude = self.hinge_cosine(hinge).amplitude;
         if (cosine.c - amplitude >= cos_min) & (cosine.c + amplitude <= cos_max) {
             Demand::Always
         } else {

@@ -3,7 +3,7 @@
 //! the flange mount and fault handling.
 
 use grasp_core::arm::validation::{
-    home_joints, validate_arm, ArmValidationReport, ValidationConfig,
+    validate_arm, ArmValidationReport, ValidationConfig,
 };
 use grasp_core::arm::{ArmModel, Joints};
 use grasp_core::sim::{ArmMode, PhysicsConfig, SimArm, SimError, SimulatedArmReplay, World};
@@ -56,7 +56,7 @@ fn kinematic_arm_tracks_the_validation_paths_to_f32_rounding() {
 /// Runs 10,000 steps of a moving arm and returns every body's pose bits at the end.
 fn run(mode: ArmMode) -> Vec<u32> {
     let arm_model = ArmModel::iiwa14();
-    let home = home_joints(&arm_model).unwrap();
+    let home = arm_model.home().unwrap();
     let mut world = World::new(&PhysicsConfig::default()).unwrap();
     let arm = SimArm::build(&mut world, mode, &Isometry3::identity(), &home).unwrap();
     for k in 0..10_000 {
@@ -85,7 +85,7 @@ fn same_inputs_give_bit_identical_states_over_10000_steps() {
 #[test]
 fn flange_pose_matches_the_dh_model_and_takes_a_mount() {
     let model = ArmModel::iiwa14();
-    let home = home_joints(&model).unwrap();
+    let home = model.home().unwrap();
     let base = Isometry3::translation(0.1, -0.2, 0.05);
     for mode in [ArmMode::Dynamic, ArmMode::Kinematic] {
         let mut world = World::new(&PhysicsConfig::default()).unwrap();
@@ -159,7 +159,7 @@ fn flange_pose_matches_the_dh_model_and_takes_a_mount() {
 #[test]
 fn bad_inputs_are_errors_not_panics() {
     let model = ArmModel::iiwa14();
-    let home = home_joints(&model).unwrap();
+    let home = model.home().unwrap();
     let mut world = World::new(&PhysicsConfig::default()).unwrap();
     let arm = SimArm::build(&mut world, ArmMode::Dynamic, &Isometry3::identity(), &home).unwrap();
     let mut bad = home;

@@ -509,7 +509,7 @@ impl Arm {
 
     /// The home joints used by the validation paths (tool pointing down above the workspace).
     fn home<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let q = validation::home_joints(&self.model).map_err(|e| to_py(e, "home"))?;
+        let q = self.model.home().map_err(|e| to_py(e, "home"))?;
         Ok(Array1::from(q.to_vec()).into_pyarray(py))
     }
 }

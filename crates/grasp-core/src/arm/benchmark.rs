@@ -31,9 +31,6 @@ pub const ANALYTIC_POSE_TOLERANCE: f64 = 1e-9;
 /// Default seed of the benchmark pose set.
 pub const DEFAULT_SEED: u64 = 0x7472_6967_7261_7370; // "trigrasp"
 
-/// Default previous configuration of the benchmark: a realistic working posture.
-pub const DEFAULT_HOME: Joints = [0.0, 0.5, 0.0, -1.4, 0.0, 1.2, 0.0];
-
 /// The targets of the project issue.
 pub mod targets {
     /// Largest mean time of the analytic full solve, microseconds per pose.
@@ -160,7 +157,7 @@ impl Default for IkBenchmarkConfig {
             poses: 10_000,
             seed: DEFAULT_SEED,
             repeats: 5,
-            home: DEFAULT_HOME,
+            home: ArmModel::WORKING_POSTURE,
             solve: SolveOptions::default(),
             lm: LmOptions::default(),
             warm_start_perturbation: 0.1,
@@ -579,7 +576,7 @@ mod tests {
             .enumerate()
         {
             let solution = arm
-                .solve(pose, &DEFAULT_HOME, &options)
+                .solve(pose, &ArmModel::WORKING_POSTURE, &options)
                 .unwrap_or_else(|e| panic!("pose {i} from {q:?}: {e}"));
             arm.check_joints(&solution.joints, 0.0).unwrap();
             let (p, r) = arm.tool_pose_error(&solution.joints, pose).unwrap();

@@ -140,6 +140,20 @@ pub struct ArmModel {
 }
 
 impl ArmModel {
+    /// The posture that redundancy resolution starts from when there are no previous joints
+    /// (an episode's reset, the IK benchmark): elbow up and bent, wrist bent, every joint well
+    /// inside its limits, so the nearest feasible arm angle is a natural working pose.
+    pub const WORKING_POSTURE: Joints = [0.0, 0.5, 0.0, -1.4, 0.0, 1.2, 0.0];
+
+    /// Home of the arm: the tool pointing straight down 0.30 m above the base plane, 0.60 m in
+    /// front of the base, in the default configuration set at arm angle 0.
+    ///
+    /// Fails only for a model whose reach or joint limits exclude that pose.
+    pub fn home(&self) -> Result<Joints, KinematicsError> {
+        let pose = super::pose::tool_down_pose(Vector3::new(0.60, 0.0, 0.30), 0.0);
+        self.ik(&pose, super::ConfigurationSet::default(), 0.0)
+    }
+
     /// Validates `params` and builds the model.
     pub fn new(params: ArmParameters) -> Result<Self, KinematicsError> {
         let lengths = [

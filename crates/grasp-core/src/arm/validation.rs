@@ -278,7 +278,7 @@ impl ValidationConfig {
     pub fn for_arm(arm: &ArmModel) -> Result<Self, KinematicsError> {
         let workspace = Workspace::default();
         Ok(ValidationConfig {
-            home: home_joints(arm)?,
+            home: arm.home()?,
             solve: SolveOptions::default(),
             trajectory: TrajectoryLimits::default(),
             sample_rate_hz: 100.0,
@@ -290,13 +290,6 @@ impl ValidationConfig {
             yaw: 0.0,
         })
     }
-}
-
-/// Home configuration: tool pointing down 0.30 m above the base plane at x = 0.60 m, elbow
-/// up, arm angle 0 (the elbow in the vertical plane through shoulder and wrist).
-pub fn home_joints(arm: &ArmModel) -> Result<Joints, KinematicsError> {
-    let pose = tool_down_pose(Vector3::new(0.60, 0.0, 0.30), 0.0);
-    arm.ik(&pose, ConfigurationSet::default(), 0.0)
 }
 
 /// RMSE and largest error of one compared quantity.

@@ -10,7 +10,6 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::{CameraConfig, DepthCamera, Threads};
-use crate::arm::validation::home_joints;
 use crate::arm::ArmModel;
 use crate::objects::builtin_objects;
 use crate::perception::{perceive, PerceptionConfig};
@@ -22,7 +21,7 @@ use crate::sim::{ArmMode, GripperBody, PhysicsConfig, SimArm, SimError, SimObjec
 pub fn grasp_scene() -> Result<World, SimError> {
     let mut world = World::new(&PhysicsConfig::default())?;
     Table::add(&mut world, [0.6, 0.0], [1.2, 1.0, 0.05], 0.0)?;
-    let home = home_joints(&ArmModel::iiwa14())
+    let home = ArmModel::iiwa14().home()
         .map_err(|e| SimError::Model(format!("home joints: {e}")))?;
     let arm = SimArm::build(
         &mut world,

@@ -21,7 +21,6 @@ use super::{
     ArmMode, GripperBody, GripperBodyConfig, PhysicsConfig, SimArm, SimError, SimObject, Table,
     World,
 };
-use crate::arm::validation::home_joints;
 use crate::arm::{tool_down_pose, ArmModel, ConfigurationSet, Joints};
 use crate::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
 use crate::objects::builtin_objects;
@@ -37,7 +36,7 @@ pub struct ArmScene {
 impl ArmScene {
     /// The iiwa at its home joints in a fresh world.
     pub fn new(config: &PhysicsConfig, mode: ArmMode) -> Result<Self, SimError> {
-        let home = home_joints(&ArmModel::iiwa14())
+        let home = ArmModel::iiwa14().home()
             .map_err(|e| SimError::Model(format!("home joints: {e}")))?;
         let mut world = World::new(config)?;
         let arm = SimArm::build(&mut world, mode, &Isometry3::identity(), &home)?;

@@ -46,7 +46,6 @@ use super::outline::{outline, surface_points};
 use super::quality::{centroid_score, ferrari_canny_l1, GraspContact};
 use super::record::{write_poses, Owner, Recording, Tracked};
 use super::snapshot::{EnvSnapshot, EpisodeSnapshot};
-use crate::arm::benchmark::DEFAULT_HOME;
 use crate::arm::{
     tool_down_pose, ArmModel, JointTrajectory, Joints, SolveOptions, TrajectoryLimits,
 };
@@ -562,7 +561,7 @@ impl GraspEnv {
         let q = self
             .models
             .arm
-            .solve(&self.tool_pose(&home), &DEFAULT_HOME, &self.solve)?
+            .solve(&self.tool_pose(&home), &ArmModel::WORKING_POSTURE, &self.solve)?
             .joints;
         let mut world = World::new(&cfg.physics)?;
         let table = Table::add(&mut world, [0.6, 0.0], [1.2, 1.2, 0.05], s.table_top_z)?;

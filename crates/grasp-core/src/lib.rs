@@ -1,14 +1,16 @@
-//! TriGrasp simulation core.
+//! TriGrasp simulation core: the runtime of the grasping environment.
 //!
 //! The crate is organised after the physical system: [`arm`] holds the KUKA LBR iiwa 14 R820
 //! (its Denavit-Hartenberg model, the analytic arm-angle inverse kinematics with redundancy
-//! resolution, joint-space motion and the validation paths), [`gripper`] the Robotiq
-//! 3-Finger gripper and [`objects`] the things to grasp; [`log`] records episodes as MCAP files
-//! that Foxglove replays in 3D. Later modules add the camera and the
-//! grasping task on top of them; [`policy`] runs trained actors exported from
-//! Stable-Baselines3 without torch.
+//! resolution and joint-space motion), [`gripper`] the Robotiq 3-Finger gripper as the device
+//! presents itself and [`objects`] the things to grasp. [`sim`] makes them bodies of a Rapier
+//! physics world, [`camera`] renders depth frames of that world and [`perception`] reads the
+//! object from them. [`task`] is the grasping environment built on all of these, [`log`]
+//! records its episodes as MCAP files that Foxglove replays in 3D, and [`policy`] runs trained
+//! actors exported from Stable-Baselines3 without torch. `ARCHITECTURE.md` gives the order in
+//! which the modules may import from each other.
 //!
-//! All kinematics is computed in `f64`.
+//! All kinematics is computed in `f64`; the physics runs in Rapier's `f32`.
 
 #![warn(missing_docs)]
 

@@ -283,8 +283,8 @@ fn reference_shoulder_trig(
 /// `sign(elbow_side) (z - u_z u)`, and psi, the turn about u that carries it onto the actual
 /// upper arm e, has `sin psi ~ e . (u x z)` and `cos psi ~ e . (z - u_z u)`, both scaled by the
 /// same positive factor. Written over the unnormalised `x_sw`, the angle with its unit sine and
-/// cosine takes two square roots and one division, where building the reference plane took
-/// four of each: 6.7 % off a whole solve.
+/// cosine takes two square roots and one division, where building the reference plane takes
+/// four of each.
 #[inline(always)]
 fn psi_from_upper_arm(
     upper_arm: &Vector3<f64>,

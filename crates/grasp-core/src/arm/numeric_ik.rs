@@ -2,8 +2,8 @@
 //!
 //! This solver knows nothing about the S-R-S structure of the arm; it treats the chain as seven
 //! revolute joints and iterates on the 6-D pose error. It is the baseline the analytic
-//! arm-angle solver ([`ArmModel::solve`]) is benchmarked against (see
-//! [`crate::arm::benchmark`]), and a fallback for tools or chains without a closed form.
+//! arm-angle solver ([`ArmModel::solve`]) is benchmarked against (`grasp_tools::benchmark::ik`),
+//! and a fallback for tools or chains without a closed form.
 //!
 //! One iteration:
 //!
@@ -157,9 +157,8 @@ pub fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
 /// Tool rotation and position from the chain's frames.
 ///
 /// `#[inline]` here and on [`error_vector`]: both run on every iteration, and whether LLVM
-/// inlined them on its own changed with unrelated edits elsewhere in the crate (2.4 % more
-/// instructions and 7 % more time per solve when it did not), which moved the benchmark's
-/// reference figure.
+/// inlines them on its own changes with unrelated edits elsewhere in the crate, which would
+/// move the benchmark's reference figure (`docs/benchmarks.md`).
 #[inline]
 fn tool_from_frames(
     frames: &JointFrames,

@@ -252,8 +252,8 @@ type Cuts = ArrayVec<f64, 8>;
 type Segments<const N: usize> = ArrayVec<(f64, f64), N>;
 /// Capacity of the running intersection and of the sweep's arcs: the six joints contribute at
 /// most 32 split points, so at most 17 disjoint arcs can survive. A little slack, but not much:
-/// these lists live on the stack of every solve that needs the full analysis (at 40, when they
-/// were still returned by value, their copies were 3 % of such a solve).
+/// these lists live on the stack of every solve that needs the full analysis, which is why the
+/// analyses write their arcs into the caller's list instead of returning one by value.
 const MAX_ARCS: usize = 20;
 
 /// Points where `f(psi) = level`: the unit circle cut by the line `a s + b c + (c - level) = 0`.
@@ -426,8 +426,8 @@ struct HingeDemand {
 }
 
 /// What the six psi-dependent joints demand, kept by kind: the analyses' loops then branch on
-/// a three-way `Demand` per joint, not on a four-way enum whose jump table was an indirect
-/// branch per joint and visit.
+/// a three-way `Demand` per joint, not on a four-way enum, which compiles to a jump table (an
+/// indirect branch per joint and visit).
 #[derive(Clone, Copy)]
 struct JointDemands {
     /// Joints 1, 3, 5 and 7 (indices 0, 2, 4, 6).
@@ -915,8 +915,8 @@ impl PsiParametrisation {
             computed = DemandBounds::new(arm.joint_limits(), arm.limit_trigs(), margins);
             &computed
         };
-        // Written out joint by joint: through `array::map` the builder was an out-of-line call
-        // per joint returning its large value through memory, a sixth of a whole solve.
+        // Written out joint by joint: through `array::map` the builder becomes an out-of-line
+        // call per joint that returns its large value through memory.
         let context = DemandContext {
             bounds,
             shoulder: HingeCosine::new(h2.0),

@@ -3,17 +3,15 @@
 //! arm angle.
 //!
 //! Why libm: the analytic solve makes about nine atan2 and six sin/cos calls per pose, and
-//! glibc's versions cost more than the rest of some solve paths. Measured on this project's
-//! 2-core machine, 2,000,000 calls each, release build: atan2 27 ns (glibc) vs 20 ns (libm),
-//! sin_cos 22.7 vs 16.4 ns, acos 11.3 vs 10.9 ns; the two atan2 differ by at most 4.4e-16 rad.
-//! The results are also the same on every platform, which glibc does not promise. The forward
-//! kinematics use the same functions, so the numerical solver of the IK benchmark gains as
-//! much from them as the analytic one.
+//! glibc's versions of all three are slower (figures in `docs/benchmarks.md`); the two atan2
+//! differ by at most 4.4e-16 rad. The results are also the same on every platform, which glibc
+//! does not promise. The forward kinematics use
+//! the same functions, so the numerical solver of the IK benchmark gains as much from them as
+//! the analytic one.
 //!
 //! Why [`atan2_lanes`]: with it the six joint angles cost three SIMD divisions and polynomials
-//! instead of six branchy calls, which made a full solve 9-11 % faster (`ikloop`-style loop
-//! over the IK benchmark's 10,000 poses, alternated runs). A branch-free scalar atan2 did not
-//! beat libm's in a solve, so single angles keep libm's.
+//! instead of six branchy calls, a measurable share of a full solve (`docs/benchmarks.md`). A
+//! branch-free scalar atan2 did not beat libm's in a solve, so single angles keep libm's.
 
 /// fdlibm's `atan(0.5)` and `atan(1)` as a double and its remainder, and its coefficients of
 /// the odd polynomial of atan on [-7/16, 7/16] (`s_atan.c`: Copyright (C) 1993 by Sun

@@ -13,12 +13,10 @@
 //! whichever colliders are skipped, as long as none that it meets is. Rows are independent
 //! and spread over rayon.
 //!
-//! Measured on the project's 2-core machine (`cargo bench -p grasp-core --bench camera`; the
-//! figures are in [`super::benchmark`] and the README): before the footprints were clipped,
-//! a box reaching past the camera's plane (four links of the arm at its home joints) fell
-//! back to the whole image, 262,144 of the grasp frame's 274,000 rays, for 4.4 ms a frame
-//! on one thread; clipped, those links leave the image and the frame casts 12,300 rays in
-//! 0.36 ms.
+//! Why the footprints are clipped just in front of the camera: a box reaching past the
+//! camera's plane (four links of the arm at its home joints) would otherwise fall back to the
+//! whole image, 262,144 of the grasp frame's 274,000 rays; clipped, those links leave the
+//! image and the frame casts 12,300 rays (frame times in `docs/benchmarks.md`).
 
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::parry::query::Ray;
@@ -43,8 +41,8 @@ pub struct ShadedImage {
 
 /// How rays meet a collider. parry casts rays against cylinders and convex polyhedra by GJK
 /// on their support maps, which in f32 misplaced a cylinder's top by 0.8 mm and its
-/// silhouette by up to 5 mm (measured while writing `tests/rust/camera.rs`); both have exact
-/// closed forms, used here. Everything else goes to parry's exact casts (cuboid, ball,
+/// silhouette by up to 5 mm (against the analytic depths of `tests/rust/camera.rs`); both
+/// have exact closed forms, used here. Everything else goes to parry's exact casts (cuboid, ball,
 /// capsule, ...).
 enum Kind<'a> {
     /// A box centred on the origin with these half extents: the table and the gripper

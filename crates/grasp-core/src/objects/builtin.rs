@@ -543,8 +543,8 @@ fn bowl_mesh() -> TriangleMesh {
 
 /// V-HACD settings for the bowl: 2.7 mm voxels resolve its 5 mm wall.
 ///
-/// Measured on the 2-core machine: 32 hulls, hull volume 34 % above the wall's (convex pieces
-/// bridge the chords of the curved wall and neighbours overlap a little), about 0.25 s. Coarser
+/// Measured: 32 hulls, hull volume 34 % above the wall's (convex pieces bridge the chords of
+/// the curved wall and neighbours overlap a little). Coarser
 /// settings (resolution 32, concavity 0.05) give 10 hulls but double the volume; resolution 56
 /// with concavity 0.0025 gives 47 hulls at 24 %; 32 pieces is the compromise for contact cost.
 pub fn bowl_params() -> VhacdParams {

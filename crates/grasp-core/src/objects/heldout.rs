@@ -123,8 +123,8 @@ fn mesh_spec(
 }
 
 /// The held-out mesh object `name`, decomposed through the on-disk cache (the first build
-/// of each takes a fraction of a second; later ones read the cache; an unwritable cache
-/// only costs the decomposition). `None` for other names.
+/// of each decomposes it and later ones read the cache; an unwritable cache only costs the
+/// decomposition). `None` for other names.
 pub fn heldout_mesh(name: &str) -> Option<Result<ObjectModel, ObjectError>> {
     MESHES.iter().find(|m| m.0 == name).map(|entry| {
         let spec = mesh_spec(entry)?;

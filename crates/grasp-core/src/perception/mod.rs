@@ -40,8 +40,8 @@
 //!
 //! Otsu's threshold is hand-written: imageproc's `otsu_level` takes a whole 8-bit image, and
 //! here the histogram must leave out the missing and occluder pixels and keep sub-millimetre
-//! bins. `cargo bench -p grasp-core --bench camera` times both on the same frame (see
-//! [`crate::camera::benchmark`]).
+//! bins. The camera benchmark (`trigrasp bench camera`, `grasp_tools::benchmark::camera`)
+//! times both on the same frame.
 
 use image::{GrayImage, Luma};
 use imageproc::contours::{find_contours, BorderType};
@@ -397,9 +397,8 @@ pub fn perceive(
     // bounding box of the foreground without another pass over the image. Heights a row at a
     // time, then the extremes per lane of LANES columns, with selects and strict comparisons
     // rather than branches, `min` and one accumulator, so that one pixel does not wait for
-    // the one before. With step 2's partial histograms this halved perception on the
-    // benchmark frame (0.44 to 0.22 ms, `cargo bench -p grasp-core --bench camera`, same run;
-    // the results are the same bit for bit).
+    // the one before (step 2's partial histograms serve the same end; timings in
+    // `docs/benchmarks.md`). The results equal those of plain loops bit for bit.
     const LANES: usize = 8;
     let (mut lo8, mut hi8) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);
     let mut row_max = vec![f64::NEG_INFINITY; h];

@@ -207,9 +207,8 @@ fn top_view(points: &[[f64; 3]], table: &[[f64; 2]], camera: [f64; 3], cell: f64
 }
 
 /// Morphological closing of `mask` by the 3 x 3 square (imageproc's, L-infinity norm,
-/// k = 1). A hand-written closing on rows packed into words measured 7 us against
-/// imageproc's 12 us on a 42 x 42 grid (CPU time): not worth its code at three closings a
-/// frame.
+/// k = 1). A hand-written closing on rows packed into words was faster, but not by enough to
+/// be worth its code at three closings a frame (`docs/benchmarks.md`).
 fn close3(mask: &[bool], w: usize, h: usize) -> Vec<bool> {
     let image = GrayImage::from_fn(w as u32, h as u32, |x, y| {
         Luma([if mask[y as usize * w + x as usize] {

@@ -3,13 +3,13 @@
 //!
 //! - [`ArmMode::Dynamic`]: a Rapier reduced-coordinate multibody with joint position motors.
 //! - [`ArmMode::Kinematic`]: one kinematic (position-based) rigid body per link, placed by the
-//!   URDF's forward kinematics (f64) at the commanded joints at the end of every step. An
-//!   earlier version used the same multibody with Rapier's *kinematic* joints; it tracked the
-//!   plan just as exactly, but Rapier still rebuilt and factored that multibody's mass matrix
-//!   every substep: a third of the grasp scene's step time went to an arm whose motion is
-//!   given (measured with `perf` on `benches/physics.rs`'s grasp scene). The gripper mounts on
-//!   link 7 with an impulse joint in both modes ([`SimArm::fix_to_flange`]), where a
-//!   kinematic body has zero inverse mass just as a kinematic multibody link had.
+//!   URDF's forward kinematics (f64) at the commanded joints at the end of every step. Not the
+//!   same multibody with Rapier's *kinematic* joints: that tracks the plan just as exactly,
+//!   but Rapier still rebuilds and factors the multibody's mass matrix every substep, a large
+//!   share of the grasp scene's step for an arm whose motion is given (profile in
+//!   `docs/physics-tuning.md`). The gripper mounts on link 7 with an impulse joint in both
+//!   modes ([`SimArm::fix_to_flange`]), where a kinematic body has zero inverse mass as a
+//!   kinematic multibody link would.
 //!
 //! The links collide with the environment in both modes (objects are pushed; a kinematic-mode
 //! arm is not pushed back).
@@ -483,9 +483,9 @@ impl SimArm {
     /// has no multibody). A kinematic arm's link 7 has zero inverse mass in the joint, so the
     /// mount acts on `body` alone and makes it follow the flange; a dynamic arm carries the
     /// body's weight through it. The joint is solved iteratively (not exact like a multibody
-    /// joint), so it lags by a small, load-dependent amount. (With the earlier kinematic
-    /// multibody arm this was also the way around a Rapier 0.36 bug: joint limits and motors
-    /// in a multibody with kinematic joints panicked with "LU solve matrix dimension mismatch".)
+    /// joint), so it lags by a small, load-dependent amount. (A separate multibody on an
+    /// impulse joint also stays clear of a Rapier 0.36 bug: a multibody that mixes kinematic
+    /// joints with limited or motorised ones panics with "LU solve matrix dimension mismatch".)
     pub fn fix_to_flange(
         &self,
         world: &mut World,

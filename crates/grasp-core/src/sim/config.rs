@@ -1,90 +1,27 @@
 //! [`PhysicsConfig`]: the one place where the physics parameters of the simulation live.
 //!
-//! Every default below was chosen by measurement; the doc comment of each field names the test
-//! or benchmark that measured it, so a change can be re-checked by running the same thing:
+//! Every default was chosen by measurement; the doc comment of each field names the test or
+//! report that measured it, so a change can be re-checked by running the same thing:
 //!
-//! - `tests/rust/sim_arm.rs` (`cargo test --release -p grasp-core --test sim_arm`): arm tracking
-//!   RMSE on the thesis's validation paths in both arm modes, determinism over 10,000 steps;
-//! - `benches/physics.rs` (`cargo bench -p grasp-core --bench physics`): time per step and
-//!   real-time factor.
+//! - `tests/rust/sim_arm.rs`: arm tracking RMSE on the thesis's validation paths in both arm
+//!   modes, determinism over 10,000 steps;
+//! - the physics benchmark (`trigrasp bench physics`, `benches/physics.rs`): time per step
+//!   and real-time factor;
+//! - the `hold` report (`trigrasp validate hold`, with `--physics '{"substeps": S,
+//!   "pgs_iterations": P}'` to try other values; `tests/rust/sim_hold.rs` requires at least 22
+//!   of 24): objects held of 24 by the scripted grasp, and the step cost of its scenes.
 //!
-//! - the `hold` report (`sim_hold`'s `hold_report_holds_at_least_22_of_24`; sweeps with
-//!   `PHYS='{..}' HOLD='{..}' OBJ=a,b cargo run --release -p grasp-core --example hold_sweep`):
-//!   objects held of 24 by the scripted grasp, and the step cost of its scenes.
+//! # Why these values
 //!
-//! # The hold report's measurements (solver and contact parameters)
-//!
-//! All 24 objects unless noted; pad friction 1.5, 2 cores; cost = wall time per step of the
-//! floating-gripper + object scene, one thread.
-//!
-//! | substeps | pgs | contact Hz | other               | held  | failures                                          | us/step |
-//! |---------:|----:|-----------:|---------------------|------:|---------------------------------------------------|--------:|
-//! | 4        | 1   | 30         | (old defaults)      | 15/24 | cube_40, sphere, smartphone, bowl dropped; cube_60 11.1, cylinder 28.3, book_hardcover 13.5, tennis_ball 10.9, cup 14.6 mm | 467 |
-//! | 4        | 1   | 30         | squeeze 1.0 s       | 17/24 | + tennis_ball 27.6 mm                             | 518 |
-//! | 4        | 1   | 30         | pad friction 2.0    | 17/24 | cylinder 25.8, book 11.2, cup 14.9 mm ...         | 414 |
-//! | 8        | 1   | 30         |                     | 19/24 | cube_40, disc, sphere, smartphone dropped; cylinder 12.0 mm | 891 |
-//! | 8        | 1   | 60         |                     | 21/24 | cube_40, sphere dropped; bowl 11.6 mm             | 892 |
-//! | 8        | 1   | 60         | pad friction 2.0    | 19/24 | + flat_plate 10.0, smartphone 14.2 mm             | 884 |
-//! | 8        | 1   | 60         | object CCD          | = 21  | identical figures on the failing six              | 902 |
-//! | 8        | 2   | 60         | **defaults**        | 22/24 | cube_40 dropped; flat_plate 10.5 mm               | 885 |
-//! | 4        | 2   | 60         |                     | 20/24 | + cylinder 10.7, cup 11.1 mm                      | 402 |
-//!
-//! The rows above are the single 17-dof gripper multibody. Since the gripper is three
-//! multibodies joined by impulse scissor joints (`gripper_body` module docs), at the defaults:
-//! 10 g scissor bases held 20/24 (cube_40 10.3, flat_plate 11.2, disc 17.5, sphere 19.0 mm);
-//! 150 g bases hold **23/24** (flat_plate 10.1 mm).
-//!
-//! Stop 13 swept substeps against PGS iterations on the three-multibody gripper, all 24
-//! objects, contact 60 Hz (`trigrasp validate hold --physics '{"substeps": S,
-//! "pgs_iterations": P}'`; us/step from the same report, both cores, partly loaded machine,
-//! so compare within the column only):
-//!
-//! | substeps | pgs | held  | failures (mm of creep, or dropped)                        | us/step |
-//! |---------:|----:|------:|-----------------------------------------------------------|--------:|
-//! | 8        | 2   | 23/24 | flat_plate 10.1 (the stop-12 defaults)                    | 1,061   |
-//! | 6        | 2   | 20/24 | cube_40 dropped; flat_plate 10.6, sphere 12.6, mouse 10.5 | 945     |
-//! | 5        | 3   | 21/24 | flat_plate 10.8, sphere 11.9, mouse 12.3                  | 746     |
-//! | 4        | 2   | 19/24 | ... smartphone 28.0                                       | 613     |
-//! | 4        | 4   | 22/24 | cube_40 dropped; flat_plate 10.5                          | 593     |
-//! | 4        | 5   | 22/24 | cube_40 dropped; flat_plate 10.1                          | 667     |
-//! | 4        | 6   | 22/24 | cube_40 dropped; cube_80 19.1                             | 687     |
-//! | 4        | 4   | 21/24 | stabilization 2: + sphere 12.5                            | 725     |
-//! | 3        | 4   | 19/24 | cube_40, disc dropped; flat_plate, sphere, smartphone     | 569     |
-//! | 3        | 5   | 22/24 | cube_40 dropped; flat_plate 10.2                          | 560     |
-//! | **3**    | **6** | **23/24** | **flat_plate 10.1 (the defaults)**                | **483** |
-//! | 3        | 7   | 21/24 | cube_40 dropped; cube_80 20.9, cup 11.9                   | 538     |
-//! | 3        | 8   | 21/24 | cube_40 dropped; cube_80 19.1, cup 11.2                   | 644     |
-//! | 2        | 6   | 22/24 | cube_40 dropped; flat_plate 10.1                          | 378     |
-//! | 2        | 8   | 22/24 | cube_40, smartphone dropped                               | 473     |
-//! | 2        | 12  | 21/24 | cube_40 dropped; cube_60 15.2, cup 10.1                   | 507     |
-//!
-//! Stop 14, one substep (same command, same report; us/step with the other core idle):
-//!
-//! | substeps | pgs | held  | failures (mm of creep, or dropped)                              | us/step |
-//! |---------:|----:|------:|-----------------------------------------------------------------|--------:|
-//! | 1        | 12  | 20/24 | cube_40, disc, smartphone dropped; flat_plate 45.3              | 146     |
-//! | 1        | 18  | 19/24 | cube_40, smartphone dropped; flat_plate 46.5, can 12.8, remote 37.5 | 251 |
-//! | 3        | 6   | 23/24 | flat_plate 10.1 (the defaults, same session)                    | 288     |
-//!
-//! One substep does not hold (the fingers' contacts are too soft at a 2 ms step whatever the
-//! iterations), and it saves little: the cost follows the total of substeps x PGS iterations
-//! more than the substeps (1 x 18 cost 251 us against 288 us for 3 x 6), because the
-//! multibody constraint solve is paid in every iteration.
-//!
-//! Few substeps with more PGS iterations hold as well as many substeps with few (21-23 of
-//! 24 either way; cube_40, 40 mm on a 0.2 m lift, is the marginal object everywhere) at half
-//! the cost. 3 x 6 holds as many as 8 x 2 and also matched it on the bundled policy's
-//! held-out evaluation (seed 0: 88 of 96 both) and on the arm and gripper validations (RMSE
-//! in the field docs below); `trigrasp bench physics`, idle machine, two runs: grasp scene
-//! 397 / 532 -> 272 / 303 us per step (kinematic arm), 743 / 780 -> 335 / 352 (dynamic).
-//!
-//! On bowl + sphere + cube_40 only, at 8 substeps and 60 Hz: pgs 2 held bowl (3.8 mm) and
-//! sphere (1.0 mm); stabilization iterations 2 held the bowl but dropped the sphere (+35 %
-//! cost); contact damping ratio 5 held neither; static contact frequency 120 Hz held cube_40
-//! and the bowl (9.9 mm) but not the sphere.
-//!
-//! The price is the step cost: 8 substeps cost about twice 4 (467 -> 885 us per step of the
-//! hold scene); an arm-only task may lower `substeps` (the `sim_arm` figures below).
+//! The solver settings trade holding against step cost. Rapier rebuilds and factors each
+//! multibody's mass matrix every substep and solves its joint rows in every PGS iteration of
+//! a substep, so few substeps with more iterations hold as well as many substeps with few, for
+//! less work: 3 substeps x 6 PGS iterations hold 23 of the 24 built-ins, as many as 8 x 2 and
+//! more than any other setting swept, and one substep holds at most 20 whatever the
+//! iterations (the fingers' contacts are too soft at a 2 ms step). Stiffer contacts (60 Hz
+//! rather than Rapier's 30) recovered objects that slipped; continuous collision detection on
+//! the objects changed nothing. Every setting swept, with its failures and its step cost, is
+//! in `docs/physics-tuning.md`.
 
 use serde::{Deserialize, Serialize};
 
@@ -139,9 +76,10 @@ pub struct PhysicsConfig {
     pub timestep_s: f64,
     /// Solver substeps per step (Rapier's `num_solver_iterations`: its TGS-soft solver takes
     /// one small step per iteration). 3, chosen by the `hold` report together with
-    /// `pgs_iterations` (the stop-13 table in the module docs): 3 x 6 holds 23 of 24 like
-    /// 8 x 2 did, at about half the cost per step; with 4 substeps and 1-2 PGS iterations the
-    /// grasped objects creep in the fingers (slips of 10-28 mm). Also measured on the
+    /// `pgs_iterations` (module docs; the sweep in `docs/physics-tuning.md`): 3 x 6 holds 23
+    /// of 24 like 8 x 2, with fewer of the substeps that rebuild the gripper's multibodies;
+    /// with 4 substeps and 1-2 PGS iterations the grasped objects creep in the fingers (slips
+    /// of 10-28 mm). Also measured on the
     /// `sim_arm` validation (dynamic arm, largest joint RMSE grid / circle): 3 x 6 1.13e-3 /
     /// 1.16e-3 rad (position 5.9e-4 / 7.7e-4 m); with 1 PGS iteration: 1 substep 1.70e-3 /
     /// 1.73e-3 rad, 2: 1.27e-3 / 1.30e-3, 4: 1.06e-3 / 1.20e-3, 8: 0.96e-3 / 1.18e-3. The
@@ -149,7 +87,7 @@ pub struct PhysicsConfig {
     /// 0.30 / 0.15 at 8 x 2.
     pub substeps: usize,
     /// Projected Gauss-Seidel iterations inside each substep (Rapier default 1). 6 with 3
-    /// substeps, measured by the `hold` report (module docs' tables): at 8 substeps 2
+    /// substeps, measured by the `hold` report (`docs/physics-tuning.md`): at 8 substeps 2
     /// iterations were what kept the 50 mm sphere out of the table under the fingers'
     /// squeeze and stopped the bowl's rim sliding; with fewer substeps more iterations do
     /// that job more cheaply (an iteration costs less than a substep).
@@ -158,15 +96,18 @@ pub struct PhysicsConfig {
     pub stabilization_iterations: usize,
     /// Gravity in the world frame, m/s^2.
     pub gravity: [f64; 3],
-    /// Default friction coefficient of colliders (Coulomb, combined by the average rule).
-    /// 0.8 is rubber-ish finger pads on common objects; to be tuned by the hold report.
+    /// Friction coefficient of the table ([`Table::add`](super::Table::add); Coulomb, combined
+    /// with the other body's by the average rule), 0.8, rubber-like. The grip depends on the
+    /// coefficients of the finger pads and the objects
+    /// ([`GripperBodyConfig::pad_friction`](super::GripperBodyConfig::pad_friction),
+    /// [`Material::friction`](crate::objects::Material::friction)).
     pub friction: f64,
     /// Default restitution of colliders; 0: grasping has no use for bouncing and it costs
     /// stability.
     pub restitution: f64,
     /// Natural frequency of contact constraints, Hz (Rapier's contact softness; its default 30).
     /// 60, measured by the `hold` report: stiffer finger contacts recovered the cylinder, the
-    /// disc and the smartphone at 8 substeps (module docs' table), at no step cost.
+    /// disc and the smartphone at 8 substeps (`docs/physics-tuning.md`), at no step cost.
     pub contact_frequency_hz: f64,
     /// Damping ratio of contact constraints (Rapier default 10: stiff, no bounce).
     pub contact_damping_ratio: f64,

@@ -8,32 +8,20 @@
 //! each rooted at its scissor base; the two scissor joints (palm to base) are impulse joints
 //! with position motors. The phalanx joints, which carry the grip, stay exact multibody
 //! joints. Why not one multibody: Rapier rebuilds and LU-factors a multibody's mass matrix every
-//! substep, at a cost that grows with the square and cube of its dofs; the single 17-dof hand
-//! took about 70 % of the grasp scene's step (`perf`, `benches/physics.rs`), three of 9 dofs
-//! take a fraction of that (grasp scene 1.35x faster per step). Measured by the `hold` report:
-//! with 10 g scissor bases the impulse joints were too soft against the 126 g proximal
-//! phalanges (20 of 24 held: the sphere, the disc and cube_40 slipped 10-19 mm); with 150 g
-//! bases (taken from the palm's mass, so the hand weighs the same) 23 of 24 hold, one more than
-//! the single multibody did.
+//! substep, at a cost that grows with the square and cube of its dofs, so three chains of 9
+//! dofs cost a fraction of one of 17 (profiles and step times in `docs/physics-tuning.md`).
+//! Measured by the `hold` report: with 10 g scissor bases the impulse joints were too soft
+//! against the 126 g proximal phalanges (20 of 24 held: the sphere, the disc and cube_40
+//! slipped 10-19 mm); with 150 g bases (taken from the palm's mass, so the hand weighs the
+//! same) 23 of 24 hold, one more than the single multibody did.
 //!
-//! Two cheaper hands were built and measured (stop 19; grasp scene with the kinematic arm,
-//! whole script, 1,804 steps; instructions per step by cachegrind, times alternated, objects
-//! held of 24 by the `hold` report at the default 3 substeps x 6 PGS iterations):
-//!
-//! | hand | instructions per step | us per step | held |
-//! |---|---:|---:|---:|
-//! | this one (three multibodies, dynamic roots) | 1.61 M | 147-225 | 23 |
-//! | every phalanx a plain body on a motorised revolute *impulse* joint | 0.70 M | 83-127 | 6 |
-//! | kinematic palm; each finger a 3-dof multibody rooted at a kinematic base carried by it, the root's motion given to the finger contacts as surface velocity (a contact hook) | 0.95 M | 94-178 | 9 |
-//!
-//! Both cheaper hands squeeze most objects up out of the grasp (15-50 mm past the lift) or drop
-//! them; without the contact hook the carried hand drops all 24 (its links move in jumps with
-//! the root and carry no velocity, see `Multibody::update_root_type`). At one substep and one
-//! iteration, where neither holds anything (1 and 6 of 24; this hand 5), they ran 34-54 and
-//! 46-80 us per step against this hand's 69-112 us, while MuJoCo steps the same scene in 35-60
-//! us (`benches/physics_vs_mujoco.py`). So no hand tried here is both held and as fast as
-//! MuJoCo: Rapier's per-substep multibody work and its scalar joint rows (SIMD batching starts
-//! at 64 joints per colour) set the cost.
+//! Why this hand and not a cheaper one: two cheaper hands were built and measured (every
+//! phalanx a body on a motorised revolute impulse joint; a kinematic palm carrying 3-dof
+//! finger multibodies, the palm's motion given to the finger contacts as surface velocity).
+//! Both cost less per step, and both squeeze most objects up out of the grasp or drop them:
+//! 6 and 9 of 24 held, against this hand's 23 (`docs/physics-tuning.md`). Among the hands
+//! tried, Rapier's per-substep multibody work and its scalar joint rows set the cost of those
+//! that hold.
 //!
 //! # Frames
 //!
@@ -44,15 +32,15 @@
 //! further along the approach axis at [`TOOL_POINT_IN_PALM`], which is where the arm module's
 //! default tool transform (0.150 m past the flange) lands. Phalanx joint angles are the
 //! thesis's `theta1..3` (zero open, positive closing); at zero each finger is splayed
-//! [`FINGER_SPLAY_DEG`] outwards, which opens the fingertips to about 143 mm between their
+//! [`FINGER_SPLAY_DEG`] outwards, which opens the fingertips to about 158 mm between their
 //! inner faces.
 //!
 //! # Mounting
 //!
 //! - [`GripperBody::build_floating`]: for gripper-only scenes the palm is the last link of a
 //!   fixed world anchor followed by three motorised prismatic joints (world X, Y, Z). A
-//!   kinematic multibody root did not follow `set_next_kinematic_translation` (issue 3), a
-//!   motorised prismatic chain does; [`GripperBody::set_palm_target`] commands it and the
+//!   kinematic multibody root does not follow `set_next_kinematic_translation` in Rapier 0.36,
+//!   a motorised prismatic chain does; [`GripperBody::set_palm_target`] commands it and the
 //!   `sim_hold` test measures how closely it follows.
 //! - [`GripperBody::build_on_arm`]: the palm is the dynamic root of its multibody (with
 //!   finger A), and the palm is held on the arm's flange link by a fixed
@@ -100,8 +88,8 @@ pub const FINGER_SPLAY_DEG: f64 = 18.0;
 /// Thickness of a phalanx in its closing direction, m (box collision shape).
 pub const PHALANX_THICKNESS: f64 = 0.018;
 /// Width of a phalanx along its joint axis, m. 32 mm leaves B's and C's inner edges 20 mm
-/// either side of A's plane (A passes between them with 4 mm to spare on each side): with the
-/// 22 mm first tried, a 40 mm cube and the 50 mm sphere slipped between B and C untouched.
+/// either side of A's plane (A passes between them with 4 mm to spare on each side): with
+/// 22 mm, a 40 mm cube and the 50 mm sphere slip between B and C untouched.
 pub const PHALANX_WIDTH: f64 = 0.032;
 /// The mount point (flange coupling face) in the palm frame, m.
 pub const PALM_MOUNT_IN_PALM: [f64; 3] = [0.0, -0.055, 0.0];
@@ -158,11 +146,8 @@ pub struct GripperBodyConfig {
     /// Normal contact force above which a phalanx reports a contact, N.
     pub contact_threshold_n: f64,
     /// Friction coefficient of the phalanx pads (combined with the object's by Rapier's
-    /// average rule). Measured on the hold script with 22 mm phalanges: pad 1.0 held 14 of 24,
-    /// 1.5 held 16 (cube_60 and remote_control recovered); with 32 mm phalanges and 18 degree
-    /// splay, 1.5 holds 15. Doubling the world's substeps (4 -> 8) also recovered the cup, the
-    /// hardcover book and the bowl in one sweep, at about twice the step cost (not adopted:
-    /// PhysicsConfig is shared).
+    /// average rule). 1.5, measured by the `hold` report: it held more objects than 1.0, and
+    /// more than 2.0 at 8 substeps (`docs/physics-tuning.md`).
     pub pad_friction: f64,
     /// Position gain of the floating palm's prismatic drives, N/m.
     pub drive_stiffness: f64,

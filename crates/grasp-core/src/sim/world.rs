@@ -21,13 +21,13 @@ use super::error::SimError;
 /// | [`TABLE`]    | robot, gripper, objects           |
 ///
 /// Robot links never collide with each other: neighbouring links overlap at their joints by
-/// construction, and overlapping colliders of one multibody drove Rapier to NaN and a panic in
-/// its motor constraint (measured while planning, issue 3); the arm multibody also has its
+/// construction, and overlapping colliders of one multibody drive Rapier 0.36 to NaN and a
+/// panic in its motor constraint; the arm multibody also has its
 /// self-contacts switched off. Robot and gripper do not collide either: the palm is mounted on
 /// the flange and overlaps the last link, and arm-gripper clearance is the planner's business.
 /// Gripper parts never collide with each other: the gripper is three multibodies (palm with
 /// finger A, fingers B and C on their scissor bases) whose neighbouring links overlap at the
-/// joints (as before, when the gripper was one multibody with its self-contacts off).
+/// joints.
 ///
 /// [`ROBOT`]: groups::ROBOT
 /// [`GRIPPER`]: groups::GRIPPER

@@ -574,7 +574,10 @@ fn an_upward_import_is_reported_with_file_line_and_both_modules() {
     let files = [
         example("lib.rs", "pub mod arm;\npub mod objects;\npub mod sim;\n"),
         example("arm/mod.rs", "//! Kinematics.\npub fn solve() {}\n"),
-        example("sim/mod.rs", "use crate::arm::solve;\nuse crate::objects::Shape;\n"),
+        example(
+            "sim/mod.rs",
+            "use crate::arm::solve;\nuse crate::objects::Shape;\n",
+        ),
         example(
             "objects/decompose.rs",
             "use super::Shape;\n\nfn f() {\n    let s = crate::sim::world::panic_text(&p);\n}\n",
@@ -633,7 +636,9 @@ mod tests {
     ];
     let violations = check_sources(&example_layers(), &files);
     assert_eq!(violations.len(), 1, "{}", report(&violations));
-    assert!(matches!(&violations[0], Violation::Import { from, to, .. } if from == "arm" && to == "objects"));
+    assert!(
+        matches!(&violations[0], Violation::Import { from, to, .. } if from == "arm" && to == "objects")
+    );
 }
 
 #[test]
@@ -689,9 +694,18 @@ fn a_dependency_on_tooling_is_reported_in_every_dependency_table() {
     assert!(check_manifest(clean).is_empty());
     for (manifest, line) in [
         ("[dependencies]\ngrasp-tools.workspace = true\n", 2),
-        ("[dev-dependencies]\ngrasp-fuzz-checks = { path = \"../x\" }\n", 2),
-        ("[dependencies]\ntools = { package = \"grasp-tools\", path = \"../t\" }\n", 2),
-        ("[target.'cfg(unix)'.dependencies]\n\"grasp-tools\" = \"0.1\"\n", 2),
+        (
+            "[dev-dependencies]\ngrasp-fuzz-checks = { path = \"../x\" }\n",
+            2,
+        ),
+        (
+            "[dependencies]\ntools = { package = \"grasp-tools\", path = \"../t\" }\n",
+            2,
+        ),
+        (
+            "[target.'cfg(unix)'.dependencies]\n\"grasp-tools\" = \"0.1\"\n",
+            2,
+        ),
         ("[dependencies.grasp-fuzz-checks]\npath = \"../f\"\n", 1),
     ] {
         let violations = check_manifest(manifest);

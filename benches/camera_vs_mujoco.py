@@ -1,12 +1,12 @@
 """Depth-frame cost: TriGrasp's native ray-cast camera against MuJoCo's ``mj_multiRay``.
 
-Issue 4's benchmark. Our side is ``trigrasp bench camera --json`` (256 x 256 frame of the
-grasp scene: table, iiwa at home with the gripper on its flange, a mug; one thread and all
-cores, and perception on the frame). The peer casts the same 65,536 pinhole rays from the same
-camera pose (1.02 m above the table, 40 degree field of view, looking down) with MuJoCo's
-``mj_multiRay`` on an equivalent scene: the iiwa URDF's collision geometry at the same home
-joints, the table as a box, a cylinder the size of the mug's body and ten boxes the size of
-the palm and phalanges at the flange. ``mj_multiRay`` runs on one thread.
+The camera's peer benchmark (docs/benchmarks.md). Our side is ``trigrasp bench camera --json``
+(256 x 256 frame of the grasp scene: table, iiwa at home with the gripper on its flange, a mug;
+one thread and all cores, and perception on the frame). The peer casts the same 65,536 pinhole
+rays from the same camera pose (1.02 m above the table, 40 degree field of view, looking down)
+with MuJoCo's ``mj_multiRay`` on an equivalent scene: the iiwa URDF's collision geometry at the
+same home joints, the table as a box, a cylinder the size of the mug's body and ten boxes the
+size of the palm and phalanges at the flange. ``mj_multiRay`` runs on one thread.
 
 Set-up (MuJoCo in its own venv; our side in the project's)::
 

@@ -1,11 +1,11 @@
 """Environment throughput: TriGrasp's native batch against robosuite's Lift, same run.
 
-Issue 5's benchmark. Our side is ``trigrasp bench env --json`` (random actions, batch sizes
-1, 4, 16, 64, thread scaling, the AsyncVectorEnv peer) run in the project's venv; the peer is
-robosuite's ``Lift`` task with the IIWA arm and the ``RobotiqThreeFingerGripper`` at its
-default 20 Hz control (2 ms MuJoCo steps, 25 per control step), random actions, no cameras,
-one process. Both report agent steps per second and simulated seconds per wall second; the
-ratio per core uses our one-thread figure.
+The environment's peer benchmark (docs/benchmarks.md). Our side is ``trigrasp bench env
+--json`` (random actions, batch sizes 1, 4, 16, 64, thread scaling, the AsyncVectorEnv peer)
+run in the project's venv; the peer is robosuite's ``Lift`` task with the IIWA arm and the
+``RobotiqThreeFingerGripper`` at its default 20 Hz control (2 ms MuJoCo steps, 25 per control
+step), random actions, no cameras, one process. Both report agent steps per second and
+simulated seconds per wall second; the ratio per core uses our one-thread figure.
 
 Set-up (robosuite and MuJoCo 3.3.x in their own venv)::
 

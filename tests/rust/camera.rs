@@ -383,7 +383,7 @@ fn perception_matches_analytic_ground_truth_without_noise() {
 fn perception_with_kinect_like_noise_stays_bounded() {
     println!("Kinect-like noise (sigma 1.8 mm at 1.02 m, 1 % missing, 1/8 px disparity):");
     // The 10 mm flat plate is reported, not bounded: its top is 3 noise sigmas plus one
-    // quantisation step above the table, so segmentation fragments it (issue 4 notes).
+    // quantisation step above the table, so segmentation fragments it.
     let (s, _) = measure("flat_plate", 10, 199, true);
     println!("{} (not bounded)", s.line());
     for (i, name) in ["cube_60", "cylinder", "sphere", "book_hardcover", "mug"]

@@ -12,7 +12,7 @@ use grasp_core::gripper::{
     TransitionCause,
 };
 
-/// The real device updates its registers at 200 Hz; the physics will step at 2 ms.
+/// The real device updates its registers at 200 Hz; the physics steps at 2 ms.
 const DT: f64 = 0.002;
 
 fn ready(mode: GripMode) -> Gripper {

@@ -5,7 +5,7 @@
 //!   and panics caught at the boundary;
 //! - [`groups`]: the collision groups and who collides with whom;
 //! - [`convert`]: f64 nalgebra to f32 glam conversions, the only place where precision changes;
-//! - [`SimArm`]: the iiwa 14 as a multibody from the bundled URDF, dynamic or kinematic, with a
+//! - [`SimArm`]: the iiwa 14 from the bundled URDF, a multibody or kinematic link bodies, with a
 //!   flange mount for the gripper;
 //! - [`SimulatedArmReplay`]: the arm validation executed by the simulated arm;
 //! - [`GripperBody`]: the Robotiq 3F as multibody links driven by the gripper controller, with

@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from trigrasp.evaluation import evaluate_native, evaluate_scripted, wilson_interval
+from trigrasp.plots import plot_curve
+from trigrasp.training.config import eval_env
 
 
 def _pct(x: float) -> str:
@@ -35,8 +37,7 @@ def bundle(
     shutil.copyfile(run_dir / "best" / "actor.npz", actor)
     if config_toml is not None and config_toml.resolve() != (out_dir / "config.toml").resolve():
         shutil.copyfile(config_toml, out_dir / "config.toml")
-    task = dict(config["env"])
-    task["objects"] = list(config["objects"]["eval"])
+    task = eval_env(config)
     t = time.monotonic()
     policy = evaluate_native(str(actor), task, episodes, seed)
     policy_s = time.monotonic() - t
@@ -44,8 +45,8 @@ def bundle(
     extra = _extra_heldout_sets(config, str(actor), task, episodes, seed)
     curve = [dict(p) for p in state["curve"]]
     if not state.get("curve_includes_setup"):
-        # Runs before the curve's clock included the set-up: add it, so that every time is
-        # counted from the start of the run.
+        # This run's curve was timed from the end of its set-up: add the set-up, so that
+        # every time is counted from the start of the run.
         for p in curve:
             p["wall_s"] = round(p["wall_s"] + state.get("setup_s", 0.0), 2)
         state["best"]["wall_s"] = round(state["best"]["wall_s"] + state.get("setup_s", 0.0), 2)
@@ -194,30 +195,3 @@ def _markdown(r: dict[str, Any]) -> str:
         )
     lines += ["", "![learning curve](curve.png)", "", f"Command: `{r['command']}`", ""]
     return "\n".join(lines)
-
-
-def plot_curve(curve: list[dict[str, Any]], out: Path) -> None:
-    """Held-out success (with its Wilson interval) against wall-clock seconds."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    if not curve:
-        return
-    t = [p["wall_s"] / 60 for p in curve]
-    s = [100 * p["success_rate"] for p in curve]
-    lo = [100 * wilson_interval(p["successes"], p["episodes"])[0] for p in curve]
-    hi = [100 * wilson_interval(p["successes"], p["episodes"])[1] for p in curve]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.fill_between(t, lo, hi, alpha=0.25, label="95 % Wilson interval")
-    ax.plot(t, s, marker="o", label="held-out success")
-    ax.axhline(80, ls="--", c="grey", lw=0.8)
-    ax.set_xlabel("wall-clock since run start, min")
-    ax.set_ylabel("lift-verified success, %")
-    ax.set_ylim(0, 100)
-    ax.set_xlim(left=0)
-    ax.legend(loc="lower right")
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)

@@ -223,22 +223,9 @@ def objects_import(
     Reports the pieces, the volume error of the decomposition against the mesh, the mass
     from the material's density, and whether the object fits the gripper.
     """
-    from trigrasp import _native
+    from trigrasp.objects import import_mesh
 
-    overrides = {
-        key: value
-        for key, value in (
-            ("resolution", resolution),
-            ("concavity", concavity),
-            ("max_convex_hulls", max_hulls),
-        )
-        if value is not None
-    }
-    params = json.dumps(overrides) if overrides else None
-    if params is not None:
-        # Fill in the defaults the core does not take partially.
-        params = _native.vhacd_params_json(params)
-    report = json.loads(_native.objects_import_json(file, scale, material, params, cache_dir))
+    report = import_mesh(file, scale, material, resolution, concavity, max_hulls, cache_dir)
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
@@ -392,59 +379,28 @@ def evaluate(
     """
     from pathlib import Path
 
-    from trigrasp.evaluation import evaluate_native, evaluate_scripted, write_examples
+    from trigrasp.evaluation import SCRIPTED, evaluate, policy_config, write_report
 
     try:
-        config = json.loads(config_json)
+        overrides = json.loads(config_json)
     except json.JSONDecodeError as e:
         raise click.BadParameter(f"not JSON: {e}", param_hint="--config") from e
-    if policy != "scripted":
-        path = Path(policy)
-        if not path.is_file():
-            raise click.BadParameter(
-                f"{policy!r} is neither 'scripted' nor a policy file", param_hint="POLICY"
-            )
-        sidecar = path.with_name("config.toml")
-        if sidecar.is_file():
-            from trigrasp.training import eval_env, load_config
-
-            base = eval_env(load_config(sidecar))
-            base.pop("objects", None)
-            config = {**base, **config}
-    if object_names:
-        config["objects"] = list(object_names)
-    if policy == "scripted":
-        result = evaluate_scripted(config, episodes, seed)
-    else:
-        result = evaluate_native(policy, config, episodes, seed)
+    if policy != SCRIPTED and not Path(policy).is_file():
+        raise click.BadParameter(
+            f"{policy!r} is neither 'scripted' nor a policy file", param_hint="POLICY"
+        )
+    config = policy_config(policy, overrides, object_names)
+    result = evaluate(policy, config, episodes, seed)
     if out is not None:
         folder = Path(out)
-        folder.mkdir(parents=True, exist_ok=True)
-        base_result = None
-        if baseline and policy != "scripted":
-            base_result = evaluate_scripted(config, episodes, seed)
-        shown = write_examples(policy, config, result["records"], folder, examples)
-        for e in shown:
-            if not e["reproduced"]:
+        shown = write_report(result, config, episodes, seed, folder, baseline, examples)
+        for example in shown:
+            if not example["reproduced"]:
                 click.echo(
-                    f"warning: the re-run of {e['object']} seed {e['seed']} did not reproduce"
-                    " the evaluated record",
+                    f"warning: the re-run of {example['object']} seed {example['seed']} did not"
+                    " reproduce the evaluated record",
                     err=True,
                 )
-        summary = {
-            "policy": result["policy"],
-            "config": config,
-            "episodes_per_object": episodes,
-            "seed": seed,
-            "summary": result["summary"],
-            "scripted_baseline": None if base_result is None else base_result["summary"],
-            "examples": shown,
-            "records": result["records"],
-        }
-        (folder / "summary.json").write_text(json.dumps(summary, indent=1))
-        (folder / "report.html").write_text(
-            reports.render_evaluation_html(result, base_result, shown)
-        )
         if not as_json:
             extra = f" and {len(shown)} episodes in {folder / 'episodes'}" if shown else ""
             click.echo(f"wrote {folder / 'report.html'}, {folder / 'summary.json'}{extra}")
@@ -480,14 +436,13 @@ def train(
     """
     from pathlib import Path
 
-    from trigrasp.training import ConfigError, load_config
+    from trigrasp.training import ConfigError, load_config, load_run_config
 
     if resume is not None and config_file is None:
-        config_file_path = Path(resume) / "config.json"
         try:
-            config = json.loads(config_file_path.read_text())
-        except (OSError, ValueError) as e:
-            raise click.BadParameter(f"{config_file_path}: {e}", param_hint="--resume") from e
+            config = load_run_config(resume)
+        except ConfigError as e:
+            raise click.BadParameter(str(e), param_hint="--resume") from e
     else:
         try:
             config = load_config(config_file, overrides)
@@ -497,18 +452,13 @@ def train(
         click.echo(json.dumps(config, indent=2))
         return
     try:
-        from trigrasp.train_loop import train as run_training
+        from trigrasp.training.loop import train as run_training
     except ImportError as e:
         raise click.UsageError(
             f"training needs the train extra (pip install 'trigrasp[train]'): {e}"
         ) from e
     state = run_training(config, Path(resume) if resume else None, log=click.echo)
-    best = state["best"]
-    click.echo(
-        f"best held-out success {100 * best['success_rate']:.1f} % at step"
-        f" {best.get('timesteps')}, {best.get('wall_s')} s; first >= 80 %:"
-        f" {state.get('time_to_80_s')} s"
-    )
+    click.echo(reports.render_training(state))
 
 
 @main.command("report")
@@ -524,12 +474,10 @@ def report(run_dir: str) -> None:
     """
     from pathlib import Path
 
-    from trigrasp.bundle import plot_curve
-    from trigrasp.plots import plot_training, progress_logs, read_curve
+    from trigrasp.plots import is_run_folder, plot_run
 
     folder = Path(run_dir)
-    curve = read_curve(folder)
-    if not curve and not progress_logs(folder / "tb"):
+    if not is_run_folder(folder):
         raise click.UsageError(
             f"{folder}: no tb/progress.csv and no curve.json (not a run folder?)"
         )
@@ -537,11 +485,7 @@ def report(run_dir: str) -> None:
         import matplotlib  # noqa: F401
     except ImportError as e:
         raise click.UsageError(f"report needs matplotlib (pip install matplotlib): {e}") from e
-    written = plot_training(folder)
-    if curve:
-        plot_curve(curve, folder / "curve.png")
-        written.append(folder / "curve.png")
-    for path in written:
+    for path in plot_run(folder):
         click.echo(f"wrote {path}")
 
 
@@ -554,7 +498,8 @@ def export(model: str, out: str) -> None:
     The file holds only arrays (no pickle); ``trigrasp evaluate OUT.npz`` runs it natively.
     """
     try:
-        from trigrasp.train_loop import export_actor, load_model
+        from trigrasp.training.algorithms import load_model
+        from trigrasp.training.export import export_actor
     except ImportError as e:
         raise click.UsageError(f"export needs torch and stable-baselines3: {e}") from e
     path = export_actor(load_model(model), out)
@@ -591,12 +536,7 @@ def bundle_cmd(
         seed,
         command,
     )
-    lo, hi = r["wilson_95"]
-    click.echo(
-        f"held-out success {100 * r['success_rate']:.1f} % ({r['successes']}/{r['episodes']}),"
-        f" 95 % [{100 * lo:.1f}, {100 * hi:.1f}] %; scripted"
-        f" {100 * r['scripted_baseline']['success_rate']:.1f} %"
-    )
+    click.echo(reports.render_bundle(r))
 
 
 @bench.command("camera")

@@ -1,6 +1,10 @@
-"""Evaluation summaries computed from the native episode records.
+"""Evaluating a policy on the objects: the native runs, their summaries and the report folder.
 
-Success with a Wilson interval, returns, quality, a per-object table and the failure breakdown.
+A policy is ``"scripted"`` (the native perception-driven planner) or a native policy file
+(``.npz``), run in the native core without torch. The summaries computed from the native
+episode records give success with a Wilson interval, returns, quality, a per-object table and
+the failure breakdown; :func:`write_report` writes ``summary.json``, ``report.html`` and the
+re-run example episodes of ``trigrasp evaluate --out``.
 """
 
 from __future__ import annotations
@@ -9,10 +13,16 @@ import json
 import math
 import re
 from collections import Counter, defaultdict
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from trigrasp import _native
+from trigrasp.reports import render_evaluation_html
+from trigrasp.training.config import eval_env, load_config
+
+#: The policy name of the native scripted planner.
+SCRIPTED = "scripted"
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -92,6 +102,78 @@ def evaluate_native(
         _native.evaluate_policy_json(json.dumps(config or {}), str(policy_path), episodes, seed)
     )
     return {"policy": str(policy_path), "summary": summarize(records), "records": records}
+
+
+def policy_config(
+    policy: str, overrides: dict[str, Any], objects: Sequence[str] = ()
+) -> dict[str, Any]:
+    """The task configuration to evaluate ``policy`` under.
+
+    A policy file's neighbour ``config.toml`` (the training configuration bundled with it)
+    supplies its ``[env]`` task settings, without its object set; ``overrides`` (keys of the
+    native ``TaskConfig``) win over them, and ``objects``, when given, are the objects
+    evaluated.
+    """
+    config = overrides
+    if policy != SCRIPTED:
+        sidecar = Path(policy).with_name("config.toml")
+        if sidecar.is_file():
+            base = eval_env(load_config(sidecar))
+            base.pop("objects", None)
+            config = {**base, **config}
+    if objects:
+        config = {**config, "objects": list(objects)}
+    return config
+
+
+def evaluate(
+    policy: str, config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
+) -> dict[str, Any]:
+    """Runs ``policy`` (``"scripted"`` or a native policy file) on every object of ``config``.
+
+    Returns the policy name, the :func:`summarize` summary and the episode records.
+    """
+    if policy == SCRIPTED:
+        return evaluate_scripted(config, episodes, seed)
+    return evaluate_native(policy, config, episodes, seed)
+
+
+def write_report(
+    result: dict[str, Any],
+    config: dict[str, Any],
+    episodes: int,
+    seed: int,
+    folder: Path,
+    baseline: bool = True,
+    examples: int = 3,
+) -> list[dict[str, Any]]:
+    """Writes an evaluation's ``summary.json`` and ``report.html`` into ``folder``.
+
+    ``result`` is what :func:`evaluate` returned for ``config``, ``episodes`` and ``seed``.
+    With ``baseline`` a policy file's evaluation gets the scripted planner's on the same
+    episodes beside it; the first ``examples`` successes and failures are re-run with a
+    picture and an episode log each (:func:`write_examples`). Returns those examples; the
+    ``reproduced`` flag of each says whether its re-run ended exactly as evaluated.
+    """
+    policy = result["policy"]
+    folder.mkdir(parents=True, exist_ok=True)
+    base_result = None
+    if baseline and policy != SCRIPTED:
+        base_result = evaluate_scripted(config, episodes, seed)
+    shown = write_examples(policy, config, result["records"], folder, examples)
+    summary = {
+        "policy": policy,
+        "config": config,
+        "episodes_per_object": episodes,
+        "seed": seed,
+        "summary": result["summary"],
+        "scripted_baseline": None if base_result is None else base_result["summary"],
+        "examples": shown,
+        "records": result["records"],
+    }
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1))
+    (folder / "report.html").write_text(render_evaluation_html(result, base_result, shown))
+    return shown
 
 
 def select_examples(records: list[dict[str, Any]], per_kind: int = 3) -> list[int]:

@@ -1,8 +1,11 @@
-"""Training plots of a run, like the thesis's Figures 5.14 to 5.16 (matplotlib, Agg backend).
+"""Every plot of TriGrasp: a run's learning curve and training plots (matplotlib, Agg backend).
 
-From the run folder's logs - ``tb/progress.csv`` written by SB3's CSV logger and
-``curve.json`` with the held-out evaluations - three PNGs, each quantity against environment
-steps (left) and wall-clock minutes since the run started (right):
+The learning curve (:func:`plot_curve`, ``curve.png``) is held-out success with its 95 %
+Wilson interval against wall-clock minutes since the run started. The training plots, like
+the thesis's Figures 5.14 to 5.16 (:func:`plot_training`), come from the run folder's logs -
+``tb/progress.csv`` written by SB3's CSV logger and ``curve.json`` with the held-out
+evaluations - three PNGs, each quantity against environment steps (left) and wall-clock
+minutes since the run started (right):
 
 - ``training_losses.png``: actor and critic loss (``train/actor_loss``, ``train/critic_loss``);
 - ``training_rollout.png``: rollout reward and episode length (``rollout/ep_rew_mean``,
@@ -22,6 +25,8 @@ import json
 import math
 from pathlib import Path
 from typing import Any
+
+from trigrasp.evaluation import wilson_interval
 
 #: SB3's CSV log in the run's ``tb`` folder.
 PROGRESS = "progress.csv"
@@ -124,6 +129,16 @@ def _series(rows: list[dict[str, float]], key: str) -> tuple[list, list, list]:
     return steps, wall, values
 
 
+def _pyplot() -> Any:
+    """The pyplot module of matplotlib on the Agg backend (files only, no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def _panel(ax: Any, x: list, y: list, xlabel: str, ylabel: str, band: list | None = None) -> None:
     pairs = [(a, b, c) for a, b, c in zip(x, y, band or [None] * len(x), strict=True)]
     pairs = [p for p in pairs if p[0] is not None]
@@ -148,11 +163,7 @@ def _figure(
     panels: list[tuple[str, tuple[list, list, list], list | None]],
     out: Path,
 ) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, axes = plt.subplots(len(panels), 2, figsize=(10, 3.2 * len(panels)), squeeze=False)
     for row, (label, (steps, wall, values), band) in enumerate(panels):
         _panel(axes[row][0], steps, values, "environment steps", label, band)
@@ -224,4 +235,49 @@ def plot_training(run_dir: Path) -> list[Path]:
             run_dir / PLOTS[2],
         )
     )
+    return written
+
+
+def plot_curve(curve: list[dict[str, Any]], out: Path) -> None:
+    """Held-out success (with its Wilson interval) against wall-clock minutes, to ``out``.
+
+    Writes nothing for an empty curve.
+    """
+    plt = _pyplot()
+    if not curve:
+        return
+    t = [p["wall_s"] / 60 for p in curve]
+    s = [100 * p["success_rate"] for p in curve]
+    lo = [100 * wilson_interval(p["successes"], p["episodes"])[0] for p in curve]
+    hi = [100 * wilson_interval(p["successes"], p["episodes"])[1] for p in curve]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.fill_between(t, lo, hi, alpha=0.25, label="95 % Wilson interval")
+    ax.plot(t, s, marker="o", label="held-out success")
+    ax.axhline(80, ls="--", c="grey", lw=0.8)
+    ax.set_xlabel("wall-clock since run start, min")
+    ax.set_ylabel("lift-verified success, %")
+    ax.set_ylim(0, 100)
+    ax.set_xlim(left=0)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def is_run_folder(run_dir: Path) -> bool:
+    """Whether ``run_dir`` holds a run's logs (``tb/progress*.csv`` or ``curve.json``)."""
+    return bool(read_curve(run_dir)) or bool(progress_logs(run_dir / "tb"))
+
+
+def plot_run(run_dir: Path) -> list[Path]:
+    """Writes the training plots and, when there is a curve, ``curve.png``; returns the paths.
+
+    What ``trigrasp report`` regenerates from a run folder's logs.
+    """
+    run_dir = Path(run_dir)
+    written = plot_training(run_dir)
+    curve = read_curve(run_dir)
+    if curve:
+        plot_curve(curve, run_dir / "curve.png")
+        written.append(run_dir / "curve.png")
     return written

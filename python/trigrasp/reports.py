@@ -377,3 +377,24 @@ def render_evaluation_html(
         f"{_examples_html(examples or [])}"
         "</body></html>"
     )
+
+
+def render_training(state: dict[str, Any]) -> str:
+    """Render the end of ``trigrasp train``: the best held-out success and the time to 80 %."""
+    best = state["best"]
+    return (
+        f"best held-out success {100 * best['success_rate']:.1f} % at step"
+        f" {best.get('timesteps')}, {best.get('wall_s')} s; first >= 80 %:"
+        f" {state.get('time_to_80_s')} s"
+    )
+
+
+def render_bundle(report: dict[str, Any]) -> str:
+    """Render ``trigrasp bundle``: the bundled actor's held-out success beside the planner's."""
+    lo, hi = report["wilson_95"]
+    return (
+        f"held-out success {100 * report['success_rate']:.1f} %"
+        f" ({report['successes']}/{report['episodes']}),"
+        f" 95 % [{100 * lo:.1f}, {100 * hi:.1f}] %; scripted"
+        f" {100 * report['scripted_baseline']['success_rate']:.1f} %"
+    )

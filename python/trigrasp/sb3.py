@@ -17,15 +17,13 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import (
-    VecEnv,
-    VecEnvIndices,
-    VecEnvObs,
-    VecEnvStepReturn,
-)
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from trigrasp._native import GraspBatch
 from trigrasp.env import _actions, _names, _non_negative, _spaces
+
+#: What a step returns: observations [N, D], rewards [N], dones [N] and one info per environment.
+StepReturn = tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]
 
 
 class GraspSB3VecEnv(VecEnv):
@@ -72,7 +70,7 @@ class GraspSB3VecEnv(VecEnv):
         self._next_seed = seed
         return [None if seed is None else seed + i for i in range(self.num_envs)]
 
-    def reset(self) -> VecEnvObs:
+    def reset(self) -> np.ndarray:
         """Resets every environment; the reset infos go to ``self.reset_infos``."""
         seed = self._next_seed
         if self._seeds and self._seeds[0] is not None:
@@ -111,11 +109,16 @@ class GraspSB3VecEnv(VecEnv):
             self._ep_whole[i] = not (episode and steps > 0 and not episode.get("done"))
         return obs
 
+    def step(self, actions: np.ndarray) -> StepReturn:
+        """Steps every environment with ``actions`` [N, 4] (step_async, then step_wait)."""
+        self.step_async(actions)
+        return self.step_wait()
+
     def step_async(self, actions: np.ndarray) -> None:
         """Stores the actions for :meth:`step_wait`."""
         self._pending = _actions(actions, (self.num_envs, self._batch.action_dim))
 
-    def step_wait(self) -> VecEnvStepReturn:
+    def step_wait(self) -> StepReturn:
         """Steps the batch with the stored actions."""
         if self._pending is None:
             raise RuntimeError("step_async must be called before step_wait")

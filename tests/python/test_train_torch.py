@@ -19,7 +19,7 @@ pytestmark = pytest.mark.torch
 @pytest.mark.parametrize("algo", ["td3", "ddpg", "sac"])
 @pytest.mark.parametrize("norm", [False, True])
 def test_export_parity_with_sb3_predict(tmp_path, algo, norm):
-    from trigrasp.train_loop import _make_model, export_actor, load_model
+    from trigrasp.training import export_actor, load_model, make_model
 
     cfg = load_config(None, [f"algorithm.name={algo}", "algorithm.net_arch=[64, 48]"])
     env = GraspSB3VecEnv(2, {"objects": ["cube_40"]}, threads=1)
@@ -30,7 +30,7 @@ def test_export_parity_with_sb3_predict(tmp_path, algo, norm):
             "mean": rng.normal(size=78).tolist(),
             "scale": rng.uniform(0.5, 3, size=78).tolist(),
         }
-    model = _make_model(cfg, env, stats)
+    model = make_model(cfg, env, stats)
     # Random weights of a realistic scale so the tanh is not saturated everywhere.
     import torch as th
 
@@ -48,7 +48,7 @@ def test_export_parity_with_sb3_predict(tmp_path, algo, norm):
 
 
 def test_training_smoke_checkpoint_and_resume(tmp_path):
-    from trigrasp.train_loop import latest_checkpoint, train, verify_checkpoint
+    from trigrasp.training import latest_checkpoint, train, verify_checkpoint
 
     out = tmp_path / "run"
     overrides = [

@@ -1,12 +1,12 @@
 """Training configuration: TOML tables, defaults, validation and overrides.
 
 This module needs no torch: ``trigrasp train --help`` and configuration checks work without
-the training stack. The training loop itself is in :mod:`trigrasp.train_loop`.
+the training stack. The training loop itself is in :mod:`trigrasp.training.loop`.
 
 Tables:
 
-- ``[env]``: the native ``TaskConfig`` keys, used for evaluation (the issue's criterion: lift
-  at least ``grasp.success_height`` and hold ``grasp.hold_time``);
+- ``[env]``: the native ``TaskConfig`` keys, used for evaluation (the lift-verified criterion:
+  lift at least ``grasp.success_height`` and hold ``grasp.hold_time``);
 - ``[train_env]``: overrides of ``[env]`` for the training environments only (a shaped reward,
   a shorter hold); evaluation never sees them;
 - ``[objects]``: ``train`` and ``eval`` object sets (never overlapping);
@@ -135,7 +135,9 @@ def builtin_names() -> list[str]:
     return [o["name"] for o in json.loads(_native.objects_list_json())]
 
 
-def load_config(path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()) -> dict:
+def load_config(
+    path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()
+) -> dict[str, Any]:
     """Reads, merges over the defaults, applies ``overrides`` and validates a configuration."""
     given: dict[str, Any] = {}
     if path is not None:
@@ -154,6 +156,19 @@ def load_config(path: str | Path | None, overrides: list[str] | tuple[str, ...] 
     _check_keys(given)
     config = _merge(DEFAULTS, given)
     validate(config)
+    return config
+
+
+def load_run_config(run_dir: str | Path) -> dict[str, Any]:
+    """The resolved configuration a run wrote to its folder (``config.json``), for a resume.
+
+    Raises :class:`ConfigError` naming the file when it cannot be read or is not JSON.
+    """
+    path = Path(run_dir) / "config.json"
+    try:
+        config: dict[str, Any] = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"{path}: {e}") from e
     return config
 
 

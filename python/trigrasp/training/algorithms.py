@@ -1,0 +1,162 @@
+"""The SB3 algorithms a run trains (TD3, SAC, DDPG): construction from ``[algorithm]``, loading.
+
+Each algorithm is SB3's own with one addition, a separate actor learning rate
+(``algorithm.actor_learning_rate``): a warm-started actor wants smaller steps than its critic.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3 import DDPG, SAC, TD3
+from stable_baselines3.common.noise import (
+    ActionNoise,
+    NormalActionNoise,
+    OrnsteinUhlenbeckActionNoise,
+)
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import VecEnv
+
+from trigrasp.training.features import NormalizedFlatten
+
+
+class _ActorLR:
+    """Mixin: a separate actor learning rate.
+
+    SB3 resets both optimisers to ``learning_rate`` at every ``train`` call; this then gives
+    the actor its own rate (0: the shared ``learning_rate``).
+    """
+
+    actor_learning_rate: float = 0.0
+
+    def _update_learning_rate(self, optimizers: Any) -> None:
+        super()._update_learning_rate(optimizers)  # type: ignore[misc]
+        lr = getattr(self, "actor_learning_rate", 0.0)
+        actor = getattr(self, "actor", None)
+        if lr > 0 and actor is not None and hasattr(actor, "optimizer"):
+            for group in actor.optimizer.param_groups:
+                group["lr"] = lr
+
+
+class TD3Run(_ActorLR, TD3):
+    """TD3 with a separate actor learning rate."""
+
+
+class SACRun(_ActorLR, SAC):
+    """SAC with a separate actor learning rate."""
+
+
+class DDPGRun(_ActorLR, DDPG):
+    """DDPG with a separate actor learning rate."""
+
+
+#: The class of each ``algorithm.name``.
+ALGORITHM_CLASSES: dict[str, type[OffPolicyAlgorithm]] = {
+    "td3": TD3Run,
+    "sac": SACRun,
+    "ddpg": DDPGRun,
+}
+
+
+def make_model(
+    config: dict[str, Any], env: VecEnv, norm: dict[str, list[float]] | None
+) -> OffPolicyAlgorithm:
+    """A fresh model of ``[algorithm]`` on ``env``.
+
+    ``norm`` (from :func:`trigrasp.training.features.observation_normalization`) puts a
+    :class:`NormalizedFlatten` in front of the actor and the critic; None leaves the
+    observations as they are.
+    """
+    alg, run = config["algorithm"], config["run"]
+    cls = ALGORITHM_CLASSES[alg["name"]]
+    shape = env.action_space.shape
+    assert shape is not None
+    n_act = shape[0]
+    noise: ActionNoise | None = None
+    if alg["noise"] == "gaussian":
+        noise = NormalActionNoise(np.zeros(n_act), alg["noise_sigma"] * np.ones(n_act))
+    elif alg["noise"] == "ou":
+        noise = OrnsteinUhlenbeckActionNoise(np.zeros(n_act), alg["noise_sigma"] * np.ones(n_act))
+    policy_kwargs: dict[str, Any] = {"net_arch": list(alg["net_arch"])}
+    if norm is not None:
+        policy_kwargs["features_extractor_class"] = NormalizedFlatten
+        policy_kwargs["features_extractor_kwargs"] = norm
+    kwargs: dict[str, Any] = {
+        "learning_rate": alg["learning_rate"],
+        "batch_size": alg["batch_size"],
+        "tau": alg["tau"],
+        "gamma": alg["gamma"],
+        "buffer_size": alg["buffer_size"],
+        "learning_starts": alg["learning_starts"],
+        "train_freq": alg["train_freq"],
+        "gradient_steps": alg["gradient_steps"],
+        "action_noise": noise,
+        "policy_kwargs": policy_kwargs,
+        "tensorboard_log": None,
+        "seed": run["seed"],
+        "device": alg["device"],
+        "verbose": 0,
+    }
+    if alg["name"] == "td3":
+        kwargs["policy_delay"] = alg["policy_delay"]
+    if alg["name"] == "sac":
+        kwargs.pop("action_noise")
+    return cls("MlpPolicy", env, **kwargs)
+
+
+def set_actor_learning_rate(model: OffPolicyAlgorithm, lr: float) -> None:
+    """A separate actor learning rate (0: the shared ``learning_rate``)."""
+    model.actor_learning_rate = lr  # type: ignore[attr-defined]
+
+
+def load_model(path: str | Path, device: str = "cpu") -> OffPolicyAlgorithm:
+    """Loads an SB3 model zip of any supported algorithm (tried in turn)."""
+    last: Exception | None = None
+    custom_objects = moved_class_objects(path)
+    for cls in (TD3Run, SACRun, DDPGRun, TD3, SAC, DDPG):
+        try:
+            return cls.load(path, device=device, custom_objects=custom_objects)
+        except Exception as e:  # noqa: BLE001 - the next class may fit
+            last = e
+    raise ValueError(f"{path}: not a TD3, SAC or DDPG model ({last})")
+
+
+#: Module paths that a model file may name for a class defined elsewhere today, and that
+#: module: SB3 pickles the feature extractor class by its import path.
+MOVED_MODULES: dict[str, str] = {"trigrasp.train_loop": "trigrasp.training.features"}
+
+
+class _MovedModuleUnpickler(pickle.Unpickler):
+    """Reads a pickle, looking its classes up under :data:`MOVED_MODULES`'s new paths."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        return super().find_class(MOVED_MODULES.get(module, module), name)
+
+
+def moved_class_objects(path: str | Path) -> dict[str, Any] | None:
+    """SB3 ``custom_objects`` for a model file that names a moved module (None otherwise).
+
+    Every item of the file's ``data`` whose pickle names a module of :data:`MOVED_MODULES`
+    is read with the new path, so that SB3 does not try to import the old one. A file that
+    cannot be read here gives None: SB3's own load then reports what is wrong with it.
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+        objects: dict[str, Any] = {}
+        for key, item in data.items():
+            if not (isinstance(item, dict) and ":serialized:" in item):
+                continue
+            raw = base64.b64decode(item[":serialized:"].encode())
+            if any(old.encode() in raw for old in MOVED_MODULES):
+                objects[key] = _MovedModuleUnpickler(io.BytesIO(raw)).load()
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, pickle.UnpicklingError):
+        return None
+    return objects or None

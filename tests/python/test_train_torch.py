@@ -47,6 +47,39 @@ def test_export_parity_with_sb3_predict(tmp_path, algo, norm):
     assert np.abs(expected).max() > 0.05
 
 
+def test_model_file_naming_a_moved_module_loads(tmp_path, monkeypatch):
+    """SB3 pickles the feature extractor class by its import path: a model file that names
+    the module the class was defined in before (``trigrasp.train_loop``) loads and exports
+    the same actor."""
+    import base64
+    import sys
+    import types
+    import zipfile
+
+    from trigrasp.training import actor_arrays, load_model, make_model
+    from trigrasp.training.features import NormalizedFlatten
+
+    cfg = load_config(None, ["algorithm.net_arch=[16, 16]"])
+    env = GraspSB3VecEnv(1, {"objects": ["cube_40"]}, threads=1)
+    model = make_model(cfg, env, {"mean": [0.1] * 78, "scale": [2.0] * 78})
+    with monkeypatch.context() as m:
+        old = types.ModuleType("trigrasp.train_loop")
+        old.NormalizedFlatten = NormalizedFlatten
+        m.setitem(sys.modules, "trigrasp.train_loop", old)
+        m.setattr(NormalizedFlatten, "__module__", "trigrasp.train_loop")
+        model.save(tmp_path / "old.zip")
+    assert "trigrasp.train_loop" not in sys.modules
+    with zipfile.ZipFile(tmp_path / "old.zip") as z:
+        kwargs = json.loads(z.read("data"))["policy_kwargs"][":serialized:"]
+    assert b"trigrasp.train_loop" in base64.b64decode(kwargs)
+    loaded = load_model(tmp_path / "old.zip")
+    assert isinstance(loaded.policy.actor.features_extractor, NormalizedFlatten)
+    expected, got = actor_arrays(model), actor_arrays(loaded)
+    assert sorted(expected) == sorted(got)
+    for key, value in expected.items():
+        np.testing.assert_array_equal(got[key], value, err_msg=key)
+
+
 def test_training_smoke_checkpoint_and_resume(tmp_path):
     from trigrasp.training import latest_checkpoint, train, verify_checkpoint
 

@@ -3,7 +3,8 @@
 The simulation runs in the native core (``trigrasp._native``, built from the Rust crates);
 this package adapts it to Python users: :mod:`trigrasp.kinematics` for the arm,
 :mod:`trigrasp.env` for the Gymnasium environments (``trigrasp/Grasp-v0``, registered on
-import), :mod:`trigrasp.sb3` for Stable-Baselines3, and the ``trigrasp`` command line
+import), :mod:`trigrasp.sb3` for Stable-Baselines3, :mod:`trigrasp.training` for training
+agents, :mod:`trigrasp.evaluation` for evaluating policies, and the ``trigrasp`` command line
 (:mod:`trigrasp.cli`).
 """
 

@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from trigrasp import PolicyFileError, _native
 from trigrasp.cli import main
-from trigrasp.evaluation import evaluate_native
+from trigrasp.evaluation import evaluate_native, policy_config
 from trigrasp.training import ConfigError, load_config, parse_override
 
 BUNDLED = Path(__file__).resolve().parents[2] / "policies" / "td3_grasp"
@@ -135,6 +135,20 @@ def test_bundled_policy_config_is_valid():
     cfg = load_config(BUNDLED / "config.toml")
     assert cfg["algorithm"]["name"] == "td3"
     assert cfg["objects"]["eval"] == []
+
+
+def test_policy_config_takes_the_bundled_task_settings(tmp_path):
+    """A policy file's neighbour config.toml supplies its [env] settings, not its object set;
+    the command line's overrides and objects win; the scripted planner has no neighbour."""
+    actor = str(BUNDLED / "actor.npz")
+    assert load_config(BUNDLED / "config.toml")["env"] == {"max_steps": 50}
+    assert policy_config(actor, {}) == {"max_steps": 50}
+    overrides = {"max_steps": 7, "grasp": {"hold_time": 0.5}}
+    merged = policy_config(actor, overrides, ("mug",))
+    assert merged == {"max_steps": 7, "grasp": {"hold_time": 0.5}, "objects": ["mug"]}
+    assert overrides == {"max_steps": 7, "grasp": {"hold_time": 0.5}}
+    assert policy_config("scripted", {}, ("mug", "cube_40")) == {"objects": ["mug", "cube_40"]}
+    assert policy_config(str(tmp_path / "alone.npz"), {"max_steps": 9}) == {"max_steps": 9}
 
 
 def test_evaluate_bundled_policy_writes_report(tmp_path):

@@ -31,15 +31,16 @@ lint: setup
 # Release mode: the kinematics tests scan millions of arm angles, and the wheel build above
 # already compiled the dependencies with this profile.
 rust-test:
-	cargo test --release -p grasp-core
+	cargo test --release -p grasp-core -p grasp-tools -p grasp-fuzz-checks
 
 py-test: setup
 	$(PY) -m pytest
 
 test: lint rust-test py-test
 
+# The criterion benches live with the tooling they time.
 bench:
-	cargo bench -p grasp-core
+	cargo bench -p grasp-tools
 
 # Training needs the train extra (torch, SB3, TensorBoard, tqdm, rich, matplotlib).
 train: setup

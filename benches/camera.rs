@@ -1,7 +1,7 @@
 //! Camera benchmark: the 256 x 256 depth frame of the grasp scene (table, arm, gripper, mug)
 //! on one thread and on all cores, perception on the frame, and both together.
 //!
-//! `cargo bench -p grasp-core --bench camera` runs the criterion benchmarks, then prints the
+//! `cargo bench -p grasp-tools --bench camera` runs the criterion benchmarks, then prints the
 //! summary of `trigrasp bench camera` from plain timed runs in the same process, with the
 //! one-thread over all-core ratio. Under `cargo test --benches` each runs once and the
 //! summary uses 20 frames.
@@ -10,9 +10,9 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::Criterion;
-use grasp_core::camera::benchmark::{grasp_scene, run_camera_benchmark};
 use grasp_core::camera::{CameraConfig, DepthCamera, Threads};
 use grasp_core::perception::{perceive, PerceptionConfig};
+use grasp_tools::benchmark::camera::{grasp_scene, run_camera_benchmark};
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--test");

@@ -1,7 +1,7 @@
 //! IK benchmark: analytic full solve (feasible-psi analysis + psi choice + IK) against a generic
 //! Levenberg-Marquardt IK on the same 10 000 reachable tool poses.
 //!
-//! `cargo bench -p grasp-core --bench ik` runs two criterion benchmarks, `ik/analytic_full_solve`
+//! `cargo bench -p grasp-tools --bench ik` runs two criterion benchmarks, `ik/analytic_full_solve`
 //! and `ik/numerical_lm` (one criterion iteration = one pose, cycling through the set), then
 //! prints the summary of `run_ik_benchmark` (times, ratio and success rates, measured in the
 //! same run). Under `cargo test --benches` (or `-- --test`) each benchmark runs once and the
@@ -11,8 +11,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::Criterion;
-use grasp_core::arm::benchmark::{reachable_poses, run_ik_benchmark, IkBenchmarkConfig};
 use grasp_core::arm::ArmModel;
+use grasp_tools::benchmark::ik::{reachable_poses, run_ik_benchmark, IkBenchmarkConfig};
 
 fn benchmarks(c: &mut Criterion, arm: &ArmModel, config: &IkBenchmarkConfig) {
     let poses = match reachable_poses(arm, config.poses, config.seed) {

@@ -2,7 +2,7 @@
 //! smooth joint trajectory) and of the grasp scene (arm, gripper and cube through a scripted
 //! grasp and lift), dynamic and kinematic arm mode, one thread.
 //!
-//! `cargo bench -p grasp-core --bench physics` runs the criterion benchmarks `physics/arm_dynamic`
+//! `cargo bench -p grasp-tools --bench physics` runs the criterion benchmarks `physics/arm_dynamic`
 //! and `physics/arm_kinematic` (one iteration = command + one step), then prints a summary with
 //! the real-time factor (simulated time per wall-clock time) of each mode from a plain timed
 //! run of 5,000 steps (`trigrasp bench physics` prints the same summary). Under
@@ -12,8 +12,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::Criterion;
-use grasp_core::sim::benchmark::{run_physics_benchmark, ArmScene, GraspPhase, GraspScene};
 use grasp_core::sim::{ArmMode, PhysicsConfig};
+use grasp_tools::benchmark::physics::{run_physics_benchmark, ArmScene, GraspPhase, GraspScene};
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--test");

@@ -8,12 +8,12 @@ Issue 3's benchmark, two scenes at a 2 ms step:
   ``assets/robotiq3f/robotiq3f.urdf`` on its flange (the same mount transform), a 0.4 x 0.4 m
   table, the 60 mm wooden cube (0.151 kg) at (0.6, 0); the fingers close on the cube, squeeze
   0.2 s, the arm lifts 0.10 m in 1 s and holds. Our side runs the gripper state machine and the
-  IK along the lift (``sim::benchmark::GraspScene``); MuJoCo replays the same script: the arm
-  joints from our report (start and top of the lift, interpolated in joint space over the same
-  second), the finger joints ramped to their closing limits over our measured closing time
-  with position actuators at our finger gains and half-force torque limits, each finger held
-  0.05 rad past its first touch of the cube, the scissor held. Both run the same number of
-  steps; MuJoCo's time is that of ``mj_step`` alone (the script's Python is not counted).
+  IK along the lift (``grasp_tools::benchmark::physics::GraspScene``); MuJoCo replays the same
+  script: the arm joints from our report (start and top of the lift, interpolated in joint space
+  over the same second), the finger joints ramped to their closing limits over our measured
+  closing time with position actuators at our finger gains and half-force torque limits, each
+  finger held 0.05 rad past its first touch of the cube, the scissor held. Both run the same
+  number of steps; MuJoCo's time is that of ``mj_step`` alone (the script's Python is not counted).
 
 Set-up (MuJoCo lives in its own venv; our side is the installed ``trigrasp`` package)::
 
@@ -54,7 +54,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 URDF = REPO / "assets" / "iiwa14" / "iiwa14.urdf"
 GRIPPER_URDF = REPO / "assets" / "robotiq3f" / "robotiq3f.urdf"
-# Grasp scene (crates/grasp-core/src/sim/benchmark.rs and gripper_body.rs).
+# Grasp scene (crates/grasp-tools/src/benchmark/physics.rs and grasp-core's gripper_body.rs).
 CUBE_XY = (0.6, 0.0)
 CUBE_SIZE_M = 0.060
 CUBE_MASS_KG = 0.151

@@ -1,4 +1,4 @@
-//! cargo-fuzz target `fuzz_ik`: the body is [`grasp_core::fuzz_checks::ik`], shared with the
+//! cargo-fuzz target `fuzz_ik`: the body is [`grasp_fuzz_checks::ik`], shared with the
 //! stable smoke test (tests/rust/fuzz_smoke.rs). A broken promise becomes a panic, which
 //! libFuzzer reports as a crash, as it does any panic inside the library.
 #![no_main]
@@ -6,7 +6,7 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    if let Err(violation) = grasp_core::fuzz_checks::ik(data) {
+    if let Err(violation) = grasp_fuzz_checks::ik(data) {
         panic!("{violation}");
     }
 });

@@ -1,4 +1,4 @@
-//! The short fuzzing run of CI: every cargo-fuzz target's body (`grasp_core::fuzz_checks`)
+//! The short fuzzing run of CI: every cargo-fuzz target's body (`grasp_fuzz_checks`)
 //! over its checked-in seed corpus (`fuzz/corpus/<target>/`) plus a few thousand
 //! deterministic mutations of it, on stable, in a few seconds of release build.
 //!
@@ -9,7 +9,7 @@
 //! `cargo +nightly fuzz run <target> <file>` can replay it.
 //!
 //! The longer runs are by hand with cargo-fuzz; see `fuzz/README.md`. The seed corpus is
-//! written by `cargo test --release -p grasp-core --test fuzz_smoke -- --ignored
+//! written by `cargo test --release -p grasp-fuzz-checks --test fuzz_smoke -- --ignored
 //! write_seed_corpus` (deterministic; regressions found by the fuzzer are added by hand and
 //! never overwritten).
 
@@ -24,9 +24,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 use std::time::{Duration, Instant};
 
-use grasp_core::fuzz_checks::{Check, TARGETS};
 use grasp_core::log::{BodyGeometry, EpisodeHeader, EpisodeRecorder, Geometry};
 use grasp_core::objects::TriangleMesh;
+use grasp_fuzz_checks::{Check, TARGETS};
 use nalgebra::{Isometry3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -363,19 +363,19 @@ fn targets_corpora_and_manifest_agree() {
 #[test]
 fn harness_detects_panics_and_violations() {
     install_panic_counter();
-    fn caught(_: &[u8]) -> Result<(), grasp_core::fuzz_checks::Violation> {
+    fn caught(_: &[u8]) -> Result<(), grasp_fuzz_checks::Violation> {
         let _ = catch_unwind(|| panic!("deliberate panic, caught inside"));
         Ok(())
     }
-    fn escaping(data: &[u8]) -> Result<(), grasp_core::fuzz_checks::Violation> {
+    fn escaping(data: &[u8]) -> Result<(), grasp_fuzz_checks::Violation> {
         // Indexing out of bounds, as a careless reader would.
         let _ = data[data.len() + 1];
         Ok(())
     }
-    fn broken(_: &[u8]) -> Result<(), grasp_core::fuzz_checks::Violation> {
-        Err(grasp_core::fuzz_checks::Violation("deliberate".into()))
+    fn broken(_: &[u8]) -> Result<(), grasp_fuzz_checks::Violation> {
+        Err(grasp_fuzz_checks::Violation("deliberate".into()))
     }
-    fn fine(_: &[u8]) -> Result<(), grasp_core::fuzz_checks::Violation> {
+    fn fine(_: &[u8]) -> Result<(), grasp_fuzz_checks::Violation> {
         Ok(())
     }
     assert!(run_one(caught, b"x")
@@ -496,7 +496,7 @@ fn mcap_chunk_overrun() -> Vec<u8> {
     out
 }
 
-/// IK inputs in the byte language of `fuzz_checks::ik`: an arm choice, joints, then a pose.
+/// IK inputs in the byte language of `grasp_fuzz_checks::ik`: an arm choice, joints, then a pose.
 fn ik_seed(rng: &mut ChaCha8Rng, arm: u8) -> Vec<u8> {
     let mut out = vec![arm];
     let value = |out: &mut Vec<u8>, rng: &mut ChaCha8Rng| {

@@ -2,11 +2,9 @@
 //! targets 0.003 rad joint RMSE and 0.002 m position RMSE), determinism over 10,000 steps,
 //! the flange mount and fault handling.
 
-use grasp_core::arm::validation::{
-    validate_arm, ArmValidationReport, ValidationConfig,
-};
 use grasp_core::arm::{ArmModel, Joints};
 use grasp_core::sim::{ArmMode, PhysicsConfig, SimArm, SimError, SimulatedArmReplay, World};
+use grasp_tools::validation::arm::{validate_arm, ArmValidationReport, ValidationConfig};
 use nalgebra::Isometry3;
 
 fn report(mode: ArmMode) -> ArmValidationReport {

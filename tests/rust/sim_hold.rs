@@ -3,10 +3,10 @@
 //! (`cargo test --release --test sim_hold -- --nocapture`).
 
 use grasp_core::objects::builtin_objects;
-use grasp_core::sim::benchmark::{time_grasp_scene, GraspPhase, GraspScene};
 use grasp_core::sim::{
     run_empty_close, run_hold_validation, ArmMode, GripperBodyConfig, HoldOptions, PhysicsConfig,
 };
+use grasp_tools::benchmark::physics::{time_grasp_scene, GraspPhase, GraspScene};
 
 /// Issue 3's target: at least 22 of 24 held. With the measured defaults (PhysicsConfig: 8
 /// substeps, 2 PGS iterations, 60 Hz contacts; pad friction 1.5) 22 hold; the two failures are

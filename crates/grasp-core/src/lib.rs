@@ -2,7 +2,7 @@
 //!
 //! The crate is organised after the physical system: [`arm`] holds the KUKA LBR iiwa 14 R820
 //! (its Denavit-Hartenberg model, the analytic arm-angle inverse kinematics with redundancy
-//! resolution, joint-space motion and the validation paths), [`gripper`] the Robotiq
+//! resolution and joint-space motion), [`gripper`] the Robotiq
 //! 3-Finger gripper and [`objects`] the things to grasp; [`log`] records episodes as MCAP files
 //! that Foxglove replays in 3D. Later modules add the camera and the
 //! grasping task on top of them; [`policy`] runs trained actors exported from
@@ -14,9 +14,7 @@
 
 pub mod arm;
 pub mod camera;
-/// Bodies of the fuzz targets in `fuzz/`, shared with the stable smoke test; not an API.
-#[doc(hidden)]
-pub mod fuzz_checks;
+mod caught_panic;
 pub mod gripper;
 pub mod log;
 pub mod objects;

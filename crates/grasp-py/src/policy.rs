@@ -1,23 +1,15 @@
 //! Binding of the native policies ([`grasp_core::policy`]): a trained actor loaded from a
 //! `.npz` weight file, its evaluation, and the scripted planner's actions for demonstrations.
 
-use grasp_core::policy::{evaluate_policy, MlpPolicy, PolicyError};
+use grasp_core::policy::{self, MlpPolicy};
 use grasp_core::task::{ScriptedPlanner, TaskConfig};
 use numpy::ndarray::Array2;
 use numpy::prelude::*;
 use numpy::{PyArray2, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
-use super::task::task_err;
-use super::{compute, InternalError, InvalidInputError, PolicyFileError};
-
-pub(crate) fn policy_err(error: PolicyError) -> PyErr {
-    match error {
-        PolicyError::Task(e) => task_err(e),
-        PolicyError::Input(_) => InvalidInputError::new_err(error.to_string()),
-        other => PolicyFileError::new_err(other.to_string()),
-    }
-}
+use crate::errors::{compute, policy_err, task_err, InternalError, InvalidInputError};
+use crate::to_python::to_python;
 
 /// Rows of a [N, D] or [D] float32 array as one flat buffer and N.
 fn rows(
@@ -103,27 +95,27 @@ impl PyNativePolicy {
 }
 
 /// Evaluates the policy in `policy_path`: `episodes` episodes of every object of the
-/// configuration's set, lift-verified; JSON list of episode records.
+/// configuration's set, lift-verified; a list of episode records.
 #[pyfunction]
 #[pyo3(signature = (config_json, policy_path, episodes = 5, seed = 0))]
-pub(crate) fn evaluate_policy_json(
-    py: Python<'_>,
+pub(crate) fn evaluate_policy<'py>(
+    py: Python<'py>,
     config_json: &str,
     policy_path: &str,
     episodes: usize,
     seed: u64,
-) -> PyResult<String> {
+) -> PyResult<Bound<'py, PyAny>> {
     if !(1..=100_000).contains(&episodes) {
         return Err(InvalidInputError::new_err(format!(
             "invalid input: episodes = {episodes}; expected [1, 100000]"
         )));
     }
     let config = TaskConfig::from_json(config_json).map_err(task_err)?;
-    let policy = MlpPolicy::load(policy_path).map_err(policy_err)?;
-    compute(py, move || {
-        let records = evaluate_policy(&config, &policy, episodes, seed).map_err(policy_err)?;
-        super::to_json(&records)
-    })
+    let actor = MlpPolicy::load(policy_path).map_err(policy_err)?;
+    let records = compute(py, move || {
+        policy::evaluate_policy(&config, &actor, episodes, seed).map_err(policy_err)
+    })?;
+    to_python(py, &records)
 }
 
 /// The scripted planner's actions for observations ([N, D] float32) under `config_json`

@@ -12,8 +12,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use pyo3::PyClassInitializer;
 
-use super::task::{check_record_dir, infos_dict, lock, obs_array, task_err, PyTaskEnvironments};
-use super::{compute, InvalidInputError};
+use crate::convert::obs_array;
+use crate::errors::{compute, task_err, InvalidInputError};
+use crate::task::{check_record_dir, infos_dict, lock, PyTaskEnvironments};
 
 /// Grasping environments stepped asynchronously by native worker threads.
 ///
@@ -60,7 +61,7 @@ impl PyGraspPool {
         let pool = compute(py, move || {
             GraspPool::new(config, num_envs, batch_size, seed, threads).map_err(task_err)
         })?;
-        let base = PyTaskEnvironments::describe(pool.config(), pool.models(), pool.len())?;
+        let base = PyTaskEnvironments::describe(pool.config(), pool.models(), pool.len());
         let pool = PyGraspPool {
             num_envs: pool.len(),
             batch_size: pool.batch_size(),

@@ -5,28 +5,28 @@ use grasp_core::policy::MlpPolicy;
 use grasp_core::task::{rerun_episodes, EpisodeView, RerunRequest, ScriptedPlanner, TaskConfig};
 use pyo3::prelude::*;
 
-use super::policy::policy_err;
-use super::task::task_err;
-use super::{compute, InvalidInputError};
+use crate::errors::{compute, policy_err, task_err, InvalidInputError};
+use crate::to_python::to_python;
 
 /// Re-runs evaluated episodes of `policy` ("scripted" or the path of a native `.npz`
-/// policy) under `config_json`, exactly as `evaluate_*_json` ran them, in parallel.
+/// policy) under `config_json`, exactly as `evaluate_scripted` / `evaluate_policy` ran
+/// them, in parallel.
 ///
 /// `requests_json` is a JSON list of `{"seed", "object", "image", "mcap"}`: the record's
 /// `seed` and `object`, and the PNG of the final scene (a `width` x `height` shaded view
-/// from an oblique camera) and the MCAP log to write (`null`: none). Returns a JSON list,
-/// in order, of `{"record", "episode_seed", "image", "mcap"}` - `record` is the re-run's
+/// from an oblique camera) and the MCAP log to write (`null`: none). Returns a list, in
+/// order, of `{"record", "episode_seed", "image", "mcap"}` dicts - `record` is the re-run's
 /// episode record, equal to the evaluated one.
 #[pyfunction]
 #[pyo3(signature = (config_json, policy, requests_json, width = 480, height = 360))]
-pub(crate) fn render_episodes_json(
-    py: Python<'_>,
+pub(crate) fn render_episodes<'py>(
+    py: Python<'py>,
     config_json: &str,
     policy: &str,
     requests_json: &str,
     width: u32,
     height: u32,
-) -> PyResult<String> {
+) -> PyResult<Bound<'py, PyAny>> {
     let config = TaskConfig::from_json(config_json).map_err(task_err)?;
     let requests: Vec<RerunRequest> = serde_json::from_str(requests_json).map_err(|e| {
         InvalidInputError::new_err(format!(
@@ -46,22 +46,22 @@ pub(crate) fn render_episodes_json(
         height,
         ..EpisodeView::default()
     };
-    if policy == "scripted" {
-        return compute(py, move || {
+    let reports = if policy == "scripted" {
+        compute(py, move || {
             let planner = ScriptedPlanner::default();
             let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
-            let reports = rerun_episodes(&config, &requests, &view, &act).map_err(task_err)?;
-            super::to_json(&reports)
-        });
-    }
-    let actor = MlpPolicy::load(policy).map_err(policy_err)?;
-    actor.check_task(&config).map_err(policy_err)?;
-    compute(py, move || {
-        // As `grasp_core::policy::evaluate_policy` runs it (the dimensions are checked above,
-        // so `act` cannot fail).
-        let zero = vec![0.0; actor.action_dim()];
-        let act = |_c: &TaskConfig, o: &[f32]| actor.act(o).unwrap_or_else(|_| zero.clone());
-        let reports = rerun_episodes(&config, &requests, &view, &act).map_err(task_err)?;
-        super::to_json(&reports)
-    })
+            rerun_episodes(&config, &requests, &view, &act).map_err(task_err)
+        })?
+    } else {
+        let actor = MlpPolicy::load(policy).map_err(policy_err)?;
+        actor.check_task(&config).map_err(policy_err)?;
+        compute(py, move || {
+            // As `grasp_core::policy::evaluate_policy` runs it (the dimensions are checked
+            // above, so `act` cannot fail).
+            let zero = vec![0.0; actor.action_dim()];
+            let act = |_c: &TaskConfig, o: &[f32]| actor.act(o).unwrap_or_else(|_| zero.clone());
+            rerun_episodes(&config, &requests, &view, &act).map_err(task_err)
+        })?
+    };
+    to_python(py, &reports)
 }

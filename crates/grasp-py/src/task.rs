@@ -5,35 +5,18 @@
 
 use std::sync::{Mutex, MutexGuard};
 
-use grasp_core::camera::CameraError;
 use grasp_core::task::{
-    AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskError, TaskModels,
+    AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskModels,
 };
-use numpy::ndarray::Array2;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use pyo3::PyClassInitializer;
 
-use super::{compute, sim_err, InternalError, InvalidInputError, ObjectError};
-
-pub(crate) fn task_err(error: TaskError) -> PyErr {
-    match error {
-        TaskError::InvalidParameter { .. } | TaskError::Config(_) | TaskError::Snapshot(_) => {
-            InvalidInputError::new_err(error.to_string())
-        }
-        TaskError::Object(e) => ObjectError::new_err(e.to_string()),
-        TaskError::Sim(e) => sim_err(e),
-        TaskError::Kinematics(e) => super::to_py(e, "task"),
-        TaskError::Log(e) => super::LogError::new_err(e.to_string()),
-        TaskError::Camera(e @ CameraError::InvalidParameter { .. }) => {
-            InvalidInputError::new_err(e.to_string())
-        }
-        TaskError::Camera(e) => super::TriGraspError::new_err(e.to_string()),
-        TaskError::Internal(_) => InternalError::new_err(error.to_string()),
-    }
-}
+use crate::convert::obs_array;
+use crate::errors::{compute, task_err, InternalError, InvalidInputError};
+use crate::to_python::to_python;
 
 /// A batch of grasping environments stepped in parallel in native code.
 ///
@@ -60,25 +43,20 @@ pub(crate) struct PyTaskEnvironments {
     num_envs: usize,
     observation_dim: usize,
     action_dim: usize,
-    config_json: String,
+    config: TaskConfig,
     object_names: Vec<String>,
 }
 
 impl PyTaskEnvironments {
     /// The description of `num_envs` environments of `config` over `models`.
-    pub(crate) fn describe(
-        config: &TaskConfig,
-        models: &TaskModels,
-        num_envs: usize,
-    ) -> PyResult<Self> {
-        Ok(PyTaskEnvironments {
+    pub(crate) fn describe(config: &TaskConfig, models: &TaskModels, num_envs: usize) -> Self {
+        PyTaskEnvironments {
             num_envs,
             observation_dim: config.observation_dim(),
             action_dim: config.action_dim(),
-            config_json: serde_json::to_string(config)
-                .map_err(|e| InternalError::new_err(e.to_string()))?,
+            config: config.clone(),
             object_names: models.object_names(),
-        })
+        }
     }
 }
 
@@ -102,10 +80,10 @@ impl PyTaskEnvironments {
         self.action_dim
     }
 
-    /// The resolved configuration (every default filled in), JSON.
+    /// The resolved configuration (every default filled in), as a dict.
     #[getter]
-    fn config_json(&self) -> String {
-        self.config_json.clone()
+    fn config<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_python(py, &self.config)
     }
 
     /// Object names by index (the `object` info).
@@ -139,17 +117,6 @@ pub(crate) fn check_record_dir(dir: Option<&std::path::Path>) -> PyResult<()> {
         ))),
         _ => Ok(()),
     }
-}
-
-pub(crate) fn obs_array<'py>(
-    py: Python<'py>,
-    data: Vec<f32>,
-    rows: usize,
-    cols: usize,
-) -> PyResult<Bound<'py, PyArray2<f32>>> {
-    let array = Array2::from_shape_vec((rows, cols), data)
-        .map_err(|e| InternalError::new_err(format!("observation buffer: {e}")))?;
-    Ok(array.into_pyarray(py))
 }
 
 /// The infos of a step or reset as a dict of arrays (Gymnasium's vector info layout).
@@ -248,7 +215,7 @@ impl PyGraspBatch {
         let batch = compute(py, move || {
             GraspBatch::new(config, num_envs, seed, mode, threads).map_err(task_err)
         })?;
-        let base = PyTaskEnvironments::describe(batch.config(), batch.models(), batch.len())?;
+        let base = PyTaskEnvironments::describe(batch.config(), batch.models(), batch.len());
         let batch = PyGraspBatch {
             num_envs: batch.len(),
             observation_dim: batch.observation_dim(),
@@ -370,38 +337,37 @@ impl PyGraspBatch {
 }
 
 /// Evaluates the scripted top-down planner: `episodes` episodes of every object of the
-/// configuration's set; JSON list of episode records.
+/// configuration's set; a list of episode records.
 #[pyfunction]
 #[pyo3(signature = (config_json = "{}", episodes = 5, seed = 0))]
-pub(crate) fn evaluate_scripted_json(
-    py: Python<'_>,
+pub(crate) fn evaluate_scripted<'py>(
+    py: Python<'py>,
     config_json: &str,
     episodes: usize,
     seed: u64,
-) -> PyResult<String> {
+) -> PyResult<Bound<'py, PyAny>> {
     if !(1..=100_000).contains(&episodes) {
         return Err(InvalidInputError::new_err(format!(
             "invalid input: episodes = {episodes}; expected [1, 100000]"
         )));
     }
     let config = TaskConfig::from_json(config_json).map_err(task_err)?;
-    compute(py, move || {
+    let records = compute(py, move || {
         let planner = grasp_core::task::ScriptedPlanner::default();
-        let records =
-            grasp_core::task::evaluate(&config, episodes, seed, &|c: &TaskConfig, o: &[f32]| {
-                planner.act(c, o)
-            })
-            .map_err(task_err)?;
-        super::to_json(&records)
-    })
+        grasp_core::task::evaluate(&config, episodes, seed, &|c: &TaskConfig, o: &[f32]| {
+            planner.act(c, o)
+        })
+        .map_err(task_err)
+    })?;
+    to_python(py, &records)
 }
 
 /// Re-simulates the episode log at `path` from its seed and actions and compares every
-/// observation and reward bit for bit; JSON report.
+/// observation and reward bit for bit; the report.
 #[pyfunction]
-pub(crate) fn replay_json(py: Python<'_>, path: std::path::PathBuf) -> PyResult<String> {
-    compute(py, move || {
-        let report = grasp_core::task::replay(&path).map_err(task_err)?;
-        super::to_json(&report)
-    })
+pub(crate) fn replay(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Bound<'_, PyAny>> {
+    let report = compute(py, move || {
+        grasp_core::task::replay(&path).map_err(task_err)
+    })?;
+    to_python(py, &report)
 }

@@ -3,7 +3,7 @@
 //! This solver knows nothing about the S-R-S structure of the arm; it treats the chain as seven
 //! revolute joints and iterates on the 6-D pose error. It is the baseline the analytic
 //! arm-angle solver ([`ArmModel::solve`]) is benchmarked against (see
-//! [`crate::arm::benchmark`]), and a fallback for tools or chains without a closed form.
+//! `grasp_tools::benchmark::ik`), and a fallback for tools or chains without a closed form.
 //!
 //! One iteration:
 //!

@@ -7,14 +7,12 @@
 //!   nothing was measured) or a [`ShadedImage`] of a [`World`](crate::sim::World);
 //! - [`DepthNoise`]: Gaussian depth noise growing with depth squared, missing pixels and
 //!   structured-light disparity quantisation, seeded;
-//! - [`png`]: 16-bit depth PNGs, 8-bit depth previews and shaded views for reports;
-//! - [`benchmark`]: the frame and perception timing behind `trigrasp bench camera`.
+//! - [`png`]: 16-bit depth PNGs, 8-bit depth previews and shaded views for reports.
 //!
 //! The camera frame follows the computer-vision convention: x to the right of the image, y
 //! down the image, z along the optical axis. Depth is the z coordinate of the hit point in the
 //! camera frame (what a Kinect reports), not the length of the ray.
 
-pub mod benchmark;
 mod noise;
 pub mod png;
 mod render;

@@ -13,10 +13,10 @@
 //! whichever colliders are skipped, as long as none that it meets is. Rows are independent
 //! and spread over rayon.
 //!
-//! Measured on the project's 2-core machine (`cargo bench -p grasp-core --bench camera`; the
-//! figures are in [`super::benchmark`] and the README): before the footprints were clipped,
-//! a box reaching past the camera's plane (four links of the arm at its home joints) fell
-//! back to the whole image, 262,144 of the grasp frame's 274,000 rays, for 4.4 ms a frame
+//! Measured on the project's 2-core machine (`cargo bench -p grasp-tools --bench camera`; the
+//! figures are in `grasp_tools::benchmark::camera` and the README): before the footprints were
+//! clipped, a box reaching past the camera's plane (four links of the arm at its home joints)
+//! fell back to the whole image, 262,144 of the grasp frame's 274,000 rays, for 4.4 ms a frame
 //! on one thread; clipped, those links leave the image and the frame casts 12,300 rays in
 //! 0.36 ms.
 

@@ -303,7 +303,7 @@ pub fn decompose(
     })
     .map_err(|payload| DecompositionError::Failed {
         mesh: name.to_owned(),
-        message: crate::sim::world::panic_text(&payload),
+        message: crate::caught_panic::panic_text(&payload),
     })?;
     let mut hulls = Vec::with_capacity(raw.len());
     for (verts, _) in raw {

@@ -21,7 +21,6 @@ pub mod mass;
 pub mod material;
 pub mod mesh;
 pub mod procedural;
-pub mod report;
 pub mod shape;
 
 pub use builtin::{

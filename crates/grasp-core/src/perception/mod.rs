@@ -40,8 +40,8 @@
 //!
 //! Otsu's threshold is hand-written: imageproc's `otsu_level` takes a whole 8-bit image, and
 //! here the histogram must leave out the missing and occluder pixels and keep sub-millimetre
-//! bins. `cargo bench -p grasp-core --bench camera` times both on the same frame (see
-//! [`crate::camera::benchmark`]).
+//! bins. `cargo bench -p grasp-tools --bench camera` times both on the same frame (see
+//! `grasp_tools::benchmark::camera`).
 
 use image::{GrayImage, Luma};
 use imageproc::contours::{find_contours, BorderType};
@@ -398,7 +398,7 @@ pub fn perceive(
     // time, then the extremes per lane of LANES columns, with selects and strict comparisons
     // rather than branches, `min` and one accumulator, so that one pixel does not wait for
     // the one before. With step 2's partial histograms this halved perception on the
-    // benchmark frame (0.44 to 0.22 ms, `cargo bench -p grasp-core --bench camera`, same run;
+    // benchmark frame (0.44 to 0.22 ms, `cargo bench -p grasp-tools --bench camera`, same run;
     // the results are the same bit for bit).
     const LANES: usize = 8;
     let (mut lo8, mut hi8) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);

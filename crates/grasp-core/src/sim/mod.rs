@@ -15,7 +15,6 @@
 //! The kinematics and planning of [`crate::arm`] stay in f64; the physics runs in f32.
 
 pub mod arm;
-pub mod benchmark;
 /// The Rapier version this module is built on, so dependent code uses the same types.
 pub use rapier3d;
 pub mod config;

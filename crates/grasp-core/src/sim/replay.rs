@@ -1,5 +1,5 @@
-//! [`SimulatedArmReplay`]: the arm validation of [`crate::arm::validation`] executed by the
-//! simulated arm.
+//! [`SimulatedArmReplay`]: a planned joint trajectory executed by the simulated arm, the
+//! [`ArmReplay`] the arm validation report runs in physics.
 
 use nalgebra::Isometry3;
 
@@ -7,8 +7,7 @@ use super::arm::{ArmMode, SimArm};
 use super::config::PhysicsConfig;
 use super::error::SimError;
 use super::world::World;
-use crate::arm::validation::{ArmReplay, ReplaySample};
-use crate::arm::{ArmModel, Joints, KinematicsError, JOINT_COUNT};
+use crate::arm::{ArmModel, ArmReplay, Joints, KinematicsError, ReplaySample, JOINT_COUNT};
 
 /// Replays a planned joint trajectory on the simulated iiwa (base at the world origin, no
 /// gripper) and reports the simulated joints and tool pose.

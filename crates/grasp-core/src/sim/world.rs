@@ -10,6 +10,7 @@ use rapier3d::prelude::{
 use super::config::PhysicsConfig;
 use super::convert::vector_to_rapier;
 use super::error::SimError;
+use crate::caught_panic::panic_text;
 
 /// Collision groups of the scene and who collides with whom.
 ///
@@ -258,17 +259,6 @@ impl std::fmt::Debug for World {
             .field("colliders", &self.physics.colliders.len())
             .field("fault", &self.fault)
             .finish_non_exhaustive()
-    }
-}
-
-/// The message of a caught panic (its `&str` or `String` payload).
-pub(crate) fn panic_text(payload: &Box<dyn std::any::Any + Send>) -> String {
-    if let Some(s) = payload.downcast_ref::<&str>() {
-        (*s).to_string()
-    } else if let Some(s) = payload.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "a panic without a message".into()
     }
 }
 

@@ -28,7 +28,7 @@ use super::batch::{advance, check_action, check_threads, StepRow};
 use super::config::TaskConfig;
 use super::env::{GraspEnv, StepInfo, TaskModels};
 use super::error::TaskError;
-use crate::sim::world::panic_text;
+use crate::caught_panic::panic_text;
 
 /// What one [`GraspPool::recv`] returns: `batch_size` rows (fewer only when fewer environments
 /// were in flight), one per environment, in the order the environments finished.

@@ -14,16 +14,16 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
-use super::gripper_body::palm_in_mount;
-use super::hold::finger_depth;
-use super::scene::resting_pose;
-use super::{
+use grasp_core::arm::{tool_down_pose, ArmModel, ConfigurationSet, Joints};
+use grasp_core::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
+use grasp_core::objects::builtin_objects;
+use grasp_core::sim::gripper_body::palm_in_mount;
+use grasp_core::sim::hold::finger_depth;
+use grasp_core::sim::scene::resting_pose;
+use grasp_core::sim::{
     ArmMode, GripperBody, GripperBodyConfig, PhysicsConfig, SimArm, SimError, SimObject, Table,
     World,
 };
-use crate::arm::{tool_down_pose, ArmModel, ConfigurationSet, Joints};
-use crate::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
-use crate::objects::builtin_objects;
 
 /// The benchmark scene: a world with the arm and a trajectory clock.
 pub struct ArmScene {
@@ -36,7 +36,8 @@ pub struct ArmScene {
 impl ArmScene {
     /// The iiwa at its home joints in a fresh world.
     pub fn new(config: &PhysicsConfig, mode: ArmMode) -> Result<Self, SimError> {
-        let home = ArmModel::iiwa14().home()
+        let home = ArmModel::iiwa14()
+            .home()
             .map_err(|e| SimError::Model(format!("home joints: {e}")))?;
         let mut world = World::new(config)?;
         let arm = SimArm::build(&mut world, mode, &Isometry3::identity(), &home)?;

@@ -2,7 +2,7 @@
 //! choice and IK) against the generic numerical solver ([`ArmModel::ik_numeric`]) on the same
 //! reproducible set of reachable tool poses, in the same run.
 //!
-//! The criterion benchmark (`cargo bench -p grasp-core --bench ik`) and the command line
+//! The criterion benchmark (`cargo bench -p grasp-tools --bench ik`) and the command line
 //! (`trigrasp bench ik`) both use [`reachable_poses`] and [`run_ik_benchmark`], so their figures
 //! describe the same workload.
 
@@ -15,11 +15,10 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::config_set::ConfigurationSet;
-use super::error::{ensure_finite, KinematicsError};
-use super::model::{ArmModel, Joints, JOINT_COUNT};
-use super::numeric_ik::LmOptions;
-use super::redundancy::{Margins, SolveOptions};
+use grasp_core::arm::{
+    ArmModel, ConfigurationSet, Joints, KinematicsError, LmOptions, Margins, SolveOptions,
+    JOINT_COUNT,
+};
 
 /// Extra distance kept from the singularity margin and from the joint limits by
 /// [`reachable_poses`], radians, so every sampled pose is strictly inside the feasible region.
@@ -31,7 +30,7 @@ pub const ANALYTIC_POSE_TOLERANCE: f64 = 1e-9;
 /// Default seed of the benchmark pose set.
 pub const DEFAULT_SEED: u64 = 0x7472_6967_7261_7370; // "trigrasp"
 
-/// The targets of the project issue.
+/// The targets the analytic solve is held to.
 pub mod targets {
     /// Largest mean time of the analytic full solve, microseconds per pose.
     pub const ANALYTIC_MAX_US: f64 = 5.0;
@@ -139,10 +138,10 @@ pub struct IkBenchmarkConfig {
     /// this many radians (random sign), clamped into the limits (default 0.1; allowed [0, 1]).
     pub warm_start_perturbation: f64,
     /// Times the analytic solve sweeps the pose set in one timed pass (default 32; allowed
-    /// 1..=1000). Why: the analytic solve is about fifty times faster, so one sweep is a pass
-    /// fifty times shorter than a numerical one, and on a noisy machine the best of a few short
-    /// passes finds a quiet moment more easily than the best of long ones, which inflated the
-    /// ratio. 32 sweeps make both passes a few tenths of a second.
+    /// 1..=1000). Why: the analytic solve is far faster, so one sweep is a far shorter pass
+    /// than a numerical one, and on a noisy machine the best of a few short passes finds a
+    /// quiet moment more easily than the best of long ones, which inflated the ratio. 32
+    /// sweeps make both passes about as long.
     #[serde(default = "default_analytic_sweeps")]
     pub analytic_sweeps: usize,
 }
@@ -198,7 +197,13 @@ impl IkBenchmarkConfig {
                 expected: "an angle in [0, 1] rad".into(),
             });
         }
-        ensure_finite("benchmark.home", &self.home)?;
+        if let Some(j) = self.home.iter().position(|v| !v.is_finite()) {
+            return Err(KinematicsError::InvalidInput {
+                field: format!("benchmark.home[{j}]"),
+                value: format!("{}", self.home[j]),
+                expected: "a finite number".into(),
+            });
+        }
         arm.check_joints(&self.home, 0.0)?;
         // The analytic solver needs the arm angle of home.
         arm.arm_angle(&self.home)?;
@@ -257,7 +262,7 @@ pub struct IkBenchmarkReport {
     pub analytic_max_rotation_error_rad: f64,
     /// Analytic solutions that left the configuration set of `home`.
     pub analytic_cs_switches: usize,
-    /// Whether the analytic solve meets the issue's targets ([`targets`]): time per pose,
+    /// Whether the analytic solve meets its targets ([`targets`]): time per pose,
     /// ratio against the cold numerical solve and success rate.
     pub meets_targets: bool,
 }
@@ -539,8 +544,8 @@ impl fmt::Display for IkBenchmarkReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::arm::numeric_ik::pose_error;
-    use crate::arm::PsiParametrisation;
+    use grasp_core::arm::numeric_ik::pose_error;
+    use grasp_core::arm::{ArmParameters, JointRange, PsiParametrisation};
 
     #[test]
     fn poses_are_reproducible_and_inside_the_sampling_region() {
@@ -678,8 +683,8 @@ mod tests {
 
     #[test]
     fn arm_without_room_to_sample_is_refused() {
-        let mut params = crate::arm::ArmParameters::iiwa14();
-        params.joint_limits[3] = crate::arm::JointRange::symmetric(0.02);
+        let mut params = ArmParameters::iiwa14();
+        params.joint_limits[3] = JointRange::symmetric(0.02);
         let arm = ArmModel::new(params).unwrap();
         let err = reachable_poses(&arm, 10, 1).unwrap_err();
         assert!(

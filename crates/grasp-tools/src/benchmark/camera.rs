@@ -9,19 +9,22 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::{CameraConfig, DepthCamera, Threads};
-use crate::arm::ArmModel;
-use crate::objects::builtin_objects;
-use crate::perception::{perceive, PerceptionConfig};
-use crate::sim::gripper_body::{palm_in_mount, GripperBodyConfig};
-use crate::sim::scene::resting_pose;
-use crate::sim::{ArmMode, GripperBody, PhysicsConfig, SimArm, SimError, SimObject, Table, World};
+use grasp_core::arm::ArmModel;
+use grasp_core::camera::{CameraConfig, DepthCamera, Threads};
+use grasp_core::objects::builtin_objects;
+use grasp_core::perception::{otsu_bin, perceive, PerceptionConfig};
+use grasp_core::sim::gripper_body::{palm_in_mount, GripperBodyConfig};
+use grasp_core::sim::scene::resting_pose;
+use grasp_core::sim::{
+    ArmMode, GripperBody, PhysicsConfig, SimArm, SimError, SimObject, Table, World,
+};
 
 /// The benchmark scene.
 pub fn grasp_scene() -> Result<World, SimError> {
     let mut world = World::new(&PhysicsConfig::default())?;
     Table::add(&mut world, [0.6, 0.0], [1.2, 1.0, 0.05], 0.0)?;
-    let home = ArmModel::iiwa14().home()
+    let home = ArmModel::iiwa14()
+        .home()
         .map_err(|e| SimError::Model(format!("home joints: {e}")))?;
     let arm = SimArm::build(
         &mut world,
@@ -191,7 +194,7 @@ pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError
                     hist[(((top - d) / 0.0005) as usize).min(511)] += 1;
                 }
             }
-            std::hint::black_box(crate::perception::otsu_bin(&hist));
+            std::hint::black_box(otsu_bin(&hist));
         })
     });
     let otsu_imageproc = best(&mut || {

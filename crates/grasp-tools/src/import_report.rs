@@ -5,10 +5,10 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::builtin::{builtin_objects, ObjectError, ObjectGeometry, ObjectModel, ObjectSpec};
-use super::decompose::{CacheOutcome, DecompositionCache, VhacdParams};
-use super::material::Material;
-use super::mesh::LoadOptions;
+use grasp_core::objects::{
+    builtin_objects, CacheOutcome, DecompositionCache, LoadOptions, Material, ObjectError,
+    ObjectGeometry, ObjectModel, ObjectSpec, VhacdParams,
+};
 
 /// One object as a listing shows it.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -3,20 +3,19 @@
 //! cubic PTP motions, then replayed by a second model of the arm; the 13 quantities of
 //! Table 4.7 (7 joints, x, y, z, roll, pitch, yaw) are compared sample by sample as RMSE.
 //!
-//! The replay is a trait so the same report runs against the kinematic replay here and against
-//! the simulated arm of the physics engine.
+//! The replay is the runtime's [`ArmReplay`] trait, so the same report runs against the
+//! kinematic replay here and against the simulated arm of the physics engine
+//! ([`SimulatedArmReplay`](grasp_core::sim::SimulatedArmReplay)).
 
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::config_set::ConfigurationSet;
-use super::error::KinematicsError;
-use super::inverse::wrap_angle;
-use super::model::{ArmModel, Joints, JOINT_COUNT};
-use super::pose::{roll_pitch_yaw, tool_down_pose};
-use super::redundancy::SolveOptions;
-use super::trajectory::{JointTrajectory, PtpPath, TrajectoryLimits};
-use super::urdf::UrdfChain;
+use grasp_core::arm::urdf::UrdfChain;
+use grasp_core::arm::{
+    roll_pitch_yaw, tool_down_pose, wrap_angle, ArmModel, ArmReplay, ConfigurationSet,
+    JointTrajectory, Joints, KinematicsError, PtpPath, ReplaySample, SolveOptions,
+    TrajectoryLimits, JOINT_COUNT,
+};
 
 /// Box of tool-point positions above the table, in the robot base frame (metres).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -154,26 +153,6 @@ pub fn planar_circle(
         name: "planar_circle".into(),
         waypoints,
     })
-}
-
-/// What a replay reports at one sample time.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReplaySample {
-    /// Joint positions the replaying model reports.
-    pub joints: Joints,
-    /// Tool pose the replaying model reports.
-    pub tool_pose: Isometry3<f64>,
-}
-
-/// A second model of the arm that executes the planned joint trajectory.
-pub trait ArmReplay {
-    /// Name used in reports.
-    fn name(&self) -> String;
-    /// Starts a path at `joints` (called before the first sample of every path).
-    fn reset(&mut self, joints: &Joints) -> Result<(), KinematicsError>;
-    /// Executes the plan up to time `t` (seconds from the path start), where the planned joints
-    /// are `planned`, and reports the replaying model's state.
-    fn sample(&mut self, t: f64, planned: &Joints) -> Result<ReplaySample, KinematicsError>;
 }
 
 /// Replays the plan through forward kinematics and reads the joints back through the

@@ -1,0 +1,114 @@
+//! The objects to grasp: the built-in listing, mesh import and the V-HACD parameters, each
+//! returned as Python objects.
+
+use grasp_core::objects::{DecompositionCache, LoadOptions, Material, VhacdParams};
+use grasp_tools::import_report::{import_mesh, list_builtin};
+use pyo3::prelude::*;
+
+use crate::errors::{compute, invalid, object_err, InternalError};
+use crate::to_python::to_python;
+
+/// The decomposition cache in `cache_dir`, or at its default location.
+fn object_cache(cache_dir: Option<&str>) -> DecompositionCache {
+    match cache_dir {
+        Some(dir) => DecompositionCache::new(dir),
+        None => DecompositionCache::default_location(),
+    }
+}
+
+/// The built-in objects as a list of summaries (mesh objects go through the cache).
+#[pyfunction]
+#[pyo3(signature = (cache_dir = None))]
+pub(crate) fn objects_list<'py>(
+    py: Python<'py>,
+    cache_dir: Option<&str>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let list = compute(py, || {
+        let cache = object_cache(cache_dir);
+        list_builtin(Some(&cache)).map_err(object_err)
+    })?;
+    to_python(py, &list)
+}
+
+/// Imports a mesh file (OBJ or STL): load, validate, decompose (cached) and summarise.
+/// `params_json` holds V-HACD parameters to override (unknown keys are refused).
+#[pyfunction]
+#[pyo3(signature = (path, unit_scale = 1.0, material = "plastic", params_json = None, cache_dir = None))]
+pub(crate) fn objects_import<'py>(
+    py: Python<'py>,
+    path: &str,
+    unit_scale: f64,
+    material: &str,
+    params_json: Option<&str>,
+    cache_dir: Option<&str>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let material = Material::by_name(material).ok_or_else(|| {
+        let names: Vec<String> = Material::presets().into_iter().map(|m| m.name).collect();
+        invalid(
+            "material",
+            format!("{material:?}"),
+            &format!("one of {}", names.join(", ")),
+        )
+    })?;
+    let params: VhacdParams = match params_json {
+        Some(text) => serde_json::from_str(text)
+            .map_err(|e| invalid("vhacd parameters", text, &format!("valid parameters ({e})")))?,
+        None => VhacdParams::default(),
+    };
+    let options = LoadOptions {
+        unit_scale,
+        ..LoadOptions::default()
+    };
+    let report = compute(py, || {
+        let cache = object_cache(cache_dir);
+        import_mesh(
+            std::path::Path::new(path),
+            &options,
+            material,
+            params,
+            Some(&cache),
+        )
+        .map_err(object_err)
+    })?;
+    to_python(py, &report)
+}
+
+/// Complete V-HACD parameters from a JSON object of overrides (the defaults fill the rest);
+/// unknown keys and out-of-range values are refused, naming the key.
+#[pyfunction]
+pub(crate) fn vhacd_params<'py>(py: Python<'py>, overrides: &str) -> PyResult<Bound<'py, PyAny>> {
+    let mut value = serde_json::to_value(VhacdParams::default())
+        .map_err(|e| InternalError::new_err(e.to_string()))?;
+    let given: serde_json::Map<String, serde_json::Value> = serde_json::from_str(overrides)
+        .map_err(|e| {
+            invalid(
+                "vhacd parameters",
+                overrides,
+                &format!("a JSON object ({e})"),
+            )
+        })?;
+    if let Some(target) = value.as_object_mut() {
+        for (key, v) in given {
+            if !target.contains_key(&key) {
+                let known: Vec<&String> = target.keys().collect();
+                return Err(invalid(
+                    "vhacd parameter",
+                    format!("{key:?}"),
+                    &format!("one of {known:?}"),
+                ));
+            }
+            target.insert(key, v);
+        }
+    }
+    let params: VhacdParams = serde_json::from_value(value).map_err(|e| {
+        invalid(
+            "vhacd parameters",
+            overrides,
+            &format!("valid values ({e})"),
+        )
+    })?;
+    params
+        .validate()
+        .map_err(|e| invalid("vhacd parameters", overrides, &e.to_string()))?;
+    to_python(py, &params)
+}

@@ -2,10 +2,10 @@
 //! releases the GIL while the core computes, maps core errors to Python exceptions and hands
 //! results back as numpy arrays (without a copy) and plain Python objects.
 //!
-//! One file per domain - [`kinematics`] (the `Arm` class), [`task`] (the batch and its base
-//! class), [`pool`], [`policy`], [`rerun`], [`validation`], [`benchmarks`], [`objects`],
-//! [`log`], [`camera`] - over [`errors`] (exception classes and error mapping), [`convert`]
-//! (numpy arrays) and [`to_python`] (reports as Python objects). This file only registers them.
+//! One file per domain - `kinematics` (the `Arm` class), `task` (the batch and its base
+//! class), `pool`, `policy`, `rerun`, `validation`, `benchmarks`, `objects`, `log`, `camera` -
+//! over `errors` (exception classes and error mapping), `convert` (numpy arrays) and
+//! `to_python` (reports as Python objects). This file only registers them.
 
 mod benchmarks;
 mod camera;

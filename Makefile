@@ -27,6 +27,7 @@ lint: setup
 	RUSTDOCFLAGS="-D warnings" cargo doc --release --workspace --no-deps
 	$(VENV)/bin/ruff check python tests benches
 	$(VENV)/bin/ruff format --check python tests benches
+	$(VENV)/bin/mypy python/trigrasp
 
 # Release mode: the kinematics tests scan millions of arm angles, and the wheel build above
 # already compiled the dependencies with this profile.

@@ -20,7 +20,7 @@ Set-up (MuJoCo lives in its own venv; our side is the installed ``trigrasp`` pac
     python3 -m venv .venv-mujoco && .venv-mujoco/bin/pip install mujoco numpy
     .venv-mujoco/bin/python benches/physics_vs_mujoco.py --trigrasp-python .venv/bin/python
 
-``--trigrasp-python`` runs our side (``trigrasp._native.bench_physics_json``) in that
+``--trigrasp-python`` runs our side (``trigrasp._native.bench_physics``) in that
 interpreter through a subprocess, in the same run; without it ``trigrasp`` must be importable
 here (``.venv-mujoco/bin/pip install .`` builds the wheel into the MuJoCo venv).
 
@@ -78,12 +78,12 @@ _OURS_SNIPPET = (
     "import json, trigrasp._native as n, trigrasp.kinematics as k, sys\n"
     "steps = int(sys.argv[1])\n"
     "print(json.dumps({'home': [float(x) for x in k.Arm().home()],"
-    " 'report': json.loads(n.bench_physics_json(steps))}))\n"
+    " 'report': n.bench_physics(steps)}))\n"
 )
 
 
 def run_ours(steps: int, trigrasp_python: str | None) -> tuple[list[float], dict[str, Any]]:
-    """Time our arm scene; return the home joints and ``bench_physics_json``'s report."""
+    """Time our arm scene; return the home joints and ``bench_physics``'s report."""
     if trigrasp_python:
         out = subprocess.run(
             [trigrasp_python, "-c", _OURS_SNIPPET, str(steps)],
@@ -97,7 +97,7 @@ def run_ours(steps: int, trigrasp_python: str | None) -> tuple[list[float], dict
     from trigrasp import kinematics
 
     home = [float(x) for x in kinematics.Arm().home()]
-    return home, json.loads(native.bench_physics_json(steps))
+    return home, native.bench_physics(steps)
 
 
 def urdf_spec(path: Path) -> mujoco.MjSpec:

@@ -84,7 +84,7 @@ def validate_arm(
     """
     from trigrasp import _native
 
-    result = json.loads(_native.validate_arm_json(rate_hz, policy, speed_scale, replay))
+    result = _native.validate_arm(rate_hz, policy, speed_scale, replay)
     _emit(result, as_json, reports.render_arm_validation)
 
 
@@ -102,7 +102,7 @@ def validate_gripper(as_json: bool, speed: int, force: int) -> None:
     """
     from trigrasp import _native
 
-    report = json.loads(_native.validate_gripper_json(speed, force))
+    report = _native.validate_gripper(speed, force)
     _emit(report, as_json, reports.render_empty_close)
 
 
@@ -123,7 +123,7 @@ def validate_hold(as_json: bool, physics: str | None) -> None:
     """Grasp, lift 0.20 m and hold 2 s each built-in object; report which stay in the hand."""
     from trigrasp import _native
 
-    report = json.loads(_native.validate_hold_json(physics))
+    report = _native.validate_hold(physics)
     _emit(report, as_json, reports.render_hold)
 
 
@@ -162,9 +162,9 @@ def bench_ik(as_json: bool, poses: int, seed: int | None, repeats: int) -> None:
     args = {"poses": poses, "repeats": repeats}
     if seed is not None:
         args["seed"] = seed
-    report_json, report_text = _native.bench_ik(**args)
+    report, report_text = _native.bench_ik(**args)
     if as_json:
-        click.echo(json.dumps(json.loads(report_json), indent=2))
+        click.echo(json.dumps(report, indent=2))
     else:
         click.echo(report_text)
 
@@ -186,7 +186,7 @@ def objects_list(as_json: bool, cache_dir: str | None) -> None:
     """List the 24 built-in objects with size, mass, collision pieces and material."""
     from trigrasp import _native
 
-    listing = json.loads(_native.objects_list_json(cache_dir))
+    listing = _native.objects_list(cache_dir)
     if as_json:
         click.echo(json.dumps(listing, indent=2))
     else:
@@ -237,8 +237,8 @@ def objects_import(
     params = json.dumps(overrides) if overrides else None
     if params is not None:
         # Fill in the defaults the core does not take partially.
-        params = _native.vhacd_params_json(params)
-    report = json.loads(_native.objects_import_json(file, scale, material, params, cache_dir))
+        params = json.dumps(_native.vhacd_params(params))
+    report = _native.objects_import(file, scale, material, params, cache_dir)
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
@@ -259,7 +259,7 @@ def bench_physics(as_json: bool, steps: int, physics: str | None) -> None:
     """Time the arm scene and the grasp scene per physics step, both arm modes, one thread."""
     from trigrasp import _native
 
-    report = json.loads(_native.bench_physics_json(steps, physics))
+    report = _native.bench_physics(steps, physics)
     _emit(report, as_json, reports.render_physics_bench)
 
 
@@ -616,7 +616,7 @@ def bench_camera(as_json: bool, frames: int) -> None:
     """
     from trigrasp import _native
 
-    report = json.loads(_native.bench_camera_json(frames))
+    report = _native.bench_camera(frames)
     _emit(report, as_json, reports.render_camera_bench)
 
 
@@ -636,9 +636,9 @@ def replay(file: str, as_json: bool, no_verify: bool) -> None:
     from trigrasp import _native
 
     if no_verify:
-        result = {"summary": json.loads(_native.mcap_summary_json(file)), "verified": False}
+        result = {"summary": _native.mcap_summary(file), "verified": False}
     else:
-        result = {**json.loads(_native.replay_json(file)), "verified": True}
+        result = {**_native.replay(file), "verified": True}
     _emit(result, as_json, reports.render_replay)
 
 

@@ -27,7 +27,7 @@ ENV_ID = "trigrasp/Grasp-v0"
 
 def default_config() -> dict[str, Any]:
     """The task configuration with every default filled in."""
-    return json.loads(GraspBatch("{}", 1, 0).config_json)
+    return GraspBatch("{}", 1, 0).config
 
 
 def _spaces(batch: TaskEnvironments) -> tuple[gym.spaces.Box, gym.spaces.Box]:
@@ -166,7 +166,7 @@ class GraspVectorEnv(VectorEnv):
     @property
     def config(self) -> dict[str, Any]:
         """The resolved task configuration."""
-        return json.loads(self._batch.config_json)
+        return self._batch.config
 
     def record(self, directory: str | None, every: int = 1) -> None:
         """Records every ``every``-th episode of each environment to ``directory`` (MCAP)."""

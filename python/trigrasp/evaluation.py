@@ -77,7 +77,7 @@ def evaluate_scripted(
     config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
 ) -> dict[str, Any]:
     """Runs the native scripted planner on every object of ``config``'s set."""
-    records = json.loads(_native.evaluate_scripted_json(json.dumps(config or {}), episodes, seed))
+    records = _native.evaluate_scripted(json.dumps(config or {}), episodes, seed)
     return {"policy": "scripted", "summary": summarize(records), "records": records}
 
 
@@ -88,9 +88,7 @@ def evaluate_native(
 
     Inference runs in the native core: no torch is needed.
     """
-    records = json.loads(
-        _native.evaluate_policy_json(json.dumps(config or {}), str(policy_path), episodes, seed)
-    )
+    records = _native.evaluate_policy(json.dumps(config or {}), str(policy_path), episodes, seed)
     return {"policy": str(policy_path), "summary": summarize(records), "records": records}
 
 
@@ -148,9 +146,7 @@ def write_examples(
                 "mcap": str(out_dir / folder / f"{stem}.mcap"),
             }
         )
-    reports = json.loads(
-        _native.render_episodes_json(json.dumps(config or {}), str(policy), json.dumps(requests))
-    )
+    reports = _native.render_episodes(json.dumps(config or {}), str(policy), json.dumps(requests))
     for entry, report in zip(entries, reports, strict=True):
         record = records[entry["record_index"]]
         entry.update(

@@ -12,7 +12,6 @@ centre (0.6, 0); depth is along the optical axis, NaN where the sensor measured 
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -100,6 +99,4 @@ def perceive(
     points: int = 32,
 ) -> Perception:
     """Perceive built-in object ``obj`` placed at ``(x, y, yaw)`` on the table."""
-    return Perception.from_dict(
-        json.loads(_native.perceive_json(obj, x, y, yaw, noise_seed, points))
-    )
+    return Perception.from_dict(_native.perceive(obj, x, y, yaw, noise_seed, points))

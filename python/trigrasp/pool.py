@@ -71,7 +71,7 @@ class GraspEnvPool:
     @property
     def config(self) -> dict[str, Any]:
         """The resolved task configuration."""
-        return json.loads(self._pool.config_json)
+        return self._pool.config
 
     def in_flight(self) -> int:
         """Environments sent and not yet received."""

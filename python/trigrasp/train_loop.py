@@ -357,10 +357,8 @@ class HeldOutEval(BaseCallback):
         run = self.config["run"]
         path = export_actor(self.model, self.run_dir / "eval_actor.npz")
         t = time.monotonic()
-        records = json.loads(
-            _native.evaluate_policy_json(
-                self.eval_json, str(path), run["eval_episodes"], run["eval_seed"]
-            )
+        records = _native.evaluate_policy(
+            self.eval_json, str(path), run["eval_episodes"], run["eval_seed"]
         )
         s = summarize(records)
         point = {

@@ -132,7 +132,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 def builtin_names() -> list[str]:
     """Names of the 24 built-in objects."""
-    return [o["name"] for o in json.loads(_native.objects_list_json())]
+    return [o["name"] for o in _native.objects_list()]
 
 
 def load_config(path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()) -> dict:

@@ -88,7 +88,7 @@ def check_examples(out: Path, summary: dict, per_kind: int = 3) -> list[dict]:
         width, height, colours = png_colours(out / e["image"])
         assert (width, height) == (480, 360)
         assert colours > 20, f"{e['image']}: {colours} colours"
-        replay = json.loads(_native.replay_json(str(out / e["mcap"])))
+        replay = _native.replay(str(out / e["mcap"]))
         assert replay["identical"], replay["first_mismatch"]
         assert replay["episode_seed"] == e["episode_seed"]
         assert (replay["success"], replay["failure"]) == (r["success"], r["failure"])
@@ -161,13 +161,13 @@ def test_evaluate_out_failed_grasps_and_replay_command(tmp_path):
 
 def test_render_episodes_refuses_bad_requests():
     with pytest.raises(_native.InvalidInputError, match="teapot"):
-        _native.render_episodes_json(
+        _native.render_episodes(
             '{"objects": ["mug"]}', "scripted", '[{"seed": 0, "object": "teapot"}]'
         )
     with pytest.raises(_native.InvalidInputError, match="requests_json"):
-        _native.render_episodes_json("{}", "scripted", '[{"seed": 0}]')
+        _native.render_episodes("{}", "scripted", '[{"seed": 0}]')
     with pytest.raises(_native.InvalidInputError, match="width"):
-        _native.render_episodes_json("{}", "scripted", "[]", width=1)
+        _native.render_episodes("{}", "scripted", "[]", width=1)
 
 
 def _write_run_logs(run: Path) -> None:

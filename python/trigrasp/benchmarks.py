@@ -344,11 +344,11 @@ def bench_env(
     if async_envs > 0:
         from gymnasium.vector import AsyncVectorEnv
 
-        envs = AsyncVectorEnv([lambda: GraspEnv(config=config) for _ in range(async_envs)])
+        peer_envs = AsyncVectorEnv([lambda: GraspEnv(config=config) for _ in range(async_envs)])
         try:
-            peer = _run(envs, async_envs, steps, seed)
+            peer = _run(peer_envs, async_envs, steps, seed)
         finally:
-            envs.close()
+            peer_envs.close()
         native_same = _run(
             GraspVectorEnv(num_envs=async_envs, config=config), async_envs, steps, seed
         )

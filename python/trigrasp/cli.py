@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Mapping
 from typing import Any
 
 import click
@@ -20,7 +21,7 @@ json_option = click.option(
 )
 
 
-def _emit(result: dict[str, Any], as_json: bool, render: reports.Renderer) -> None:
+def _emit(result: Mapping[str, Any], as_json: bool, render: reports.Renderer) -> None:
     """Print ``result`` as JSON or through ``render``."""
     if as_json:
         click.echo(json.dumps(result, indent=2))
@@ -424,11 +425,11 @@ def evaluate(
         if baseline and policy != "scripted":
             base_result = evaluate_scripted(config, episodes, seed)
         shown = write_examples(policy, config, result["records"], folder, examples)
-        for e in shown:
-            if not e["reproduced"]:
+        for example in shown:
+            if not example["reproduced"]:
                 click.echo(
-                    f"warning: the re-run of {e['object']} seed {e['seed']} did not reproduce"
-                    " the evaluated record",
+                    f"warning: the re-run of {example['object']} seed {example['seed']} did not"
+                    " reproduce the evaluated record",
                     err=True,
                 )
         summary = {

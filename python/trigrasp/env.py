@@ -156,7 +156,7 @@ class GraspVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = render_mode
-        self._first_seed = seed
+        self._first_seed: int | None = seed
 
     @property
     def object_names(self) -> list[str]:

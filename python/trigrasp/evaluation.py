@@ -9,6 +9,7 @@ import json
 import math
 import re
 from collections import Counter, defaultdict
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,11 +35,11 @@ def _stats(values: list[float]) -> dict[str, float]:
     return {"mean": mean, "std": math.sqrt(var), "min": min(values), "max": max(values)}
 
 
-def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
+def summarize(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Summary of episode records (the native ``EpisodeRecord`` fields)."""
     n = len(records)
     wins = sum(1 for r in records if r["success"])
-    per_object: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    per_object: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
     for r in records:
         per_object[r["object"]].append(r)
     objects = []

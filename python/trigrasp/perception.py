@@ -12,6 +12,7 @@ centre (0.6, 0); depth is along the optical axis, NaN where the sensor measured 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -62,7 +63,7 @@ class Perception:
         return self.status == "ok"
 
     @classmethod
-    def from_dict(cls, report: dict[str, Any]) -> Perception:
+    def from_dict(cls, report: Mapping[str, Any]) -> Perception:
         """Build from the native core's JSON report."""
         e = report.get("estimate")
         if e is None:

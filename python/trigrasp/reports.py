@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-Renderer = Callable[[dict[str, Any]], str]
+Renderer = Callable[[Mapping[str, Any]], str]
 
 
 def _format_value(value: float, unit: str) -> str:
@@ -13,7 +13,7 @@ def _format_value(value: float, unit: str) -> str:
     return f"{value:.3e} {unit}"
 
 
-def render_arm_validation(report: dict[str, Any]) -> str:
+def render_arm_validation(report: Mapping[str, Any]) -> str:
     """Render the arm validation report as text tables, one per path."""
     lines: list[str] = []
     config = report["config"]
@@ -51,7 +51,7 @@ def render_arm_validation(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def render_object_list(listing: list[dict[str, Any]]) -> str:
+def render_object_list(listing: Sequence[Mapping[str, Any]]) -> str:
     """Render the object listing as a table."""
     header = (
         f"{'name':<16} {'family':<9} {'size x*y*z (mm)':<18} {'mass (g)':>8}"
@@ -68,7 +68,7 @@ def render_object_list(listing: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def render_object_import(report: dict[str, Any]) -> str:
+def render_object_import(report: Mapping[str, Any]) -> str:
     """Render a mesh import report."""
     o = report["object"]
     size = " x ".join(f"{1000 * v:.1f}" for v in o["size_m"])
@@ -88,7 +88,7 @@ def render_object_import(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def render_empty_close(report: dict[str, Any]) -> str:
+def render_empty_close(report: Mapping[str, Any]) -> str:
     """Render the empty-close validation of the simulated gripper."""
     rmse = ", ".join(f"{v:.2f}" for v in report["rmse_deg"])
     worst = ", ".join(f"{v:.2f}" for v in report["max_error_deg"])
@@ -106,7 +106,7 @@ def render_empty_close(report: dict[str, Any]) -> str:
     )
 
 
-def render_hold(report: dict[str, Any]) -> str:
+def render_hold(report: Mapping[str, Any]) -> str:
     """Render the hold validation table."""
     lines = [f"{'object':<16} {'held':<5} {'max mm':>7} {'slip mm':>8}  failure"]
     for row in report["rows"]:
@@ -125,7 +125,7 @@ def render_hold(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def render_physics_bench(report: dict[str, Any]) -> str:
+def render_physics_bench(report: Mapping[str, Any]) -> str:
     """Render the physics throughput report."""
     lines = [
         f"Physics: arm scene, {report['timestep_s'] * 1000:g} ms step,"
@@ -150,7 +150,7 @@ def render_physics_bench(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def render_evaluation(result: dict[str, Any]) -> str:
+def render_evaluation(result: Mapping[str, Any]) -> str:
     """Render an evaluation: overall figures, failure breakdown, per-object table."""
     s = result["summary"]
     lo, hi = s["wilson_95"]
@@ -179,7 +179,7 @@ def render_evaluation(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def render_env_bench(result: dict[str, Any]) -> str:
+def render_env_bench(result: Mapping[str, Any]) -> str:
     """Render ``bench env``: steps per second by batch size, thread scaling, the peer."""
     lines = [
         f"Environment throughput, random actions, {result['steps_per_env']} steps per env,"
@@ -229,7 +229,7 @@ def render_env_bench(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def render_camera_bench(report: dict[str, Any]) -> str:
+def render_camera_bench(report: Mapping[str, Any]) -> str:
     """Render the camera frame and perception timing report."""
     return "\n".join(
         [
@@ -258,7 +258,7 @@ def render_camera_bench(report: dict[str, Any]) -> str:
     )
 
 
-def render_replay(result: dict[str, Any]) -> str:
+def render_replay(result: Mapping[str, Any]) -> str:
     """Render ``trigrasp replay``: the log's channels and the re-simulation verdict."""
     s = result["summary"]
     lines = [

@@ -93,7 +93,7 @@ def export_actor(model: BaseAlgorithm, out: str | Path) -> Path:
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp.npz")
-    np.savez(tmp, **actor_arrays(model))
+    np.savez(tmp, allow_pickle=True, **actor_arrays(model))
     os.replace(tmp, out)
     return out
 
@@ -139,7 +139,7 @@ def collect_demos(
     buf: dict[str, list[Any]] = {k: [] for k in keys}
     episodes = successes = 0
     fraction = 0.0 if actor is not None else d["noise_fraction"]
-    noisy = rng.random(env.num_envs) < fraction
+    noisy = rng.random((env.num_envs,)) < fraction
     while episodes < target:
         expert = _native.scripted_actions(cfg_json, obs)
         action = expert.copy() if actor is None else np.asarray(actor(obs), dtype=np.float32)
@@ -235,7 +235,7 @@ def critic_warmup(model: BaseAlgorithm, steps: int) -> None:
             next_q, _ = th.min(next_q, dim=1, keepdim=True)
             target_q = data.rewards + (1 - data.dones) * model.gamma * next_q
         current = model.critic(data.observations, data.actions)
-        loss = sum(F.mse_loss(q, target_q) for q in current)
+        loss: th.Tensor = sum(F.mse_loss(q, target_q) for q in current)
         policy.critic.optimizer.zero_grad()
         loss.backward()
         policy.critic.optimizer.step()

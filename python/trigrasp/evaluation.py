@@ -13,7 +13,7 @@ import json
 import math
 import re
 from collections import Counter, defaultdict
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,11 +44,11 @@ def _stats(values: list[float]) -> dict[str, float]:
     return {"mean": mean, "std": math.sqrt(var), "min": min(values), "max": max(values)}
 
 
-def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
+def summarize(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Summary of episode records (the native ``EpisodeRecord`` fields)."""
     n = len(records)
     wins = sum(1 for r in records if r["success"])
-    per_object: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    per_object: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
     for r in records:
         per_object[r["object"]].append(r)
     objects = []
@@ -87,7 +87,7 @@ def evaluate_scripted(
     config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
 ) -> dict[str, Any]:
     """Runs the native scripted planner on every object of ``config``'s set."""
-    records = json.loads(_native.evaluate_scripted_json(json.dumps(config or {}), episodes, seed))
+    records = _native.evaluate_scripted(json.dumps(config or {}), episodes, seed)
     return {"policy": "scripted", "summary": summarize(records), "records": records}
 
 
@@ -98,9 +98,7 @@ def evaluate_native(
 
     Inference runs in the native core: no torch is needed.
     """
-    records = json.loads(
-        _native.evaluate_policy_json(json.dumps(config or {}), str(policy_path), episodes, seed)
-    )
+    records = _native.evaluate_policy(json.dumps(config or {}), str(policy_path), episodes, seed)
     return {"policy": str(policy_path), "summary": summarize(records), "records": records}
 
 
@@ -230,9 +228,7 @@ def write_examples(
                 "mcap": str(out_dir / folder / f"{stem}.mcap"),
             }
         )
-    reports = json.loads(
-        _native.render_episodes_json(json.dumps(config or {}), str(policy), json.dumps(requests))
-    )
+    reports = _native.render_episodes(json.dumps(config or {}), str(policy), json.dumps(requests))
     for entry, report in zip(entries, reports, strict=True):
         record = records[entry["record_index"]]
         entry.update(

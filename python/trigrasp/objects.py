@@ -34,7 +34,7 @@ def vhacd_params(
     if not overrides:
         return None
     # The core takes the parameters whole: fill in the defaults of those not given.
-    return _native.vhacd_params_json(json.dumps(overrides))
+    return json.dumps(_native.vhacd_params(json.dumps(overrides)))
 
 
 def import_mesh(
@@ -53,7 +53,4 @@ def import_mesh(
     holds the decompositions (None: ``$TRIGRASP_CACHE_DIR`` or ``~/.cache/trigrasp``).
     """
     params = vhacd_params(resolution, concavity, max_convex_hulls)
-    report: dict[str, Any] = json.loads(
-        _native.objects_import_json(file, scale, material, params, cache_dir)
-    )
-    return report
+    return dict(_native.objects_import(file, scale, material, params, cache_dir))

@@ -12,7 +12,7 @@ centre (0.6, 0); depth is along the optical axis, NaN where the sensor measured 
 
 from __future__ import annotations
 
-import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -63,7 +63,7 @@ class Perception:
         return self.status == "ok"
 
     @classmethod
-    def from_dict(cls, report: dict[str, Any]) -> Perception:
+    def from_dict(cls, report: Mapping[str, Any]) -> Perception:
         """Build from the native core's JSON report."""
         e = report.get("estimate")
         if e is None:
@@ -100,6 +100,4 @@ def perceive(
     points: int = 32,
 ) -> Perception:
     """Perceive built-in object ``obj`` placed at ``(x, y, yaw)`` on the table."""
-    return Perception.from_dict(
-        json.loads(_native.perceive_json(obj, x, y, yaw, noise_seed, points))
-    )
+    return Perception.from_dict(_native.perceive(obj, x, y, yaw, noise_seed, points))

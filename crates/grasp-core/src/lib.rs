@@ -16,9 +16,7 @@
 
 pub mod arm;
 pub mod camera;
-/// Bodies of the fuzz targets in `fuzz/`, shared with the stable smoke test; not an API.
-#[doc(hidden)]
-pub mod fuzz_checks;
+mod caught_panic;
 pub mod gripper;
 pub mod log;
 pub mod objects;

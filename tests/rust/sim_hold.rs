@@ -4,13 +4,13 @@
 
 use grasp_core::objects::builtin_objects;
 use grasp_core::sim::benchmark::{time_grasp_scene, GraspPhase, GraspScene};
-use grasp_core::sim::{
-    run_empty_close, run_hold_validation, ArmMode, GripperBodyConfig, HoldOptions, PhysicsConfig,
-};
+use grasp_core::sim::{ArmMode, GripperBodyConfig, PhysicsConfig};
+use grasp_tools::validation::gripper::{closing_cases, run_closing, run_empty_close};
+use grasp_tools::validation::hold::{run_hold_validation, HoldOptions};
 
 /// Issue 3's target: at least 22 of 24 held. With the measured defaults (PhysicsConfig: 8
 /// substeps, 2 PGS iterations, 60 Hz contacts; pad friction 1.5) 22 hold; the two failures are
-/// explained in `sim::hold`'s docs. Run with `-- --nocapture` to print the table.
+/// explained in `grasp_tools::validation::hold`'s docs. Run with `-- --nocapture` to print the table.
 #[test]
 fn hold_report_holds_at_least_22_of_24() {
     let report = run_hold_validation(&PhysicsConfig::default(), &HoldOptions::default());
@@ -123,10 +123,10 @@ fn closing_on_books_and_bottle_shows_the_link_sequence() {
         .map(|s| (s.name.clone(), s))
         .collect();
     let mut wrapped_somewhere = false;
-    for (case, name, rotation) in grasp_core::sim::closing_cases() {
+    for (case, name, rotation) in closing_cases() {
         let spec = &models.iter().find(|(n, _)| n == name).unwrap().1;
         let model = spec.build(None).unwrap();
-        let r = grasp_core::sim::run_closing(
+        let r = run_closing(
             &PhysicsConfig::default(),
             &GripperBodyConfig::default(),
             &case,

@@ -584,3 +584,34 @@ fn pool_refuses_bad_calls() {
     assert_eq!((second.env_ids, second.reset), (vec![1], vec![false]));
     assert_eq!(pool.in_flight(), 0);
 }
+
+/// A step whose observation buffer has the wrong length is refused, and the episode it was
+/// called on goes on exactly as if the call had not been made (it used to be dropped when
+/// the observation could not be written, so the next step found no episode).
+#[test]
+fn a_step_refused_for_its_observation_buffer_keeps_the_episode() {
+    let config = Arc::new(config_with(&["cube_60"]));
+    let models = Arc::new(TaskModels::load(&config).unwrap());
+    let dim = config.observation_dim();
+    let mut refused = GraspEnv::new(config.clone(), models.clone(), 5);
+    let mut reference = GraspEnv::new(config.clone(), models, 5);
+    let (mut obs, mut obs_ref) = (vec![0.0f32; dim], vec![0.0f32; dim]);
+    refused.reset(Some(0), &mut obs).unwrap();
+    reference.reset(Some(0), &mut obs_ref).unwrap();
+    let action = [0.3f32, -0.2, 0.0, 0.1];
+    refused.step(&action, 0, &mut obs).unwrap();
+    reference.step(&action, 0, &mut obs_ref).unwrap();
+
+    let mut short = vec![0.0f32; dim - 1];
+    assert!(refused.step(&action, 0, &mut short).is_err());
+
+    for k in 2..=4 {
+        let o = refused
+            .step(&action, 0, &mut obs)
+            .expect("the episode goes on");
+        let o_ref = reference.step(&action, 0, &mut obs_ref).unwrap();
+        assert_eq!(o.info.steps, k);
+        assert_eq!(o, o_ref, "step {k}");
+        assert_eq!(obs, obs_ref, "step {k}");
+    }
+}

@@ -9,6 +9,8 @@ use grasp_core::arm::{
 };
 use grasp_core::objects;
 use grasp_core::sim;
+use grasp_tools::validation::gripper::{closing_cases, run_closing, run_empty_close};
+use grasp_tools::validation::hold::{run_hold_validation, HoldOptions};
 use nalgebra::{Isometry3, Matrix4};
 use numpy::ndarray::{Array1, Array2, Array3, ArrayViewD};
 use numpy::prelude::*;
@@ -756,7 +758,7 @@ fn bench_physics_json(py: Python<'_>, steps: u64, physics_json: Option<&str>) ->
 fn validate_hold_json(py: Python<'_>, physics_json: Option<&str>) -> PyResult<String> {
     let physics = physics_config(physics_json)?;
     compute(py, || {
-        let report = sim::run_hold_validation(&physics, &sim::HoldOptions::default());
+        let report = run_hold_validation(&physics, &HoldOptions::default());
         to_json(&report)
     })
 }
@@ -769,17 +771,17 @@ fn validate_gripper_json(py: Python<'_>, speed: u8, force: u8) -> PyResult<Strin
     compute(py, || {
         let physics = sim::PhysicsConfig::default();
         let gripper = sim::GripperBodyConfig::default();
-        let empty = sim::run_empty_close(&physics, &gripper, speed, force).map_err(sim_err)?;
+        let empty = run_empty_close(&physics, &gripper, speed, force).map_err(sim_err)?;
         let specs = objects::builtin_objects();
         let mut closings = Vec::new();
-        for (case, name, rotation) in sim::closing_cases() {
+        for (case, name, rotation) in closing_cases() {
             let spec = specs
                 .iter()
                 .find(|s| s.name == name)
                 .ok_or_else(|| InternalError::new_err(format!("built-in object {name} missing")))?;
             let model = spec.build(None).map_err(object_err)?;
             let mut report =
-                sim::run_closing(&physics, &gripper, &case, &model, &rotation, speed, force)
+                run_closing(&physics, &gripper, &case, &model, &rotation, speed, force)
                     .map_err(sim_err)?;
             // Every 50 ms is plenty for plots; the test keeps the 10 ms curves.
             report.joint_curves = report.joint_curves.into_iter().step_by(5).collect();

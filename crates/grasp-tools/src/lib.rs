@@ -6,3 +6,5 @@
 //! report to step an environment.
 
 #![warn(missing_docs)]
+
+pub mod validation;

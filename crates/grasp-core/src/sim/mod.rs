@@ -10,7 +10,8 @@
 //! - [`SimulatedArmReplay`]: the arm validation executed by the simulated arm;
 //! - [`GripperBody`]: the Robotiq 3F as multibody links driven by the gripper controller, with
 //!   force-based phalanx contacts; [`scene`]: the table and the objects;
-//! - [`hold`]: the grasp-hold report and the empty close in physics.
+//! - [`grasp`]: the scripted top-down grasp (close, squeeze, lift, hold) that the task's hand
+//!   on the arm and the floating hand of the validation reports both run.
 //!
 //! The kinematics and planning of [`crate::arm`] stay in f64; the physics runs in f32.
 
@@ -21,8 +22,8 @@ pub use rapier3d;
 pub mod config;
 pub mod convert;
 mod error;
+pub mod grasp;
 pub mod gripper_body;
-pub mod hold;
 pub mod replay;
 pub mod scene;
 pub mod world;
@@ -31,10 +32,6 @@ pub use arm::{ArmMode, SimArm};
 pub use config::{ArmDriveConfig, PhysicsConfig};
 pub use error::SimError;
 pub use gripper_body::{GripperBody, GripperBodyConfig, PhalanxContacts};
-pub use hold::{
-    closing_cases, run_closing, run_empty_close, run_hold_validation, ClosingReport,
-    EmptyCloseReport, HoldOptions, HoldReport, HoldRow,
-};
 pub use replay::SimulatedArmReplay;
 pub use scene::{SimObject, Table};
 pub use world::{groups, World};

@@ -23,7 +23,6 @@ pub mod observation;
 pub mod outline;
 mod pool;
 pub mod quality;
-mod record;
 pub mod replay;
 pub mod rerun;
 pub mod scripted;

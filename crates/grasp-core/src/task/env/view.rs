@@ -25,33 +25,18 @@ impl GraspEnv {
     /// `None` while the episode goes on (or before the first reset): a scene in flight is
     /// never touched, so this cannot change an episode.
     pub fn finished_scene(&mut self) -> Result<Option<EpisodeScene<'_>>, TaskError> {
-        let Some(mut e) = self.episode.take() else {
+        let Some(e) = self.episode.as_mut().filter(|e| e.done) else {
             return Ok(None);
         };
-        if !e.done {
-            self.episode = Some(e);
-            return Ok(None);
-        }
-        let placed = self.sync(&mut e).and_then(|()| {
-            let palm = self.palm_pose(&e.q)?;
-            let object = e.object.pose(&e.world)?;
-            Ok((palm, object))
-        });
-        let (palm, object) = match placed {
-            Ok(poses) => poses,
-            Err(err) => {
-                self.episode = Some(e);
-                return Err(err);
-            }
-        };
+        e.sync(&self.setup)?;
+        let palm = self.setup.palm_pose(&e.q)?;
+        let object = e.object.pose(&e.world)?;
         e.world.sync_collider_poses();
         let object_com = object * Point3::from(e.model.mass_properties.center_of_mass.coords);
-        let palm = Point3::from(palm.translation.vector);
-        let e = self.episode.insert(e);
         Ok(Some(EpisodeScene {
             world: &e.world,
             object_com,
-            palm,
+            palm: Point3::from(palm.translation.vector),
         }))
     }
 }

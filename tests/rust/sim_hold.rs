@@ -1,6 +1,7 @@
-//! Grasping in physics (issue 3): the `hold` report over the 24 built-in objects and the empty
-//! close against SPEC section 3's reference curve. Both print their figures
-//! (`cargo test --release --test sim_hold -- --nocapture`).
+//! Grasping in physics: the `hold` report over the 24 built-in objects, the empty close
+//! against SPEC section 3's reference curve, the closings on objects and the gripper on the
+//! arm. They print their figures (`cargo test --release -p grasp-tools --test sim_hold --
+//! --nocapture`).
 
 use grasp_core::objects::builtin_objects;
 use grasp_core::sim::benchmark::{time_grasp_scene, GraspPhase, GraspScene};
@@ -8,9 +9,9 @@ use grasp_core::sim::{ArmMode, GripperBodyConfig, PhysicsConfig};
 use grasp_tools::validation::gripper::{closing_cases, run_closing, run_empty_close};
 use grasp_tools::validation::hold::{run_hold_validation, HoldOptions};
 
-/// Issue 3's target: at least 22 of 24 held. With the measured defaults (PhysicsConfig: 8
-/// substeps, 2 PGS iterations, 60 Hz contacts; pad friction 1.5) 22 hold; the two failures are
-/// explained in `grasp_tools::validation::hold`'s docs. Run with `-- --nocapture` to print the table.
+/// The target: at least 22 of 24 held with the default physics and gripper parameters; the
+/// objects at the edge of what the grasp holds are explained in
+/// `grasp_tools::validation::hold`'s docs. Run with `-- --nocapture` to print the table.
 #[test]
 fn hold_report_holds_at_least_22_of_24() {
     let report = run_hold_validation(&PhysicsConfig::default(), &HoldOptions::default());
@@ -113,7 +114,7 @@ fn gripper_on_the_kinematic_arm_grasps_and_lifts_a_box() {
     grasp_and_lift_on_the_arm(ArmMode::Kinematic);
 }
 
-/// Report 2 of issue 3, the closings: the paperback book lying flat and on its long edge and
+/// The closings of the `gripper` validation: the paperback book lying flat and on its long edge and
 /// the bottle upright; each ends with at least 3 phalanges in contact, and the joint curves
 /// show distal links closing on after a proximal one stopped on the object.
 #[test]

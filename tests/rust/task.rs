@@ -1,4 +1,4 @@
-//! The grasping task (issue 5): episodes run end to end, a scripted top-down policy lifts
+//! The grasping task: episodes run end to end, a scripted top-down policy lifts
 //! objects, bad actions are refused with the field named, and environments are deterministic
 //! and independent of the batch size. `cargo test --release --test task -- --nocapture`
 //! prints the figures.
@@ -238,7 +238,7 @@ fn scripted_planner_on_heldout_family_and_meshes() {
 /// Same-step autoreset keeps the final observation, and environment i of a batch runs the
 /// same episodes whatever the batch size and thread count (env 0's steps compared bit for bit
 /// between a batch of 1 on 1 thread and a batch of 4 on 2 threads: 800 steps, or
-/// `TRIGRASP_DETERMINISM_STEPS`, e.g. 10,000 by hand: 676 s, 450 grasps, identical).
+/// `TRIGRASP_DETERMINISM_STEPS`, e.g. 10,000 for a longer check by hand).
 #[test]
 fn batch_autoreset_and_determinism() {
     let config = TaskConfig {

@@ -4,7 +4,6 @@
 //! Environment `i` owns its random stream (seed `seed + i`) and its physics world, so its
 //! trajectory depends on neither N nor the thread count nor the scheduling.
 
-use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -12,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::TaskConfig;
 use super::env::{GraspEnv, StepInfo, TaskModels};
+use super::envs::{advance, check_action, check_envs, check_threads, EnvSet, StepRow};
 use super::error::TaskError;
 use super::snapshot::{BatchSnapshot, SNAPSHOT_VERSION};
 
@@ -52,10 +52,7 @@ pub struct BatchStep {
 
 /// N environments of one configuration.
 pub struct GraspBatch {
-    config: Arc<TaskConfig>,
-    models: Arc<TaskModels>,
-    envs: Vec<GraspEnv>,
-    needs_reset: Vec<bool>,
+    envs: EnvSet<GraspEnv>,
     autoreset: AutoresetMode,
     pool: Option<rayon::ThreadPool>,
     /// Wall time of each environment's part of the last step, s.
@@ -72,15 +69,8 @@ impl GraspBatch {
         autoreset: AutoresetMode,
         threads: usize,
     ) -> Result<Self, TaskError> {
-        config.validate()?;
-        if !(1..=4096).contains(&num_envs) {
-            return Err(TaskError::invalid("num_envs", num_envs, "[1, 4096]"));
-        }
-        let models = Arc::new(TaskModels::load(&config)?);
-        let config = Arc::new(config);
-        let envs = (0..num_envs)
-            .map(|i| GraspEnv::new(config.clone(), models.clone(), seed.wrapping_add(i as u64)))
-            .collect();
+        check_envs(&config, num_envs)?;
+        let envs = EnvSet::build(config, num_envs, seed, |env| env)?;
         check_threads(threads)?;
         let pool = if threads == 0 {
             None
@@ -93,10 +83,7 @@ impl GraspBatch {
             )
         };
         Ok(GraspBatch {
-            config,
-            models,
             envs,
-            needs_reset: vec![true; num_envs],
             autoreset,
             pool,
             step_seconds: vec![0.0; num_envs],
@@ -106,9 +93,7 @@ impl GraspBatch {
     /// Records every `every`-th episode of each environment to `dir` as MCAP
     /// (`env{i}_episode{n}.mcap`); `None` stops.
     pub fn record_episodes(&mut self, dir: Option<std::path::PathBuf>, every: u64) {
-        for (i, env) in self.envs.iter_mut().enumerate() {
-            env.record_episodes(dir.clone(), every, i);
-        }
+        self.envs.record_episodes(dir, every);
     }
 
     /// Wall time of each environment's part of the last [`GraspBatch::step`] (its step, and
@@ -131,29 +116,22 @@ impl GraspBatch {
 
     /// The configuration.
     pub fn config(&self) -> &TaskConfig {
-        &self.config
+        self.envs.config()
     }
 
     /// The shared models (object names by index).
     pub fn models(&self) -> &TaskModels {
-        &self.models
+        self.envs.models()
     }
 
     /// Observation length.
     pub fn observation_dim(&self) -> usize {
-        self.config.observation_dim()
+        self.envs.observation_dim()
     }
 
     /// Action length.
     pub fn action_dim(&self) -> usize {
-        self.config.action_dim()
-    }
-
-    fn run<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
-        match &self.pool {
-            Some(pool) => pool.install(f),
-            None => f(),
-        }
+        self.envs.action_dim()
     }
 
     /// Every environment's state as a [`BatchSnapshot`] (for checkpoints; see
@@ -161,11 +139,11 @@ impl GraspBatch {
     pub fn snapshot(&self) -> Result<BatchSnapshot, TaskError> {
         Ok(BatchSnapshot {
             version: SNAPSHOT_VERSION,
-            config: serde_json::to_value(&*self.config)
+            config: serde_json::to_value(self.envs.config())
                 .map_err(|e| TaskError::Snapshot(format!("configuration: {e}")))?,
             autoreset: self.autoreset,
-            needs_reset: self.needs_reset.clone(),
-            envs: self.envs.iter().map(GraspEnv::snapshot).collect(),
+            needs_reset: self.envs.needs_reset.clone(),
+            envs: self.envs.slots.iter().map(GraspEnv::snapshot).collect(),
         })
     }
 
@@ -195,7 +173,7 @@ impl GraspBatch {
                 format!("{:?} (this batch)", self.autoreset),
             ));
         }
-        let config = serde_json::to_value(&*self.config)
+        let config = serde_json::to_value(self.envs.config())
             .map_err(|e| TaskError::Snapshot(format!("configuration: {e}")))?;
         if config != snapshot.config {
             // Name the first top-level setting that differs, so the user knows what changed.
@@ -222,21 +200,21 @@ impl GraspBatch {
         }
         let dim = self.observation_dim();
         let mut obs = vec![0.0f32; n * dim];
-        let mut envs = std::mem::take(&mut self.envs);
-        let results: Vec<Result<(), TaskError>> = self.run(|| {
-            envs.par_iter_mut()
+        let results: Vec<Result<(), TaskError>> = run(self.pool.as_ref(), || {
+            self.envs
+                .slots
+                .par_iter_mut()
                 .zip(obs.par_chunks_mut(dim))
                 .zip(snapshot.envs.par_iter())
                 .enumerate()
                 .map(|(i, ((env, o), snap))| env.restore(snap, i, o))
                 .collect()
         });
-        self.envs = envs;
         if let Some(err) = results.into_iter().find_map(Result::err) {
-            self.needs_reset = vec![true; n];
+            self.envs.needs_reset = vec![true; n];
             return Err(err);
         }
-        self.needs_reset.clone_from(&snapshot.needs_reset);
+        self.envs.needs_reset.clone_from(&snapshot.needs_reset);
         Ok(obs)
     }
 
@@ -246,18 +224,18 @@ impl GraspBatch {
         let dim = self.observation_dim();
         let n = self.envs.len();
         let mut obs = vec![0.0f32; n * dim];
-        let mut envs = std::mem::take(&mut self.envs);
-        let results: Vec<Result<StepInfo, TaskError>> = self.run(|| {
-            envs.par_iter_mut()
+        let results: Vec<Result<StepInfo, TaskError>> = run(self.pool.as_ref(), || {
+            self.envs
+                .slots
+                .par_iter_mut()
                 .zip(obs.par_chunks_mut(dim))
                 .enumerate()
                 .with_max_len(1)
                 .map(|(i, (env, o))| env.reset(seed.map(|s| s.wrapping_add(i as u64)), o))
                 .collect()
         });
-        self.envs = envs;
         let infos = results.into_iter().collect::<Result<Vec<_>, _>>()?;
-        self.needs_reset.fill(false);
+        self.envs.needs_reset.fill(false);
         Ok((obs, infos))
     }
 
@@ -289,8 +267,6 @@ impl GraspBatch {
         if same_step {
             out.final_observations = vec![0.0; n * odim];
         }
-        let mut envs = std::mem::take(&mut self.envs);
-        let needs_reset = std::mem::take(&mut self.needs_reset);
         let finals = if same_step {
             out.final_observations
                 .par_chunks_mut(odim)
@@ -299,12 +275,14 @@ impl GraspBatch {
         } else {
             (0..n).map(|_| None).collect()
         };
-        let timed: Vec<(StepRow, f64)> = self.run(|| {
-            envs.par_iter_mut()
+        let envs = &mut self.envs;
+        let timed: Vec<(StepRow, f64)> = run(self.pool.as_ref(), || {
+            envs.slots
+                .par_iter_mut()
                 .zip(out.observations.par_chunks_mut(odim))
                 .zip(actions.par_chunks(adim))
                 .zip(finals.into_par_iter())
-                .zip(needs_reset.par_iter())
+                .zip(envs.needs_reset.par_iter())
                 .enumerate()
                 // One environment per task: a grasp routine or a reset costs hundreds of
                 // plain steps, and rayon's default leaves (runs of adjacent environments)
@@ -317,7 +295,6 @@ impl GraspBatch {
                 })
                 .collect()
         });
-        self.envs = envs;
         let mut next_reset = vec![false; n];
         for (i, (r, seconds)) in timed.into_iter().enumerate() {
             self.step_seconds[i] = seconds;
@@ -326,7 +303,7 @@ impl GraspBatch {
                 Err(e) => {
                     // Some environments stepped, this one did not: none of the episodes can be
                     // trusted to continue, so every environment starts afresh next time.
-                    self.needs_reset = vec![true; n];
+                    self.envs.needs_reset = vec![true; n];
                     return Err(e);
                 }
             };
@@ -338,67 +315,15 @@ impl GraspBatch {
             out.reset[i] = was_reset;
             next_reset[i] = !same_step && (term || trunc);
         }
-        self.needs_reset = next_reset;
+        self.envs.needs_reset = next_reset;
         Ok(out)
     }
 }
 
-/// Most worker threads a batch or a pool may start: far beyond any machine's cores, low
-/// enough that a mistyped count cannot exhaust the process's threads.
-pub(super) const MAX_THREADS: usize = 1024;
-
-/// Refuses a thread count above [`MAX_THREADS`] (0 means one per core).
-pub(super) fn check_threads(threads: usize) -> Result<(), TaskError> {
-    if threads > MAX_THREADS {
-        return Err(TaskError::invalid(
-            "threads",
-            threads,
-            format!("[0, {MAX_THREADS}] (0: one per core)"),
-        ));
+/// Runs `f` on `pool`, or on rayon's global pool without one.
+fn run<R: Send>(pool: Option<&rayon::ThreadPool>, f: impl FnOnce() -> R + Send) -> R {
+    match pool {
+        Some(pool) => pool.install(f),
+        None => f(),
     }
-    Ok(())
-}
-
-/// Refuses an action row of environment `env` with a value that is not finite or outside
-/// [-1, 1] (a rounding tolerance of 1e-4 aside), naming the element.
-pub(super) fn check_action(env: usize, row: &[f32]) -> Result<(), TaskError> {
-    for (j, v) in row.iter().enumerate() {
-        if !(v.is_finite() && v.abs() <= 1.0 + 1e-4) {
-            return Err(TaskError::invalid(
-                format!("env[{env}].action[{j}]"),
-                v,
-                "[-1, 1] (finite)",
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// One environment's part of a batch step: (reward, terminated, truncated, info, final
-/// observation kept, reset instead of stepped).
-pub(super) type StepRow = Result<(f64, bool, bool, StepInfo, bool, bool), TaskError>;
-
-/// Resets environment `i` if it is pending, otherwise steps it; with `final_obs` (same-step
-/// autoreset) an ending step keeps its last observation there and resets at once.
-pub(super) fn advance(
-    env: &mut GraspEnv,
-    i: usize,
-    obs: &mut [f32],
-    action: &[f32],
-    final_obs: Option<&mut [f32]>,
-    pending: bool,
-) -> StepRow {
-    if pending {
-        let info = env.reset(None, obs)?;
-        return Ok((0.0, false, false, info, false, true));
-    }
-    let o = env.step(action, i, obs)?;
-    if o.terminated || o.truncated {
-        if let Some(f) = final_obs {
-            f.copy_from_slice(obs);
-            env.reset(None, obs)?;
-            return Ok((o.reward, o.terminated, o.truncated, o.info, true, false));
-        }
-    }
-    Ok((o.reward, o.terminated, o.truncated, o.info, false, false))
 }

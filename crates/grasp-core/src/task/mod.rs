@@ -1,6 +1,6 @@
 //! The grasping task: a batch of environments in which the agent moves the gripper on the arm
 //! over a table, the hand grasps when its palm sensor sees the object, and success is
-//! verified by lifting (issue 5).
+//! verified by lifting.
 //!
 //! - [`TaskConfig`]: every setting, validated, serialisable (the `[env]` table of a training
 //!   configuration);
@@ -17,6 +17,7 @@
 mod batch;
 pub mod config;
 mod env;
+mod envs;
 mod error;
 pub mod evaluate;
 pub mod observation;

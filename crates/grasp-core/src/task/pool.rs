@@ -3,8 +3,7 @@
 //! A synchronous batch step ([`GraspBatch::step`](super::GraspBatch::step)) ends when its
 //! costliest environment has. One environment's grasp routine (close, lift, hold: thousands
 //! of physics steps in one agent step) then leaves the other threads idle, which caps the
-//! one-to-two-core speed-up of random actions near 1.3x (`trigrasp bench env` reports that
-//! bound). Here every environment advances on its own: [`GraspPool::send`] queues actions for
+//! speed-up more threads can give (`trigrasp bench env` reports that bound). Here every environment advances on its own: [`GraspPool::send`] queues actions for
 //! some environments, worker threads step them in the order they were queued, and
 //! [`GraspPool::recv`] returns the first `batch_size` that finish, while the others keep
 //! running. The agent acts on whichever environments are ready.
@@ -24,9 +23,9 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-use super::batch::{advance, check_action, check_threads, StepRow};
 use super::config::TaskConfig;
 use super::env::{GraspEnv, StepInfo, TaskModels};
+use super::envs::{advance, check_action, check_envs, check_threads, EnvSet, StepRow};
 use super::error::TaskError;
 use crate::sim::world::panic_text;
 
@@ -82,12 +81,9 @@ struct Finished {
 
 /// N environments of one configuration, stepped asynchronously by a pool of worker threads.
 pub struct GraspPool {
-    config: Arc<TaskConfig>,
-    models: Arc<TaskModels>,
-    /// The environments not in flight; `None` while a worker has it.
-    idle: Vec<Option<Box<GraspEnv>>>,
-    /// Which environments ended their episode (their next step resets them).
-    needs_reset: Vec<bool>,
+    /// The environments not in flight (`None` while a worker has one); which of them ended
+    /// their episode (their next step resets them).
+    envs: EnvSet<Option<Box<GraspEnv>>>,
     batch_size: usize,
     in_flight: usize,
     /// Set by an error; cleared by `async_reset`.
@@ -109,10 +105,7 @@ impl GraspPool {
         seed: u64,
         threads: usize,
     ) -> Result<Self, TaskError> {
-        config.validate()?;
-        if !(1..=4096).contains(&num_envs) {
-            return Err(TaskError::invalid("num_envs", num_envs, "[1, 4096]"));
-        }
+        check_envs(&config, num_envs)?;
         if !(1..=num_envs).contains(&batch_size) {
             return Err(TaskError::invalid(
                 "batch_size",
@@ -126,21 +119,11 @@ impl GraspPool {
         } else {
             threads
         };
-        let models = Arc::new(TaskModels::load(&config)?);
-        let config = Arc::new(config);
-        let idle = (0..num_envs)
-            .map(|i| {
-                Some(Box::new(GraspEnv::new(
-                    config.clone(),
-                    models.clone(),
-                    seed.wrapping_add(i as u64),
-                )))
-            })
-            .collect();
+        let envs = EnvSet::build(config, num_envs, seed, |env| Some(Box::new(env)))?;
         let (jobs, queue) = channel::<Job>();
         let (done, finished) = channel::<Finished>();
         let queue = Arc::new(Mutex::new(queue));
-        let observation_dim = config.observation_dim();
+        let observation_dim = envs.observation_dim();
         let workers = (0..threads)
             .map(|k| {
                 let (queue, done) = (queue.clone(), done.clone());
@@ -151,10 +134,7 @@ impl GraspPool {
             })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(GraspPool {
-            config,
-            models,
-            idle,
-            needs_reset: vec![true; num_envs],
+            envs,
             batch_size,
             in_flight: 0,
             needs_full_reset: false,
@@ -166,12 +146,12 @@ impl GraspPool {
 
     /// Number of environments.
     pub fn len(&self) -> usize {
-        self.idle.len()
+        self.envs.len()
     }
 
     /// Always false: a pool holds at least one environment.
     pub fn is_empty(&self) -> bool {
-        self.idle.is_empty()
+        self.envs.is_empty()
     }
 
     /// Rows per [`GraspPool::recv`].
@@ -191,22 +171,22 @@ impl GraspPool {
 
     /// The resolved configuration.
     pub fn config(&self) -> &TaskConfig {
-        &self.config
+        self.envs.config()
     }
 
     /// The shared models (objects, arm).
     pub fn models(&self) -> &TaskModels {
-        &self.models
+        self.envs.models()
     }
 
     /// Length of one observation.
     pub fn observation_dim(&self) -> usize {
-        self.config.observation_dim()
+        self.envs.observation_dim()
     }
 
     /// Length of one action.
     pub fn action_dim(&self) -> usize {
-        self.config.action_dim()
+        self.envs.action_dim()
     }
 
     /// Records every `every`-th episode of each environment to `dir` as MCAP
@@ -224,11 +204,7 @@ impl GraspPool {
                 "none in flight (recv them first)",
             ));
         }
-        for (i, env) in self.idle.iter_mut().enumerate() {
-            if let Some(env) = env {
-                env.record_episodes(dir.clone(), every, i);
-            }
-        }
+        self.envs.record_episodes(dir, every);
         Ok(())
     }
 
@@ -270,7 +246,7 @@ impl GraspPool {
                     format!("[0, {})", self.len()),
                 ));
             }
-            if queued[env_id] || self.idle[env_id].is_none() {
+            if queued[env_id] || self.envs.slots[env_id].is_none() {
                 return Err(TaskError::invalid(
                     format!("env_ids[{k}]"),
                     env_id,
@@ -284,7 +260,7 @@ impl GraspPool {
         for (&env_id, row) in env_ids.iter().zip(actions.chunks(adim)) {
             let command = Command::Step {
                 action: row.to_vec(),
-                pending_reset: self.needs_reset[env_id],
+                pending_reset: self.envs.needs_reset[env_id],
             };
             self.dispatch(env_id, command)?;
         }
@@ -319,7 +295,7 @@ impl GraspPool {
             let (env_id, row, observation, seconds) = self.take_finished()?;
             match row {
                 Ok((reward, terminated, truncated, info, _, was_reset)) => {
-                    self.needs_reset[env_id] = terminated || truncated;
+                    self.envs.needs_reset[env_id] = terminated || truncated;
                     out.env_ids.push(env_id);
                     out.observations.extend_from_slice(&observation);
                     out.rewards.push(reward);
@@ -330,7 +306,7 @@ impl GraspPool {
                     out.step_seconds.push(seconds);
                 }
                 Err(e) => {
-                    self.needs_reset[env_id] = true;
+                    self.envs.needs_reset[env_id] = true;
                     first_error.get_or_insert(e);
                 }
             }
@@ -357,7 +333,7 @@ impl GraspPool {
 
     /// Hands environment `env_id` (which must be idle) to the workers.
     fn dispatch(&mut self, env_id: usize, command: Command) -> Result<(), TaskError> {
-        let env = self.idle[env_id]
+        let env = self.envs.slots[env_id]
             .take()
             .ok_or_else(|| TaskError::Internal(format!("environment {env_id} dispatched twice")))?;
         let jobs = self
@@ -380,7 +356,7 @@ impl GraspPool {
             TaskError::Internal("every worker thread of the pool has stopped".into())
         })?;
         self.in_flight -= 1;
-        self.idle[done.env_id] = Some(done.env);
+        self.envs.slots[done.env_id] = Some(done.env);
         Ok((done.env_id, done.row, done.observation, done.seconds))
     }
 }

@@ -205,7 +205,7 @@ impl Episode {
         self.sim_time += setup.config.physics.timestep_s;
         if let Some(rec) = self.recording.as_mut() {
             rec.physics_count += 1;
-            if rec.physics_count % rec.physics_stride == 0 {
+            if rec.physics_count.is_multiple_of(rec.physics_stride) {
                 let poses = rec.world_poses(&self.world);
                 write_poses(&mut rec.recorder, self.sim_time, &poses)?;
             }

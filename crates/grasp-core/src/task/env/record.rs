@@ -212,7 +212,7 @@ impl RecordSettings {
     ) -> Result<(), TaskError> {
         let n = self.episodes;
         self.episodes += 1;
-        if n % self.every != 0 {
+        if !n.is_multiple_of(self.every) {
             return Ok(());
         }
         let path = self

@@ -14,8 +14,8 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
-use super::grasp::finger_depth;
 use super::gripper_body::palm_in_mount;
+use super::grasp::finger_depth;
 use super::scene::resting_pose;
 use super::{
     ArmMode, GripperBody, GripperBodyConfig, PhysicsConfig, SimArm, SimError, SimObject, Table,
@@ -36,8 +36,7 @@ pub struct ArmScene {
 impl ArmScene {
     /// The iiwa at its home joints in a fresh world.
     pub fn new(config: &PhysicsConfig, mode: ArmMode) -> Result<Self, SimError> {
-        let home = ArmModel::iiwa14()
-            .home()
+        let home = ArmModel::iiwa14().home()
             .map_err(|e| SimError::Model(format!("home joints: {e}")))?;
         let mut world = World::new(config)?;
         let arm = SimArm::build(&mut world, mode, &Isometry3::identity(), &home)?;

@@ -7,6 +7,8 @@ use grasp_core::sim;
 use grasp_tools::validation::arm::{
     validate_arm as run_arm_validation, KinematicReplay, ValidationConfig,
 };
+use grasp_tools::validation::gripper::{closing_cases, run_closing, run_empty_close};
+use grasp_tools::validation::hold::{run_hold_validation, HoldOptions};
 use pyo3::prelude::*;
 
 use crate::convert::physics_config;
@@ -79,10 +81,7 @@ pub(crate) fn validate_hold<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let physics = physics_config(physics_json)?;
     let report = compute(py, || {
-        Ok(sim::run_hold_validation(
-            &physics,
-            &sim::HoldOptions::default(),
-        ))
+        Ok(run_hold_validation(&physics, &HoldOptions::default()))
     })?;
     to_python(py, &report)
 }
@@ -99,17 +98,17 @@ pub(crate) fn validate_gripper<'py>(
     let report = compute(py, || {
         let physics = sim::PhysicsConfig::default();
         let gripper = sim::GripperBodyConfig::default();
-        let empty = sim::run_empty_close(&physics, &gripper, speed, force).map_err(sim_err)?;
+        let empty = run_empty_close(&physics, &gripper, speed, force).map_err(sim_err)?;
         let specs = objects::builtin_objects();
         let mut closings = Vec::new();
-        for (case, name, rotation) in sim::closing_cases() {
+        for (case, name, rotation) in closing_cases() {
             let spec = specs
                 .iter()
                 .find(|s| s.name == name)
                 .ok_or_else(|| InternalError::new_err(format!("built-in object {name} missing")))?;
             let model = spec.build(None).map_err(object_err)?;
             let mut report =
-                sim::run_closing(&physics, &gripper, &case, &model, &rotation, speed, force)
+                run_closing(&physics, &gripper, &case, &model, &rotation, speed, force)
                     .map_err(sim_err)?;
             // Every 50 ms is plenty for plots; the test keeps the 10 ms curves.
             report.joint_curves = report.joint_curves.into_iter().step_by(5).collect();

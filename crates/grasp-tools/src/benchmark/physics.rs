@@ -17,8 +17,8 @@ use serde::Serialize;
 use grasp_core::arm::{tool_down_pose, ArmModel, ConfigurationSet, Joints};
 use grasp_core::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
 use grasp_core::objects::builtin_objects;
+use grasp_core::sim::grasp::finger_depth;
 use grasp_core::sim::gripper_body::palm_in_mount;
-use grasp_core::sim::hold::finger_depth;
 use grasp_core::sim::scene::resting_pose;
 use grasp_core::sim::{
     ArmMode, GripperBody, GripperBodyConfig, PhysicsConfig, SimArm, SimError, SimObject, Table,

@@ -1,4 +1,4 @@
-"""The Gymnasium and SB3 interfaces of the native grasping task (issue 5)."""
+"""The Gymnasium and SB3 interfaces of the native grasping task."""
 
 import gymnasium as gym
 import numpy as np

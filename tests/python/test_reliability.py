@@ -1,4 +1,4 @@
-"""Reliability of the environment API (issue 7): random call sequences never crash or corrupt
+"""Reliability of the environment API: random call sequences never crash or corrupt
 the process, and a soak of random steps stays finite with a bounded fault rate and memory.
 
 The CI soaks are short; the full ones (1,000,000 steps across 16 environments, through the

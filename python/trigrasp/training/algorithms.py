@@ -113,7 +113,7 @@ def make_model(
 
 def set_actor_learning_rate(model: OffPolicyAlgorithm, lr: float) -> None:
     """A separate actor learning rate (0: the shared ``learning_rate``)."""
-    model.actor_learning_rate = lr  # type: ignore[attr-defined]
+    model.actor_learning_rate = lr  # type: ignore[attr-defined, unused-ignore]
 
 
 def load_model(path: str | Path, device: str = "cpu") -> OffPolicyAlgorithm:

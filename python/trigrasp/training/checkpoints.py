@@ -136,7 +136,7 @@ def restore_checkpoint(
     random.setstate(rng["python"])
     model.action_space.np_random.bit_generator.state = rng["action_space"]
     obs = env.restore((checkpoint / "env.json").read_text())
-    if model._last_obs is None or not np.array_equal(obs, model._last_obs):  # type: ignore[arg-type]
+    if model._last_obs is None or not np.array_equal(obs, model._last_obs):  # type: ignore[arg-type, unused-ignore]
         raise RuntimeError(
             f"{checkpoint}: the restored environments do not match the model's last observation"
             " (a different build or object set?)"

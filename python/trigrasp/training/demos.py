@@ -57,7 +57,7 @@ def collect_demos(
     buf: dict[str, list[Any]] = {k: [] for k in DEMO_KEYS}
     finished = successes = 0
     fraction = 0.0 if actor is not None else d["noise_fraction"]
-    noisy = rng.random(env.num_envs) < fraction
+    noisy = rng.random((env.num_envs,)) < fraction
     while finished < target:
         expert = _native.scripted_actions(cfg_json, obs)
         action = expert.copy() if actor is None else np.asarray(actor(obs), dtype=np.float32)

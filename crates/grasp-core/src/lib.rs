@@ -17,6 +17,7 @@
 pub mod arm;
 pub mod camera;
 mod caught_panic;
+pub mod config_json;
 pub mod gripper;
 pub mod log;
 pub mod objects;

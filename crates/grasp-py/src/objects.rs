@@ -1,11 +1,12 @@
 //! The objects to grasp: the built-in listing, mesh import and the V-HACD parameters, each
 //! returned as Python objects.
 
+use grasp_core::config_json;
 use grasp_core::objects::{DecompositionCache, LoadOptions, Material, VhacdParams};
 use grasp_tools::import_report::{import_mesh, list_builtin};
 use pyo3::prelude::*;
 
-use crate::errors::{compute, invalid, object_err, InternalError};
+use crate::errors::{compute, invalid, object_err};
 use crate::to_python::to_python;
 
 /// The decomposition cache in `cache_dir`, or at its default location.
@@ -51,8 +52,7 @@ pub(crate) fn objects_import<'py>(
         )
     })?;
     let params: VhacdParams = match params_json {
-        Some(text) => serde_json::from_str(text)
-            .map_err(|e| invalid("vhacd parameters", text, &format!("valid parameters ({e})")))?,
+        Some(text) => parse_vhacd_params(text)?,
         None => VhacdParams::default(),
     };
     let options = LoadOptions {
@@ -73,40 +73,24 @@ pub(crate) fn objects_import<'py>(
     to_python(py, &report)
 }
 
+/// V-HACD parameters from a JSON object of overrides, the defaults filling the rest; an
+/// error names the key path, the value and what the key allows.
+fn parse_vhacd_params(text: &str) -> PyResult<VhacdParams> {
+    config_json::parse(text).map_err(|e| {
+        let field = if e.path.is_empty() {
+            "vhacd parameters".to_string()
+        } else {
+            format!("vhacd parameter {}", e.path)
+        };
+        invalid(&field, e.value, &e.allowed)
+    })
+}
+
 /// Complete V-HACD parameters from a JSON object of overrides (the defaults fill the rest);
 /// unknown keys and out-of-range values are refused, naming the key.
 #[pyfunction]
 pub(crate) fn vhacd_params<'py>(py: Python<'py>, overrides: &str) -> PyResult<Bound<'py, PyAny>> {
-    let mut value = serde_json::to_value(VhacdParams::default())
-        .map_err(|e| InternalError::new_err(e.to_string()))?;
-    let given: serde_json::Map<String, serde_json::Value> = serde_json::from_str(overrides)
-        .map_err(|e| {
-            invalid(
-                "vhacd parameters",
-                overrides,
-                &format!("a JSON object ({e})"),
-            )
-        })?;
-    if let Some(target) = value.as_object_mut() {
-        for (key, v) in given {
-            if !target.contains_key(&key) {
-                let known: Vec<&String> = target.keys().collect();
-                return Err(invalid(
-                    "vhacd parameter",
-                    format!("{key:?}"),
-                    &format!("one of {known:?}"),
-                ));
-            }
-            target.insert(key, v);
-        }
-    }
-    let params: VhacdParams = serde_json::from_value(value).map_err(|e| {
-        invalid(
-            "vhacd parameters",
-            overrides,
-            &format!("valid values ({e})"),
-        )
-    })?;
+    let params = parse_vhacd_params(overrides)?;
     params
         .validate()
         .map_err(|e| invalid("vhacd parameters", overrides, &e.to_string()))?;

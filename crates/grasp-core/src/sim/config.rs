@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::SimError;
 use crate::arm::JOINT_COUNT;
+use crate::config_json;
 
 /// Gains and limits of the arm's joint position motors (dynamic arm mode).
 ///
@@ -179,15 +180,11 @@ impl PhysicsConfig {
     /// Parameters from a JSON object of overrides, the defaults filling the rest (as in
     /// [`TaskConfig::from_json`](crate::task::TaskConfig::from_json)), validated. Errors:
     /// [`SimError::InvalidParameter`] for text that is not such an object, an unknown key
-    /// (serde names it and lists the known ones) or a value out of range.
+    /// (named with the known ones), a value of the wrong type or not finite (named by its key
+    /// path) or a value out of range.
     pub fn from_json(text: &str) -> Result<Self, SimError> {
-        let config: PhysicsConfig = serde_json::from_str(text).map_err(|e| {
-            SimError::invalid(
-                "physics",
-                text,
-                format!("a JSON object of physics parameters ({e})"),
-            )
-        })?;
+        let config: PhysicsConfig = config_json::parse(text)
+            .map_err(|e| SimError::invalid(e.field_or("physics"), e.value, e.allowed))?;
         config.validate()?;
         Ok(config)
     }
@@ -280,6 +277,19 @@ mod tests {
             (r#"{"substep": 4}"#, "substep"),
             (r#"{"substeps": 0}"#, "substeps"),
             ("substeps=4", "physics"),
+            (
+                r#"{"friction": NaN}"#,
+                "friction = NaN; allowed: a finite number",
+            ),
+            (
+                r#"{"arm": {"stiffness": [1, 2]}}"#,
+                "arm.stiffness = [1,2]; allowed: a list of 7 items, got 2 items",
+            ),
+            (
+                r#"{"substeps": -1}"#,
+                "substeps = -1; allowed: a non-negative integer",
+            ),
+            ("[4]", "physics = [4]; allowed: a JSON object, got a list"),
         ] {
             let e = PhysicsConfig::from_json(text).unwrap_err().to_string();
             assert!(e.contains(named), "{text}: {e}");

@@ -7,6 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::error::TaskError;
+use crate::config_json;
 use crate::gripper::GripMode;
 use crate::sim::{GripperBodyConfig, PhysicsConfig};
 
@@ -348,10 +349,11 @@ fn range_in(field: &str, r: Range, lo: f64, hi: f64) -> Result<(), TaskError> {
 }
 
 impl TaskConfig {
-    /// Parses JSON (unknown keys refused) and validates.
+    /// Parses JSON (unknown keys refused) and validates. A value that does not parse is
+    /// named by its key path, as [`validate`](Self::validate) names one out of range.
     pub fn from_json(text: &str) -> Result<Self, TaskError> {
-        let config: TaskConfig =
-            serde_json::from_str(text).map_err(|e| TaskError::Config(e.to_string()))?;
+        let config: TaskConfig = config_json::parse(text)
+            .map_err(|e| TaskError::invalid(e.field_or("configuration"), e.value, e.allowed))?;
         config.validate()?;
         Ok(config)
     }
@@ -512,5 +514,50 @@ mod tests {
         assert!(e.to_string().contains("objects[0]") && e.to_string().contains("unicorn"));
         let e = TaskConfig::from_json(r#"{"physics": {"substeps": 0}}"#).unwrap_err();
         assert!(e.to_string().contains("substeps"), "{e}");
+    }
+
+    #[test]
+    fn parse_errors_name_key_value_and_allowed() {
+        for (text, expected) in [
+            (
+                r#"{"grasp": {"force": -1}}"#,
+                "grasp.force = -1; allowed: an integer in 0..=255",
+            ),
+            (
+                r#"{"grasp": {"hold_time": 0.5, "force": NaN}}"#,
+                "grasp.force = NaN; allowed: a finite number",
+            ),
+            (
+                r#"{"scene": {"home": [0.6, Infinity, 0.3]}}"#,
+                "scene.home[1] = Infinity; allowed: a finite number",
+            ),
+            (
+                r#"{"max_steps": "many"}"#,
+                "max_steps = \"many\"; allowed: an integer in 0..=4294967295",
+            ),
+            (
+                r#"{"physics": {"substeps": 2.5}}"#,
+                "physics.substeps = 2.5; allowed: a non-negative integer",
+            ),
+            (
+                r#"{"grasp": {"mode": "claw"}}"#,
+                "grasp.mode = \"claw\"; allowed: one of",
+            ),
+            (
+                r#"{"grasp": {"forse": 200}}"#,
+                "grasp.forse = 200; allowed: a known key: one of mode, force, speed",
+            ),
+            (
+                "[1, 2]",
+                "configuration = [1,2]; allowed: a JSON object, got a list",
+            ),
+            (
+                r#"{"grasp": [200]}"#,
+                "grasp = [200]; allowed: a JSON object, got a list",
+            ),
+        ] {
+            let e = TaskConfig::from_json(text).unwrap_err().to_string();
+            assert!(e.contains(expected), "{text}: {e}");
+        }
     }
 }

@@ -12,9 +12,53 @@ import time
 from pathlib import Path
 from typing import Any
 
-from trigrasp.evaluation import evaluate_native, evaluate_scripted, wilson_interval
+from trigrasp import _native
+from trigrasp.config import ConfigError
+from trigrasp.evaluation import (
+    evaluate_native,
+    evaluate_scripted,
+    resolved_config,
+    wilson_interval,
+)
 from trigrasp.plots import plot_curve
-from trigrasp.training.config import eval_env
+from trigrasp.training.config import eval_env, load_config, load_run_config
+
+#: What a training run folder holds that a bundle needs.
+RUN_FILES = ("config.json", "state.json", "best/actor.npz")
+#: The keys of a run's ``state.json`` that a bundle reads.
+STATE_KEYS = ("num_timesteps", "wall_s", "curve", "best")
+
+
+class RunFolderError(ConfigError):
+    """A folder is not a complete training run: the message names what is missing or bad."""
+
+
+def check_run_folder(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The resolved configuration and the state of the training run in ``run_dir``.
+
+    Raises :class:`RunFolderError` naming every file of :data:`RUN_FILES` that is missing,
+    or the file that does not read as what a run writes there.
+    """
+    missing = [name for name in RUN_FILES if not (run_dir / name).is_file()]
+    if missing:
+        raise RunFolderError(f"{run_dir} is not a training run: no {', '.join(missing)}")
+    try:
+        config = load_run_config(run_dir)
+    except ConfigError as e:
+        raise RunFolderError(f"{run_dir} is not a usable training run: {e}") from e
+    state_file = run_dir / "state.json"
+    try:
+        state = json.loads(state_file.read_text())
+    except (OSError, ValueError) as e:
+        raise RunFolderError(f"{state_file}: {e}") from e
+    absent = [k for k in STATE_KEYS if not isinstance(state, dict) or k not in state]
+    if absent:
+        raise RunFolderError(f"{state_file}: expected the keys {', '.join(absent)} of a run")
+    try:
+        _native.NativePolicy(str(run_dir / "best" / "actor.npz"))
+    except _native.TriGraspError as e:
+        raise RunFolderError(f"{run_dir}: best/actor.npz: {e}") from e
+    return config, state
 
 
 def _pct(x: float) -> str:
@@ -29,10 +73,35 @@ def bundle(
     seed: int = 0,
     command: str = "",
 ) -> dict[str, Any]:
-    """Copies ``run_dir``'s best actor to ``out_dir`` and writes ``report.json``/``report.md``."""
+    """Copies ``run_dir``'s best actor to ``out_dir`` and writes ``report.json``/``report.md``.
+
+    The run folder (:func:`check_run_folder`) and ``config_toml`` are checked before anything
+    is written; an ``out_dir`` this call created is removed again when it fails.
+    """
+    config, state = check_run_folder(run_dir)
+    if config_toml is not None:
+        load_config(config_toml)
+    created = not out_dir.exists()
     out_dir.mkdir(parents=True, exist_ok=True)
-    config = json.loads((run_dir / "config.json").read_text())
-    state = json.loads((run_dir / "state.json").read_text())
+    try:
+        return _write_bundle(run_dir, out_dir, config_toml, config, state, episodes, seed, command)
+    except BaseException:
+        if created:
+            shutil.rmtree(out_dir, ignore_errors=True)
+        raise
+
+
+def _write_bundle(
+    run_dir: Path,
+    out_dir: Path,
+    config_toml: Path | None,
+    config: dict[str, Any],
+    state: dict[str, Any],
+    episodes: int,
+    seed: int,
+    command: str,
+) -> dict[str, Any]:
+    """The body of :func:`bundle`, once the run folder has been checked."""
     actor = out_dir / "actor.npz"
     shutil.copyfile(run_dir / "best" / "actor.npz", actor)
     if config_toml is not None and config_toml.resolve() != (out_dir / "config.toml").resolve():
@@ -60,6 +129,7 @@ def bundle(
         "episodes_per_object": episodes,
         "seed": seed,
         "selection_seed": config["run"]["eval_seed"],
+        "config": resolved_config(task),
         "success_rate": policy["summary"]["success_rate"],
         "successes": policy["summary"]["successes"],
         "episodes": policy["summary"]["episodes"],

@@ -14,11 +14,61 @@ from typing import Any
 import click
 
 from trigrasp import TriGraspError, __version__, reports
+from trigrasp.config import ConfigError
 
 #: ``--json``: every command that reports figures can print its whole result as JSON.
 json_option = click.option(
     "--json", "as_json", is_flag=True, help="Print the full result as JSON instead of text."
 )
+
+#: ``--show-config``: every command that layers a configuration can print the resolved one.
+show_config_option = click.option(
+    "--show-config",
+    is_flag=True,
+    help="Print the resolved configuration (every layer merged, defaults filled) as JSON and"
+    " exit without running.",
+)
+
+
+class InputError(click.ClickException):
+    """An error in what the user gave (a configuration, a file, a value): one line, exit 2."""
+
+    exit_code = 2
+
+    def show(self, file: Any = None) -> None:
+        """Prints ``error: <message>`` on standard error."""
+        click.echo(f"error: {self.format_message()}", err=True)
+
+
+class TriGraspGroup(click.Group):
+    """The command group: errors caused by input reach the user as one line, not a traceback.
+
+    The native core's errors (:class:`trigrasp.TriGraspError`) and configuration errors
+    (:class:`trigrasp.config.ConfigError`) name what is wrong; a failed file operation names
+    the file. Each becomes an :class:`InputError`.
+    """
+
+    def invoke(self, ctx: click.Context) -> Any:
+        """Runs the command, turning input errors into :class:`InputError`."""
+        try:
+            return super().invoke(ctx)
+        except (TriGraspError, ConfigError, OSError) as error:
+            raise InputError(str(error)) from error
+
+
+def _config_object(text: str) -> dict[str, Any]:
+    """``--config`` JSON text as a configuration object, or a usage error naming the option."""
+    from trigrasp.config import parse_object
+
+    try:
+        return parse_object(text)
+    except ConfigError as e:
+        raise click.BadParameter(str(e), param_hint="'--config'") from e
+
+
+def _show_config(config: Mapping[str, Any]) -> None:
+    """Prints a resolved configuration for ``--show-config``."""
+    click.echo(json.dumps(config, indent=2))
 
 
 def _emit(result: Mapping[str, Any], as_json: bool, render: reports.Renderer) -> None:
@@ -29,7 +79,7 @@ def _emit(result: Mapping[str, Any], as_json: bool, render: reports.Renderer) ->
         click.echo(render(result))
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=TriGraspGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="trigrasp")
 def main() -> None:
     """TriGrasp: learn to grasp unknown objects with a Robotiq 3F gripper on a KUKA iiwa."""
@@ -359,6 +409,7 @@ def bench_env(
     help="With --out: re-run the first N successful and N failed episodes with a shaded"
     " picture and an MCAP log each (in episodes/, shown in report.html).",
 )
+@show_config_option
 def evaluate(
     policy: str,
     as_json: bool,
@@ -369,28 +420,37 @@ def evaluate(
     out: str | None,
     baseline: bool,
     examples: int,
+    show_config: bool,
 ) -> None:
     """Evaluate POLICY on every object for the same number of lift-verified episodes.
 
     POLICY is ``scripted`` (the perception-driven top-down planner in the native core) or the
     path of a native policy file (``.npz``, from ``trigrasp export`` or ``trigrasp train``),
     run in the native core without torch. A ``.toml`` next to the policy file named
-    ``config.toml`` supplies its ``[env]`` task settings. With ``--out`` the first successful
-    and failed episodes are re-simulated exactly, pictured and logged to MCAP for the report.
+    ``config.toml`` supplies its ``[env]`` task settings; ``--config`` is merged over them
+    key by key. The resolved task configuration is in the result (``config``) and in
+    ``summary.json``. With ``--out`` the first successful and failed episodes are
+    re-simulated exactly, pictured and logged to MCAP for the report.
     """
     from pathlib import Path
 
-    from trigrasp.evaluation import SCRIPTED, evaluate, policy_config, write_report
+    from trigrasp.evaluation import (
+        SCRIPTED,
+        evaluate,
+        policy_config,
+        resolved_config,
+        write_report,
+    )
 
-    try:
-        overrides = json.loads(config_json)
-    except json.JSONDecodeError as e:
-        raise click.BadParameter(f"not JSON: {e}", param_hint="--config") from e
+    overrides = _config_object(config_json)
     if policy != SCRIPTED and not Path(policy).is_file():
         raise click.BadParameter(
             f"{policy!r} is neither 'scripted' nor a policy file", param_hint="POLICY"
         )
     config = policy_config(policy, overrides, object_names)
+    if show_config:
+        _show_config(resolved_config(config))
+        return
     result = evaluate(policy, config, episodes, seed)
     if out is not None:
         folder = Path(out)
@@ -424,33 +484,37 @@ def evaluate(
     help="Resume the run in this folder from its newest complete checkpoint.",
 )
 @click.option("--check", is_flag=True, help="Validate and print the resolved configuration only.")
+@show_config_option
 def train(
-    config_file: str | None, overrides: tuple[str, ...], resume: str | None, check: bool
+    config_file: str | None,
+    overrides: tuple[str, ...],
+    resume: str | None,
+    check: bool,
+    show_config: bool,
 ) -> None:
     """Train an agent (SB3 TD3 / SAC / DDPG on the native batch) from CONFIG_FILE (TOML).
 
     Tables: [env] (evaluation task), [train_env] (training-only task overrides), [objects]
-    (train / eval sets, never overlapping), [algorithm], [demos], [run]. The resolved
-    configuration, TensorBoard logs, checkpoints, the learning curve (held-out success against
-    wall-clock) and the best actor (best/actor.npz) go to the run folder. Needs the ``train``
-    extra (torch, stable-baselines3, tensorboard, tqdm, rich, matplotlib).
+    (train / eval sets, never overlapping), [algorithm], [demos], [run]. The layers merge key
+    by key: the defaults, a resumed run's configuration (``--resume``), CONFIG_FILE, then each
+    ``--set``. The resolved configuration, TensorBoard logs, checkpoints, the learning curve
+    (held-out success against wall-clock) and the best actor (best/actor.npz) go to the run
+    folder. Needs the ``train`` extra (torch, stable-baselines3, tensorboard, tqdm, rich,
+    matplotlib).
     """
     from pathlib import Path
 
-    from trigrasp.training import ConfigError, load_config, load_run_config
+    from trigrasp.training import load_config, load_run_config
 
-    if resume is not None and config_file is None:
-        try:
-            config = load_run_config(resume)
-        except ConfigError as e:
-            raise click.BadParameter(str(e), param_hint="--resume") from e
-    else:
-        try:
+    try:
+        if resume is not None and (config_file is None or (Path(resume) / "config.json").exists()):
+            config = load_run_config(resume, config_file, overrides)
+        else:
             config = load_config(config_file, overrides)
-        except ConfigError as e:
-            raise click.UsageError(str(e)) from e
-    if check:
-        click.echo(json.dumps(config, indent=2))
+    except ConfigError as e:
+        raise click.UsageError(str(e)) from e
+    if check or show_config:
+        _show_config(config)
         return
     try:
         from trigrasp.training.loop import train as run_training
@@ -516,17 +580,33 @@ def export(model: str, out: str) -> None:
 @click.option("--config", "config_toml", type=click.Path(exists=True, dir_okay=False))
 @click.option("--episodes", type=click.IntRange(1, 1000), default=4, show_default=True)
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True)
+@show_config_option
 def bundle_cmd(
-    run_dir: str, out_dir: str, config_toml: str | None, episodes: int, seed: int
+    run_dir: str,
+    out_dir: str,
+    config_toml: str | None,
+    episodes: int,
+    seed: int,
+    show_config: bool,
 ) -> None:
     """Bundle RUN_DIR's best actor into OUT_DIR with its report (held-out evaluation).
 
     Writes actor.npz, curve.json/png, report.json and report.md; the evaluation runs the
-    actor natively (no torch) beside the scripted planner on the same episodes.
+    actor natively (no torch) beside the scripted planner on the same episodes, under the
+    run's evaluation task configuration (``--show-config`` prints it resolved). ``--config``
+    is the training configuration (TOML) bundled beside the actor as config.toml.
+    Nothing is written when RUN_DIR is not a complete training run.
     """
     from pathlib import Path
 
-    from trigrasp.bundle import bundle
+    from trigrasp.bundle import bundle, check_run_folder
+    from trigrasp.evaluation import resolved_config
+    from trigrasp.training.config import eval_env
+
+    run_config, _ = check_run_folder(Path(run_dir))
+    if show_config:
+        _show_config(resolved_config(eval_env(run_config)))
+        return
 
     command = " ".join(["trigrasp", "bundle", *sys.argv[2:]])
     r = bundle(
@@ -584,12 +664,8 @@ def replay(file: str, as_json: bool, no_verify: bool) -> None:
 
 
 def run() -> None:
-    """Entry point that turns TriGrasp errors into a one-line message and exit code 2."""
-    try:
-        main(standalone_mode=True)
-    except TriGraspError as error:
-        click.echo(f"error: {error}", err=True)
-        sys.exit(2)
+    """Entry point of the ``trigrasp`` command (input errors: one line and exit code 2)."""
+    main(standalone_mode=True)
 
 
 if __name__ == "__main__":

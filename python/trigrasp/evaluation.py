@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from trigrasp import _native
+from trigrasp.config import merge, to_json
 from trigrasp.reports import render_evaluation_html
 from trigrasp.training.config import eval_env, load_config
 
@@ -87,7 +88,7 @@ def evaluate_scripted(
     config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
 ) -> dict[str, Any]:
     """Runs the native scripted planner on every object of ``config``'s set."""
-    records = _native.evaluate_scripted(json.dumps(config or {}), episodes, seed)
+    records = _native.evaluate_scripted(to_json(config), episodes, seed)
     return {"policy": "scripted", "summary": summarize(records), "records": records}
 
 
@@ -98,30 +99,40 @@ def evaluate_native(
 
     Inference runs in the native core: no torch is needed.
     """
-    records = _native.evaluate_policy(json.dumps(config or {}), str(policy_path), episodes, seed)
+    records = _native.evaluate_policy(to_json(config), str(policy_path), episodes, seed)
     return {"policy": str(policy_path), "summary": summarize(records), "records": records}
 
 
 def policy_config(
-    policy: str, overrides: dict[str, Any], objects: Sequence[str] = ()
+    policy: str, overrides: Mapping[str, Any], objects: Sequence[str] = ()
 ) -> dict[str, Any]:
-    """The task configuration to evaluate ``policy`` under.
+    """The task configuration to evaluate ``policy`` under: its layers, deep-merged.
 
     A policy file's neighbour ``config.toml`` (the training configuration bundled with it)
     supplies its ``[env]`` task settings, without its object set; ``overrides`` (keys of the
-    native ``TaskConfig``) win over them, and ``objects``, when given, are the objects
-    evaluated.
+    native ``TaskConfig``) are merged over them key by key (:func:`trigrasp.config.merge`),
+    and ``objects``, when given, are the objects evaluated. The native defaults fill in the
+    rest (:func:`resolved_config` shows them).
     """
-    config = overrides
+    base: dict[str, Any] = {}
     if policy != SCRIPTED:
         sidecar = Path(policy).with_name("config.toml")
         if sidecar.is_file():
             base = eval_env(load_config(sidecar))
             base.pop("objects", None)
-            config = {**base, **config}
+    layers: list[Mapping[str, Any]] = [overrides]
     if objects:
-        config = {**config, "objects": list(objects)}
-    return config
+        layers.append({"objects": list(objects)})
+    return merge(base, *layers)
+
+
+def resolved_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The whole task configuration that ``config`` (overrides) stands for.
+
+    Every key is there, the native defaults filling those not given; a bad key raises the
+    native error that names it.
+    """
+    return dict(_native.GraspBatch(to_json(config), 1, 0, "same_step", 1).config)
 
 
 def evaluate(
@@ -129,11 +140,15 @@ def evaluate(
 ) -> dict[str, Any]:
     """Runs ``policy`` (``"scripted"`` or a native policy file) on every object of ``config``.
 
-    Returns the policy name, the :func:`summarize` summary and the episode records.
+    Returns the policy name, the resolved task configuration (:func:`resolved_config`), the
+    :func:`summarize` summary and the episode records.
     """
+    resolved = resolved_config(config)
     if policy == SCRIPTED:
-        return evaluate_scripted(config, episodes, seed)
-    return evaluate_native(policy, config, episodes, seed)
+        result = evaluate_scripted(config, episodes, seed)
+    else:
+        result = evaluate_native(policy, config, episodes, seed)
+    return {"policy": result.pop("policy"), "config": resolved, **result}
 
 
 def write_report(
@@ -161,7 +176,7 @@ def write_report(
     shown = write_examples(policy, config, result["records"], folder, examples)
     summary = {
         "policy": policy,
-        "config": config,
+        "config": result["config"] if "config" in result else resolved_config(config),
         "episodes_per_object": episodes,
         "seed": seed,
         "summary": result["summary"],
@@ -228,7 +243,7 @@ def write_examples(
                 "mcap": str(out_dir / folder / f"{stem}.mcap"),
             }
         )
-    reports = _native.render_episodes(json.dumps(config or {}), str(policy), json.dumps(requests))
+    reports = _native.render_episodes(to_json(config), str(policy), json.dumps(requests))
     for entry, report in zip(entries, reports, strict=True):
         record = records[entry["record_index"]]
         entry.update(

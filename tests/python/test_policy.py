@@ -113,7 +113,7 @@ def test_config_validation(tmp_path):
         load_config(None, ["algorithm.name=ppo"])
     with pytest.raises(ConfigError, match="train_env"):
         load_config(None, ["train_env.grasp.hold_tme=0.5"])
-    with pytest.raises(ConfigError, match="expected a int"):
+    with pytest.raises(ConfigError, match="expected an integer"):
         load_config(None, ["run.num_envs=2.5"])
     f = tmp_path / "c.toml"
     f.write_text("[run]\nseed = 4\n[train_env]\ngrasp = { hold_time = 0.5 }\n")

@@ -17,13 +17,14 @@ Tables:
 
 from __future__ import annotations
 
-import copy
 import json
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from trigrasp import _native
+from trigrasp.config import ConfigError, check_values, merge, to_json
 
 #: Every key with its default; a key not listed here is refused.
 DEFAULTS: dict[str, Any] = {
@@ -80,19 +81,14 @@ NOISES = ("gaussian", "ou", "none")
 _FREE_TABLES = ("env", "train_env")
 
 
-class ConfigError(ValueError):
-    """A training configuration is invalid: the message names the key."""
-
-
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    """Recursive dict merge (``over`` wins)."""
-    out = copy.deepcopy(base)
-    for k, v in over.items():
-        if isinstance(v, dict) and isinstance(out.get(k), dict):
-            out[k] = _merge(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
+#: The value types of the training tables, in words.
+_TYPE_NAMES = {
+    bool: "true or false",
+    int: "an integer",
+    float: "a number",
+    str: "a string",
+    list: "a list",
+}
 
 
 def _check_keys(given: dict[str, Any]) -> None:
@@ -112,7 +108,9 @@ def _check_keys(given: dict[str, Any]) -> None:
                 or (isinstance(default, float) and isinstance(value, int))
             )
             if not ok:
-                raise ConfigError(f"{table}.{key} = {value!r}; expected a {type(default).__name__}")
+                raise ConfigError(
+                    f"{table}.{key} = {value!r}; expected {_TYPE_NAMES[type(default)]}"
+                )
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -130,46 +128,73 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return path, value
 
 
+def override_layer(text: str) -> dict[str, Any]:
+    """An override ``table.key=value`` as a configuration layer: ``{table: {key: value}}``."""
+    path, value = parse_override(text)
+    layer: dict[str, Any] = {path[-1]: value}
+    for key in reversed(path[:-1]):
+        layer = {key: layer}
+    return layer
+
+
 def builtin_names() -> list[str]:
     """Names of the 24 built-in objects."""
     return [o["name"] for o in _native.objects_list()]
 
 
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A TOML configuration file as tables; :class:`ConfigError` names the file on failure."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not TOML: {e}") from e
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{path}: cannot be read: {e}") from e
+
+
 def load_config(
-    path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()
+    path: str | Path | None,
+    overrides: list[str] | tuple[str, ...] = (),
+    base: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Reads, merges over the defaults, applies ``overrides`` and validates a configuration."""
-    given: dict[str, Any] = {}
+    """The resolved configuration: the layers merged (:func:`trigrasp.config.merge`), validated.
+
+    Bottom first: :data:`DEFAULTS`, ``base`` (a resumed run's configuration), the TOML file at
+    ``path``, then each of ``overrides`` (``table.key=value``) in order.
+    """
+    layers: list[Mapping[str, Any]] = [] if base is None else [base]
     if path is not None:
-        try:
-            given = tomllib.loads(Path(path).read_text())
-        except tomllib.TOMLDecodeError as e:
-            raise ConfigError(f"{path}: not TOML: {e}") from e
-    for o in overrides:
-        keys, value = parse_override(o)
-        node = given
-        for k in keys[:-1]:
-            node = node.setdefault(k, {})
-            if not isinstance(node, dict):
-                raise ConfigError(f"override {o!r}: {k} is not a table")
-        node[keys[-1]] = value
+        layers.append(read_toml(path))
+    layers += [override_layer(o) for o in overrides]
+    given = merge({}, *layers)
     _check_keys(given)
-    config = _merge(DEFAULTS, given)
+    check_values(given)
+    config = merge(DEFAULTS, given)
     validate(config)
     return config
 
 
-def load_run_config(run_dir: str | Path) -> dict[str, Any]:
-    """The resolved configuration a run wrote to its folder (``config.json``), for a resume.
+def load_run_config(
+    run_dir: str | Path,
+    path: str | Path | None = None,
+    overrides: list[str] | tuple[str, ...] = (),
+) -> dict[str, Any]:
+    """The configuration of a resumed run, layered over the one it wrote.
 
-    Raises :class:`ConfigError` naming the file when it cannot be read or is not JSON.
+    The run's ``config.json`` is the base layer of :func:`load_config`, with the file at
+    ``path`` and ``overrides`` over it.
+
+    Raises :class:`ConfigError` naming the file when it cannot be read or is not a JSON
+    table, and as :func:`load_config` does.
     """
-    path = Path(run_dir) / "config.json"
+    file = Path(run_dir) / "config.json"
     try:
-        config: dict[str, Any] = json.loads(path.read_text())
+        base = json.loads(file.read_text())
     except (OSError, ValueError) as e:
-        raise ConfigError(f"{path}: {e}") from e
-    return config
+        raise ConfigError(f"{file}: {e}") from e
+    if not isinstance(base, dict):
+        raise ConfigError(f"{file}: expected a JSON object, got {type(base).__name__}")
+    return load_config(path, overrides, base)
 
 
 def validate(config: dict[str, Any]) -> None:
@@ -203,18 +228,16 @@ def validate(config: dict[str, Any]) -> None:
     # The native core refuses unknown keys and out-of-range values, naming them.
     for name, cfg in (("env", eval_env(config)), ("train_env", train_env(config))):
         try:
-            _native.GraspBatch(json.dumps(cfg), 1, 0, "same_step", 1)
+            _native.GraspBatch(to_json(cfg), 1, 0, "same_step", 1)
         except _native.TriGraspError as e:
             raise ConfigError(f"[{name}]: {e}") from e
 
 
-def eval_env(config: dict[str, Any]) -> dict[str, Any]:
+def eval_env(config: Mapping[str, Any]) -> dict[str, Any]:
     """The task configuration of evaluation: ``[env]`` with the held-out objects."""
-    return _merge(config["env"], {"objects": list(config["objects"]["eval"])})
+    return merge(config["env"], {"objects": list(config["objects"]["eval"])})
 
 
-def train_env(config: dict[str, Any]) -> dict[str, Any]:
+def train_env(config: Mapping[str, Any]) -> dict[str, Any]:
     """The task configuration of training: ``[env]``, then ``[train_env]``, training objects."""
-    env = _merge(config["env"], config["train_env"])
-    env["objects"] = list(config["objects"]["train"])
-    return env
+    return merge(config["env"], config["train_env"], {"objects": list(config["objects"]["train"])})

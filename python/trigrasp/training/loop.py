@@ -46,6 +46,8 @@ def train(config: dict[str, Any], resume: Path | None = None, log: Log = print) 
     checkpoint = latest_checkpoint(run_dir) if resume else None
     if checkpoint is not None:
         model, state = restore_checkpoint(checkpoint, config, env)
+        # What the resume layered over the run's configuration holds from here on.
+        (run_dir / "config.json").write_text(json.dumps(config, indent=1))
         log(f"resumed from {checkpoint} at step {state['num_timesteps']}")
     else:
         if resume:

@@ -143,14 +143,14 @@ def test_physics_overrides_are_used_and_bad_ones_named():
     assert json.loads(result.output)["substeps"] == 2
     for command in (["validate", "hold"], ["bench", "physics", "--steps", "200"]):
         unknown = CliRunner().invoke(main, [*command, "--physics", '{"substep": 4}'])
-        assert unknown.exit_code != 0
-        assert "substep" in str(unknown.exception) and "physics" in str(unknown.exception)
+        assert unknown.exit_code == 2
+        assert "substep" in unknown.output and "physics" in unknown.output
         out_of_range = CliRunner().invoke(main, [*command, "--physics", '{"substeps": 0}'])
-        assert out_of_range.exit_code != 0
-        message = str(out_of_range.exception)
+        assert out_of_range.exit_code == 2
+        message = out_of_range.output
         assert "substeps" in message and "0" in message and "64" in message, message
         not_json = CliRunner().invoke(main, [*command, "--physics", "substeps=4"])
-        assert not_json.exit_code != 0 and "physics" in str(not_json.exception)
+        assert not_json.exit_code == 2 and "physics" in not_json.output
 
 
 def test_bench_env_measures_scaling_on_random_and_scripted_actions():

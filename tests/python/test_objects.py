@@ -9,6 +9,7 @@ from click.testing import CliRunner
 
 import trigrasp
 from trigrasp.cli import main
+from trigrasp.objects import import_mesh
 
 
 def l_shape_obj(path, scale_mm: bool = True) -> None:
@@ -64,13 +65,16 @@ def test_import_errors_name_the_problem(tmp_path, cache_dir):
     broken = tmp_path / "broken.obj"
     broken.write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
     result = CliRunner().invoke(main, ["objects", "import", str(broken), "--cache-dir", cache_dir])
-    assert isinstance(result.exception, trigrasp.ObjectError)
-    assert "broken.obj" in str(result.exception)
+    assert result.exit_code == 2 and "Traceback" not in result.output
+    assert result.output.startswith("error: ") and "broken.obj" in result.output
     mesh = tmp_path / "l.obj"
     l_shape_obj(mesh)
     result = CliRunner().invoke(main, ["objects", "import", str(mesh), "--material", "unobtainium"])
-    assert isinstance(result.exception, trigrasp.InvalidInputError)
-    assert "material" in str(result.exception)
+    assert result.exit_code == 2 and "material" in result.output
+    with pytest.raises(trigrasp.ObjectError, match="broken.obj"):
+        import_mesh(str(broken), cache_dir=cache_dir)
+    with pytest.raises(trigrasp.InvalidInputError, match="material"):
+        import_mesh(str(mesh), material="unobtainium")
 
 
 def test_cli_turns_errors_into_exit_code_2(tmp_path):

@@ -132,7 +132,7 @@ def resolved_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
     Every key is there, the native defaults filling those not given; a bad key raises the
     native error that names it.
     """
-    return dict(_native.GraspBatch(to_json(config), 1, 0, "same_step", 1).config)
+    return dict(_native.task_config(to_json(config)))
 
 
 def evaluate(

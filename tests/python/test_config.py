@@ -128,6 +128,17 @@ def test_evaluate_show_config_prints_the_resolved_configuration_without_running(
     assert scripted == _native.GraspBatch("{}", 1, 0).config
 
 
+def test_the_shown_configuration_evaluates_as_the_layers_it_came_from():
+    """What --show-config prints, given back as --config, runs the same episodes."""
+    args = ["evaluate", "--objects", "mug", "--episodes", "1", "--json"]
+    layered = ["--config", '{"grasp": {"hold_time": 0.5}}']
+    shown = cli("evaluate", "--objects", "mug", *layered, "--show-config").output
+    first = json.loads(cli(*args, *layered).output)
+    again = json.loads(cli(*args, "--config", shown).output)
+    assert again["records"] == first["records"] and again["config"] == first["config"]
+    assert first["config"] == _native.task_config(json.dumps(json.loads(shown)))
+
+
 # --- train: --set, a resumed run, --show-config ----------------------------------------------
 
 

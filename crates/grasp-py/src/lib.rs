@@ -33,6 +33,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<task::PyTaskEnvironments>()?;
     m.add_class::<task::PyGraspBatch>()?;
     m.add_class::<pool::PyGraspPool>()?;
+    m.add_function(wrap_pyfunction!(task::task_config, m)?)?;
     m.add_function(wrap_pyfunction!(task::evaluate_scripted, m)?)?;
     m.add_function(wrap_pyfunction!(task::replay, m)?)?;
     m.add_function(wrap_pyfunction!(rerun::render_episodes, m)?)?;

@@ -362,6 +362,16 @@ pub(crate) fn evaluate_scripted<'py>(
     to_python(py, &records)
 }
 
+/// The whole task configuration that the JSON overrides `config_json` stand for: parsed and
+/// validated as the environments do, every default filled in, as a dict (what
+/// `GraspBatch(config_json).config` holds, without building environments).
+#[pyfunction]
+#[pyo3(signature = (config_json = "{}"))]
+pub(crate) fn task_config<'py>(py: Python<'py>, config_json: &str) -> PyResult<Bound<'py, PyAny>> {
+    let config = TaskConfig::from_json(config_json).map_err(task_err)?;
+    to_python(py, &config)
+}
+
 /// Re-simulates the episode log at `path` from its seed and actions and compares every
 /// observation and reward bit for bit; the report.
 #[pyfunction]

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from trigrasp import _native
-from trigrasp.config import ConfigError
+from trigrasp.config import ConfigError, merge
 from trigrasp.evaluation import (
     evaluate_native,
     evaluate_scripted,
@@ -180,7 +180,7 @@ def _extra_heldout_sets(
         if trained & set(objects):
             continue
         k = episodes * 24 if objects == ["procedural_heldout"] else episodes
-        cfg = {**task, "objects": objects}
+        cfg = merge(task, {"objects": objects})
         p = evaluate_native(actor, cfg, k, seed)["summary"]
         b = evaluate_scripted(cfg, k, seed)["summary"]
         keys = ("success_rate", "successes", "episodes", "wilson_95", "failures")

@@ -387,7 +387,8 @@ def bench_env(
     "--config",
     "config_json",
     default="{}",
-    help="Task configuration overrides as JSON (keys of the native TaskConfig).",
+    help="Task configuration overrides as a JSON object (keys of the native TaskConfig),"
+    " merged key by key over the policy's config.toml.",
 )
 @click.option(
     "--out",

@@ -14,7 +14,7 @@ from typing import Any
 import click
 
 from trigrasp import TriGraspError, __version__, reports
-from trigrasp.config import ConfigError
+from trigrasp.config import ConfigError, parse_object
 
 #: ``--json``: every command that reports figures can print its whole result as JSON.
 json_option = click.option(
@@ -58,8 +58,6 @@ class TriGraspGroup(click.Group):
 
 def _config_object(text: str) -> dict[str, Any]:
     """``--config`` JSON text as a configuration object, or a usage error naming the option."""
-    from trigrasp.config import parse_object
-
     try:
         return parse_object(text)
     except ConfigError as e:

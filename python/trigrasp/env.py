@@ -13,6 +13,7 @@ module only translates the calling conventions. Configuration keys are those of 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -23,6 +24,10 @@ from gymnasium.vector.utils import batch_space
 from trigrasp._native import GraspBatch, InvalidInputError, TaskEnvironments
 
 ENV_ID = "trigrasp/Grasp-v0"
+
+#: Keys ``reset(options=...)`` accepts: none, the task takes every setting from its
+#: configuration (the object set, the scene), so an option could only be ignored.
+RESET_OPTIONS: tuple[str, ...] = ()
 
 
 def default_config() -> dict[str, Any]:
@@ -42,6 +47,20 @@ def _non_negative(**values: int) -> None:
     for name, value in values.items():
         if value < 0:
             raise InvalidInputError(f"invalid input: {name} = {value}; expected an integer >= 0")
+
+
+def _check_reset_options(options: Any) -> None:
+    """Refuses reset options other than :data:`RESET_OPTIONS`, naming the key."""
+    if options is None:
+        return
+    if not isinstance(options, Mapping):
+        raise InvalidInputError(
+            f"invalid input: reset options = {options!r}; expected a dict or None"
+        )
+    for key in options:
+        if key not in RESET_OPTIONS:
+            allowed = ", ".join(map(repr, RESET_OPTIONS)) or "none (reset takes no options)"
+            raise InvalidInputError(f"invalid input: reset option {key!r}; allowed: {allowed}")
 
 
 def _actions(actions: Any, shape: tuple[int, int]) -> np.ndarray:
@@ -96,7 +115,12 @@ class GraspEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Starts an episode; ``seed`` re-seeds the environment's random stream."""
+        """Starts an episode; ``seed`` re-seeds the environment's random stream.
+
+        ``options`` must be empty: the task takes no reset options (see
+        :data:`RESET_OPTIONS`), and an unknown key is refused rather than ignored.
+        """
+        _check_reset_options(options)
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             # Gymnasium's convention: an unseeded first reset draws a random seed.
@@ -108,13 +132,17 @@ class GraspEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Moves the gripper by ``action``; see the native task for the semantics."""
-        if self._needs_reset:
+        if self._needs_reset and not self._batch.closed:
             raise gym.error.ResetNeeded("call reset() before step() (and after an episode ends)")
         actions = _actions(np.asarray(action).reshape(1, -1), (1, self._batch.action_dim))
         obs, rewards, terminated, truncated, infos = self._batch.step(actions)
         self._needs_reset = bool(terminated[0] or truncated[0])
         info = _single(_names(self._batch, infos))
         return obs[0], float(rewards[0]), bool(terminated[0]), bool(truncated[0]), info
+
+    def close(self) -> None:
+        """Releases the native environment now; later calls but ``close`` raise."""
+        self._batch.close()
 
 
 def _single(infos: dict[str, Any]) -> dict[str, Any]:
@@ -182,7 +210,11 @@ class GraspVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Resets every environment (environment i seeded ``seed + i``)."""
+        """Resets every environment (environment i seeded ``seed + i``).
+
+        ``options`` must be empty (see :data:`RESET_OPTIONS`).
+        """
+        _check_reset_options(options)
         if isinstance(seed, list):
             if len(seed) != self.num_envs or any(s != seed[0] + i for i, s in enumerate(seed)):
                 raise InvalidInputError(
@@ -201,6 +233,10 @@ class GraspVectorEnv(VectorEnv):
         array = _actions(actions, (self.num_envs, self._batch.action_dim))
         obs, rewards, terminated, truncated, infos = self._batch.step(array)
         return obs, rewards, terminated, truncated, _names(self._batch, infos)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Releases the native environments and worker threads (``close()`` calls it once)."""
+        self._batch.close()
 
 
 def register() -> None:

@@ -127,3 +127,15 @@ class GraspEnvPool:
         """``send`` then ``recv``."""
         self.send(actions, env_id)
         return self.recv()
+
+    def close(self) -> None:
+        """Stops the worker threads and releases the environments now.
+
+        Idempotent; every other call afterwards raises :class:`trigrasp.TriGraspError`.
+        """
+        self._pool.close()
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` has been called."""
+        return self._pool.closed

@@ -85,6 +85,7 @@ def render_object_import(report: Mapping[str, Any]) -> str:
         lines.append(f"  does not fit the gripper: {report['envelope_problem']}")
     else:
         lines.append("  fits the gripper's envelope")
+    lines += [f"  warning: {w}" for w in report.get("warnings", [])]
     return "\n".join(lines)
 
 

@@ -20,7 +20,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from trigrasp._native import GraspBatch
-from trigrasp.env import _actions, _names, _non_negative, _spaces
+from trigrasp.env import _actions, _check_reset_options, _names, _non_negative, _spaces
 
 #: What a step returns: observations [N, D], rewards [N], dones [N] and one info per environment.
 StepReturn = tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]
@@ -71,7 +71,13 @@ class GraspSB3VecEnv(VecEnv):
         return [None if seed is None else seed + i for i in range(self.num_envs)]
 
     def reset(self) -> np.ndarray:
-        """Resets every environment; the reset infos go to ``self.reset_infos``."""
+        """Resets every environment; the reset infos go to ``self.reset_infos``.
+
+        Options set with ``set_options`` must be empty: the task takes none (see
+        :data:`trigrasp.env.RESET_OPTIONS`).
+        """
+        for options in getattr(self, "_options", []):
+            _check_reset_options(options)
         seed = self._next_seed
         if self._seeds and self._seeds[0] is not None:
             seed = self._seeds[0]
@@ -147,7 +153,8 @@ class GraspSB3VecEnv(VecEnv):
         return obs, rewards.astype(np.float32), dones, rows
 
     def close(self) -> None:
-        """Nothing to release (the batch is freed with the object)."""
+        """Releases the native environments and worker threads now; idempotent."""
+        self._batch.close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """The attribute of the (shared) environment, once per index."""

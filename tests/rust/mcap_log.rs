@@ -13,6 +13,10 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
 
+#[path = "support/fifo.rs"]
+mod fifo;
+use fifo::{mkfifo, within_deadline};
+
 /// A finite f64 from random bits: every exponent and mantissa pattern, subnormals included.
 fn any_finite(rng: &mut ChaCha8Rng) -> f64 {
     loop {
@@ -801,4 +805,164 @@ fn lying_lengths_inside_records_are_corrupt_not_allocations() {
     let error = EpisodeLog::from_bytes(&bytes, "overrun.mcap").unwrap_err();
     assert!(matches!(error, LogError::Corrupt { .. }), "{error}");
     assert!(error.to_string().contains("overruns the chunk"), "{error}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Special files, caps, appended logs
+
+#[test]
+fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("p.mcap");
+    mkfifo(&fifo);
+    let path = fifo.clone();
+    let error = within_deadline("opening the FIFO p.mcap", Some(&fifo), move || {
+        EpisodeLog::open(&path).map(|log| log.summary().messages)
+    })
+    .unwrap_err();
+    assert!(matches!(error, LogError::NotRegularFile { .. }), "{error:?}");
+    assert_eq!(
+        error.to_string(),
+        format!("{}: not a regular file (a FIFO)", fifo.display())
+    );
+    let zero = dir.path().join("z.mcap");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let path = zero.clone();
+    let error = within_deadline("opening a link to /dev/zero", None, move || {
+        EpisodeLog::open(&path).map(|log| log.summary().messages)
+    })
+    .unwrap_err();
+    assert_eq!(
+        error.to_string(),
+        format!("{}: not a regular file (a character device)", zero.display())
+    );
+}
+
+#[test]
+fn files_above_the_size_cap_are_refused_unread() {
+    let dir = tempfile::tempdir().unwrap();
+    let huge = dir.path().join("huge.mcap");
+    // Sparse: the size check must refuse it before reading anything.
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len(EpisodeLog::MAX_FILE_BYTES + 1)
+        .unwrap();
+    let error = EpisodeLog::open(&huge).unwrap_err();
+    assert!(matches!(error, LogError::TooLarge { .. }), "{error:?}");
+    assert_eq!(
+        error.to_string(),
+        format!(
+            "{}: file is {} bytes, above the limit of {} bytes for an episode log",
+            huge.display(),
+            EpisodeLog::MAX_FILE_BYTES + 1,
+            EpisodeLog::MAX_FILE_BYTES
+        )
+    );
+}
+
+/// An MCAP file of `chunks` copies of one zstd chunk that holds a 16 MiB message of spaces
+/// (a few hundred bytes compressed): a decompression bomb whose chunks declare their sizes
+/// honestly.
+fn zstd_bomb(chunks: usize) -> Vec<u8> {
+    let mut writer = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .chunk_size(Some(64 << 20))
+        .create(Cursor::new(Vec::new()))
+        .unwrap();
+    let channel = writer
+        .add_channel(0, "/bomb", "json", &BTreeMap::new())
+        .unwrap();
+    let header = mcap::records::MessageHeader {
+        channel_id: channel,
+        sequence: 1,
+        log_time: 0,
+        publish_time: 0,
+    };
+    writer
+        .write_to_known_channel(&header, &vec![b' '; 16 << 20])
+        .unwrap();
+    writer.finish().unwrap();
+    let written = writer.into_inner().into_inner();
+    let (mut header, mut chunk) = (None, None);
+    let mut pos = mcap::MAGIC.len();
+    while pos + 9 <= written.len() {
+        let len = u64::from_le_bytes(written[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        let end = pos + 9 + len;
+        match written[pos] {
+            0x01 => header = Some(written[pos..end].to_vec()),
+            0x06 => chunk = Some(written[pos..end].to_vec()),
+            _ => {}
+        }
+        pos = end;
+    }
+    let (header, chunk) = (header.unwrap(), chunk.unwrap());
+    assert!(chunk.len() < 4096, "the chunk compresses ({} bytes)", chunk.len());
+    let mut bytes = mcap::MAGIC.to_vec();
+    bytes.extend_from_slice(&header);
+    for _ in 0..chunks {
+        bytes.extend_from_slice(&chunk);
+    }
+    // Data end without a CRC, a footer without a summary, the closing magic.
+    bytes.push(0x0F);
+    bytes.extend_from_slice(&4u64.to_le_bytes());
+    bytes.extend_from_slice(&0u32.to_le_bytes());
+    bytes.push(0x02);
+    bytes.extend_from_slice(&20u64.to_le_bytes());
+    bytes.extend_from_slice(&[0; 20]);
+    bytes.extend_from_slice(mcap::MAGIC);
+    bytes
+}
+
+#[test]
+fn a_zstd_bomb_is_refused_before_decompressing_naming_the_cap() {
+    let one = EpisodeLog::from_bytes(&zstd_bomb(1), "one.mcap").unwrap();
+    assert_eq!(one.summary().messages, 1, "the bomb's framing is valid MCAP");
+    let chunks = (EpisodeLog::MAX_DECOMPRESSED_BYTES / (16 << 20)) as usize + 1;
+    let bomb = zstd_bomb(chunks);
+    assert!(bomb.len() < 256 << 10, "{} bytes", bomb.len());
+    let started = std::time::Instant::now();
+    let error = EpisodeLog::from_bytes(&bomb, "bomb.mcap").unwrap_err();
+    let took = started.elapsed();
+    assert!(matches!(error, LogError::DecompressedTooLarge { .. }), "{error:?}");
+    let declared = chunks as u64 * (16 << 20);
+    assert!(
+        error.to_string().starts_with(&format!(
+            "bomb.mcap: chunks decompress to at least {declared} bytes, above the limit of {} \
+             bytes",
+            EpisodeLog::MAX_DECOMPRESSED_BYTES
+        )),
+        "{error}"
+    );
+    assert!(took.as_secs_f64() < 0.5, "refused after {took:?}");
+}
+
+#[test]
+fn a_second_log_appended_after_the_first_is_refused() {
+    let one = small_valid_file();
+    assert!(EpisodeLog::from_bytes(&one, "one.mcap").is_ok());
+    let mut two = one.clone();
+    two.extend_from_slice(&one);
+    let error = EpisodeLog::from_bytes(&two, "two.mcap").unwrap_err();
+    assert!(matches!(error, LogError::TrailingData { .. }), "{error:?}");
+    assert_eq!(
+        error.to_string(),
+        format!(
+            "two.mcap: the episode log ends at byte {} of {}; what follows is a second MCAP \
+             log, and a file holds one episode log",
+            one.len(),
+            two.len()
+        )
+    );
+    let mut junk = one.clone();
+    junk.extend_from_slice(b"\n");
+    let error = EpisodeLog::from_bytes(&junk, "junk.mcap").unwrap_err();
+    assert_eq!(
+        error.to_string(),
+        format!(
+            "junk.mcap: the episode log ends at byte {} of {}; what follows is not MCAP, and \
+             a file holds one episode log",
+            one.len(),
+            junk.len()
+        )
+    );
 }

@@ -11,6 +11,10 @@ use nalgebra::{Point3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+#[path = "support/fifo.rs"]
+mod fifo;
+use fifo::{mkfifo, within_deadline};
+
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, bytes).expect("write test file");
@@ -682,4 +686,135 @@ fn imported_mesh_objects_take_mass_from_density() {
         model.mass_properties.mass
     );
     assert!(model.decomposition.unwrap().pieces >= 2);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Special files, lying headers, misnamed files
+
+#[test]
+fn fifos_directories_and_devices_are_refused_at_once_naming_the_kind() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = LoadOptions::default();
+    for name in ["p.obj", "p.stl"] {
+        let fifo = dir.path().join(name);
+        mkfifo(&fifo);
+        let (path, o) = (fifo.clone(), opts.clone());
+        let e = within_deadline(&format!("loading the FIFO {name}"), Some(&fifo), move || {
+            load_mesh(&path, &o).map(|m| m.triangles.len())
+        })
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!("{}: not a regular file (a FIFO)", fifo.display())
+        );
+    }
+    let folder = dir.path().join("folder.obj");
+    std::fs::create_dir(&folder).unwrap();
+    let e = load_mesh(&folder, &opts).unwrap_err();
+    assert!(
+        e.to_string().ends_with("folder.obj: not a regular file (a directory)"),
+        "{e}"
+    );
+    let zero = dir.path().join("z.stl");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    let e = within_deadline("loading a link to /dev/zero", None, move || {
+        load_mesh(&zero, &LoadOptions::default()).map(|m| m.triangles.len())
+    })
+    .unwrap_err();
+    assert!(
+        e.to_string().ends_with("z.stl: not a regular file (a character device)"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_fifo_in_the_decomposition_cache_is_replaced_not_waited_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = DecompositionCache::new(dir.path().join("vhacd"));
+    std::fs::create_dir_all(cache.dir()).unwrap();
+    let (mesh, params) = (l_shape(), coarse());
+    let entry = cache.entry_path(&DecompositionCache::key(&mesh, &params));
+    mkfifo(&entry);
+    let (c, m, p) = (cache.clone(), mesh.clone(), params.clone());
+    let (_, outcome) = within_deadline("a cache lookup over a FIFO", Some(&entry), move || {
+        c.get_or_compute("l", &m, &p)
+    })
+    .unwrap();
+    assert!(
+        matches!(outcome, CacheOutcome::Recomputed(ref why) if why.contains("not a regular file (a FIFO)")),
+        "{outcome:?}"
+    );
+    assert!(std::fs::metadata(&entry).unwrap().is_file(), "the FIFO was replaced by an entry");
+    let (_, again) = cache.get_or_compute("l", &mesh, &params).unwrap();
+    assert_eq!(again, CacheOutcome::Hit);
+}
+
+#[test]
+fn binary_stl_whose_header_miscounts_its_triangles_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = LoadOptions::default();
+    let cube = TriangleMesh::cuboid(Vector3::repeat(0.05)).to_binary_stl();
+    assert_eq!(cube.len(), 84 + 50 * 12);
+    for (name, count) in [("under.stl", 2u32), ("over.stl", 13)] {
+        let mut bytes = cube.clone();
+        bytes[80..84].copy_from_slice(&count.to_le_bytes());
+        let e = load_err(dir.path(), name, &bytes, &opts);
+        let text = e.to_string();
+        assert!(
+            text.contains(&format!("header announces {count} triangles ({} bytes)", 84 + 50 * count))
+                && text.contains("file has 684 bytes"),
+            "{text}"
+        );
+    }
+    // Trailing bytes that are not a whole triangle are just as wrong.
+    let mut tail = cube.clone();
+    tail.extend_from_slice(b"xx");
+    let e = load_err(dir.path(), "tail.stl", &tail, &opts);
+    assert!(e.to_string().contains("file has 686 bytes"), "{e}");
+}
+
+#[test]
+fn obj_text_saved_as_stl_is_refused_as_obj_text() {
+    let dir = tempfile::tempdir().unwrap();
+    let cube = TriangleMesh::cuboid(Vector3::repeat(0.05)).to_obj_string();
+    let e = load_err(dir.path(), "cube.stl", cube.as_bytes(), &LoadOptions::default());
+    assert!(matches!(e, MeshError::MisnamedText { .. }), "{e}");
+    assert!(
+        e.to_string().ends_with(
+            "cube.stl: Wavefront OBJ text, not STL (an ASCII STL starts with \"solid\"); \
+             rename it to .obj"
+        ),
+        "{e}"
+    );
+    let e = load_err(dir.path(), "notes.stl", &b"hello, this is a text file\n".repeat(8), &LoadOptions::default());
+    assert!(
+        e.to_string().ends_with("notes.stl: text that is not STL (an ASCII STL starts with \"solid\")"),
+        "{e}"
+    );
+}
+
+#[test]
+fn huge_and_tiny_floats_in_mesh_errors_print_compactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let tri = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\n";
+    let e = load_err(
+        dir.path(),
+        "far.obj",
+        format!("{tri}v 1e300 0 0\nf 1 2 4\n").as_bytes(),
+        &LoadOptions::default(),
+    );
+    assert!(
+        e.to_string().ends_with("far.obj: largest extent 1e300 m is outside [0.001, 2] m (check the unit scale)"),
+        "{e}"
+    );
+    let e = load_err(
+        dir.path(),
+        "scale.obj",
+        tri.as_bytes(),
+        &LoadOptions {
+            unit_scale: -1e-300,
+            ..LoadOptions::default()
+        },
+    );
+    assert!(e.to_string().ends_with("scale.obj: invalid unit scale -1e-300"), "{e}");
 }

@@ -4,6 +4,9 @@
 #[path = "support/npy.rs"]
 mod npy;
 use npy::npy_f4;
+#[path = "support/fifo.rs"]
+mod fifo;
+use fifo::{mkfifo, within_deadline};
 use std::io::Write;
 
 use grasp_core::policy::{evaluate_policy, MlpPolicy, PolicyError};
@@ -191,4 +194,79 @@ fn in_memory_archives_non_finite_input_and_f32_overflow() {
     assert_eq!(p.act(&[0.5]).unwrap(), vec![0.0]);
     let err = p.act(&[3e38]).unwrap_err().to_string();
     assert!(err.contains("overflow"), "{err}");
+}
+
+#[test]
+fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("p.npz");
+    mkfifo(&fifo);
+    let path = fifo.clone();
+    let err = within_deadline("loading the FIFO p.npz", Some(&fifo), move || {
+        MlpPolicy::load(&path).map(|p| p.widths())
+    })
+    .unwrap_err();
+    assert!(matches!(err, PolicyError::NotRegularFile { .. }), "{err:?}");
+    assert_eq!(
+        err.to_string(),
+        format!("policy file {}: not a regular file (a FIFO)", fifo.display())
+    );
+    let err = within_deadline("loading /dev/zero as a policy", None, || {
+        MlpPolicy::load("/dev/zero").map(|p| p.widths())
+    })
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "policy file /dev/zero: not a regular file (a character device)"
+    );
+    let err = MlpPolicy::load(dir.path()).unwrap_err();
+    assert!(err.to_string().ends_with("not a regular file (a directory)"), "{err}");
+}
+
+#[test]
+fn layers_after_a_gap_and_a_dead_input_scale_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let load = |name: &str, arrays: &Arrays| {
+        let path = dir.path().join(name);
+        write_npz(&path, arrays, false);
+        MlpPolicy::load(&path).unwrap_err().to_string()
+    };
+    // Layers 0, 1 and 3: layer 3 would be silently dropped.
+    let mut gap = small_actor();
+    gap.push(("layers.3.weight", npy_f4(&[2, 2], &[1.0; 4])));
+    gap.push(("layers.3.bias", npy_f4(&[2], &[0.0; 2])));
+    let err = load("gap.npz", &gap);
+    assert!(
+        err.ends_with(
+            "gap.npz, array \"layers.3.weight\": layer 2 is missing (no \"layers.2.weight\"); \
+             layers are numbered 0, 1, 2, ... without gaps"
+        ),
+        "{err}"
+    );
+    // A stray bias past the last layer is as suspicious as a stray weight.
+    let mut stray = small_actor();
+    stray.push(("layers.2.bias", npy_f4(&[2], &[0.0; 2])));
+    let err = load("stray.npz", &stray);
+    assert!(err.contains("\"layers.2.bias\": no \"layers.2.weight\""), "{err}");
+
+    let with_scale = |scale: &[f32]| {
+        let mut a = small_actor();
+        a.push(("obs_mean", npy_f4(&[3], &[0.0; 3])));
+        a.push(("obs_scale", npy_f4(&[3], scale)));
+        a
+    };
+    let err = load("zero_scale.npz", &with_scale(&[0.0; 3]));
+    assert!(
+        err.ends_with(
+            "zero_scale.npz, array \"obs_scale\": every value is 0, which erases the \
+             observation; expected a non-zero scale"
+        ),
+        "{err}"
+    );
+    let err = load("inf_scale.npz", &with_scale(&[1.0, f32::INFINITY, 1.0]));
+    assert!(err.ends_with("array \"obs_scale\": non-finite value inf"), "{err}");
+    // One zero entry is a feature that never varied in training: accepted.
+    let path = dir.path().join("one_zero.npz");
+    write_npz(&path, &with_scale(&[1.0, 0.0, 2.0]), false);
+    assert!(MlpPolicy::load(&path).is_ok());
 }

@@ -12,6 +12,10 @@ use nalgebra::{Isometry3, Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+#[path = "support/fifo.rs"]
+mod fifo;
+use fifo::{mkfifo, within_deadline};
+
 const TOLERANCE: f64 = 1e-12;
 
 /// Repository copy of `shared/testdata/iiwa14_flange_fk.csv`, so the test never depends on a
@@ -499,4 +503,65 @@ fn deep_nesting_and_huge_files_are_refused_before_parsing() {
     let err = UrdfChain::from_file(&huge, "a", "b").unwrap_err();
     assert!(matches!(err, UrdfError::TooLarge { .. }), "{err:?}");
     assert!(err.to_string().contains("huge.urdf"), "{err}");
+}
+
+#[test]
+fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("p.urdf");
+    mkfifo(&fifo);
+    let path = fifo.clone();
+    let err = within_deadline("reading the FIFO p.urdf", Some(&fifo), move || {
+        UrdfChain::from_file(&path, IIWA14_BASE_LINK, IIWA14_FLANGE_LINK).map(|c| c.dof())
+    })
+    .unwrap_err();
+    assert!(matches!(err, UrdfError::NotRegularFile { .. }), "{err:?}");
+    assert_eq!(
+        err.to_string(),
+        format!("URDF file {}: not a regular file (a FIFO)", fifo.display())
+    );
+    let err = UrdfChain::from_file(dir.path(), "a", "b").unwrap_err();
+    assert!(err.to_string().ends_with("not a regular file (a directory)"), "{err}");
+    let err = within_deadline("reading /dev/zero as URDF", None, || {
+        UrdfChain::from_file("/dev/zero", "a", "b").map(|c| c.dof())
+    })
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "URDF file /dev/zero: not a regular file (a character device)"
+    );
+}
+
+#[test]
+fn infinite_position_limits_are_refused_naming_the_joint() {
+    let joint = |kind: &str, lower: &str, upper: &str| {
+        format!(
+            r#"<robot name="r"><link name="a"/><link name="b"/>
+            <joint name="j1" type="{kind}"><parent link="a"/><child link="b"/>
+            <axis xyz="0 0 1"/><limit lower="{lower}" upper="{upper}" effort="1" velocity="1"/>
+            </joint></robot>"#
+        )
+    };
+    for (kind, lower, upper, field, value) in [
+        ("revolute", "-1", "inf", "limit upper", "inf"),
+        ("revolute", "-inf", "1", "limit lower", "-inf"),
+        ("prismatic", "-INF", "INF", "limit lower", "-inf"),
+    ] {
+        let err = UrdfChain::from_str(&joint(kind, lower, upper), "a", "b").unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            format!(
+                "URDF <string>: joint 'j1': invalid {field} = {value}; expected a finite \
+                 number (a {kind} joint has finite limits; an unbounded revolute joint is \
+                 type=\"continuous\")"
+            ),
+            "{kind} [{lower}, {upper}]"
+        );
+    }
+    // A continuous joint needs no limits and ignores the ones given.
+    let chain = UrdfChain::from_str(&joint("continuous", "-inf", "inf"), "a", "b").unwrap();
+    assert_eq!(chain.joint_limits()[0].upper, f64::INFINITY);
+    // Huge finite limits stay accepted and print compactly when they are reversed.
+    let err = UrdfChain::from_str(&joint("revolute", "1e300", "-1e300"), "a", "b").unwrap_err();
+    assert!(err.to_string().contains("[1e300, -1e300]"), "{err}");
 }

@@ -10,13 +10,19 @@
 //! actors exported from Stable-Baselines3 without torch. `ARCHITECTURE.md` gives the order in
 //! which the modules may import from each other.
 //!
+//! Two small modules serve all of these: [`bounded_read`] reads the files a user names
+//! (regular files only, never blocking, capped) and [`float_text`] writes the numbers of error
+//! messages compactly.
+//!
 //! All kinematics is computed in `f64`; the physics runs in Rapier's `f32`.
 
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod bounded_read;
 pub mod camera;
 mod caught_panic;
+pub mod float_text;
 pub mod gripper;
 pub mod log;
 pub mod objects;

@@ -69,19 +69,10 @@ pub(crate) fn pose_at(
     arm::pose_from_matrix(&m)
 }
 
-/// A configuration set from three signs (+1 / -1; anything else is refused by the core).
+/// A configuration set from three signs (+1 / -1; anything else is refused by the core,
+/// naming the sign and the value given).
 pub(crate) fn configuration_set(signs: [f64; 3], context: &str) -> PyResult<ConfigurationSet> {
-    let as_sign = |v: f64| {
-        if v == 1.0 {
-            1
-        } else if v == -1.0 {
-            -1
-        } else {
-            0
-        }
-    };
-    let [a, b, c] = signs.map(as_sign);
-    ConfigurationSet::new(a, b, c).map_err(|e| kinematics_err(e, context))
+    ConfigurationSet::from_sign_values(signs).map_err(|e| kinematics_err(e, context))
 }
 
 /// The signs of a configuration set as a row of floats.

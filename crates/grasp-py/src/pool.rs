@@ -3,8 +3,9 @@
 //!
 //! `recv` waits without the GIL; its arrays take over the buffers the core wrote (no copy).
 
-use std::sync::{Mutex, MutexGuard};
+use std::sync::Mutex;
 
+use grasp_core::task::seeds::check_environment_seed;
 use grasp_core::task::{GraspPool, PoolStep, TaskConfig};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -13,8 +14,10 @@ use pyo3::types::PyDict;
 use pyo3::PyClassInitializer;
 
 use crate::convert::obs_array;
-use crate::errors::{compute, task_err, InvalidInputError};
-use crate::task::{check_record_dir, infos_dict, lock, PyTaskEnvironments};
+use crate::errors::{compute, task_err, InternalError, InvalidInputError};
+use crate::task::{
+    check_record_dir, close_environments, infos_dict, open_or_closed, PyTaskEnvironments,
+};
 
 /// Grasping environments stepped asynchronously by native worker threads.
 ///
@@ -26,7 +29,8 @@ use crate::task::{check_record_dir, infos_dict, lock, PyTaskEnvironments};
 /// per core; `batch_size` 0 means `num_envs`.
 #[pyclass(module = "trigrasp._native", name = "GraspPool", extends = PyTaskEnvironments)]
 pub(crate) struct PyGraspPool {
-    inner: Mutex<GraspPool>,
+    /// `None` once closed.
+    inner: Mutex<Option<GraspPool>>,
     num_envs: usize,
     batch_size: usize,
     threads: usize,
@@ -35,8 +39,13 @@ pub(crate) struct PyGraspPool {
 }
 
 impl PyGraspPool {
-    fn pool(&self) -> PyResult<MutexGuard<'_, GraspPool>> {
-        lock(&self.inner, "pool")
+    /// Runs `f` on the open pool.
+    fn with_pool<R>(&self, f: impl FnOnce(&mut GraspPool) -> PyResult<R>) -> PyResult<R> {
+        let mut guard = open_or_closed(&self.inner, "pool")?;
+        match guard.as_mut() {
+            Some(pool) => f(pool),
+            None => Err(InternalError::new_err("the pool vanished while locked")),
+        }
     }
 }
 
@@ -58,6 +67,7 @@ impl PyGraspPool {
         } else {
             batch_size
         };
+        check_environment_seed(seed, num_envs).map_err(task_err)?;
         let pool = compute(py, move || {
             GraspPool::new(config, num_envs, batch_size, seed, threads).map_err(task_err)
         })?;
@@ -68,7 +78,7 @@ impl PyGraspPool {
             threads: pool.threads(),
             observation_dim: pool.observation_dim(),
             action_dim: pool.action_dim(),
-            inner: Mutex::new(pool),
+            inner: Mutex::new(Some(pool)),
         };
         Ok(PyClassInitializer::from(base).add_subclass(pool))
     }
@@ -87,7 +97,7 @@ impl PyGraspPool {
 
     /// Environments sent and not yet received.
     fn in_flight(&self) -> PyResult<usize> {
-        Ok(self.pool()?.in_flight())
+        self.with_pool(|pool| Ok(pool.in_flight()))
     }
 
     /// Records every `every`-th episode of each environment to the folder `dir` as MCAP;
@@ -95,14 +105,19 @@ impl PyGraspPool {
     #[pyo3(signature = (dir, every = 1))]
     fn record(&self, dir: Option<std::path::PathBuf>, every: u64) -> PyResult<()> {
         check_record_dir(dir.as_deref())?;
-        self.pool()?.record_episodes(dir, every).map_err(task_err)
+        self.with_pool(|pool| pool.record_episodes(dir, every).map_err(task_err))
     }
 
     /// Resets every environment (environment i re-seeded `seed + i` when given); the first
     /// observations come back through `recv`. Waits for environments in flight first.
     #[pyo3(signature = (seed = None))]
     fn async_reset(&self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
-        compute(py, || self.pool()?.async_reset(seed).map_err(task_err))
+        if let Some(seed) = seed {
+            check_environment_seed(seed, self.num_envs).map_err(task_err)?;
+        }
+        compute(py, || {
+            self.with_pool(|pool| pool.async_reset(seed).map_err(task_err))
+        })
     }
 
     /// Queues `actions` ([K, action_dim] float32 in [-1, 1]) for the environments `env_ids`
@@ -134,7 +149,22 @@ impl PyGraspPool {
             indices.push(index);
         }
         let flat: Vec<f32> = actions.as_array().iter().copied().collect();
-        compute(py, || self.pool()?.send(&indices, &flat).map_err(task_err))
+        compute(py, || {
+            self.with_pool(|pool| pool.send(&indices, &flat).map_err(task_err))
+        })
+    }
+
+    /// Stops the worker threads (each after the environment it is stepping) and releases the
+    /// environments now rather than when the object is collected. Idempotent; every other
+    /// call afterwards raises `TriGraspError`.
+    fn close(&self, py: Python<'_>) {
+        close_environments(py, &self.inner);
+    }
+
+    /// Whether `close()` has been called.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.inner.lock().is_ok_and(|g| g.is_none())
     }
 
     /// Waits for the next `batch_size` environments; returns (observations, rewards,
@@ -151,7 +181,7 @@ impl PyGraspPool {
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyDict>,
     )> {
-        let out: PoolStep = compute(py, || self.pool()?.recv().map_err(task_err))?;
+        let out: PoolStep = compute(py, || self.with_pool(|pool| pool.recv().map_err(task_err)))?;
         let rows = out.env_ids.len();
         let infos = infos_dict(py, &out.infos)?;
         let ids: Vec<i64> = out.env_ids.iter().map(|&i| i as i64).collect();

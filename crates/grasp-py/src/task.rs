@@ -5,6 +5,7 @@
 
 use std::sync::{Mutex, MutexGuard};
 
+use grasp_core::task::seeds::check_environment_seed;
 use grasp_core::task::{
     AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskModels,
 };
@@ -15,7 +16,7 @@ use pyo3::types::PyDict;
 use pyo3::PyClassInitializer;
 
 use crate::convert::obs_array;
-use crate::errors::{compute, task_err, InternalError, InvalidInputError};
+use crate::errors::{compute, task_err, InternalError, InvalidInputError, TriGraspError};
 use crate::to_python::to_python;
 
 /// A batch of grasping environments stepped in parallel in native code.
@@ -25,7 +26,8 @@ use crate::to_python::to_python;
 /// "same_step" (SB3). `threads` 0 uses every core.
 #[pyclass(module = "trigrasp._native", name = "GraspBatch", extends = PyTaskEnvironments)]
 pub(crate) struct PyGraspBatch {
-    inner: Mutex<GraspBatch>,
+    /// `None` once closed.
+    inner: Mutex<Option<GraspBatch>>,
     num_envs: usize,
     observation_dim: usize,
     action_dim: usize,
@@ -184,9 +186,36 @@ pub(crate) fn lock<'a, T>(mutex: &'a Mutex<T>, what: &str) -> PyResult<MutexGuar
         .map_err(|_| InternalError::new_err(format!("the {what} is poisoned by an earlier panic")))
 }
 
+/// The environments behind `mutex` while they are open; after `close()` an error saying so.
+pub(crate) fn open_or_closed<'a, T>(
+    mutex: &'a Mutex<Option<T>>,
+    what: &str,
+) -> PyResult<MutexGuard<'a, Option<T>>> {
+    let guard = lock(mutex, what)?;
+    if guard.is_none() {
+        return Err(TriGraspError::new_err(format!(
+            "the {what} is closed: close() released its environments and worker threads; \
+             create a new one"
+        )));
+    }
+    Ok(guard)
+}
+
+/// Takes the environments out of `mutex` (also out of one an earlier panic poisoned) and drops
+/// them without the GIL: dropping joins worker threads, which may be finishing a step.
+pub(crate) fn close_environments<T: Send>(py: Python<'_>, mutex: &Mutex<Option<T>>) {
+    let taken = mutex.lock().unwrap_or_else(|e| e.into_inner()).take();
+    py.detach(move || drop(taken));
+}
+
 impl PyGraspBatch {
-    fn batch(&self) -> PyResult<MutexGuard<'_, GraspBatch>> {
-        lock(&self.inner, "batch")
+    /// Runs `f` on the open batch.
+    fn with_batch<R>(&self, f: impl FnOnce(&mut GraspBatch) -> PyResult<R>) -> PyResult<R> {
+        let mut guard = open_or_closed(&self.inner, "batch")?;
+        match guard.as_mut() {
+            Some(batch) => f(batch),
+            None => Err(InternalError::new_err("the batch vanished while locked")),
+        }
     }
 }
 
@@ -212,6 +241,7 @@ impl PyGraspBatch {
             }
         };
         let config = TaskConfig::from_json(config_json).map_err(task_err)?;
+        check_environment_seed(seed, num_envs).map_err(task_err)?;
         let batch = compute(py, move || {
             GraspBatch::new(config, num_envs, seed, mode, threads).map_err(task_err)
         })?;
@@ -220,7 +250,7 @@ impl PyGraspBatch {
             num_envs: batch.len(),
             observation_dim: batch.observation_dim(),
             action_dim: batch.action_dim(),
-            inner: Mutex::new(batch),
+            inner: Mutex::new(Some(batch)),
         };
         Ok(PyClassInitializer::from(base).add_subclass(batch))
     }
@@ -230,16 +260,17 @@ impl PyGraspBatch {
     #[pyo3(signature = (dir, every = 1))]
     fn record(&self, dir: Option<std::path::PathBuf>, every: u64) -> PyResult<()> {
         check_record_dir(dir.as_deref())?;
-        let mut batch = self.batch()?;
-        batch.record_episodes(dir, every);
-        Ok(())
+        self.with_batch(|batch| {
+            batch.record_episodes(dir, every);
+            Ok(())
+        })
     }
 
     /// Wall time of each environment's part of the last step (its step, and its reset where
     /// the step reset it), s; zeros before the first step. A step cannot end before its
     /// costliest environment has, whatever the thread count.
     fn last_step_seconds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let seconds = self.batch()?.last_step_seconds().to_vec();
+        let seconds = self.with_batch(|batch| Ok(batch.last_step_seconds().to_vec()))?;
         Ok(seconds.into_pyarray(py))
     }
 
@@ -248,7 +279,7 @@ impl PyGraspBatch {
     /// episodes (the simulation is deterministic); checkpoints store it.
     fn snapshot(&self, py: Python<'_>) -> PyResult<String> {
         compute(py, || {
-            let snapshot = self.batch()?.snapshot().map_err(task_err)?;
+            let snapshot = self.with_batch(|batch| batch.snapshot().map_err(task_err))?;
             serde_json::to_string(&snapshot)
                 .map_err(|e| InternalError::new_err(format!("snapshot: {e}")))
         })
@@ -265,9 +296,21 @@ impl PyGraspBatch {
         let obs = compute(py, || {
             let snapshot: grasp_core::task::BatchSnapshot = serde_json::from_str(snapshot_json)
                 .map_err(|e| InvalidInputError::new_err(format!("invalid input: snapshot: {e}")))?;
-            self.batch()?.restore(&snapshot).map_err(task_err)
+            self.with_batch(|batch| batch.restore(&snapshot).map_err(task_err))
         })?;
         obs_array(py, obs, self.num_envs, self.observation_dim)
+    }
+
+    /// Releases the environments and the worker threads now rather than when the object is
+    /// collected. Idempotent; every other call afterwards raises `TriGraspError`.
+    fn close(&self, py: Python<'_>) {
+        close_environments(py, &self.inner);
+    }
+
+    /// Whether `close()` has been called.
+    #[getter]
+    fn closed(&self) -> bool {
+        self.inner.lock().is_ok_and(|g| g.is_none())
     }
 
     /// Resets every environment; returns (observations [N, D] float32, infos dict).
@@ -277,10 +320,11 @@ impl PyGraspBatch {
         py: Python<'py>,
         seed: Option<u64>,
     ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyDict>)> {
-        let (obs, infos) = compute(py, || {
-            let mut batch = self.batch()?;
-            batch.reset(seed).map_err(task_err)
-        })?;
+        if let Some(seed) = seed {
+            check_environment_seed(seed, self.num_envs).map_err(task_err)?;
+        }
+        let (obs, infos) =
+            compute(py, || self.with_batch(|batch| batch.reset(seed).map_err(task_err)))?;
         let obs = obs_array(py, obs, self.num_envs, self.observation_dim)?;
         Ok((obs, infos_dict(py, &infos)?))
     }
@@ -308,10 +352,8 @@ impl PyGraspBatch {
         }
         let view = actions.as_array();
         let flat: Vec<f32> = view.iter().copied().collect();
-        let out: BatchStep = compute(py, || {
-            let mut batch = self.batch()?;
-            batch.step(&flat).map_err(task_err)
-        })?;
+        let out: BatchStep =
+            compute(py, || self.with_batch(|batch| batch.step(&flat).map_err(task_err)))?;
         let infos = infos_dict(py, &out.infos)?;
         infos.set_item("reset", out.reset.clone().into_pyarray(py))?;
         if !out.final_observations.is_empty() {

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use grasp_core::objects::{
     builtin_objects, CacheOutcome, DecompositionCache, LoadOptions, Material, ObjectError,
-    ObjectGeometry, ObjectModel, ObjectSpec, VhacdParams,
+    ObjectGeometry, ObjectModel, ObjectSpec, Topology, VhacdParams,
 };
 
 /// One object as a listing shows it.
@@ -90,6 +90,9 @@ pub struct ImportReport {
     pub params: VhacdParams,
     /// Why the object does not fit the gripper, if it does not.
     pub envelope_problem: Option<String>,
+    /// What makes the imported object doubtful although it was accepted (an open mesh,
+    /// whose enclosed volume and so whose mass are not reliable); empty when nothing does.
+    pub warnings: Vec<String>,
 }
 
 /// Loads, decomposes (through `cache`) and summarises a mesh file.
@@ -101,15 +104,16 @@ pub fn import_mesh(
     cache: Option<&DecompositionCache>,
 ) -> Result<ImportReport, ObjectError> {
     let spec = ObjectSpec::from_mesh_file(path, options, material, params.clone())?;
-    let (vertices, triangles, watertight, mesh_volume) = match &spec.geometry {
+    let (vertices, triangles, topology, mesh_volume) = match &spec.geometry {
         ObjectGeometry::Mesh { mesh, .. } => (
             mesh.vertices.len(),
             mesh.triangles.len(),
-            mesh.is_watertight(),
+            Some(mesh.topology()),
             mesh.signed_volume().abs(),
         ),
-        ObjectGeometry::Compound(_) => (0, 0, true, 0.0),
+        ObjectGeometry::Compound(_) => (0, 0, None, 0.0),
     };
+    let watertight = topology.is_none_or(|t| t.is_watertight());
     let started = Instant::now();
     let model = spec.build(cache)?;
     let build_seconds = started.elapsed().as_secs_f64();
@@ -125,8 +129,14 @@ pub fn import_mesh(
         ),
         None => (0.0, "not used".to_string()),
     };
+    let warnings = topology
+        .filter(|t| !t.is_watertight())
+        .map(|t| open_mesh_warning(&t, volume_error))
+        .into_iter()
+        .collect();
     Ok(ImportReport {
         file: path.display().to_string(),
+        warnings,
         envelope_problem: model.check_envelope().err().map(|e| e.to_string()),
         object: ObjectSummary::of(&model, &spec.description),
         vertices,
@@ -138,4 +148,93 @@ pub fn import_mesh(
         build_seconds,
         params,
     })
+}
+
+/// The warning of an import whose mesh is not a closed, consistently oriented surface: the
+/// divergence theorem then gives no enclosed volume, so neither the mesh volume nor the mass
+/// (density times the volume of the convex pieces) can be trusted.
+fn open_mesh_warning(topology: &Topology, volume_error: f64) -> String {
+    let mut defects = Vec::new();
+    for (count, what) in [
+        (topology.boundary_edges, "boundary edges"),
+        (topology.non_manifold_edges, "non-manifold edges"),
+        (topology.misoriented_edges, "inconsistently oriented edges"),
+    ] {
+        if count > 0 {
+            defects.push(format!("{count} {what}"));
+        }
+    }
+    format!(
+        "the mesh is not watertight ({}): its volume, and the mass taken from it, are not \
+         reliable (the convex pieces differ from the mesh volume by {:.1} %); close the mesh \
+         or check the mass",
+        defects.join(", "),
+        100.0 * volume_error
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 40 mm cube as OBJ text, without its top when `open_top`.
+    fn cube_obj(open_top: bool) -> String {
+        let s = 0.04;
+        let mut text = String::new();
+        for z in [0.0, s] {
+            for y in [0.0, s] {
+                for x in [0.0, s] {
+                    text.push_str(&format!("v {x} {y} {z}\n"));
+                }
+            }
+        }
+        let faces = [
+            [1, 3, 4],
+            [1, 4, 2],
+            [5, 6, 8],
+            [5, 8, 7],
+            [1, 2, 6],
+            [1, 6, 5],
+            [2, 4, 8],
+            [2, 8, 6],
+            [4, 3, 7],
+            [4, 7, 8],
+            [3, 1, 5],
+            [3, 5, 7],
+        ];
+        for (i, [a, b, c]) in faces.into_iter().enumerate() {
+            if !(open_top && (i == 2 || i == 3)) {
+                text.push_str(&format!("f {a} {b} {c}\n"));
+            }
+        }
+        text
+    }
+
+    #[test]
+    fn an_open_mesh_is_imported_with_a_warning_and_a_closed_one_without() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = DecompositionCache::new(dir.path().join("cache"));
+        let import = |name: &str, open_top: bool| {
+            let path = dir.path().join(name);
+            std::fs::write(&path, cube_obj(open_top)).unwrap();
+            import_mesh(
+                &path,
+                &LoadOptions::default(),
+                Material::plastic(),
+                VhacdParams::default(),
+                Some(&cache),
+            )
+            .unwrap()
+        };
+        let closed = import("closed.obj", false);
+        assert!(closed.watertight && closed.warnings.is_empty(), "{closed:?}");
+        let open = import("open.obj", true);
+        assert!(!open.watertight);
+        assert_eq!(open.warnings.len(), 1, "{:?}", open.warnings);
+        assert!(
+            open.warnings[0].starts_with("the mesh is not watertight (4 boundary edges): its volume"),
+            "{}",
+            open.warnings[0]
+        );
+    }
 }

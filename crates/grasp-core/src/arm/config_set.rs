@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::KinematicsError;
 use super::model::Joints;
+use crate::float_text::compact;
 
 /// Configuration set CS = (sign q2, sign q4, sign q6), with +1 for q >= 0 (thesis eq. 4.3.2).
 ///
@@ -41,6 +42,27 @@ impl ConfigurationSet {
             elbow,
             wrist,
         })
+    }
+
+    /// Builds a set from three signs given as numbers (from Python, a file), each exactly
+    /// +1.0 or -1.0; anything else is refused naming the sign and the value given.
+    pub fn from_sign_values(signs: [f64; 3]) -> Result<Self, KinematicsError> {
+        let names = ["shoulder", "elbow", "wrist"];
+        let mut out = [0i8; 3];
+        for ((name, value), sign) in names.into_iter().zip(signs).zip(&mut out) {
+            *sign = if value == 1.0 {
+                1
+            } else if value == -1.0 {
+                -1
+            } else {
+                return Err(KinematicsError::InvalidInput {
+                    field: format!("cs.{name}"),
+                    value: compact(value),
+                    expected: "+1 or -1".into(),
+                });
+            };
+        }
+        Self::new(out[0], out[1], out[2])
     }
 
     /// The set a joint vector belongs to.

@@ -1,4 +1,5 @@
 use thiserror::Error;
+use crate::float_text::compact;
 
 /// Why a kinematic computation could not return a result.
 ///
@@ -78,7 +79,7 @@ impl KinematicsError {
     pub(crate) fn not_finite(field: impl Into<String>, value: f64) -> Self {
         KinematicsError::InvalidInput {
             field: field.into(),
-            value: format!("{value}"),
+            value: compact(value),
             expected: "a finite number".into(),
         }
     }

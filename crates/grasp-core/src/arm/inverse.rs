@@ -14,6 +14,7 @@ use super::error::{ensure_finite, KinematicsError};
 use super::forward::{elbow_axis_sc, shoulder_rotation_sc};
 use super::model::{ArmModel, Joints};
 use super::trig;
+use crate::float_text::Compact;
 
 /// Below this |sin q2| (or |sin q6|) joints 1 and 3 (5 and 7) are treated as aligned.
 ///
@@ -359,7 +360,7 @@ impl PsiParametrisation {
             let norm = norm_squared.sqrt();
             return Err(KinematicsError::InvalidInput {
                 field: "pose.rotation".into(),
-                value: format!("a quaternion of norm {norm}"),
+                value: format!("a quaternion of norm {}", Compact(norm)),
                 expected: format!(
                     "a unit quaternion (norm 1 within {UNIT_QUATERNION_TOLERANCE:.0e})"
                 ),

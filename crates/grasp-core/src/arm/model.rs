@@ -3,6 +3,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{ensure_finite, KinematicsError};
 use super::redundancy::{DemandBounds, Margins};
+use crate::float_text::{compact, Compact};
 
 /// Number of joints of the iiwa.
 pub const JOINT_COUNT: usize = 7;
@@ -166,7 +167,7 @@ impl ArmModel {
             if !(value.is_finite() && value > 0.0 && value < 10.0) {
                 return Err(KinematicsError::InvalidInput {
                     field: name.into(),
-                    value: format!("{value}"),
+                    value: compact(value),
                     expected: "a length in (0, 10) m".into(),
                 });
             }
@@ -181,7 +182,7 @@ impl ArmModel {
             if !ok {
                 return Err(KinematicsError::InvalidInput {
                     field: format!("joint_limits[{i}]"),
-                    value: format!("[{}, {}]", range.lower, range.upper),
+                    value: format!("[{}, {}]", Compact(range.lower), Compact(range.upper)),
                     expected: "lower < upper within [-pi, pi] rad".into(),
                 });
             }
@@ -193,7 +194,7 @@ impl ArmModel {
             if let Some(i) = values.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(KinematicsError::InvalidInput {
                     field: format!("{field}[{i}]"),
-                    value: format!("{}", values[i]),
+                    value: compact(values[i]),
                     expected: "a positive finite number".into(),
                 });
             }
@@ -203,7 +204,7 @@ impl ArmModel {
         if params.tool.offset_z.abs() > 2.0 {
             return Err(KinematicsError::InvalidInput {
                 field: "tool.offset_z".into(),
-                value: format!("{}", params.tool.offset_z),
+                value: compact(params.tool.offset_z),
                 expected: "an offset within [-2, 2] m".into(),
             });
         }

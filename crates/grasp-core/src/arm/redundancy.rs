@@ -31,6 +31,7 @@ use super::error::{ensure_finite, KinematicsError};
 use super::inverse::{wrap_angle, ArmAngle, PsiParametrisation, Sinusoid};
 use super::model::{ArmModel, JointRange, Joints, JOINT_COUNT};
 use super::trig;
+use crate::float_text::compact;
 
 /// Safety margins of the feasible-psi analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -69,7 +70,7 @@ impl Margins {
             if !(value.is_finite() && (0.0..=max).contains(&value)) {
                 return Err(KinematicsError::InvalidInput {
                     field: field.into(),
-                    value: format!("{value}"),
+                    value: compact(value),
                     expected: format!("an angle in [0, {max}] rad"),
                 });
             }

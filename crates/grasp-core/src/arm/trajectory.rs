@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{ensure_finite, KinematicsError};
 use super::model::{ArmModel, Joints, JOINT_COUNT};
+use crate::float_text::compact;
 
 /// Limits that set the duration of a PTP motion.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -31,7 +32,7 @@ impl TrajectoryLimits {
     fn validate(&self) -> Result<(), KinematicsError> {
         let bad = |field: &str, value: f64, expected: &str| KinematicsError::InvalidInput {
             field: field.into(),
-            value: format!("{value}"),
+            value: compact(value),
             expected: expected.into(),
         };
         if !(self.speed_scale.is_finite() && self.speed_scale > 0.0 && self.speed_scale <= 1.0) {
@@ -166,7 +167,7 @@ impl PtpPath {
         if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0) {
             return Err(KinematicsError::InvalidInput {
                 field: "rate_hz".into(),
-                value: format!("{rate_hz}"),
+                value: compact(rate_hz),
                 expected: "a rate in (0, 100000] Hz".into(),
             });
         }

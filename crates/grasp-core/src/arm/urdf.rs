@@ -11,13 +11,14 @@
 //! wrong, never a panic.
 
 use std::collections::{HashMap, HashSet};
-use std::io::Read;
 use std::path::{Component, Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use thiserror::Error;
 
 use super::model::JointRange;
+use crate::bounded_read::{self, FileKind, ReadError};
+use crate::float_text::Compact;
 
 /// The bundled iiwa 14 R820 description, embedded at compile time so that the chain can be
 /// built without the source tree (an installed library or a Python wheel has no `assets/`).
@@ -82,6 +83,15 @@ pub enum UrdfError {
         bytes: u64,
         /// The limit.
         limit: u64,
+    },
+    /// The path names something other than a regular file (a FIFO, a device, a directory),
+    /// refused before anything is read.
+    #[error("URDF file {path}: not a regular file ({kind})")]
+    NotRegularFile {
+        /// Path that was given.
+        path: String,
+        /// What it is.
+        kind: FileKind,
     },
     /// The elements are nested deeper than [`MAX_URDF_DEPTH`].
     #[error("URDF {file}: line {line}: elements nested more than {limit} deep")]
@@ -249,29 +259,25 @@ impl UrdfChain {
         let file = path.display().to_string();
         // Reading the file here rather than in urdf-rs keeps I/O failures apart from parse
         // failures and lets both name the file.
-        let io = |e: std::io::Error| UrdfError::Io {
+        let bytes = bounded_read::read_regular(path, MAX_URDF_BYTES).map_err(|e| match e {
+            ReadError::Io(e) => UrdfError::Io {
+                path: file.clone(),
+                message: e.to_string(),
+            },
+            ReadError::NotRegular(kind) => UrdfError::NotRegularFile {
+                path: file.clone(),
+                kind,
+            },
+            ReadError::TooLarge { bytes, limit } => UrdfError::TooLarge {
+                path: file.clone(),
+                bytes,
+                limit,
+            },
+        })?;
+        let xml = String::from_utf8(bytes).map_err(|e| UrdfError::Io {
             path: file.clone(),
-            message: e.to_string(),
-        };
-        let handle = std::fs::File::open(path).map_err(io)?;
-        let bytes = handle.metadata().map_err(io)?.len();
-        let too_large = |bytes| UrdfError::TooLarge {
-            path: file.clone(),
-            bytes,
-            limit: MAX_URDF_BYTES,
-        };
-        if bytes > MAX_URDF_BYTES {
-            return Err(too_large(bytes));
-        }
-        let mut xml = String::new();
-        // `take` bounds the read even if the file grows after the size check.
-        handle
-            .take(MAX_URDF_BYTES + 1)
-            .read_to_string(&mut xml)
-            .map_err(io)?;
-        if xml.len() as u64 > MAX_URDF_BYTES {
-            return Err(too_large(xml.len() as u64));
-        }
+            message: format!("stream did not contain valid UTF-8 (at byte {})", e.utf8_error().valid_up_to()),
+        })?;
         Self::from_named_str(&xml, &file, base, tip)
     }
 
@@ -467,7 +473,7 @@ impl UrdfChain {
         if let Some(i) = q.iter().position(|v| !v.is_finite()) {
             return Err(UrdfError::InvalidInput {
                 field: format!("q[{i}] ({})", self.joints[i].name),
-                value: format!("{}", q[i]),
+                value: Compact(q[i]).to_string(),
                 expected: "a finite number".into(),
             });
         }
@@ -811,12 +817,25 @@ fn segment_of(
             upper: f64::INFINITY,
         }
     } else {
-        // URDF 1.2 allows omitted (infinite) position limits, so only NaN and reversed limits
-        // are rejected here.
-        if limit.lower.is_nan() || limit.upper.is_nan() || limit.lower > limit.upper {
+        // A revolute or prismatic joint has a range; one without bounds is a continuous
+        // joint, and an infinite bound would reach the kinematics and the physics as a limit.
+        for (field, value) in [("limit lower", limit.lower), ("limit upper", limit.upper)] {
+            if !value.is_finite() {
+                return Err(invalid(
+                    field,
+                    Compact(value).to_string(),
+                    &format!(
+                        "a finite number (a {} joint has finite limits; an unbounded revolute \
+                         joint is type=\"continuous\")",
+                        format!("{:?}", joint.joint_type).to_lowercase()
+                    ),
+                ));
+            }
+        }
+        if limit.lower > limit.upper {
             return Err(invalid(
                 "limit lower/upper",
-                format!("[{}, {}]", limit.lower, limit.upper),
+                format!("[{}, {}]", Compact(limit.lower), Compact(limit.upper)),
                 "lower <= upper",
             ));
         }
@@ -830,7 +849,7 @@ fn segment_of(
         ("limit effort", limit.effort),
     ] {
         if value.is_nan() || value < 0.0 {
-            return Err(invalid(field, format!("{value}"), "a non-negative number"));
+            return Err(invalid(field, Compact(value).to_string(), "a non-negative number"));
         }
     }
 

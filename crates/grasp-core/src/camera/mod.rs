@@ -21,6 +21,8 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::Group;
 use thiserror::Error;
 
+use crate::float_text::ErrorText;
+
 pub use noise::{DepthNoise, DisparityQuantisation};
 pub use render::ShadedImage;
 
@@ -68,12 +70,12 @@ pub enum CameraError {
 impl CameraError {
     pub(crate) fn invalid(
         field: impl Into<String>,
-        value: impl ToString,
+        value: impl ErrorText,
         allowed: impl Into<String>,
     ) -> Self {
         CameraError::InvalidParameter {
             field: field.into(),
-            value: value.to_string(),
+            value: value.error_text(),
             allowed: allowed.into(),
         }
     }

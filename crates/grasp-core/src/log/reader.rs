@@ -11,6 +11,7 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::foxglove::FrameTransforms;
+use crate::bounded_read::{self, ReadError};
 use super::messages::{ActionMsg, EpisodeHeader, ObservationMsg};
 use super::{LogError, EPISODE_METADATA, TOPIC_ACTION, TOPIC_OBSERVATION, TOPIC_TF};
 
@@ -168,20 +169,34 @@ fn parse_used_record(opcode: u8, data: &[u8]) -> Result<Option<Used<'_>>, String
     }))
 }
 
-/// Checks that the records inside every uncompressed chunk stay inside the chunk.
+/// What [`check_chunks`] found wrong.
+enum ChunkProblem {
+    /// An uncompressed chunk whose records do not fit it.
+    Corrupt(String),
+    /// The chunks declare more decompressed bytes than the limit (the sum up to the chunk that
+    /// crossed it).
+    TooLarge(u64),
+}
+
+/// Walks the top-level records before the reader runs: sums the decompressed sizes the
+/// chunks declare against `limit`, and checks that the records inside every uncompressed
+/// chunk stay inside the chunk.
 ///
-/// mcap's linear reader subtracts each inner record's length from what is left of an
-/// uncompressed chunk without checking it fits: a record that overruns the chunk panics with
-/// an overflow in debug builds and wraps in release builds (found by the `fuzz_mcap` target).
-/// The reader streams, so a chunk cut short by the end of the file is checked as far as it
-/// goes; anything the walk cannot follow (a damaged top-level length) is left to the reader,
-/// which reports it precisely.
-fn check_plain_chunks(bytes: &[u8]) -> Result<(), String> {
+/// The sum bounds the decompression work: mcap's reader never writes more than a chunk's
+/// declared size, so a bomb is refused here before a byte of it is inflated. The inner check
+/// guards mcap's linear reader, which subtracts each inner record's length from what is left
+/// of an uncompressed chunk without checking it fits: a record that overruns the chunk panics
+/// with an overflow in debug builds and wraps in release builds (found by the `fuzz_mcap`
+/// target). The reader streams, so a chunk cut short by the end of the file is checked as far
+/// as it goes; anything the walk cannot follow (a damaged top-level length) is left to the
+/// reader, which reports it precisely.
+fn check_chunks(bytes: &[u8], limit: u64) -> Result<(), ChunkProblem> {
     let u64_at = |at: usize| -> Option<u64> {
         let b: [u8; 8] = bytes.get(at..at.checked_add(8)?)?.try_into().ok()?;
         Some(u64::from_le_bytes(b))
     };
     let mut pos = mcap::MAGIC.len();
+    let mut declared = 0u64;
     while let Some(len) = u64_at(pos + 1) {
         let opcode = bytes[pos];
         let body_start = pos + 9;
@@ -190,8 +205,21 @@ fn check_plain_chunks(bytes: &[u8]) -> Result<(), String> {
             .and_then(|l| body_start.checked_add(l));
         let available_end = declared_end.map_or(bytes.len(), |end| end.min(bytes.len()));
         if opcode == mcap::records::op::CHUNK {
-            check_plain_chunk(&bytes[body_start..available_end])
-                .map_err(|e| format!("uncompressed chunk at byte {pos}: {e}"))?;
+            let body = &bytes[body_start..available_end];
+            // Message start and end time, then the uncompressed size.
+            if let Some(size) = body
+                .get(16..24)
+                .and_then(|b| <[u8; 8]>::try_from(b).ok())
+                .map(u64::from_le_bytes)
+            {
+                declared = declared.saturating_add(size);
+                if declared > limit {
+                    return Err(ChunkProblem::TooLarge(declared));
+                }
+            }
+            check_plain_chunk(body).map_err(|e| {
+                ChunkProblem::Corrupt(format!("uncompressed chunk at byte {pos}: {e}"))
+            })?;
         }
         match declared_end {
             Some(end) if end <= bytes.len() => pos = end,
@@ -201,7 +229,7 @@ fn check_plain_chunks(bytes: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
-/// [`check_plain_chunks`] for one chunk body (all of it, or as much as the file holds).
+/// The inner-record check of [`check_chunks`] for one chunk body (all of it, or as much as the file holds).
 fn check_plain_chunk(body: &[u8]) -> Result<(), String> {
     let mut f = Fields { rest: body };
     // Start and end time, uncompressed size and CRC, then the compression name.
@@ -393,14 +421,36 @@ pub struct EpisodeLog {
 }
 
 impl EpisodeLog {
-    /// Reads the MCAP file at `path`.
+    /// Largest episode log read, bytes. A recorded episode is a few hundred kilobytes; the
+    /// cap keeps a wrong path (a disk image, a core dump) from being read into memory.
+    pub const MAX_FILE_BYTES: u64 = 256 << 20;
+
+    /// Most decompressed bytes accepted over all chunks of a log, checked against the sizes
+    /// the chunks declare before any is decompressed (the decompressor never writes more than
+    /// a chunk declares). A recorded episode decompresses to a few megabytes; a compression
+    /// bomb of a few kilobytes declares gigabytes.
+    pub const MAX_DECOMPRESSED_BYTES: u64 = 512 << 20;
+
+    /// Reads the MCAP file at `path`: a regular file of at most [`Self::MAX_FILE_BYTES`].
     pub fn open(path: impl AsRef<Path>) -> Result<Self, LogError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| LogError::Io {
-            file: file.clone(),
-            source,
-        })?;
+        let bytes =
+            bounded_read::read_regular(path, Self::MAX_FILE_BYTES).map_err(|e| match e {
+                ReadError::Io(source) => LogError::Io {
+                    file: file.clone(),
+                    source,
+                },
+                ReadError::NotRegular(kind) => LogError::NotRegularFile {
+                    file: file.clone(),
+                    kind,
+                },
+                ReadError::TooLarge { bytes, limit } => LogError::TooLarge {
+                    file: file.clone(),
+                    bytes,
+                    limit,
+                },
+            })?;
         Self::from_bytes(&bytes, file)
     }
 
@@ -414,8 +464,16 @@ impl EpisodeLog {
         if bytes[..magic_len] != mcap::MAGIC[..magic_len] {
             return Err(LogError::NotMcap { file });
         }
-        if let Err(reason) = check_plain_chunks(bytes) {
-            return Err(LogError::Corrupt { file, reason });
+        match check_chunks(bytes, Self::MAX_DECOMPRESSED_BYTES) {
+            Ok(()) => {}
+            Err(ChunkProblem::Corrupt(reason)) => return Err(LogError::Corrupt { file, reason }),
+            Err(ChunkProblem::TooLarge(declared)) => {
+                return Err(LogError::DecompressedTooLarge {
+                    file,
+                    bytes: declared,
+                    limit: Self::MAX_DECOMPRESSED_BYTES,
+                })
+            }
         }
         let mut log = EpisodeLog {
             file,
@@ -522,6 +580,15 @@ impl EpisodeLog {
         }
         if !footer {
             return Err(log.truncated("the file ends before its footer".into()));
+        }
+        if !rest.is_empty() {
+            // The reader stops at the closing magic bytes; whatever follows would be ignored.
+            return Err(LogError::TrailingData {
+                file: log.file,
+                end: (bytes.len() - rest.len()) as u64,
+                size: bytes.len() as u64,
+                second_log: rest.starts_with(mcap::MAGIC),
+            });
         }
         Ok(log)
     }

@@ -5,6 +5,7 @@
 
 use std::cell::Cell;
 use std::fs;
+use std::io::Write;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -19,6 +20,8 @@ use thiserror::Error;
 
 use super::mesh::TriangleMesh;
 use super::shape::{from_parry, to_parry, ConvexHull};
+use crate::bounded_read::{self, ReadError};
+use crate::float_text::ErrorText;
 
 /// Why a decomposition failed.
 #[derive(Debug, Error)]
@@ -134,12 +137,12 @@ impl VhacdParams {
     pub fn validate(&self) -> Result<(), DecompositionError> {
         fn bad(
             name: &'static str,
-            value: impl ToString,
+            value: impl ErrorText,
             reason: &'static str,
         ) -> DecompositionError {
             DecompositionError::InvalidParameter {
                 name,
-                value: value.to_string(),
+                value: value.error_text(),
                 reason,
             }
         }
@@ -344,6 +347,10 @@ pub struct DecompositionCache {
     dir: PathBuf,
 }
 
+/// Largest cache entry read, bytes: far above the 1024 hulls of the largest parameter set,
+/// low enough that a stray huge file in the cache folder is not read into memory.
+pub const MAX_ENTRY_BYTES: u64 = 256 << 20;
+
 /// Bump when the stored format or the decomposition pipeline changes meaning.
 const CACHE_FORMAT: u32 = 1;
 
@@ -441,14 +448,21 @@ impl DecompositionCache {
         params.validate()?;
         let key = Self::key(mesh, params);
         let path = self.entry_path(&key);
-        let outcome = match fs::read(&path) {
+        // A FIFO or a device put where an entry belongs is refused unread (and replaced by
+        // the store below) rather than waited on.
+        let outcome = match bounded_read::read_regular(&path, MAX_ENTRY_BYTES) {
             Ok(bytes) => match Self::parse_entry(&bytes, &key) {
                 Ok(hulls) => {
                     return Ok((Decomposition::from_hulls(hulls, mesh), CacheOutcome::Hit))
                 }
                 Err(reason) => CacheOutcome::Recomputed(reason),
             },
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => CacheOutcome::Miss,
+            Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
+                CacheOutcome::Miss
+            }
+            Err(e @ (ReadError::NotRegular(_) | ReadError::TooLarge { .. })) => {
+                CacheOutcome::Recomputed(format!("entry {}: {e}", path.display()))
+            }
             Err(e) => CacheOutcome::Recomputed(format!("unreadable entry: {e}")),
         };
         let result = decompose(name, mesh, params)?;
@@ -533,7 +547,14 @@ impl DecompositionCache {
             COUNTER.fetch_add(1, Ordering::Relaxed)
         ));
         let path = self.entry_path(key);
-        let written = fs::write(&tmp, &bytes).and_then(|()| fs::rename(&tmp, &path));
+        // `create_new`: a FIFO planted under the temporary name fails the open instead of
+        // blocking it.
+        let written = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .and_then(|mut f| f.write_all(&bytes))
+            .and_then(|()| fs::rename(&tmp, &path));
         if let Err(e) = written {
             // Best effort: a leftover temp file is harmless but untidy.
             let _ = fs::remove_file(&tmp);

@@ -13,6 +13,7 @@ use std::path::Path;
 use nalgebra::Point3;
 
 use super::mesh::{LoadOptions, MeshError, TriangleMesh};
+use crate::bounded_read::{self, ReadError};
 
 /// Loads an OBJ or STL file, chosen by extension (case-insensitive), scaled to metres and
 /// validated with `options`.
@@ -45,32 +46,11 @@ pub fn load_stl(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, Mesh
 
 fn read_capped(path: &Path, options: &LoadOptions) -> Result<Vec<u8>, MeshError> {
     let file = path.display().to_string();
-    let io = |source| MeshError::Io {
-        file: file.clone(),
-        source,
-    };
-    let f = std::fs::File::open(path).map_err(io)?;
-    let bytes = f.metadata().map_err(io)?.len();
-    if bytes > options.max_file_bytes {
-        return Err(MeshError::FileTooLarge {
-            file: file.clone(),
-            bytes,
-            limit: options.max_file_bytes,
-        });
-    }
-    let mut data = Vec::new();
-    // `take` guards against a file that grows between the size check and the read.
-    f.take(options.max_file_bytes.saturating_add(1))
-        .read_to_end(&mut data)
-        .map_err(io)?;
-    if data.len() as u64 > options.max_file_bytes {
-        return Err(MeshError::FileTooLarge {
-            file,
-            bytes: data.len() as u64,
-            limit: options.max_file_bytes,
-        });
-    }
-    Ok(data)
+    bounded_read::read_regular(path, options.max_file_bytes).map_err(|e| match e {
+        ReadError::Io(source) => MeshError::Io { file, source },
+        ReadError::NotRegular(kind) => MeshError::NotRegularFile { file, kind },
+        ReadError::TooLarge { bytes, limit } => MeshError::FileTooLarge { file, bytes, limit },
+    })
 }
 
 /// A `BufRead` that counts the lines handed out, so that a parser error can be located.
@@ -281,6 +261,13 @@ pub fn parse_stl(
     // first: a binary STL is exactly 84 + 50 n bytes.
     let exact_binary = announced.is_some_and(|n| 84 + 50 * n == bytes.len() as u64);
     let looks_ascii = bytes.trim_ascii_start().starts_with(b"solid");
+    if !exact_binary && !looks_ascii && is_text(bytes) {
+        // Read as binary, text gives a triangle count from four letters of its second line.
+        return Err(MeshError::MisnamedText {
+            file: file.to_owned(),
+            obj: looks_like_obj(bytes),
+        });
+    }
     let data: Vec<u8> = if exact_binary || !looks_ascii {
         let Some(n) = announced else {
             return Err(MeshError::Truncated {
@@ -299,6 +286,15 @@ pub fn parse_stl(
         let expected = 84 + 50 * n;
         if (bytes.len() as u64) < expected {
             return Err(MeshError::Truncated {
+                file: file.to_owned(),
+                triangles: n,
+                expected,
+                actual: bytes.len() as u64,
+            });
+        }
+        if (bytes.len() as u64) > expected {
+            // A header that undercounts would hide the rest of the surface.
+            return Err(MeshError::SizeMismatch {
                 file: file.to_owned(),
                 triangles: n,
                 expected,
@@ -331,6 +327,23 @@ pub fn parse_stl(
         Ok(r) => r?,
     };
     finish(file, vertices, triangles, options)
+}
+
+/// Whether the start of `bytes` is text (printable ASCII, whitespace or UTF-8): a binary STL
+/// has control bytes at the latest in its triangle count, whose top byte is 0 below 2^24.
+fn is_text(bytes: &[u8]) -> bool {
+    bytes
+        .iter()
+        .take(4096)
+        .all(|&b| (b >= 0x20 && b != 0x7f) || matches!(b, b'\t' | b'\n' | b'\r'))
+}
+
+/// Whether text has Wavefront OBJ vertex or face lines.
+fn looks_like_obj(bytes: &[u8]) -> bool {
+    bytes.split(|&b| b == b'\n').any(|line| {
+        let mut tokens = line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty());
+        matches!(tokens.next(), Some(b"v" | b"f" | b"vn" | b"vt"))
+    })
 }
 
 type RawMesh = (Vec<Point3<f64>>, Vec<[u32; 3]>);

@@ -11,6 +11,8 @@ use thiserror::Error;
 
 use super::mass::{surface_mass_properties, MassProperties};
 use super::shape::Aabb;
+use crate::bounded_read::FileKind;
+use crate::float_text::Compact;
 
 /// Why a mesh file or an in-memory mesh was rejected.
 ///
@@ -71,6 +73,41 @@ pub enum MeshError {
         expected: u64,
         /// Bytes present.
         actual: u64,
+    },
+    /// A binary STL has more bytes than the triangles its header announces (a header that
+    /// undercounts would hide the rest of the surface).
+    #[error("{file}: binary STL header announces {triangles} triangles ({expected} bytes), file has {actual} bytes")]
+    SizeMismatch {
+        /// The file.
+        file: String,
+        /// Triangles announced in the header.
+        triangles: u64,
+        /// Bytes those triangles need.
+        expected: u64,
+        /// Bytes present.
+        actual: u64,
+    },
+    /// An `.stl` file holds text that is not ASCII STL (which starts with `solid`): often an
+    /// OBJ file saved under the wrong extension. Refused rather than guessed at.
+    #[error(
+        "{file}: {} not STL (an ASCII STL starts with \"solid\"){}",
+        if *obj { "Wavefront OBJ text," } else { "text that is" },
+        if *obj { "; rename it to .obj" } else { "" }
+    )]
+    MisnamedText {
+        /// The file.
+        file: String,
+        /// The text has OBJ vertex or face lines.
+        obj: bool,
+    },
+    /// The path names something other than a regular file (a FIFO, a device, a directory),
+    /// refused before anything is read: such a file could block or never end.
+    #[error("{file}: not a regular file ({kind})")]
+    NotRegularFile {
+        /// The file.
+        file: String,
+        /// What it is.
+        kind: FileKind,
     },
     /// More vertices than [`LoadOptions::max_vertices`].
     #[error("{file}: more than {limit} vertices")]
@@ -144,7 +181,8 @@ pub enum MeshError {
     },
     /// The mesh is implausibly small or large for a graspable object (often a unit mistake).
     #[error(
-        "{file}: largest extent {extent} m is outside [{min}, {max}] m (check the unit scale)"
+        "{file}: largest extent {} m is outside [{}, {}] m (check the unit scale)",
+        Compact(*extent), Compact(*min), Compact(*max)
     )]
     AbsurdSize {
         /// The file.
@@ -157,7 +195,7 @@ pub enum MeshError {
         max: f64,
     },
     /// The unit scale is not a positive finite number.
-    #[error("{file}: invalid unit scale {scale}")]
+    #[error("{file}: invalid unit scale {}", Compact(*scale))]
     InvalidScale {
         /// The file.
         file: String,

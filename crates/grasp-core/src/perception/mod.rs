@@ -49,6 +49,7 @@ use imageproc::region_labelling::{connected_components, Connectivity};
 use serde::{Serialize, Serializer};
 use thiserror::Error;
 
+use crate::float_text::ErrorText;
 use crate::camera::{CameraError, DepthCamera, DepthImage};
 
 mod touching;
@@ -89,10 +90,10 @@ pub enum PerceptionError {
     Camera(#[from] CameraError),
 }
 
-fn invalid(field: &str, value: impl ToString, allowed: &str) -> PerceptionError {
+fn invalid(field: &str, value: impl ErrorText, allowed: &str) -> PerceptionError {
     PerceptionError::InvalidParameter {
         field: field.into(),
-        value: value.to_string(),
+        value: value.error_text(),
         allowed: allowed.into(),
     }
 }

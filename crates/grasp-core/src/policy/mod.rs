@@ -21,6 +21,8 @@ use std::path::Path;
 
 use thiserror::Error;
 
+use crate::bounded_read::FileKind;
+use crate::float_text::Compact;
 use crate::task::{evaluate, EpisodeRecord, TaskConfig, TaskError};
 
 /// Errors of loading or running a policy.
@@ -34,6 +36,25 @@ pub enum PolicyError {
         /// The I/O error.
         #[source]
         source: std::io::Error,
+    },
+    /// The path names something other than a regular file (a FIFO, a device, a directory),
+    /// refused before anything is read.
+    #[error("policy file {path}: not a regular file ({kind})")]
+    NotRegularFile {
+        /// The file.
+        path: String,
+        /// What it is.
+        kind: FileKind,
+    },
+    /// The file is larger than [`npz::MAX_FILE_BYTES`].
+    #[error("policy file {path}: file is {bytes} bytes, above the limit of {limit} bytes")]
+    TooLarge {
+        /// The file.
+        path: String,
+        /// Its size.
+        bytes: u64,
+        /// The limit.
+        limit: u64,
     },
     /// The file is not a readable zip (npz) archive.
     #[error("policy file {path}: not a readable .npz archive: {reason}")]
@@ -212,6 +233,24 @@ impl MlpPolicy {
                 outputs,
             });
         }
+        // Layers are read up to the first missing number; one found beyond it would be
+        // dropped without a word.
+        let next = layers.len();
+        let stray = arrays
+            .keys()
+            .filter(|k| k.starts_with("layers."))
+            .min_by_key(|k| (!k.ends_with(".weight"), *k));
+        if let Some(stray) = stray {
+            let reason = if *stray == format!("layers.{next}.bias") {
+                format!("no \"layers.{next}.weight\" for this bias")
+            } else {
+                format!(
+                    "layer {next} is missing (no \"layers.{next}.weight\"); layers are \
+                     numbered 0, 1, 2, ... without gaps"
+                )
+            };
+            return Err(invalid(stray, reason));
+        }
         let Some(first) = layers.first() else {
             return Err(PolicyError::Missing {
                 path: file,
@@ -239,7 +278,7 @@ impl MlpPolicy {
             Some(v) => {
                 return Err(invalid(
                     "activation",
-                    format!("{v}; expected 0 (ReLU) or 1 (tanh)"),
+                    format!("{}; expected 0 (ReLU) or 1 (tanh)", Compact::from(v)),
                 ))
             }
         };
@@ -248,7 +287,7 @@ impl MlpPolicy {
             if !(c.is_finite() && c > 0.0) {
                 return Err(invalid(
                     "obs_clip",
-                    format!("{c}; expected a positive number"),
+                    format!("{}; expected a positive number", Compact::from(c)),
                 ));
             }
         }
@@ -265,6 +304,14 @@ impl MlpPolicy {
                     if let Some(v) = a.data.iter().find(|v| !v.is_finite()) {
                         return Err(invalid(name, format!("non-finite value {v}")));
                     }
+                }
+                if s.data.iter().all(|&v| v == 0.0) {
+                    return Err(invalid(
+                        "obs_scale",
+                        "every value is 0, which erases the observation; expected a non-zero \
+                         scale"
+                            .into(),
+                    ));
                 }
                 Some(Normalisation {
                     mean: m.data.clone(),

@@ -8,6 +8,7 @@ use std::io::{Read, Seek};
 use std::path::Path;
 
 use super::PolicyError;
+use crate::bounded_read::{self, ReadError};
 
 /// Largest array accepted, elements (a weight file is kilobytes to a few megabytes; the cap
 /// keeps a hostile header from asking for gigabytes).
@@ -82,13 +83,31 @@ pub const MAX_MEMBERS: usize = 4096;
 /// each under [`MAX_ELEMENTS`] cannot add up to an unbounded allocation.
 const MAX_TOTAL_BYTES: u64 = 2 * MAX_MEMBER_BYTES;
 
+/// Largest archive opened, bytes: every member at its cap and stored uncompressed, plus room
+/// for the zip headers of [`MAX_MEMBERS`] members.
+pub const MAX_FILE_BYTES: u64 = MAX_TOTAL_BYTES + (16 << 20);
+
 /// Reads every array of the `.npz` file at `path`, keyed by name (the member name without
 /// `.npy`).
+///
+/// Only a regular file of at most [`MAX_FILE_BYTES`] is opened (a FIFO or a device is refused
+/// unread); what is read from it is bounded by the member caps.
 pub fn read_npz(path: &Path) -> Result<BTreeMap<String, Array>, PolicyError> {
     let file_name = path.display().to_string();
-    let file = std::fs::File::open(path).map_err(|e| PolicyError::Io {
-        path: file_name.clone(),
-        source: e,
+    let (file, _) = bounded_read::open_regular(path, MAX_FILE_BYTES).map_err(|e| match e {
+        ReadError::Io(source) => PolicyError::Io {
+            path: file_name.clone(),
+            source,
+        },
+        ReadError::NotRegular(kind) => PolicyError::NotRegularFile {
+            path: file_name.clone(),
+            kind,
+        },
+        ReadError::TooLarge { bytes, limit } => PolicyError::TooLarge {
+            path: file_name.clone(),
+            bytes,
+            limit,
+        },
     })?;
     read_npz_from(std::io::BufReader::new(file), file_name)
 }

@@ -2,6 +2,8 @@
 
 use thiserror::Error;
 
+use crate::float_text::ErrorText;
+
 /// What can go wrong in the simulation.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SimError {
@@ -39,12 +41,12 @@ impl SimError {
     /// Shorthand for [`SimError::InvalidParameter`].
     pub(crate) fn invalid(
         field: impl Into<String>,
-        value: impl ToString,
+        value: impl ErrorText,
         allowed: impl Into<String>,
     ) -> Self {
         SimError::InvalidParameter {
             field: field.into(),
-            value: value.to_string(),
+            value: value.error_text(),
             allowed: allowed.into(),
         }
     }

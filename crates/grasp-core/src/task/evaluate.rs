@@ -54,6 +54,18 @@ where
     let config = Arc::new(config.clone());
     let models = Arc::new(TaskModels::load(&config)?);
     let names = models.object_names();
+    if models.slots() > 0 && episodes > 0 {
+        let last = 1000 * (models.slots() as u64 - 1) + (episodes as u64 - 1);
+        super::seeds::check_seed_span(
+            seed,
+            last,
+            &format!(
+                "episode k of object j is seeded seed + 1000 j + k, and {} objects of {episodes} \
+                 episodes",
+                models.slots()
+            ),
+        )?;
+    }
     let jobs: Vec<(usize, usize)> = (0..models.slots())
         .flat_map(|j| (0..episodes).map(move |k| (j, k)))
         .collect();

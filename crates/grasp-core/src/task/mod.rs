@@ -27,6 +27,7 @@ mod record;
 pub mod replay;
 pub mod rerun;
 pub mod scripted;
+pub mod seeds;
 pub mod snapshot;
 
 pub use batch::{AutoresetMode, BatchStep, GraspBatch};

@@ -364,11 +364,20 @@ fn configuration_set_signs_are_named_with_the_value_given() {
         "invalid input: cs.shoulder = 5; expected +1 or -1"
     );
     let err = ConfigurationSet::from_sign_values([1.0, -0.5, 1.0]).unwrap_err();
-    assert_eq!(err.to_string(), "invalid input: cs.elbow = -0.5; expected +1 or -1");
+    assert_eq!(
+        err.to_string(),
+        "invalid input: cs.elbow = -0.5; expected +1 or -1"
+    );
     let err = ConfigurationSet::from_sign_values([1.0, 1.0, 1e300]).unwrap_err();
-    assert_eq!(err.to_string(), "invalid input: cs.wrist = 1e300; expected +1 or -1");
+    assert_eq!(
+        err.to_string(),
+        "invalid input: cs.wrist = 1e300; expected +1 or -1"
+    );
     let err = ConfigurationSet::from_sign_values([f64::NAN, 1.0, 1.0]).unwrap_err();
-    assert_eq!(err.to_string(), "invalid input: cs.shoulder = NaN; expected +1 or -1");
+    assert_eq!(
+        err.to_string(),
+        "invalid input: cs.shoulder = NaN; expected +1 or -1"
+    );
     assert_eq!(
         ConfigurationSet::from_sign_values([1.0, -1.0, 1.0]).unwrap(),
         ConfigurationSet::default()

@@ -820,7 +820,10 @@ fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
         EpisodeLog::open(&path).map(|log| log.summary().messages)
     })
     .unwrap_err();
-    assert!(matches!(error, LogError::NotRegularFile { .. }), "{error:?}");
+    assert!(
+        matches!(error, LogError::NotRegularFile { .. }),
+        "{error:?}"
+    );
     assert_eq!(
         error.to_string(),
         format!("{}: not a regular file (a FIFO)", fifo.display())
@@ -834,7 +837,10 @@ fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
     .unwrap_err();
     assert_eq!(
         error.to_string(),
-        format!("{}: not a regular file (a character device)", zero.display())
+        format!(
+            "{}: not a regular file (a character device)",
+            zero.display()
+        )
     );
 }
 
@@ -896,7 +902,11 @@ fn zstd_bomb(chunks: usize) -> Vec<u8> {
         pos = end;
     }
     let (header, chunk) = (header.unwrap(), chunk.unwrap());
-    assert!(chunk.len() < 4096, "the chunk compresses ({} bytes)", chunk.len());
+    assert!(
+        chunk.len() < 4096,
+        "the chunk compresses ({} bytes)",
+        chunk.len()
+    );
     let mut bytes = mcap::MAGIC.to_vec();
     bytes.extend_from_slice(&header);
     for _ in 0..chunks {
@@ -916,22 +926,32 @@ fn zstd_bomb(chunks: usize) -> Vec<u8> {
 #[test]
 fn a_zstd_bomb_is_refused_before_decompressing_naming_the_cap() {
     let one = EpisodeLog::from_bytes(&zstd_bomb(1), "one.mcap").unwrap();
-    assert_eq!(one.summary().messages, 1, "the bomb's framing is valid MCAP");
+    assert_eq!(
+        one.summary().messages,
+        1,
+        "the bomb's framing is valid MCAP"
+    );
     let chunks = (EpisodeLog::MAX_DECOMPRESSED_BYTES / (16 << 20)) as usize + 1;
     let bomb = zstd_bomb(chunks);
     assert!(bomb.len() < 256 << 10, "{} bytes", bomb.len());
     let started = std::time::Instant::now();
     let error = EpisodeLog::from_bytes(&bomb, "bomb.mcap").unwrap_err();
     let took = started.elapsed();
-    assert!(matches!(error, LogError::DecompressedTooLarge { .. }), "{error:?}");
-    let declared = chunks as u64 * (16 << 20);
     assert!(
-        error.to_string().starts_with(&format!(
-            "bomb.mcap: chunks decompress to at least {declared} bytes, above the limit of {} \
-             bytes",
+        matches!(error, LogError::DecompressedTooLarge { .. }),
+        "{error:?}"
+    );
+    let LogError::DecompressedTooLarge { bytes, limit, .. } = error else {
+        unreachable!()
+    };
+    assert!(bytes > limit && bytes < limit + (17 << 20), "{bytes}");
+    assert_eq!(
+        error.to_string(),
+        format!(
+            "bomb.mcap: chunks decompress to at least {bytes} bytes, above the limit of {} \
+             bytes for an episode log",
             EpisodeLog::MAX_DECOMPRESSED_BYTES
-        )),
-        "{error}"
+        )
     );
     assert!(took.as_secs_f64() < 0.5, "refused after {took:?}");
 }

@@ -699,9 +699,11 @@ fn fifos_directories_and_devices_are_refused_at_once_naming_the_kind() {
         let fifo = dir.path().join(name);
         mkfifo(&fifo);
         let (path, o) = (fifo.clone(), opts.clone());
-        let e = within_deadline(&format!("loading the FIFO {name}"), Some(&fifo), move || {
-            load_mesh(&path, &o).map(|m| m.triangles.len())
-        })
+        let e = within_deadline(
+            &format!("loading the FIFO {name}"),
+            Some(&fifo),
+            move || load_mesh(&path, &o).map(|m| m.triangles.len()),
+        )
         .unwrap_err();
         assert_eq!(
             e.to_string(),
@@ -712,7 +714,8 @@ fn fifos_directories_and_devices_are_refused_at_once_naming_the_kind() {
     std::fs::create_dir(&folder).unwrap();
     let e = load_mesh(&folder, &opts).unwrap_err();
     assert!(
-        e.to_string().ends_with("folder.obj: not a regular file (a directory)"),
+        e.to_string()
+            .ends_with("folder.obj: not a regular file (a directory)"),
         "{e}"
     );
     let zero = dir.path().join("z.stl");
@@ -722,7 +725,8 @@ fn fifos_directories_and_devices_are_refused_at_once_naming_the_kind() {
     })
     .unwrap_err();
     assert!(
-        e.to_string().ends_with("z.stl: not a regular file (a character device)"),
+        e.to_string()
+            .ends_with("z.stl: not a regular file (a character device)"),
         "{e}"
     );
 }
@@ -744,7 +748,10 @@ fn a_fifo_in_the_decomposition_cache_is_replaced_not_waited_on() {
         matches!(outcome, CacheOutcome::Recomputed(ref why) if why.contains("not a regular file (a FIFO)")),
         "{outcome:?}"
     );
-    assert!(std::fs::metadata(&entry).unwrap().is_file(), "the FIFO was replaced by an entry");
+    assert!(
+        std::fs::metadata(&entry).unwrap().is_file(),
+        "the FIFO was replaced by an entry"
+    );
     let (_, again) = cache.get_or_compute("l", &mesh, &params).unwrap();
     assert_eq!(again, CacheOutcome::Hit);
 }
@@ -761,8 +768,10 @@ fn binary_stl_whose_header_miscounts_its_triangles_is_refused() {
         let e = load_err(dir.path(), name, &bytes, &opts);
         let text = e.to_string();
         assert!(
-            text.contains(&format!("header announces {count} triangles ({} bytes)", 84 + 50 * count))
-                && text.contains("file has 684 bytes"),
+            text.contains(&format!(
+                "header announces {count} triangles ({} bytes)",
+                84 + 50 * count
+            )) && text.contains("file has 684 bytes"),
             "{text}"
         );
     }
@@ -777,7 +786,12 @@ fn binary_stl_whose_header_miscounts_its_triangles_is_refused() {
 fn obj_text_saved_as_stl_is_refused_as_obj_text() {
     let dir = tempfile::tempdir().unwrap();
     let cube = TriangleMesh::cuboid(Vector3::repeat(0.05)).to_obj_string();
-    let e = load_err(dir.path(), "cube.stl", cube.as_bytes(), &LoadOptions::default());
+    let e = load_err(
+        dir.path(),
+        "cube.stl",
+        cube.as_bytes(),
+        &LoadOptions::default(),
+    );
     assert!(matches!(e, MeshError::MisnamedText { .. }), "{e}");
     assert!(
         e.to_string().ends_with(
@@ -786,9 +800,15 @@ fn obj_text_saved_as_stl_is_refused_as_obj_text() {
         ),
         "{e}"
     );
-    let e = load_err(dir.path(), "notes.stl", &b"hello, this is a text file\n".repeat(8), &LoadOptions::default());
+    let e = load_err(
+        dir.path(),
+        "notes.stl",
+        &b"hello, this is a text file\n".repeat(8),
+        &LoadOptions::default(),
+    );
     assert!(
-        e.to_string().ends_with("notes.stl: text that is not STL (an ASCII STL starts with \"solid\")"),
+        e.to_string()
+            .ends_with("notes.stl: text that is not STL (an ASCII STL starts with \"solid\")"),
         "{e}"
     );
 }
@@ -804,7 +824,9 @@ fn huge_and_tiny_floats_in_mesh_errors_print_compactly() {
         &LoadOptions::default(),
     );
     assert!(
-        e.to_string().ends_with("far.obj: largest extent 1e300 m is outside [0.001, 2] m (check the unit scale)"),
+        e.to_string().ends_with(
+            "far.obj: largest extent 1e300 m is outside [0.001, 2] m (check the unit scale)"
+        ),
         "{e}"
     );
     let e = load_err(
@@ -816,5 +838,9 @@ fn huge_and_tiny_floats_in_mesh_errors_print_compactly() {
             ..LoadOptions::default()
         },
     );
-    assert!(e.to_string().ends_with("scale.obj: invalid unit scale -1e-300"), "{e}");
+    assert!(
+        e.to_string()
+            .ends_with("scale.obj: invalid unit scale -1e-300"),
+        "{e}"
+    );
 }

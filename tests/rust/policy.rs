@@ -209,7 +209,10 @@ fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
     assert!(matches!(err, PolicyError::NotRegularFile { .. }), "{err:?}");
     assert_eq!(
         err.to_string(),
-        format!("policy file {}: not a regular file (a FIFO)", fifo.display())
+        format!(
+            "policy file {}: not a regular file (a FIFO)",
+            fifo.display()
+        )
     );
     let err = within_deadline("loading /dev/zero as a policy", None, || {
         MlpPolicy::load("/dev/zero").map(|p| p.widths())
@@ -220,7 +223,11 @@ fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
         "policy file /dev/zero: not a regular file (a character device)"
     );
     let err = MlpPolicy::load(dir.path()).unwrap_err();
-    assert!(err.to_string().ends_with("not a regular file (a directory)"), "{err}");
+    assert!(
+        err.to_string()
+            .ends_with("not a regular file (a directory)"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -247,7 +254,10 @@ fn layers_after_a_gap_and_a_dead_input_scale_are_refused() {
     let mut stray = small_actor();
     stray.push(("layers.2.bias", npy_f4(&[2], &[0.0; 2])));
     let err = load("stray.npz", &stray);
-    assert!(err.contains("\"layers.2.bias\": no \"layers.2.weight\""), "{err}");
+    assert!(
+        err.contains("\"layers.2.bias\": no \"layers.2.weight\""),
+        "{err}"
+    );
 
     let with_scale = |scale: &[f32]| {
         let mut a = small_actor();
@@ -264,7 +274,10 @@ fn layers_after_a_gap_and_a_dead_input_scale_are_refused() {
         "{err}"
     );
     let err = load("inf_scale.npz", &with_scale(&[1.0, f32::INFINITY, 1.0]));
-    assert!(err.ends_with("array \"obs_scale\": non-finite value inf"), "{err}");
+    assert!(
+        err.ends_with("array \"obs_scale\": non-finite value inf"),
+        "{err}"
+    );
     // One zero entry is a feature that never varied in training: accepted.
     let path = dir.path().join("one_zero.npz");
     write_npz(&path, &with_scale(&[1.0, 0.0, 2.0]), false);

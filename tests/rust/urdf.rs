@@ -521,7 +521,11 @@ fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
         format!("URDF file {}: not a regular file (a FIFO)", fifo.display())
     );
     let err = UrdfChain::from_file(dir.path(), "a", "b").unwrap_err();
-    assert!(err.to_string().ends_with("not a regular file (a directory)"), "{err}");
+    assert!(
+        err.to_string()
+            .ends_with("not a regular file (a directory)"),
+        "{err}"
+    );
     let err = within_deadline("reading /dev/zero as URDF", None, || {
         UrdfChain::from_file("/dev/zero", "a", "b").map(|c| c.dof())
     })

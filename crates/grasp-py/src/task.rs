@@ -323,8 +323,9 @@ impl PyGraspBatch {
         if let Some(seed) = seed {
             check_environment_seed(seed, self.num_envs).map_err(task_err)?;
         }
-        let (obs, infos) =
-            compute(py, || self.with_batch(|batch| batch.reset(seed).map_err(task_err)))?;
+        let (obs, infos) = compute(py, || {
+            self.with_batch(|batch| batch.reset(seed).map_err(task_err))
+        })?;
         let obs = obs_array(py, obs, self.num_envs, self.observation_dim)?;
         Ok((obs, infos_dict(py, &infos)?))
     }
@@ -352,8 +353,9 @@ impl PyGraspBatch {
         }
         let view = actions.as_array();
         let flat: Vec<f32> = view.iter().copied().collect();
-        let out: BatchStep =
-            compute(py, || self.with_batch(|batch| batch.step(&flat).map_err(task_err)))?;
+        let out: BatchStep = compute(py, || {
+            self.with_batch(|batch| batch.step(&flat).map_err(task_err))
+        })?;
         let infos = infos_dict(py, &out.infos)?;
         infos.set_item("reset", out.reset.clone().into_pyarray(py))?;
         if !out.final_observations.is_empty() {

@@ -227,12 +227,16 @@ mod tests {
             .unwrap()
         };
         let closed = import("closed.obj", false);
-        assert!(closed.watertight && closed.warnings.is_empty(), "{closed:?}");
+        assert!(
+            closed.watertight && closed.warnings.is_empty(),
+            "{closed:?}"
+        );
         let open = import("open.obj", true);
         assert!(!open.watertight);
         assert_eq!(open.warnings.len(), 1, "{:?}", open.warnings);
         assert!(
-            open.warnings[0].starts_with("the mesh is not watertight (4 boundary edges): its volume"),
+            open.warnings[0]
+                .starts_with("the mesh is not watertight (4 boundary edges): its volume"),
             "{}",
             open.warnings[0]
         );

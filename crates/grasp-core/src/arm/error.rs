@@ -1,5 +1,5 @@
-use thiserror::Error;
 use crate::float_text::compact;
+use thiserror::Error;
 
 /// Why a kinematic computation could not return a result.
 ///

@@ -276,7 +276,10 @@ impl UrdfChain {
         })?;
         let xml = String::from_utf8(bytes).map_err(|e| UrdfError::Io {
             path: file.clone(),
-            message: format!("stream did not contain valid UTF-8 (at byte {})", e.utf8_error().valid_up_to()),
+            message: format!(
+                "stream did not contain valid UTF-8 (at byte {})",
+                e.utf8_error().valid_up_to()
+            ),
         })?;
         Self::from_named_str(&xml, &file, base, tip)
     }
@@ -849,7 +852,11 @@ fn segment_of(
         ("limit effort", limit.effort),
     ] {
         if value.is_nan() || value < 0.0 {
-            return Err(invalid(field, Compact(value).to_string(), "a non-negative number"));
+            return Err(invalid(
+                field,
+                Compact(value).to_string(),
+                "a non-negative number",
+            ));
         }
     }
 

@@ -11,9 +11,9 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::foxglove::FrameTransforms;
-use crate::bounded_read::{self, ReadError};
 use super::messages::{ActionMsg, EpisodeHeader, ObservationMsg};
 use super::{LogError, EPISODE_METADATA, TOPIC_ACTION, TOPIC_OBSERVATION, TOPIC_TF};
+use crate::bounded_read::{self, ReadError};
 
 /// The largest record (or decompressed chunk) accepted. An episode's chunks stay near the
 /// writer's chunk size (about 1 MiB) plus one message; the cap keeps a corrupt length field

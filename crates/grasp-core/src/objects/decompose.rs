@@ -457,9 +457,7 @@ impl DecompositionCache {
                 }
                 Err(reason) => CacheOutcome::Recomputed(reason),
             },
-            Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
-                CacheOutcome::Miss
-            }
+            Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => CacheOutcome::Miss,
             Err(e @ (ReadError::NotRegular(_) | ReadError::TooLarge { .. })) => {
                 CacheOutcome::Recomputed(format!("entry {}: {e}", path.display()))
             }

@@ -341,7 +341,9 @@ fn is_text(bytes: &[u8]) -> bool {
 /// Whether text has Wavefront OBJ vertex or face lines.
 fn looks_like_obj(bytes: &[u8]) -> bool {
     bytes.split(|&b| b == b'\n').any(|line| {
-        let mut tokens = line.split(|b| b.is_ascii_whitespace()).filter(|t| !t.is_empty());
+        let mut tokens = line
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|t| !t.is_empty());
         matches!(tokens.next(), Some(b"v" | b"f" | b"vn" | b"vt"))
     })
 }

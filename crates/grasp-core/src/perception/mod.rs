@@ -49,8 +49,8 @@ use imageproc::region_labelling::{connected_components, Connectivity};
 use serde::{Serialize, Serializer};
 use thiserror::Error;
 
-use crate::float_text::ErrorText;
 use crate::camera::{CameraError, DepthCamera, DepthImage};
+use crate::float_text::ErrorText;
 
 mod touching;
 

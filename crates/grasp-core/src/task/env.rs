@@ -561,7 +561,11 @@ impl GraspEnv {
         let q = self
             .models
             .arm
-            .solve(&self.tool_pose(&home), &ArmModel::WORKING_POSTURE, &self.solve)?
+            .solve(
+                &self.tool_pose(&home),
+                &ArmModel::WORKING_POSTURE,
+                &self.solve,
+            )?
             .joints;
         let mut world = World::new(&cfg.physics)?;
         let table = Table::add(&mut world, [0.6, 0.0], [1.2, 1.2, 0.05], s.table_top_z)?;

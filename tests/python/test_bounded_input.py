@@ -8,6 +8,7 @@ with a timeout, so a reader that blocks again fails the test instead of hanging 
 """
 
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -24,14 +25,26 @@ from trigrasp.pool import GraspEnvPool
 
 CLI = [sys.executable, "-c", "from trigrasp.cli import run; run()"]
 TIMEOUT_S = 60
+MEMORY_CAP = 8 << 30
 SEED_MAX = 2**64 - 1
 
 
-def run_cli(*args: str) -> subprocess.CompletedProcess:
+def _cap_memory() -> None:
+    """Caps the child's address space: a reader that regressed to reading /dev/zero whole then
+    fails instead of filling the machine's memory."""
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP, MEMORY_CAP))
+
+
+def run_cli(*args: str, cap_memory: bool = False) -> subprocess.CompletedProcess:
     """Runs ``trigrasp ARGS`` to completion; a run past the timeout fails the test."""
     try:
         return subprocess.run(
-            [*CLI, *args], capture_output=True, text=True, timeout=TIMEOUT_S, check=False
+            [*CLI, *args],
+            capture_output=True,
+            text=True,
+            timeout=TIMEOUT_S,
+            check=False,
+            preexec_fn=_cap_memory if cap_memory else None,
         )
     except subprocess.TimeoutExpired:
         pytest.fail(f"trigrasp {' '.join(args)} did not end within {TIMEOUT_S} s")
@@ -55,7 +68,7 @@ def test_replay_of_a_link_to_dev_zero_ends_at_once(tmp_path):
     zero = tmp_path / "z.mcap"
     zero.symlink_to("/dev/zero")
     started = time.monotonic()
-    result = run_cli("replay", str(zero))
+    result = run_cli("replay", str(zero), cap_memory=True)
     assert result.returncode != 0
     assert f"{zero}: not a regular file (a character device)" in result.stderr + result.stdout
     assert "Traceback" not in result.stderr

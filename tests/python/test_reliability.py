@@ -44,7 +44,16 @@ call = st.one_of(
 def test_random_call_sequences_never_crash(num_envs, calls):
     envs = GraspVectorEnv(num_envs=num_envs, config=CONFIG)
     reset_done = False
+    closed = False
     for name, arg in calls:
+        if closed and name != "close":
+            # A closed environment refuses every call by name instead of crashing.
+            with pytest.raises(trigrasp.TriGraspError, match="closed"):
+                if name == "reset":
+                    envs.reset(seed=arg)
+                else:
+                    envs.step(np.zeros((num_envs, 4), dtype=np.float32))
+            continue
         if name == "reset":
             obs, _ = envs.reset(seed=arg)
             assert obs.shape == (num_envs, 78) and np.isfinite(obs).all()
@@ -71,6 +80,7 @@ def test_random_call_sequences_never_crash(num_envs, calls):
             assert envs.observation_space.contains(obs)
         else:
             envs.close()
+            closed = True
 
 
 pool_call = st.one_of(

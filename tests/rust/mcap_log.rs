@@ -828,18 +828,17 @@ fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
         error.to_string(),
         format!("{}: not a regular file (a FIFO)", fifo.display())
     );
-    let zero = dir.path().join("z.mcap");
-    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
-    let path = zero.clone();
-    let error = within_deadline("opening a link to /dev/zero", None, move || {
-        EpisodeLog::open(&path).map(|log| log.summary().messages)
-    })
-    .unwrap_err();
+    // /dev/null rather than /dev/zero: a reader that regressed to reading the file whole
+    // ends (with another error) instead of filling memory; the CLI test reads /dev/zero under
+    // a memory cap.
+    let null = dir.path().join("null.mcap");
+    std::os::unix::fs::symlink("/dev/null", &null).unwrap();
+    let error = EpisodeLog::open(&null).unwrap_err();
     assert_eq!(
         error.to_string(),
         format!(
             "{}: not a regular file (a character device)",
-            zero.display()
+            null.display()
         )
     );
 }

@@ -214,13 +214,13 @@ fn fifos_and_devices_are_refused_at_once_naming_the_kind() {
             fifo.display()
         )
     );
-    let err = within_deadline("loading /dev/zero as a policy", None, || {
-        MlpPolicy::load("/dev/zero").map(|p| p.widths())
+    let err = within_deadline("loading /dev/null as a policy", None, || {
+        MlpPolicy::load("/dev/null").map(|p| p.widths())
     })
     .unwrap_err();
     assert_eq!(
         err.to_string(),
-        "policy file /dev/zero: not a regular file (a character device)"
+        "policy file /dev/null: not a regular file (a character device)"
     );
     let err = MlpPolicy::load(dir.path()).unwrap_err();
     assert!(

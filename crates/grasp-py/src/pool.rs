@@ -14,9 +14,9 @@ use pyo3::types::PyDict;
 use pyo3::PyClassInitializer;
 
 use crate::convert::obs_array;
-use crate::errors::{compute, task_err, InternalError, InvalidInputError};
+use crate::errors::{compute, task_err, InvalidInputError};
 use crate::task::{
-    check_record_dir, close_environments, infos_dict, open_or_closed, PyTaskEnvironments,
+    check_record_dir, close_environments, infos_dict, with_open, PyTaskEnvironments,
 };
 
 /// Grasping environments stepped asynchronously by native worker threads.
@@ -41,11 +41,7 @@ pub(crate) struct PyGraspPool {
 impl PyGraspPool {
     /// Runs `f` on the open pool.
     fn with_pool<R>(&self, f: impl FnOnce(&mut GraspPool) -> PyResult<R>) -> PyResult<R> {
-        let mut guard = open_or_closed(&self.inner, "pool")?;
-        match guard.as_mut() {
-            Some(pool) => f(pool),
-            None => Err(InternalError::new_err("the pool vanished while locked")),
-        }
+        with_open(&self.inner, "pool", f)
     }
 }
 

@@ -186,19 +186,20 @@ pub(crate) fn lock<'a, T>(mutex: &'a Mutex<T>, what: &str) -> PyResult<MutexGuar
         .map_err(|_| InternalError::new_err(format!("the {what} is poisoned by an earlier panic")))
 }
 
-/// The environments behind `mutex` while they are open; after `close()` an error saying so.
-pub(crate) fn open_or_closed<'a, T>(
-    mutex: &'a Mutex<Option<T>>,
+/// Runs `f` on the environments behind `mutex` while they are open; after `close()` an error
+/// saying so (`what` names them).
+pub(crate) fn with_open<T, R>(
+    mutex: &Mutex<Option<T>>,
     what: &str,
-) -> PyResult<MutexGuard<'a, Option<T>>> {
-    let guard = lock(mutex, what)?;
-    if guard.is_none() {
-        return Err(TriGraspError::new_err(format!(
-            "the {what} is closed: close() released its environments and worker threads; \
-             create a new one"
-        )));
+    f: impl FnOnce(&mut T) -> PyResult<R>,
+) -> PyResult<R> {
+    match lock(mutex, what)?.as_mut() {
+        Some(environments) => f(environments),
+        None => Err(TriGraspError::new_err(format!(
+            "the {what} is closed (close() released its environments and worker threads); \
+             create a new environment"
+        ))),
     }
-    Ok(guard)
 }
 
 /// Takes the environments out of `mutex` (also out of one an earlier panic poisoned) and drops
@@ -211,11 +212,7 @@ pub(crate) fn close_environments<T: Send>(py: Python<'_>, mutex: &Mutex<Option<T
 impl PyGraspBatch {
     /// Runs `f` on the open batch.
     fn with_batch<R>(&self, f: impl FnOnce(&mut GraspBatch) -> PyResult<R>) -> PyResult<R> {
-        let mut guard = open_or_closed(&self.inner, "batch")?;
-        match guard.as_mut() {
-            Some(batch) => f(batch),
-            None => Err(InternalError::new_err("the batch vanished while locked")),
-        }
+        with_open(&self.inner, "batch", f)
     }
 }
 

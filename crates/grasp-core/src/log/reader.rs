@@ -229,7 +229,8 @@ fn check_chunks(bytes: &[u8], limit: u64) -> Result<(), ChunkProblem> {
     Ok(())
 }
 
-/// The inner-record check of [`check_chunks`] for one chunk body (all of it, or as much as the file holds).
+/// The inner-record check of [`check_chunks`] for one chunk body (all of it, or as much as
+/// the file holds).
 fn check_plain_chunk(body: &[u8]) -> Result<(), String> {
     let mut f = Fields { rest: body };
     // Start and end time, uncompressed size and CRC, then the compression name.
@@ -454,7 +455,9 @@ impl EpisodeLog {
         Self::from_bytes(&bytes, file)
     }
 
-    /// Reads an MCAP file held in memory; `label` names it in errors.
+    /// Reads an MCAP file held in memory; `label` names it in errors. Its chunks may declare
+    /// at most [`Self::MAX_DECOMPRESSED_BYTES`] in all, and nothing may follow its closing
+    /// magic bytes (a second log appended is refused, not ignored).
     pub fn from_bytes(bytes: &[u8], label: impl Into<String>) -> Result<Self, LogError> {
         let file = label.into();
         if bytes.is_empty() {

@@ -1,9 +1,11 @@
 //! Loading triangle meshes from Wavefront OBJ (`tobj`) and STL (`stl_io`) files, and writing
 //! them back.
 //!
-//! The parsers are wrapped so that hostile input ends in a [`MeshError`]: sizes and counts are
-//! capped before the parsers allocate, non-finite coordinates are located by line (OBJ) or
-//! triangle (STL), and a panic inside a parser is caught and reported.
+//! The parsers are wrapped so that hostile input ends in a [`MeshError`]: only regular files
+//! are read (a FIFO or a device is refused unread), sizes and counts are capped before the
+//! parsers allocate, non-finite coordinates are located by line (OBJ) or triangle (STL), a
+//! binary STL must be exactly as long as its header says, text saved as `.stl` is named as
+//! such, and a panic inside a parser is caught and reported.
 
 use std::collections::HashMap;
 use std::io::{BufRead, Cursor, Read};
@@ -262,7 +264,7 @@ pub fn parse_stl(
     let exact_binary = announced.is_some_and(|n| 84 + 50 * n == bytes.len() as u64);
     let looks_ascii = bytes.trim_ascii_start().starts_with(b"solid");
     if !exact_binary && !looks_ascii && is_text(bytes) {
-        // Read as binary, text gives a triangle count from four letters of its second line.
+        // Read as binary, text would give a triangle count made of four of its letters.
         return Err(MeshError::MisnamedText {
             file: file.to_owned(),
             obj: looks_like_obj(bytes),

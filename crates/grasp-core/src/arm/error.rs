@@ -1,3 +1,4 @@
+use crate::float_text::compact;
 use thiserror::Error;
 
 /// Why a kinematic computation could not return a result.
@@ -78,7 +79,7 @@ impl KinematicsError {
     pub(crate) fn not_finite(field: impl Into<String>, value: f64) -> Self {
         KinematicsError::InvalidInput {
             field: field.into(),
-            value: format!("{value}"),
+            value: compact(value),
             expected: "a finite number".into(),
         }
     }

@@ -27,6 +27,7 @@ pub mod quality;
 pub mod replay;
 pub mod rerun;
 pub mod scripted;
+pub mod seeds;
 pub mod snapshot;
 
 pub use batch::{AutoresetMode, BatchStep, GraspBatch};

@@ -5,7 +5,6 @@
 
 use std::sync::Mutex;
 
-use grasp_core::task::seeds::check_environment_seed;
 use grasp_core::task::{GraspPool, PoolStep, TaskConfig};
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -63,7 +62,6 @@ impl PyGraspPool {
         } else {
             batch_size
         };
-        check_environment_seed(seed, num_envs).map_err(task_err)?;
         let pool = compute(py, move || {
             GraspPool::new(config, num_envs, batch_size, seed, threads).map_err(task_err)
         })?;
@@ -108,9 +106,6 @@ impl PyGraspPool {
     /// observations come back through `recv`. Waits for environments in flight first.
     #[pyo3(signature = (seed = None))]
     fn async_reset(&self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
-        if let Some(seed) = seed {
-            check_environment_seed(seed, self.num_envs).map_err(task_err)?;
-        }
         compute(py, || {
             self.with_pool(|pool| pool.async_reset(seed).map_err(task_err))
         })

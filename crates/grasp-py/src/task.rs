@@ -5,7 +5,6 @@
 
 use std::sync::{Mutex, MutexGuard};
 
-use grasp_core::task::seeds::check_environment_seed;
 use grasp_core::task::{
     AutoresetMode, BatchStep, Failure, GraspBatch, StepInfo, TaskConfig, TaskModels,
 };
@@ -238,7 +237,6 @@ impl PyGraspBatch {
             }
         };
         let config = TaskConfig::from_json(config_json).map_err(task_err)?;
-        check_environment_seed(seed, num_envs).map_err(task_err)?;
         let batch = compute(py, move || {
             GraspBatch::new(config, num_envs, seed, mode, threads).map_err(task_err)
         })?;
@@ -317,9 +315,6 @@ impl PyGraspBatch {
         py: Python<'py>,
         seed: Option<u64>,
     ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, PyDict>)> {
-        if let Some(seed) = seed {
-            check_environment_seed(seed, self.num_envs).map_err(task_err)?;
-        }
         let (obs, infos) = compute(py, || {
             self.with_batch(|batch| batch.reset(seed).map_err(task_err))
         })?;

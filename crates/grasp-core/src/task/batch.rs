@@ -221,6 +221,9 @@ impl GraspBatch {
     /// Resets every environment (environment i re-seeded with `seed + i` when `seed` is
     /// given) and returns the first observations and the reset infos.
     pub fn reset(&mut self, seed: Option<u64>) -> Result<(Vec<f32>, Vec<StepInfo>), TaskError> {
+        if let Some(seed) = seed {
+            super::seeds::check_environment_seed(seed, self.envs.len())?;
+        }
         let dim = self.observation_dim();
         let n = self.envs.len();
         let mut obs = vec![0.0f32; n * dim];

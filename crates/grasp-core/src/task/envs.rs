@@ -68,6 +68,7 @@ impl<S: EnvSlot> EnvSet<S> {
         seed: u64,
         slot: impl Fn(GraspEnv) -> S,
     ) -> Result<Self, TaskError> {
+        super::seeds::check_environment_seed(seed, num_envs)?;
         let models = Arc::new(TaskModels::load(&config)?);
         let config = Arc::new(config);
         let slots = (0..num_envs)

@@ -212,6 +212,9 @@ impl GraspPool {
     /// `seed` is given); the resets come back through [`GraspPool::recv`]. Environments still
     /// in flight are waited for first and their rows dropped. Clears an earlier error.
     pub fn async_reset(&mut self, seed: Option<u64>) -> Result<(), TaskError> {
+        if let Some(seed) = seed {
+            super::seeds::check_environment_seed(seed, self.len())?;
+        }
         while self.in_flight > 0 {
             // The reset supersedes what they were doing: their rows are dropped.
             let _superseded = self.take_finished()?;

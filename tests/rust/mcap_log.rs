@@ -1,8 +1,14 @@
 //! Episode logs (MCAP): bit-exact round trips, the Foxglove structure of `/tf` and `/scene`,
-//! and hostile input (truncation at every offset, garbage, huge lengths, bit flips).
+//! and hostile input (truncation at every offset, garbage, huge lengths, bit flips); recordings
+//! that are dropped or hit a write error leave no file under their name.
 
+use std::cell::RefCell;
 use std::collections::BTreeMap;
-use std::io::Cursor;
+use std::fs;
+use std::io::{Cursor, Seek, SeekFrom, Write};
+use std::path::Path;
+use std::process::Command;
+use std::rc::Rc;
 
 use grasp_core::log::{
     self, foxglove, ActionMsg, BodyGeometry, Contact, ContactsMsg, EpisodeHeader, EpisodeLog,
@@ -598,8 +604,18 @@ fn invalid_values_are_refused() {
     assert_eq!(log.actions().unwrap(), vec![vec![1.0]]);
 }
 
+/// The names in `dir`, sorted.
+fn names_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
 #[test]
-fn dropped_recorder_leaves_a_truncated_file() {
+fn dropped_recorder_leaves_no_file_and_keeps_the_previous_log() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("aborted.mcap");
     {
@@ -607,17 +623,122 @@ fn dropped_recorder_leaves_a_truncated_file() {
         record_episode(&mut recorder, 5, 1);
         // Dropped here, without finish().
     }
-    let error = EpisodeLog::open(&path).unwrap_err();
+    assert_eq!(names_in(dir.path()), Vec::<String>::new());
+
+    let mut recorder = EpisodeRecorder::create(&path).unwrap();
+    let recorded = record_episode(&mut recorder, 3, 2);
+    recorder.finish().unwrap();
+    let complete = fs::read(&path).unwrap();
+    {
+        let mut recorder = EpisodeRecorder::create(&path).unwrap();
+        record_episode(&mut recorder, 5, 3);
+    }
+    assert!(fs::read(&path).unwrap() == complete, "the complete log was replaced");
+    assert_eq!(names_in(dir.path()), ["aborted.mcap"]);
+    let log = EpisodeLog::open(&path).unwrap();
+    assert_eq!(log.actions().unwrap(), recorded.actions);
+}
+
+/// A writer whose bytes outlive it: what an aborted recorder left in it can be read.
+#[derive(Clone, Default)]
+struct SharedBuffer(Rc<RefCell<Cursor<Vec<u8>>>>);
+
+impl Write for SharedBuffer {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.borrow_mut().write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Seek for SharedBuffer {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.0.borrow_mut().seek(pos)
+    }
+}
+
+#[test]
+fn a_recorder_dropped_on_its_own_writer_leaves_a_truncated_log() {
+    let buffer = SharedBuffer::default();
+    {
+        let mut recorder = EpisodeRecorder::new(buffer.clone(), "aborted").unwrap();
+        record_episode(&mut recorder, 5, 1);
+    }
+    let bytes = buffer.0.borrow().get_ref().clone();
+    let error = EpisodeLog::from_bytes(&bytes, "aborted").unwrap_err();
     let text = error.to_string();
     match &error {
         LogError::Truncated { messages, .. } => assert!(*messages > 5, "{text}"),
         other => panic!("expected Truncated, got {other:?}"),
     }
     assert!(
-        text.contains("aborted.mcap") && text.contains("truncated"),
+        text.contains("aborted") && text.contains("truncated"),
         "{text}"
     );
-    println!("{text}");
+}
+
+/// Set in the child process of [`a_write_error_leaves_no_truncated_log`]: the folder it
+/// records into under the file size limit.
+const FSIZE_LIMITED_CHILD: &str = "TRIGRASP_TEST_RECORD_UNDER_A_FILE_SIZE_LIMIT";
+
+/// Records hard-to-compress observations into `dir/episode.mcap` until a write fails.
+fn record_until_a_write_fails(dir: &Path) {
+    let mut recorder = EpisodeRecorder::create(dir.join("episode.mcap")).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let failed = (0..2000).find_map(|i| {
+        let values: Vec<f64> = (0..500).map(|_| any_finite(&mut rng)).collect();
+        recorder.observation(i as f64 * 0.01, &values).err()
+    });
+    let error = match failed {
+        Some(error) => error,
+        None => recorder
+            .finish()
+            .map(|_| ())
+            .expect_err("12 MB of log cannot fit under a 32 KiB file size limit"),
+    };
+    println!("write failed: {error}");
+}
+
+#[test]
+fn a_write_error_leaves_no_truncated_log() {
+    if let Some(dir) = std::env::var_os(FSIZE_LIMITED_CHILD) {
+        record_until_a_write_fails(Path::new(&dir));
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("episode.mcap");
+    let previous = small_valid_file();
+    fs::write(&path, &previous).unwrap();
+    // This test again in a child that no file may grow past 32 KiB in (`ulimit -f` counts
+    // 512-byte blocks), as on a full disk; with SIGXFSZ ignored the write that would pass
+    // the limit fails (EFBIG) instead of killing the child.
+    let out = Command::new("sh")
+        .arg("-c")
+        .arg(r#"trap '' XFSZ; ulimit -f 64 && exec "$@""#)
+        .arg("sh")
+        .arg(std::env::current_exe().unwrap())
+        .args(["--exact", "a_write_error_leaves_no_truncated_log"])
+        .args(["--nocapture", "--test-threads", "1"])
+        .env(FSIZE_LIMITED_CHILD, dir.path())
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("write failed:"), "{text}");
+    let now = fs::read(&path).unwrap();
+    assert!(
+        now == previous,
+        "the previous log ({} bytes) was replaced by {} bytes: {text}",
+        previous.len(),
+        now.len()
+    );
+    assert_eq!(names_in(dir.path()), ["episode.mcap"], "{text}");
 }
 
 fn small_valid_file() -> Vec<u8> {

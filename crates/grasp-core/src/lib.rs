@@ -7,7 +7,8 @@
 //! physics world, [`camera`] renders depth frames of that world and [`perception`] reads the
 //! object from them. [`task`] is the grasping environment built on all of these, [`log`]
 //! records its episodes as MCAP files that Foxglove replays in 3D, and [`policy`] runs trained
-//! actors exported from Stable-Baselines3 without torch. `ARCHITECTURE.md` gives the order in
+//! actors exported from Stable-Baselines3 without torch. Long work reports its [`progress`] and stops
+//! when asked to; output files are written whole or not at all ([`atomic_file`]). `ARCHITECTURE.md` gives the order in
 //! which the modules may import from each other.
 //!
 //! All kinematics is computed in `f64`; the physics runs in Rapier's `f32`.
@@ -15,6 +16,7 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod atomic_file;
 pub mod camera;
 mod caught_panic;
 pub mod gripper;
@@ -22,5 +24,6 @@ pub mod log;
 pub mod objects;
 pub mod perception;
 pub mod policy;
+pub mod progress;
 pub mod sim;
 pub mod task;

@@ -157,6 +157,7 @@ pub(crate) fn task_err(error: TaskError) -> PyErr {
         TaskError::Log(e) => LogError::new_err(e.to_string()),
         TaskError::Camera(e) => camera_err(e),
         TaskError::Internal(_) => InternalError::new_err(error.to_string()),
+        TaskError::Cancelled(_) => cancelled_err(error),
     }
 }
 
@@ -168,6 +169,15 @@ pub(crate) fn policy_err(error: PolicyError) -> PyErr {
         PolicyError::Input(_) => InvalidInputError::new_err(error.to_string()),
         other => PolicyFileError::new_err(other.to_string()),
     }
+}
+
+/// The error of native work stopped by its `Progress`. [`interruptible`] raises the
+/// interrupt that cancelled the work in its place, so this reaches Python only from work
+/// cancelled some other way.
+///
+/// [`interruptible`]: crate::interrupt::interruptible
+pub(crate) fn cancelled_err(error: impl std::fmt::Display) -> PyErr {
+    pyo3::exceptions::PyKeyboardInterrupt::new_err(error.to_string())
 }
 
 /// `InvalidInputError` in the core's wording: `invalid input: <field> = <value>; expected ...`.
@@ -183,14 +193,17 @@ pub(crate) fn compute<T: Send>(
     work: impl FnOnce() -> PyResult<T> + Send,
 ) -> PyResult<T> {
     py.detach(|| catch_unwind(AssertUnwindSafe(work)))
-        .unwrap_or_else(|panic| {
-            let what = panic
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(InternalError::new_err(format!(
-                "internal error in the native core (please report): {what}"
-            )))
-        })
+        .unwrap_or_else(|panic| Err(panic_error(&panic)))
+}
+
+/// The `InternalError` of a panic caught in native work, with the panic's message.
+pub(crate) fn panic_error(panic: &Box<dyn std::any::Any + Send>) -> PyErr {
+    let what = panic
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "unknown panic".into());
+    InternalError::new_err(format!(
+        "internal error in the native core (please report): {what}"
+    ))
 }

@@ -4,13 +4,15 @@
 //!
 //! One file per domain - `kinematics` (the `Arm` class), `task` (the batch and its base
 //! class), `pool`, `policy`, `rerun`, `validation`, `benchmarks`, `objects`, `log`, `camera` -
-//! over `errors` (exception classes and error mapping), `convert` (numpy arrays) and
-//! `to_python` (reports as Python objects). This file only registers them.
+//! over `errors` (exception classes and error mapping), `interrupt` (long work that Ctrl-C
+//! stops and that reports its progress), `convert` (numpy arrays) and `to_python` (reports
+//! as Python objects). This file only registers them.
 
 mod benchmarks;
 mod camera;
 mod convert;
 mod errors;
+mod interrupt;
 mod kinematics;
 mod log;
 mod objects;

@@ -9,6 +9,7 @@ use numpy::{PyArray2, PyReadonlyArrayDyn};
 use pyo3::prelude::*;
 
 use crate::errors::{compute, policy_err, task_err, InternalError, InvalidInputError};
+use crate::interrupt::interruptible;
 use crate::to_python::to_python;
 
 /// Rows of a [N, D] or [D] float32 array as one flat buffer and N.
@@ -95,15 +96,17 @@ impl PyNativePolicy {
 }
 
 /// Evaluates the policy in `policy_path`: `episodes` episodes of every object of the
-/// configuration's set, lift-verified; a list of episode records.
+/// configuration's set, lift-verified; a list of episode records. `progress` and Ctrl-C as
+/// for `evaluate_scripted`.
 #[pyfunction]
-#[pyo3(signature = (config_json, policy_path, episodes = 5, seed = 0))]
+#[pyo3(signature = (config_json, policy_path, episodes = 5, seed = 0, progress = None))]
 pub(crate) fn evaluate_policy<'py>(
     py: Python<'py>,
     config_json: &str,
     policy_path: &str,
     episodes: usize,
     seed: u64,
+    progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     if !(1..=100_000).contains(&episodes) {
         return Err(InvalidInputError::new_err(format!(
@@ -112,8 +115,9 @@ pub(crate) fn evaluate_policy<'py>(
     }
     let config = TaskConfig::from_json(config_json).map_err(task_err)?;
     let actor = MlpPolicy::load(policy_path).map_err(policy_err)?;
-    let records = compute(py, move || {
-        policy::evaluate_policy(&config, &actor, episodes, seed).map_err(policy_err)
+    let records = interruptible(py, progress.as_ref(), move |progress| {
+        policy::evaluate_policy_with_progress(&config, &actor, episodes, seed, progress)
+            .map_err(policy_err)
     })?;
     to_python(py, &records)
 }

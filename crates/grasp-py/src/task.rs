@@ -16,6 +16,7 @@ use pyo3::PyClassInitializer;
 
 use crate::convert::obs_array;
 use crate::errors::{compute, task_err, InternalError, InvalidInputError};
+use crate::interrupt::interruptible;
 use crate::to_python::to_python;
 
 /// A batch of grasping environments stepped in parallel in native code.
@@ -338,13 +339,18 @@ impl PyGraspBatch {
 
 /// Evaluates the scripted top-down planner: `episodes` episodes of every object of the
 /// configuration's set; a list of episode records.
+///
+/// `progress(done, total)`, when given, is called with the episodes done about every
+/// 100 ms. Ctrl-C (or an exception raised by `progress` or a signal handler) stops the
+/// evaluation within a step of each episode in flight and is raised; no records are kept.
 #[pyfunction]
-#[pyo3(signature = (config_json = "{}", episodes = 5, seed = 0))]
+#[pyo3(signature = (config_json = "{}", episodes = 5, seed = 0, progress = None))]
 pub(crate) fn evaluate_scripted<'py>(
     py: Python<'py>,
     config_json: &str,
     episodes: usize,
     seed: u64,
+    progress: Option<Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     if !(1..=100_000).contains(&episodes) {
         return Err(InvalidInputError::new_err(format!(
@@ -352,12 +358,11 @@ pub(crate) fn evaluate_scripted<'py>(
         )));
     }
     let config = TaskConfig::from_json(config_json).map_err(task_err)?;
-    let records = compute(py, move || {
+    let records = interruptible(py, progress.as_ref(), move |progress| {
         let planner = grasp_core::task::ScriptedPlanner::default();
-        grasp_core::task::evaluate(&config, episodes, seed, &|c: &TaskConfig, o: &[f32]| {
-            planner.act(c, o)
-        })
-        .map_err(task_err)
+        let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+        grasp_core::task::evaluate_with_progress(&config, episodes, seed, &act, progress)
+            .map_err(task_err)
     })?;
     to_python(py, &records)
 }

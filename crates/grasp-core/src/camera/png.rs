@@ -1,5 +1,6 @@
 //! PNG export for reports: 16-bit depth (lossless to 0.1 mm), an 8-bit depth preview and the
-//! shaded view. Everything is encoded in memory first; the `save_*` functions write the bytes.
+//! shaded view. Everything is encoded in memory first; the `save_*` functions write the bytes
+//! atomically (a failed write leaves no partial picture and keeps a previous one).
 
 use std::io::Cursor;
 use std::path::Path;
@@ -28,7 +29,7 @@ where
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), CameraError> {
-    std::fs::write(path, bytes).map_err(|e| CameraError::Png {
+    crate::atomic_file::write_atomic(path, bytes).map_err(|e| CameraError::Png {
         path: path.display().to_string(),
         reason: e.to_string(),
     })

@@ -1,7 +1,6 @@
 //! [`EpisodeRecorder`]: writes one episode as an MCAP file.
 
 use std::collections::{BTreeMap, HashMap};
-use std::fs::File;
 use std::io::{self, BufWriter, Seek, SeekFrom, Write};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -12,6 +11,8 @@ use serde::Serialize;
 
 use super::foxglove::{self, Color, Pose, Time};
 use super::messages::{schema_for_topic, ActionMsg, EpisodeHeader, ObservationMsg};
+use crate::atomic_file::AtomicFile;
+
 use super::{
     sim_time_ns, LogError, EPISODE_METADATA, TOPIC_ACTION, TOPIC_DEPTH, TOPIC_OBSERVATION,
     TOPIC_SCENE, TOPIC_TF, WORLD_FRAME,
@@ -103,28 +104,41 @@ impl<W: Seek> Seek for Sink<W> {
 /// Writes one episode as MCAP: Foxglove 3D replay channels (`/tf`, `/scene`,
 /// `/camera/depth`), the task's typed channels and the episode header.
 ///
-/// Call [`finish`](Self::finish) at the end of the episode. A recorder dropped without it
-/// (an aborted episode, a panic) leaves the messages written so far but no summary or footer,
-/// so that [`EpisodeLog::open`](super::EpisodeLog::open) reports the file as truncated.
-pub struct EpisodeRecorder<W: Write + Seek = BufWriter<File>> {
+/// Call [`finish`](Self::finish) at the end of the episode. A recorder of a file
+/// ([`create`](Self::create)) writes to a temporary file beside it that `finish` renames to
+/// the file's name once the log is complete and on the disk: dropped without `finish` (an
+/// aborted episode, a write error, a panic) it leaves no file under that name, and a
+/// previous log of the name stays as it was. A recorder on a writer of the caller's
+/// ([`new`](Self::new)) leaves the messages written so far but no summary or footer, so that
+/// [`EpisodeLog::from_bytes`](super::EpisodeLog::from_bytes) reports them as truncated.
+pub struct EpisodeRecorder<W: Write + Seek = BufWriter<AtomicFile>> {
     writer: Option<mcap::Writer<Sink<W>>>,
     file: String,
     sealed: Arc<AtomicBool>,
     channels: HashMap<String, u16>,
     sequences: HashMap<u16, u32>,
     scene: Option<Vec<BodyGeometry>>,
+    /// What makes the complete log permanent once `finish` has flushed it (the rename of a
+    /// file recorder's temporary file).
+    commit: Option<fn(&mut W) -> io::Result<()>>,
 }
 
-impl EpisodeRecorder<BufWriter<File>> {
-    /// Creates (or truncates) the file at `path` and starts the episode log.
+impl EpisodeRecorder<BufWriter<AtomicFile>> {
+    /// Starts the episode log that [`finish`](Self::finish) puts at `path` (replacing a file
+    /// there); until then it is written to a temporary file in the same folder.
     pub fn create(path: impl AsRef<Path>) -> Result<Self, LogError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let handle = File::create(path).map_err(|source| LogError::Io {
+        let handle = AtomicFile::create(path).map_err(|source| LogError::Io {
             file: file.clone(),
             source,
         })?;
-        Self::new(BufWriter::new(handle), file)
+        let mut recorder = Self::new(BufWriter::new(handle), file)?;
+        recorder.commit = Some(|w: &mut BufWriter<AtomicFile>| {
+            w.flush()?;
+            w.get_mut().commit()
+        });
+        Ok(recorder)
     }
 }
 
@@ -156,6 +170,7 @@ impl<W: Write + Seek> EpisodeRecorder<W> {
             channels: HashMap::new(),
             sequences: HashMap::new(),
             scene: None,
+            commit: None,
         })
     }
 
@@ -421,17 +436,22 @@ impl<W: Write + Seek> EpisodeRecorder<W> {
         )
     }
 
-    /// Writes the summary, indexes and footer, flushes, and hands back the writer.
+    /// Writes the summary, indexes and footer, flushes, and hands back the writer; a file
+    /// recorder's log is then synced to the disk and renamed to its name.
     pub fn finish(mut self) -> Result<W, LogError> {
         let Some(mut writer) = self.writer.take() else {
             unreachable!("the writer is only taken by finish and drop, which consume self")
         };
         writer.finish().map_err(|e| self.write_error(e))?;
         let mut inner = writer.into_inner().inner;
-        inner.flush().map_err(|source| LogError::Io {
+        let io_error = |source| LogError::Io {
             file: self.file.clone(),
             source,
-        })?;
+        };
+        inner.flush().map_err(io_error)?;
+        if let Some(commit) = self.commit {
+            commit(&mut inner).map_err(io_error)?;
+        }
         Ok(inner)
     }
 }

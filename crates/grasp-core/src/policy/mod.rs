@@ -21,7 +21,8 @@ use std::path::Path;
 
 use thiserror::Error;
 
-use crate::task::{evaluate, EpisodeRecord, TaskConfig, TaskError};
+use crate::progress::Progress;
+use crate::task::{evaluate_with_progress, EpisodeRecord, TaskConfig, TaskError};
 
 /// Errors of loading or running a policy.
 #[derive(Debug, Error)]
@@ -401,19 +402,30 @@ impl MlpPolicy {
     }
 }
 
-/// Evaluates `policy` like [`evaluate()`] (every object of `config`'s set `episodes` times,
-/// lift-verified, episodes in parallel).
+/// Evaluates `policy` like [`evaluate()`](crate::task::evaluate()) (every object of
+/// `config`'s set `episodes` times, lift-verified, episodes in parallel).
 pub fn evaluate_policy(
     config: &TaskConfig,
     policy: &MlpPolicy,
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<EpisodeRecord>, PolicyError> {
+    evaluate_policy_with_progress(config, policy, episodes, seed, &Progress::new())
+}
+
+/// [`evaluate_policy`], counting the episodes in `progress` and stopping when it is
+/// cancelled, as [`evaluate_with_progress`] does.
+pub fn evaluate_policy_with_progress(
+    config: &TaskConfig,
+    policy: &MlpPolicy,
+    episodes: usize,
+    seed: u64,
+    progress: &Progress,
+) -> Result<Vec<EpisodeRecord>, PolicyError> {
     policy.check_task(config)?;
     let zero = vec![0.0; policy.action_dim()];
     // The dimensions are checked above, so `act` cannot fail inside the episodes.
-    let records = evaluate(config, episodes, seed, &|_c: &TaskConfig, obs: &[f32]| {
-        policy.act(obs).unwrap_or_else(|_| zero.clone())
-    })?;
+    let act = |_c: &TaskConfig, obs: &[f32]| policy.act(obs).unwrap_or_else(|_| zero.clone());
+    let records = evaluate_with_progress(config, episodes, seed, &act, progress)?;
     Ok(records)
 }

@@ -40,6 +40,10 @@ pub enum TaskError {
     /// A picture of an episode could not be rendered or written.
     #[error(transparent)]
     Camera(#[from] crate::camera::CameraError),
+    /// The work was stopped by [`Progress::cancel`](crate::progress::Progress::cancel)
+    /// before it finished (Ctrl-C in the command line); it returns no partial result.
+    #[error(transparent)]
+    Cancelled(#[from] crate::progress::Cancelled),
     /// A bug in the native core (a caught panic, a worker thread gone); the message says
     /// where. Never caused by input.
     #[error("internal error in the native core (please report): {0}")]

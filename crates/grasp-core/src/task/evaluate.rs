@@ -9,6 +9,7 @@ use serde::Serialize;
 use super::config::TaskConfig;
 use super::env::{Failure, GraspEnv, TaskModels};
 use super::error::TaskError;
+use crate::progress::Progress;
 
 /// One evaluated episode.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -50,6 +51,24 @@ pub fn evaluate<P>(
 where
     P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
 {
+    evaluate_with_progress(config, episodes, seed, policy, &Progress::new())
+}
+
+/// [`evaluate`], counting the episodes in `progress` (their number is added to its total
+/// once the objects are loaded, each finished episode to its done count) and checking it
+/// before every step and physics step of every episode: once [`Progress::cancel`] is called
+/// the evaluation stops within a physics step of each episode in flight and returns
+/// [`TaskError::Cancelled`].
+pub fn evaluate_with_progress<P>(
+    config: &TaskConfig,
+    episodes: usize,
+    seed: u64,
+    policy: &P,
+    progress: &Progress,
+) -> Result<Vec<EpisodeRecord>, TaskError>
+where
+    P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
+{
     config.validate()?;
     let config = Arc::new(config.clone());
     let models = Arc::new(TaskModels::load(&config)?);
@@ -57,11 +76,16 @@ where
     let jobs: Vec<(usize, usize)> = (0..models.slots())
         .flat_map(|j| (0..episodes).map(move |k| (j, k)))
         .collect();
+    progress.add_total(jobs.len() as u64);
     jobs.par_iter()
         .map(|&(j, k)| {
+            progress.check()?;
             let s = seed.wrapping_add(1000 * j as u64 + k as u64);
             let mut env = GraspEnv::new(config.clone(), models.clone(), s);
-            run_episode(&mut env, &names[j], j, s, policy).map(|(record, _)| record)
+            env.set_cancel(Some(progress.clone()));
+            let (record, _) = run_episode(&mut env, &names[j], j, s, policy, progress)?;
+            progress.advance(1);
+            Ok(record)
         })
         .collect()
 }
@@ -70,13 +94,15 @@ where
 /// `seed` with object slot `object` (named `name`), then `policy` until the episode ends.
 /// Returns its record and the episode seed of the reset (the seed an episode log records).
 /// [`evaluate`] and the re-runs of [`super::rerun`] share it, so that a re-run is the
-/// evaluated episode.
+/// evaluated episode. `progress` is checked before every step (a cancelled run ends with
+/// [`TaskError::Cancelled`]).
 pub(super) fn run_episode<P>(
     env: &mut GraspEnv,
     name: &str,
     object: usize,
     seed: u64,
     policy: &P,
+    progress: &Progress,
 ) -> Result<(EpisodeRecord, u64), TaskError>
 where
     P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
@@ -98,6 +124,7 @@ where
         physics_steps: 0,
     };
     loop {
+        progress.check()?;
         let action = policy(env.config(), &obs);
         let o = env.step(&action, 0, &mut obs)?;
         record.episode_return += o.reward;

@@ -38,9 +38,12 @@ pub use env::{
     EpisodeScene, Failure, GraspEnv, RandomFamily, RewardTerms, StepInfo, StepOutcome, TaskModels,
 };
 pub use error::TaskError;
-pub use evaluate::{evaluate, EpisodeRecord};
+pub use evaluate::{evaluate, evaluate_with_progress, EpisodeRecord};
 pub use pool::{GraspPool, PoolStep};
 pub use replay::{replay, ReplayReport};
-pub use rerun::{rerun_episode, rerun_episodes, EpisodeView, RerunReport, RerunRequest};
+pub use rerun::{
+    rerun_episode, rerun_episodes, rerun_episodes_with_progress, EpisodeView, RerunReport,
+    RerunRequest,
+};
 pub use scripted::ScriptedPlanner;
 pub use snapshot::{BatchSnapshot, EnvSnapshot, EpisodeSnapshot};

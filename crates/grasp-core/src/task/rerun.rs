@@ -24,6 +24,7 @@ use crate::camera::{
     look_at_pose, png, CameraConfig, CameraError, DepthCamera, DepthNoise, Threads,
 };
 use crate::log::LogError;
+use crate::progress::Progress;
 
 /// The camera of the pictures: image size, field of view and where it looks from.
 #[derive(Debug, Clone, PartialEq)]
@@ -168,13 +169,32 @@ pub fn rerun_episodes<P>(
 where
     P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
 {
+    rerun_episodes_with_progress(config, requests, view, policy, &Progress::new())
+}
+
+/// [`rerun_episodes`], counting the re-runs in `progress` and checking it between the steps
+/// of every episode, as [`evaluate_with_progress`](super::evaluate_with_progress) does: a
+/// cancelled call returns [`TaskError::Cancelled`], and the files of the re-runs it stopped
+/// are not written (those of the re-runs it finished are, each complete).
+pub fn rerun_episodes_with_progress<P>(
+    config: &TaskConfig,
+    requests: &[RerunRequest],
+    view: &EpisodeView,
+    policy: &P,
+    progress: &Progress,
+) -> Result<Vec<RerunReport>, TaskError>
+where
+    P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
+{
     config.validate()?;
     let config = Arc::new(config.clone());
     let models = Arc::new(TaskModels::load(&config)?);
     let names = models.object_names();
+    progress.add_total(requests.len() as u64);
     requests
         .par_iter()
         .map(|request| {
+            progress.check()?;
             let slot = names
                 .iter()
                 .position(|n| *n == request.object)
@@ -185,7 +205,9 @@ where
                         format!("an object of the set: {}", names.join(", ")),
                     )
                 })?;
-            rerun_one(&config, &models, slot, request, view, policy)
+            let report = rerun_one(&config, &models, slot, request, view, policy, progress)?;
+            progress.advance(1);
+            Ok(report)
         })
         .collect()
 }
@@ -197,12 +219,14 @@ fn rerun_one<P>(
     request: &RerunRequest,
     view: &EpisodeView,
     policy: &P,
+    progress: &Progress,
 ) -> Result<RerunReport, TaskError>
 where
     P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
 {
     // The environment exactly as `evaluate` builds it.
     let mut env = GraspEnv::new(config.clone(), models.clone(), request.seed);
+    env.set_cancel(Some(progress.clone()));
     let staging = match &request.mcap {
         Some(path) => {
             let dir = staging_dir(path);
@@ -212,7 +236,14 @@ where
         }
         None => None,
     };
-    let ran = run_episode(&mut env, &request.object, slot, request.seed, policy);
+    let ran = run_episode(
+        &mut env,
+        &request.object,
+        slot,
+        request.seed,
+        policy,
+        progress,
+    );
     env.record_episodes(None, 1, 0);
     let (record, episode_seed) = match ran {
         Ok(r) => r,

@@ -13,11 +13,14 @@ use grasp_core::arm::ArmModel;
 use grasp_core::camera::{CameraConfig, DepthCamera, Threads};
 use grasp_core::objects::builtin_objects;
 use grasp_core::perception::{otsu_bin, perceive, PerceptionConfig};
+use grasp_core::progress::{Cancelled, Progress};
 use grasp_core::sim::gripper_body::{palm_in_mount, GripperBodyConfig};
 use grasp_core::sim::scene::resting_pose;
 use grasp_core::sim::{
     ArmMode, GripperBody, PhysicsConfig, SimArm, SimError, SimObject, Table, World,
 };
+
+use crate::Stopped;
 
 /// The benchmark scene.
 pub fn grasp_scene() -> Result<World, SimError> {
@@ -105,60 +108,86 @@ pub struct CameraBenchReport {
     pub perception_status: String,
 }
 
-fn time_ms(frames: usize, mut f: impl FnMut()) -> f64 {
+/// Figures timed by [`run_camera_benchmark`], each the fastest of [`PASSES`] passes.
+const FIGURES: u64 = 9;
+
+/// Timed passes per figure.
+const PASSES: usize = 3;
+
+/// Mean time of `frames` calls of `f` after one warm-up call, ms; each call counted in
+/// `progress`, which is checked before it.
+fn time_ms(frames: usize, progress: &Progress, mut f: impl FnMut()) -> Result<f64, Cancelled> {
     f();
     let start = Instant::now();
     for _ in 0..frames {
+        progress.check()?;
         f();
+        progress.advance(1);
     }
-    start.elapsed().as_secs_f64() * 1e3 / frames as f64
+    Ok(start.elapsed().as_secs_f64() * 1e3 / frames as f64)
 }
 
 /// Times `frames` frames of each figure (fastest of three passes each).
 pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError> {
+    match run_camera_benchmark_with_progress(frames, &Progress::new()) {
+        Ok(report) => Ok(report),
+        Err(Stopped::Failed(e)) => Err(e),
+        Err(Stopped::Cancelled(c)) => unreachable!("nothing cancels this progress: {c}"),
+    }
+}
+
+/// [`run_camera_benchmark`], counting the timed frames in `progress` and checking it before
+/// each.
+pub fn run_camera_benchmark_with_progress(
+    frames: usize,
+    progress: &Progress,
+) -> Result<CameraBenchReport, Stopped<SimError>> {
     if !(1..=100_000).contains(&frames) {
-        return Err(SimError::InvalidParameter {
+        return Err(Stopped::Failed(SimError::InvalidParameter {
             field: "frames".into(),
             value: frames.to_string(),
             allowed: "1..=100000".into(),
-        });
+        }));
     }
+    progress.add_total(FIGURES * PASSES as u64 * frames as u64);
     let world = grasp_scene()?;
     let camera =
         DepthCamera::new(CameraConfig::default()).map_err(|e| SimError::Model(e.to_string()))?;
     let config = PerceptionConfig::default();
-    let best = |f: &mut dyn FnMut() -> f64| (0..3).map(|_| f()).fold(f64::INFINITY, f64::min);
+    let best = |f: &mut dyn FnMut() -> Result<f64, Cancelled>| {
+        (0..PASSES).try_fold(f64::INFINITY, |best, _| Ok::<_, Cancelled>(best.min(f()?)))
+    };
     let one = best(&mut || {
-        time_ms(frames, || {
+        time_ms(frames, progress, || {
             std::hint::black_box(camera.render(&world, Threads::One));
         })
-    });
+    })?;
     let all = best(&mut || {
-        time_ms(frames, || {
+        time_ms(frames, progress, || {
             std::hint::black_box(camera.render(&world, Threads::All));
         })
-    });
+    })?;
     let uncached = best(&mut || {
-        time_ms(frames, || {
+        time_ms(frames, progress, || {
             std::hint::black_box(camera.render_colliders(&world.physics().colliders, Threads::All));
         })
-    });
+    })?;
     let image = camera.render(&world, Threads::All);
     let status = perceive(&camera, &image, &config)
         .map_err(|e| SimError::Model(e.to_string()))?
         .status()
         .to_string();
     let perception = best(&mut || {
-        time_ms(frames, || {
+        time_ms(frames, progress, || {
             std::hint::black_box(perceive(&camera, &image, &config).ok());
         })
-    });
+    })?;
     let both = best(&mut || {
-        time_ms(frames, || {
+        time_ms(frames, progress, || {
             let image = camera.render(&world, Threads::All);
             std::hint::black_box(perceive(&camera, &image, &config).ok());
         })
-    });
+    })?;
     let mug = mug_scene()?;
     let mug_image = camera.render(&mug, Threads::All);
     let single_status = perceive(&camera, &mug_image, &config)
@@ -166,15 +195,15 @@ pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError
         .status()
         .to_string();
     let single = best(&mut || {
-        time_ms(frames, || {
+        time_ms(frames, progress, || {
             std::hint::black_box(perceive(&camera, &mug_image, &config).ok());
         })
-    });
+    })?;
     let shaded = best(&mut || {
-        time_ms(frames, || {
+        time_ms(frames, progress, || {
             std::hint::black_box(camera.render_shaded(&world, Threads::All));
         })
-    });
+    })?;
     // Otsu: ours on a 0.5 mm histogram of the valid pixels, imageproc's on the 8-bit image.
     let top = camera.config().pose.translation.vector.z as f32;
     let mut hist = vec![0u32; 512];
@@ -187,7 +216,7 @@ pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError
         }])
     });
     let otsu_hand = best(&mut || {
-        1e3 * time_ms(frames, || {
+        time_ms(frames, progress, || {
             hist.iter_mut().for_each(|c| *c = 0);
             for &d in image.data() {
                 if d.is_finite() {
@@ -196,12 +225,14 @@ pub fn run_camera_benchmark(frames: usize) -> Result<CameraBenchReport, SimError
             }
             std::hint::black_box(otsu_bin(&hist));
         })
-    });
+        .map(|ms| 1e3 * ms)
+    })?;
     let otsu_imageproc = best(&mut || {
-        1e3 * time_ms(frames, || {
+        time_ms(frames, progress, || {
             std::hint::black_box(imageproc::contrast::otsu_level(&gray));
         })
-    });
+        .map(|ms| 1e3 * ms)
+    })?;
     Ok(CameraBenchReport {
         width: camera.config().width,
         height: camera.config().height,

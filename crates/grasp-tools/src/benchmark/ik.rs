@@ -19,6 +19,9 @@ use grasp_core::arm::{
     ArmModel, ConfigurationSet, Joints, KinematicsError, LmOptions, Margins, SolveOptions,
     JOINT_COUNT,
 };
+use grasp_core::progress::{Cancelled, Progress};
+
+use crate::Stopped;
 
 /// Extra distance kept from the singularity margin and from the joint limits by
 /// [`reachable_poses`], radians, so every sampled pose is strictly inside the feasible region.
@@ -321,7 +324,23 @@ pub fn run_ik_benchmark(
     arm: &ArmModel,
     config: &IkBenchmarkConfig,
 ) -> Result<IkBenchmarkReport, KinematicsError> {
+    match run_ik_benchmark_with_progress(arm, config, &Progress::new()) {
+        Ok(report) => Ok(report),
+        Err(Stopped::Failed(e)) => Err(e),
+        Err(Stopped::Cancelled(c)) => unreachable!("nothing cancels this progress: {c}"),
+    }
+}
+
+/// [`run_ik_benchmark`], counting its passes (three per repeat, and the three of the
+/// verification) in `progress` and checking it before each: once it is cancelled the run
+/// returns [`Stopped::Cancelled`] at the end of the pass in flight.
+pub fn run_ik_benchmark_with_progress(
+    arm: &ArmModel,
+    config: &IkBenchmarkConfig,
+    progress: &Progress,
+) -> Result<IkBenchmarkReport, Stopped<KinematicsError>> {
     config.validate(arm)?;
+    progress.add_total(3 * config.repeats as u64 + 3);
     let poses = reachable_poses(arm, config.poses, config.seed)?;
     let n = poses.len();
     let home = config.home;
@@ -342,7 +361,12 @@ pub fn run_ik_benchmark(
     let mut analytic_pass = Pass::new();
     let mut numerical_pass = Pass::new();
     let mut warm_pass = Pass::new();
+    let pass_done = || -> Result<(), Cancelled> {
+        progress.advance(1);
+        progress.check()
+    };
     for _ in 0..config.repeats {
+        progress.check()?;
         let start = Instant::now();
         for _ in 0..config.analytic_sweeps {
             for (_, pose) in &poses {
@@ -350,19 +374,23 @@ pub fn run_ik_benchmark(
             }
         }
         analytic_pass.record(start.elapsed() / config.analytic_sweeps as u32);
+        pass_done()?;
 
         let start = Instant::now();
         for (_, pose) in &poses {
             let _ = black_box(arm.ik_numeric(black_box(pose), black_box(&home), &config.lm));
         }
         numerical_pass.record(start.elapsed());
+        pass_done()?;
 
         let start = Instant::now();
         for ((_, pose), initial) in poses.iter().zip(&warm_starts) {
             let _ = black_box(arm.ik_numeric(black_box(pose), black_box(initial), &config.lm));
         }
         warm_pass.record(start.elapsed());
+        progress.advance(1);
     }
+    progress.check()?;
 
     // Untimed verification pass.
     let home_cs = ConfigurationSet::of_joints(&home);
@@ -389,6 +417,7 @@ pub fn run_ik_benchmark(
             analytic_ok += 1;
         }
     }
+    pass_done()?;
     let numeric_outcome = |starts: &[Joints]| {
         let mut ok = 0;
         let mut iterations = 0usize;
@@ -403,7 +432,9 @@ pub fn run_ik_benchmark(
         (ok, iterations as f64 / n as f64)
     };
     let (numerical_ok, numerical_iterations) = numeric_outcome(&vec![home; n]);
+    pass_done()?;
     let (warm_ok, warm_iterations) = numeric_outcome(&warm_starts);
+    progress.advance(1);
 
     let method = |name: &str,
                   description: String,

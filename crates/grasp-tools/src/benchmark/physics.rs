@@ -17,6 +17,7 @@ use serde::Serialize;
 use grasp_core::arm::{tool_down_pose, ArmModel, ConfigurationSet, Joints};
 use grasp_core::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
 use grasp_core::objects::builtin_objects;
+use grasp_core::progress::Progress;
 use grasp_core::sim::grasp::finger_depth;
 use grasp_core::sim::gripper_body::palm_in_mount;
 use grasp_core::sim::scene::resting_pose;
@@ -24,6 +25,8 @@ use grasp_core::sim::{
     ArmMode, GripperBody, GripperBodyConfig, PhysicsConfig, SimArm, SimError, SimObject, Table,
     World,
 };
+
+use crate::Stopped;
 
 /// The benchmark scene: a world with the arm and a trajectory clock.
 pub struct ArmScene {
@@ -276,6 +279,24 @@ pub fn time_grasp_scene(
     mode: ArmMode,
     hold_steps: u64,
 ) -> Result<GraspSceneTiming, SimError> {
+    match time_grasp_scene_with_progress(config, mode, hold_steps, &Progress::new()) {
+        Ok(timing) => Ok(timing),
+        Err(Stopped::Failed(e)) => Err(e),
+        Err(Stopped::Cancelled(c)) => unreachable!("nothing cancels this progress: {c}"),
+    }
+}
+
+/// Physics steps between two checks of a benchmark's [`Progress`].
+const STEPS_PER_CHECK: u64 = 100;
+
+/// [`time_grasp_scene`], counting the hold steps in `progress` and checking it every
+/// [`STEPS_PER_CHECK`] steps.
+pub fn time_grasp_scene_with_progress(
+    config: &PhysicsConfig,
+    mode: ArmMode,
+    hold_steps: u64,
+    progress: &Progress,
+) -> Result<GraspSceneTiming, Stopped<SimError>> {
     let mut scene = GraspScene::new(config, mode)?;
     let start_joints = scene.joints_at_lift(0.0)?;
     let top_joints = scene.joints_at_lift(0.1)?;
@@ -292,8 +313,14 @@ pub fn time_grasp_scene(
         steps += 1;
         match phase {
             GraspPhase::Close => close_steps += 1,
-            GraspPhase::Hold => hold += 1,
+            GraspPhase::Hold => {
+                hold += 1;
+                progress.advance(1);
+            }
             _ => {}
+        }
+        if steps.is_multiple_of(STEPS_PER_CHECK) {
+            progress.check()?;
         }
         if steps > 10_000_000 {
             break;
@@ -361,20 +388,42 @@ pub fn run_physics_benchmark(
     config: &PhysicsConfig,
     steps: u64,
 ) -> Result<PhysicsBenchReport, SimError> {
+    match run_physics_benchmark_with_progress(config, steps, &Progress::new()) {
+        Ok(report) => Ok(report),
+        Err(Stopped::Failed(e)) => Err(e),
+        Err(Stopped::Cancelled(c)) => unreachable!("nothing cancels this progress: {c}"),
+    }
+}
+
+/// [`run_physics_benchmark`], counting the arm scenes' steps and the grasp scenes' hold
+/// steps in `progress` and checking it every [`STEPS_PER_CHECK`] steps.
+pub fn run_physics_benchmark_with_progress(
+    config: &PhysicsConfig,
+    steps: u64,
+    progress: &Progress,
+) -> Result<PhysicsBenchReport, Stopped<SimError>> {
     if !(1..=10_000_000).contains(&steps) {
-        return Err(SimError::InvalidParameter {
+        return Err(Stopped::Failed(SimError::InvalidParameter {
             field: "steps".into(),
             value: steps.to_string(),
             allowed: "1..=10000000".into(),
-        });
+        }));
     }
+    // The script takes about 1,000 steps before the hold; the hold makes up the rest.
+    let hold_steps = steps.saturating_sub(1_000).max(100);
+    progress.add_total(2 * steps + 2 * hold_steps);
     let mut modes = Vec::new();
     for mode in [ArmMode::Dynamic, ArmMode::Kinematic] {
         let mut scene = ArmScene::new(config, mode)?;
         let start = Instant::now();
-        for _ in 0..steps {
+        for i in 1..=steps {
             scene.step()?;
+            if i.is_multiple_of(STEPS_PER_CHECK) {
+                progress.advance(STEPS_PER_CHECK);
+                progress.check()?;
+            }
         }
+        progress.advance(steps % STEPS_PER_CHECK);
         let wall = start.elapsed().as_secs_f64().max(1e-12);
         let per_step = wall / steps as f64;
         modes.push(ModeTiming {
@@ -384,11 +433,9 @@ pub fn run_physics_benchmark(
             real_time_factor: steps as f64 * config.timestep_s / wall,
         });
     }
-    // The script takes about 1,000 steps before the hold; the hold makes up the rest.
-    let hold_steps = steps.saturating_sub(1_000).max(100);
     let grasp_scene = [ArmMode::Kinematic, ArmMode::Dynamic]
         .into_iter()
-        .map(|mode| time_grasp_scene(config, mode, hold_steps))
+        .map(|mode| time_grasp_scene_with_progress(config, mode, hold_steps, progress))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(PhysicsBenchReport {
         timestep_s: config.timestep_s,

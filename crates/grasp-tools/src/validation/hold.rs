@@ -18,6 +18,7 @@
 
 use grasp_core::gripper::{FingerState, GripMode, Gripper, GripperCommand, GripperModel};
 use grasp_core::objects::{builtin_objects, ObjectModel};
+use grasp_core::progress::{Cancelled, Progress};
 use grasp_core::sim::grasp::{
     run_grasp, FloatingHand, GraspHeights, GraspPlan, GraspWatch, LiftProfile, LiftStep,
 };
@@ -275,11 +276,25 @@ fn state_name(s: FingerState) -> &'static str {
 /// The `hold` report: every built-in object through [`run_hold`] (in parallel on the rayon
 /// pool). An object whose world faults gets a row with the fault as its failure.
 pub fn run_hold_validation(config: &PhysicsConfig, options: &HoldOptions) -> HoldReport {
+    let report = run_hold_validation_with_progress(config, options, &Progress::new());
+    // Nothing can cancel the progress made here.
+    report.unwrap_or_else(|cancelled| unreachable!("{cancelled}"))
+}
+
+/// [`run_hold_validation`], counting the objects in `progress` and checking it before each:
+/// once it is cancelled the objects in flight finish and the run returns [`Cancelled`].
+pub fn run_hold_validation_with_progress(
+    config: &PhysicsConfig,
+    options: &HoldOptions,
+    progress: &Progress,
+) -> Result<HoldReport, Cancelled> {
     let specs = builtin_objects();
+    progress.add_total(specs.len() as u64);
     let start = std::time::Instant::now();
     let results: Vec<(HoldRow, u64)> = specs
         .par_iter()
         .map(|spec| {
+            progress.check()?;
             let fail = |reason: String| HoldRow {
                 name: spec.name.clone(),
                 mass: spec.mass.unwrap_or(f64::NAN),
@@ -291,20 +306,22 @@ pub fn run_hold_validation(config: &PhysicsConfig, options: &HoldOptions) -> Hol
                 closing_time: f64::NAN,
                 failure: Some(reason),
             };
-            match spec.build(None) {
+            let row = match spec.build(None) {
                 Ok(model) => match run_hold(config, options, &model) {
                     Ok(r) => r,
                     Err(e) => (fail(e.to_string()), 0),
                 },
                 Err(e) => (fail(e.to_string()), 0),
-            }
+            };
+            progress.advance(1);
+            Ok(row)
         })
-        .collect();
+        .collect::<Result<_, Cancelled>>()?;
     let wall = start.elapsed().as_secs_f64();
     let steps: u64 = results.iter().map(|r| r.1).sum();
     let threads = rayon::current_num_threads().min(specs.len()).max(1) as f64;
     let rows: Vec<HoldRow> = results.into_iter().map(|r| r.0).collect();
-    HoldReport {
+    Ok(HoldReport {
         held: rows.iter().filter(|r| r.held).count(),
         rows,
         options: options.clone(),
@@ -314,5 +331,5 @@ pub fn run_hold_validation(config: &PhysicsConfig, options: &HoldOptions) -> Hol
         } else {
             f64::NAN
         },
-    }
+    })
 }

@@ -198,6 +198,9 @@ impl Episode {
         setup: &Setup,
         q: &Joints,
     ) -> Result<GripperOutputs, TaskError> {
+        if let Some(progress) = &setup.cancel {
+            progress.check()?;
+        }
         self.arm.command(&mut self.world, q, &[0.0; 7])?;
         let (out, _) = self.body.control(&mut self.world, &mut self.gripper)?;
         self.world.step()?;

@@ -49,6 +49,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::arm::{Joints, PsiPolicy, SolveOptions, TrajectoryLimits};
+use crate::progress::Progress;
 use crate::sim::gripper_body::palm_in_mount;
 use crate::task::config::{ObjectSource, TaskConfig};
 use crate::task::error::TaskError;
@@ -72,6 +73,8 @@ struct Setup {
     limits: TrajectoryLimits,
     /// Whether the object is known from the camera (else from the simulator's truth).
     perception: bool,
+    /// Checked before every physics step when set (see [`GraspEnv::set_cancel`]).
+    cancel: Option<Progress>,
 }
 
 impl Setup {
@@ -124,6 +127,7 @@ impl GraspEnv {
                 },
                 limits,
                 perception: vision.is_some(),
+                cancel: None,
             },
             rng: ChaCha8Rng::seed_from_u64(seed),
             episode: None,
@@ -136,6 +140,13 @@ impl GraspEnv {
     /// The configuration.
     pub fn config(&self) -> &TaskConfig {
         &self.setup.config
+    }
+
+    /// Makes every physics step check `progress` (`None`: none do): once it is cancelled the
+    /// step in flight returns [`TaskError::Cancelled`] within a physics step, however long
+    /// the grasp it runs. The episode it stopped is left unfinished: reset before stepping.
+    pub fn set_cancel(&mut self, progress: Option<Progress>) {
+        self.setup.cancel = progress;
     }
 
     /// Index of the current episode's object.

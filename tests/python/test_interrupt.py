@@ -1,0 +1,187 @@
+"""Long commands stop on Ctrl-C and SIGTERM, leave no half-written output, show progress.
+
+Each command runs as a real ``trigrasp`` process; the signal goes to it once its work has
+started (its progress bar, drawn on a pseudo-terminal, says so, or a fixed delay for the
+commands started without one).
+"""
+
+import json
+import os
+import pty
+import select
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from trigrasp.training.config import load_config
+
+TRIGRASP = str(Path(sys.executable).with_name("trigrasp"))
+REPO = Path(__file__).resolve().parents[2]
+ACTOR = REPO / "policies" / "td3_grasp" / "actor.npz"
+
+#: Signal -> the exit code the command must end with (128 + the signal number).
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
+
+#: Longest accepted time from the signal to the end of the process, s (the work stops within
+#: a step of each episode in flight; a loaded two-core machine takes a second for that).
+STOP_WITHIN_S = 3.0
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "COLUMNS": "100"}
+
+
+def _interrupt(args: list[str], cwd: Path, sig: int, delay_s: float = 2.0):
+    """Runs ``trigrasp ARGS``, sends ``sig`` after ``delay_s``; (exit code, stderr, seconds)."""
+    proc = subprocess.Popen(
+        [TRIGRASP, *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(),
+    )
+    time.sleep(delay_s)
+    assert proc.poll() is None, f"ended before the signal: {proc.communicate()}"
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    try:
+        _, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail(f"trigrasp {' '.join(args)} ignored {signal.Signals(sig).name} for 30 s")
+    return proc.returncode, err, time.monotonic() - sent
+
+
+def _assert_stopped(code: int, err: str, seconds: float, sig: int) -> None:
+    name = signal.Signals(sig).name
+    assert code == EXIT_CODES[sig], (code, err)
+    assert seconds < STOP_WITHIN_S, f"took {seconds:.2f} s after {name}"
+    assert "Traceback" not in err, err
+    lines = [line for line in err.strip().splitlines() if line.strip()]
+    assert lines and name in lines[-1] and "interrupted" in lines[-1], err
+
+
+def _files(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_long_scripted_evaluation_stops_on_the_signal(tmp_path, sig):
+    code, err, seconds = _interrupt(
+        ["evaluate", "scripted", "--episodes", "100000", "--objects", "mug"], tmp_path, sig
+    )
+    _assert_stopped(code, err, seconds, sig)
+    print(f"{signal.Signals(sig).name}: stopped {seconds:.2f} s after the signal")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_evaluation_with_out_writes_nothing(tmp_path, sig):
+    out = tmp_path / "out"
+    out.mkdir()
+    previous = {"previous": "a good summary of an earlier run"}
+    (out / "summary.json").write_text(json.dumps(previous))
+    args = ["evaluate", str(ACTOR), "--episodes", "100000", "--objects", "mug", "--out", "out"]
+    code, err, seconds = _interrupt(args, tmp_path, sig)
+    _assert_stopped(code, err, seconds, sig)
+    assert "nothing written" in err, err
+    assert _files(out) == ["summary.json"], _files(out)
+    assert json.loads((out / "summary.json").read_text()) == previous
+
+
+def test_an_evaluation_interrupted_while_its_examples_are_re_run_writes_nothing(tmp_path):
+    # The evaluation is short; the re-runs of its examples (a picture and a log each) take
+    # the rest of the run, and the signal comes during them.
+    out = tmp_path / "out"
+    args = ["evaluate", "scripted", "--episodes", "2", "--objects", "mug", "--out", "out"]
+    args += ["--examples", "100", "--config", json.dumps({"grasp": {"hold_time": 60.0}})]
+    code, err, seconds = _interrupt(args, tmp_path, signal.SIGINT, delay_s=4.0)
+    _assert_stopped(code, err, seconds, signal.SIGINT)
+    assert not out.exists() or _files(out) == [], _files(out)
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["validate", "hold"],
+        ["bench", "camera", "--frames", "100000"],
+        ["bench", "physics", "--steps", "10000000"],
+        ["bench", "ik", "--poses", "20000", "--repeats", "1000"],
+    ],
+    ids=lambda a: " ".join(a[:2]),
+)
+def test_long_reports_and_benchmarks_stop_on_ctrl_c(tmp_path, args):
+    code, err, seconds = _interrupt(args, tmp_path, signal.SIGINT)
+    _assert_stopped(code, err, seconds, signal.SIGINT)
+
+
+def _fake_run(folder: Path) -> Path:
+    """A training run folder as ``bundle`` reads it, around the bundled actor."""
+    (folder / "best").mkdir(parents=True)
+    shutil.copyfile(ACTOR, folder / "best" / "actor.npz")
+    config = load_config(REPO / "policies" / "td3_grasp" / "config.toml")
+    (folder / "config.json").write_text(json.dumps(config))
+    point = {"timesteps": 1, "wall_s": 1.0, "success_rate": 0.5, "successes": 1, "episodes": 2}
+    state = {"num_timesteps": 1, "wall_s": 1.0, "curve": [point], "best": point}
+    (folder / "state.json").write_text(json.dumps(state))
+    return folder
+
+
+def test_an_interrupted_bundle_writes_nothing(tmp_path):
+    run = _fake_run(tmp_path / "run")
+    code, err, seconds = _interrupt(
+        ["bundle", str(run), "bundled", "--episodes", "1000"], tmp_path, signal.SIGINT
+    )
+    _assert_stopped(code, err, seconds, signal.SIGINT)
+    bundled = tmp_path / "bundled"
+    assert not bundled.exists() or _files(bundled) == [], _files(bundled)
+
+
+def _run_on_a_terminal(args: list[str], cwd: Path) -> tuple[int, str, str]:
+    """Runs ``trigrasp ARGS`` with stderr on a pseudo-terminal; (exit code, stdout, terminal)."""
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(
+        [TRIGRASP, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=slave, env=_env()
+    )
+    os.close(slave)
+    seen = b""
+    while True:
+        ready, _, _ = select.select([master], [], [], 60)
+        if not ready:
+            proc.kill()
+            pytest.fail("no end after 60 s")
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:  # the terminal closed with the process
+            break
+        if not chunk:
+            break
+        seen += chunk
+    os.close(master)
+    out = proc.stdout.read().decode() if proc.stdout else ""
+    return proc.wait(timeout=30), out, seen.decode(errors="replace")
+
+
+def test_progress_shows_on_a_terminal_and_not_with_json(tmp_path):
+    args = ["evaluate", "scripted", "--episodes", "3", "--objects", "mug"]
+    code, out, terminal = _run_on_a_terminal(args, tmp_path)
+    assert code == 0, terminal
+    assert "3/3" in terminal and "episode" in terminal, terminal
+    assert "episode/s" in terminal or "s/episode" in terminal, terminal
+    code, out, terminal = _run_on_a_terminal([*args, "--json"], tmp_path)
+    assert code == 0, terminal
+    assert json.loads(out)["summary"]["episodes"] == 3
+    assert terminal.strip() == "", terminal
+
+
+def test_no_progress_when_stderr_is_not_a_terminal(tmp_path):
+    args = ["evaluate", "scripted", "--episodes", "2", "--objects", "mug"]
+    done = subprocess.run([TRIGRASP, *args], cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == "", done.stderr

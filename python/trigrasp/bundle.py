@@ -2,16 +2,22 @@
 
 Needs no torch: the held-out evaluation runs the exported actor natively, with seeds apart
 from those the run used to pick its best actor.
+
+The output folder is checked before the evaluations start, and its files are written only
+once everything is computed (each atomically, all of them with Ctrl-C held back): a bundle
+that fails or is interrupted before then leaves the folder as it was.
 """
 
 from __future__ import annotations
 
 import json
-import shutil
 import time
 from pathlib import Path
 from typing import Any
 
+from trigrasp._interrupt import signals_deferred
+from trigrasp._io import atomic_copy, atomic_write_text, prepare_output_dir, remove_if_empty
+from trigrasp._progress import StageProgress, stages
 from trigrasp.evaluation import evaluate_native, evaluate_scripted, wilson_interval
 from trigrasp.plots import plot_curve
 from trigrasp.training.config import eval_env
@@ -28,21 +34,59 @@ def bundle(
     episodes: int = 4,
     seed: int = 0,
     command: str = "",
+    progress: StageProgress | None = None,
 ) -> dict[str, Any]:
-    """Copies ``run_dir``'s best actor to ``out_dir`` and writes ``report.json``/``report.md``."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Copies ``run_dir``'s best actor to ``out_dir`` and writes ``report.json``/``report.md``.
+
+    ``progress`` shows the evaluations as stages.
+    """
     config = json.loads((run_dir / "config.json").read_text())
     state = json.loads((run_dir / "state.json").read_text())
+    best_actor = run_dir / "best" / "actor.npz"
+    created = prepare_output_dir(out_dir)
+    try:
+        report, curve = _evaluate_bundle(
+            run_dir, out_dir, config, state, episodes, seed, command, stages(progress)
+        )
+        with signals_deferred():
+            atomic_copy(best_actor, out_dir / "actor.npz")
+            if config_toml is not None and (
+                config_toml.resolve() != (out_dir / "config.toml").resolve()
+            ):
+                atomic_copy(config_toml, out_dir / "config.toml")
+            atomic_write_text(out_dir / "curve.json", json.dumps(curve, indent=1))
+            plot_curve(curve, out_dir / "curve.png")
+            atomic_write_text(out_dir / "report.json", json.dumps(report, indent=1))
+            atomic_write_text(out_dir / "report.md", _markdown(report))
+    except BaseException:
+        if created:
+            remove_if_empty(out_dir)
+        raise
+    return report
+
+
+def _evaluate_bundle(
+    run_dir: Path,
+    out_dir: Path,
+    config: dict[str, Any],
+    state: dict[str, Any],
+    episodes: int,
+    seed: int,
+    command: str,
+    show: StageProgress,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The report of :func:`bundle` and its learning curve, computed without writing."""
+    # Evaluated from the run's file, reported as the bundled copy (the same bytes).
+    source = str(run_dir / "best" / "actor.npz")
     actor = out_dir / "actor.npz"
-    shutil.copyfile(run_dir / "best" / "actor.npz", actor)
-    if config_toml is not None and config_toml.resolve() != (out_dir / "config.toml").resolve():
-        shutil.copyfile(config_toml, out_dir / "config.toml")
     task = eval_env(config)
     t = time.monotonic()
-    policy = evaluate_native(str(actor), task, episodes, seed)
+    with show.stage("evaluating the actor") as progress:
+        policy = evaluate_native(source, task, episodes, seed, progress)
     policy_s = time.monotonic() - t
-    scripted = evaluate_scripted(task, episodes, seed)
-    extra = _extra_heldout_sets(config, str(actor), task, episodes, seed)
+    with show.stage("scripted baseline") as progress:
+        scripted = evaluate_scripted(task, episodes, seed, progress)
+    extra = _extra_heldout_sets(config, source, task, episodes, seed, show)
     curve = [dict(p) for p in state["curve"]]
     if not state.get("curve_includes_setup"):
         # This run's curve was timed from the end of its set-up: add the set-up, so that
@@ -50,8 +94,6 @@ def bundle(
         for p in curve:
             p["wall_s"] = round(p["wall_s"] + state.get("setup_s", 0.0), 2)
         state["best"]["wall_s"] = round(state["best"]["wall_s"] + state.get("setup_s", 0.0), 2)
-    (out_dir / "curve.json").write_text(json.dumps(curve, indent=1))
-    plot_curve(curve, out_dir / "curve.png")
     time_to_80 = next((p["wall_s"] for p in curve if p["success_rate"] >= 0.8), None)
     report = {
         "policy": str(actor),
@@ -86,9 +128,7 @@ def bundle(
         "other_held_out_sets": extra,
         "command": command,
     }
-    (out_dir / "report.json").write_text(json.dumps(report, indent=1))
-    (out_dir / "report.md").write_text(_markdown(report))
-    return report
+    return report, curve
 
 
 #: Held-out sets beyond the configuration's evaluation set, each never trained on: the
@@ -101,7 +141,12 @@ HELD_OUT_SETS: dict[str, list[str]] = {
 
 
 def _extra_heldout_sets(
-    config: dict[str, Any], actor: str, task: dict[str, Any], episodes: int, seed: int
+    config: dict[str, Any],
+    actor: str,
+    task: dict[str, Any],
+    episodes: int,
+    seed: int,
+    show: StageProgress,
 ) -> list[dict[str, Any]]:
     """The policy and the scripted planner on :data:`HELD_OUT_SETS` (those not trained on)."""
     trained = set(config["objects"]["train"])
@@ -111,8 +156,10 @@ def _extra_heldout_sets(
             continue
         k = episodes * 24 if objects == ["procedural_heldout"] else episodes
         cfg = {**task, "objects": objects}
-        p = evaluate_native(actor, cfg, k, seed)["summary"]
-        b = evaluate_scripted(cfg, k, seed)["summary"]
+        with show.stage(f"{name}: the actor") as progress:
+            p = evaluate_native(actor, cfg, k, seed, progress)["summary"]
+        with show.stage(f"{name}: scripted baseline") as progress:
+            b = evaluate_scripted(cfg, k, seed, progress)["summary"]
         keys = ("success_rate", "successes", "episodes", "wilson_95", "failures")
         rows.append(
             {

@@ -1,7 +1,9 @@
 """The ``trigrasp`` command line.
 
 Every command that reports figures prints a readable summary, or the full result as JSON
-with ``--json``.
+with ``--json``. Long commands show their progress on a terminal (not with ``--json``) and
+stop within about a second on Ctrl-C or SIGTERM, with a one-line message and the exit code
+130 or 143; a command stopped so writes none of its output files.
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from typing import Any
 import click
 
 from trigrasp import TriGraspError, __version__, reports
+from trigrasp._interrupt import Stopped, handle_sigterm, noting
+from trigrasp._progress import TerminalProgress
 
 #: ``--json``: every command that reports figures can print its whole result as JSON.
 json_option = click.option(
@@ -29,7 +33,22 @@ def _emit(result: Mapping[str, Any], as_json: bool, render: reports.Renderer) ->
         click.echo(render(result))
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Commands(click.Group):
+    """The command group: a command stopped by Ctrl-C or SIGTERM raises :class:`Stopped`.
+
+    Click would turn the ``KeyboardInterrupt`` into "Aborted!" and exit code 1; ``run`` prints
+    the stop's message instead and exits with 128 + the signal's number.
+    """
+
+    def invoke(self, ctx: click.Context) -> Any:
+        """Runs the command, turning an interrupt into :class:`Stopped`."""
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt as interrupt:
+            raise Stopped(interrupt) from None
+
+
+@click.group(cls=_Commands, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="trigrasp")
 def main() -> None:
     """TriGrasp: learn to grasp unknown objects with a Robotiq 3F gripper on a KUKA iiwa."""
@@ -85,7 +104,8 @@ def validate_arm(
     """
     from trigrasp import _native
 
-    result = _native.validate_arm(rate_hz, policy, speed_scale, replay)
+    with TerminalProgress(not as_json).stage("validating the arm", "report") as progress:
+        result = _native.validate_arm(rate_hz, policy, speed_scale, replay, progress)
     _emit(result, as_json, reports.render_arm_validation)
 
 
@@ -103,7 +123,8 @@ def validate_gripper(as_json: bool, speed: int, force: int) -> None:
     """
     from trigrasp import _native
 
-    report = _native.validate_gripper(speed, force)
+    with TerminalProgress(not as_json).stage("closing the gripper", "close") as progress:
+        report = _native.validate_gripper(speed, force, progress)
     _emit(report, as_json, reports.render_empty_close)
 
 
@@ -124,7 +145,8 @@ def validate_hold(as_json: bool, physics: str | None) -> None:
     """Grasp, lift 0.20 m and hold 2 s each built-in object; report which stay in the hand."""
     from trigrasp import _native
 
-    report = _native.validate_hold(physics)
+    with TerminalProgress(not as_json).stage("holding the objects", "object") as progress:
+        report = _native.validate_hold(physics, progress)
     _emit(report, as_json, reports.render_hold)
 
 
@@ -163,7 +185,8 @@ def bench_ik(as_json: bool, poses: int, seed: int | None, repeats: int) -> None:
     args = {"poses": poses, "repeats": repeats}
     if seed is not None:
         args["seed"] = seed
-    report, report_text = _native.bench_ik(**args)
+    with TerminalProgress(not as_json).stage("timing the solvers", "pass") as progress:
+        report, report_text = _native.bench_ik(**args, progress=progress)
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:
@@ -247,7 +270,8 @@ def bench_physics(as_json: bool, steps: int, physics: str | None) -> None:
     """Time the arm scene and the grasp scene per physics step, both arm modes, one thread."""
     from trigrasp import _native
 
-    report = _native.bench_physics(steps, physics)
+    with TerminalProgress(not as_json).stage("timing physics steps", "step") as progress:
+        report = _native.bench_physics(steps, physics, progress)
     _emit(report, as_json, reports.render_physics_bench)
 
 
@@ -343,7 +367,9 @@ def bench_env(
     "--out",
     type=click.Path(file_okay=False),
     default=None,
-    help="Write report.html and summary.json (with the scripted baseline) into this folder.",
+    help="Write report.html and summary.json (with the scripted baseline) into this folder"
+    " (checked before the evaluation starts; all files are written once everything is"
+    " computed, or none).",
 )
 @click.option(
     "--baseline/--no-baseline",
@@ -377,9 +403,13 @@ def evaluate(
     run in the native core without torch. A ``.toml`` next to the policy file named
     ``config.toml`` supplies its ``[env]`` task settings. With ``--out`` the first successful
     and failed episodes are re-simulated exactly, pictured and logged to MCAP for the report.
+
+    Ctrl-C (or SIGTERM) stops the evaluation within about a second and writes nothing: no
+    partial result, and a report already in the ``--out`` folder stays as it was.
     """
     from pathlib import Path
 
+    from trigrasp._io import OutputError, prepare_output_dir, remove_if_empty
     from trigrasp.evaluation import SCRIPTED, evaluate, policy_config, write_report
 
     try:
@@ -391,10 +421,29 @@ def evaluate(
             f"{policy!r} is neither 'scripted' nor a policy file", param_hint="POLICY"
         )
     config = policy_config(policy, overrides, object_names)
-    result = evaluate(policy, config, episodes, seed)
-    if out is not None:
-        folder = Path(out)
-        shown = write_report(result, config, episodes, seed, folder, baseline, examples)
+    folder = None if out is None else Path(out)
+    created = folder is not None and prepare_output_dir(folder)
+    display = TerminalProgress(not as_json)
+    name = "scripted planner" if policy == SCRIPTED else Path(policy).name
+    try:
+        with noting(f"nothing written to {folder}" if folder else "no result printed"):
+            with display.stage(f"evaluating {name}") as progress:
+                result = evaluate(policy, config, episodes, seed, progress)
+            if folder is not None:
+                try:
+                    shown = write_report(
+                        result, config, episodes, seed, folder, baseline, examples, display
+                    )
+                except OSError as e:
+                    raise OutputError(
+                        f"could not write the report into {folder}: {e.strerror or e}"
+                        " (no file there is left half-written)"
+                    ) from e
+    except BaseException:
+        if created and folder is not None:
+            remove_if_empty(folder)
+        raise
+    if folder is not None:
         for example in shown:
             if not example["reproduced"]:
                 click.echo(
@@ -475,6 +524,7 @@ def report(run_dir: str) -> None:
     """
     from pathlib import Path
 
+    from trigrasp._io import prepare_output_dir
     from trigrasp.plots import is_run_folder, plot_run
 
     folder = Path(run_dir)
@@ -486,6 +536,7 @@ def report(run_dir: str) -> None:
         import matplotlib  # noqa: F401
     except ImportError as e:
         raise click.UsageError(f"report needs matplotlib (pip install matplotlib): {e}") from e
+    prepare_output_dir(folder)
     for path in plot_run(folder):
         click.echo(f"wrote {path}")
 
@@ -522,21 +573,25 @@ def bundle_cmd(
     """Bundle RUN_DIR's best actor into OUT_DIR with its report (held-out evaluation).
 
     Writes actor.npz, curve.json/png, report.json and report.md; the evaluation runs the
-    actor natively (no torch) beside the scripted planner on the same episodes.
+    actor natively (no torch) beside the scripted planner on the same episodes. OUT_DIR is
+    checked before the evaluation starts, and the files are written once everything is
+    computed: Ctrl-C (or SIGTERM) stops the bundle within about a second and writes none.
     """
     from pathlib import Path
 
     from trigrasp.bundle import bundle
 
     command = " ".join(["trigrasp", "bundle", *sys.argv[2:]])
-    r = bundle(
-        Path(run_dir),
-        Path(out_dir),
-        Path(config_toml) if config_toml else None,
-        episodes,
-        seed,
-        command,
-    )
+    with noting(f"nothing written to {out_dir}"):
+        r = bundle(
+            Path(run_dir),
+            Path(out_dir),
+            Path(config_toml) if config_toml else None,
+            episodes,
+            seed,
+            command,
+            TerminalProgress(),
+        )
     click.echo(reports.render_bundle(r))
 
 
@@ -557,7 +612,8 @@ def bench_camera(as_json: bool, frames: int) -> None:
     """
     from trigrasp import _native
 
-    report = _native.bench_camera(frames)
+    with TerminalProgress(not as_json).stage("timing frames", "frame") as progress:
+        report = _native.bench_camera(frames, progress)
     _emit(report, as_json, reports.render_camera_bench)
 
 
@@ -584,12 +640,19 @@ def replay(file: str, as_json: bool, no_verify: bool) -> None:
 
 
 def run() -> None:
-    """Entry point that turns TriGrasp errors into a one-line message and exit code 2."""
+    """Entry point: one-line messages for TriGrasp errors (exit code 2) and stops.
+
+    A command stopped by Ctrl-C or SIGTERM exits with 128 + the signal's number (130, 143).
+    """
+    handle_sigterm()
     try:
         main(standalone_mode=True)
     except TriGraspError as error:
         click.echo(f"error: {error}", err=True)
         sys.exit(2)
+    except Stopped as stop:
+        click.echo(f"trigrasp: {stop}", err=True)
+        sys.exit(stop.exit_code)
 
 
 if __name__ == "__main__":

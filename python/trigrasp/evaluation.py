@@ -5,19 +5,31 @@ A policy is ``"scripted"`` (the native perception-driven planner) or a native po
 episode records give success with a Wilson interval, returns, quality, a per-object table and
 the failure breakdown; :func:`write_report` writes ``summary.json``, ``report.html`` and the
 re-run example episodes of ``trigrasp evaluate --out``.
+
+The native runs take a ``progress(done, total)`` callback and stop on Ctrl-C (raising
+``KeyboardInterrupt``, their results dropped). The report's files are written whole or not at
+all: the examples are re-run into a staging folder, and the files are put in place together
+only once everything is computed, so an interrupted or failed report leaves the folder as it
+was.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import re
+import shutil
 from collections import Counter, defaultdict
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from trigrasp import _native
+from trigrasp._interrupt import signals_deferred
+from trigrasp._io import atomic_write_text, fsync_folder
+from trigrasp._progress import ProgressCallback, StageProgress, stages
 from trigrasp.reports import render_evaluation_html
 from trigrasp.training.config import eval_env, load_config
 
@@ -84,21 +96,34 @@ def summarize(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
 
 def evaluate_scripted(
-    config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
+    config: dict[str, Any] | None = None,
+    episodes: int = 5,
+    seed: int = 0,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
-    """Runs the native scripted planner on every object of ``config``'s set."""
-    records = _native.evaluate_scripted(json.dumps(config or {}), episodes, seed)
+    """Runs the native scripted planner on every object of ``config``'s set.
+
+    ``progress(done, total)`` is called with the episodes done as they finish.
+    """
+    records = _native.evaluate_scripted(json.dumps(config or {}), episodes, seed, progress)
     return {"policy": "scripted", "summary": summarize(records), "records": records}
 
 
 def evaluate_native(
-    policy_path: str, config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
+    policy_path: str,
+    config: dict[str, Any] | None = None,
+    episodes: int = 5,
+    seed: int = 0,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Runs a native policy (``.npz`` weight file) on every object of ``config``'s set.
 
-    Inference runs in the native core: no torch is needed.
+    Inference runs in the native core: no torch is needed. ``progress`` as for
+    :func:`evaluate_scripted`.
     """
-    records = _native.evaluate_policy(json.dumps(config or {}), str(policy_path), episodes, seed)
+    records = _native.evaluate_policy(
+        json.dumps(config or {}), str(policy_path), episodes, seed, progress
+    )
     return {"policy": str(policy_path), "summary": summarize(records), "records": records}
 
 
@@ -125,15 +150,20 @@ def policy_config(
 
 
 def evaluate(
-    policy: str, config: dict[str, Any] | None = None, episodes: int = 5, seed: int = 0
+    policy: str,
+    config: dict[str, Any] | None = None,
+    episodes: int = 5,
+    seed: int = 0,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Runs ``policy`` (``"scripted"`` or a native policy file) on every object of ``config``.
 
     Returns the policy name, the :func:`summarize` summary and the episode records.
+    ``progress`` as for :func:`evaluate_scripted`.
     """
     if policy == SCRIPTED:
-        return evaluate_scripted(config, episodes, seed)
-    return evaluate_native(policy, config, episodes, seed)
+        return evaluate_scripted(config, episodes, seed, progress)
+    return evaluate_native(policy, config, episodes, seed, progress)
 
 
 def write_report(
@@ -144,6 +174,7 @@ def write_report(
     folder: Path,
     baseline: bool = True,
     examples: int = 3,
+    progress: StageProgress | None = None,
 ) -> list[dict[str, Any]]:
     """Writes an evaluation's ``summary.json`` and ``report.html`` into ``folder``.
 
@@ -152,25 +183,52 @@ def write_report(
     episodes beside it; the first ``examples`` successes and failures are re-run with a
     picture and an episode log each (:func:`write_examples`). Returns those examples; the
     ``reproduced`` flag of each says whether its re-run ended exactly as evaluated.
+
+    Nothing is written until everything is computed and written to a staging folder beside
+    the files: an exception (a full disk) or Ctrl-C before then leaves ``folder`` as it was.
+    The files are then renamed into place together. ``progress`` shows the baseline and the
+    re-runs as stages.
     """
     policy = result["policy"]
+    show = stages(progress)
     folder.mkdir(parents=True, exist_ok=True)
     base_result = None
     if baseline and policy != SCRIPTED:
-        base_result = evaluate_scripted(config, episodes, seed)
-    shown = write_examples(policy, config, result["records"], folder, examples)
-    summary = {
-        "policy": policy,
-        "config": config,
-        "episodes_per_object": episodes,
-        "seed": seed,
-        "summary": result["summary"],
-        "scripted_baseline": None if base_result is None else base_result["summary"],
-        "examples": shown,
-        "records": result["records"],
-    }
-    (folder / "summary.json").write_text(json.dumps(summary, indent=1))
-    (folder / "report.html").write_text(render_evaluation_html(result, base_result, shown))
+        with show.stage("scripted baseline") as progress_of_baseline:
+            base_result = evaluate_scripted(config, episodes, seed, progress_of_baseline)
+    with _staged_examples(folder) as staging:
+        with show.stage("re-running examples") as progress_of_reruns:
+            shown, files = _rerun_examples(
+                policy,
+                config,
+                result["records"],
+                folder,
+                staging,
+                examples,
+                "episodes",
+                progress_of_reruns,
+            )
+        summary = {
+            "policy": policy,
+            "config": config,
+            "episodes_per_object": episodes,
+            "seed": seed,
+            "summary": result["summary"],
+            "scripted_baseline": None if base_result is None else base_result["summary"],
+            "examples": shown,
+            "records": result["records"],
+        }
+        # Written beside the staged examples first: what can fail (a full disk) fails before
+        # anything in the folder is replaced; the renames that follow do not.
+        staging.mkdir(parents=True, exist_ok=True)
+        for name, text in (
+            ("summary.json", json.dumps(summary, indent=1)),
+            ("report.html", render_evaluation_html(result, base_result, shown)),
+        ):
+            atomic_write_text(staging / name, text)
+            files.append((staging / name, folder / name))
+        with signals_deferred():
+            _move_into_place(files)
     return shown
 
 
@@ -191,6 +249,7 @@ def write_examples(
     out_dir: Path,
     per_kind: int = 3,
     folder: str = "episodes",
+    progress: ProgressCallback | None = None,
 ) -> list[dict[str, Any]]:
     """Re-runs selected evaluated episodes with a picture and an episode log each.
 
@@ -201,13 +260,52 @@ def write_examples(
     hand and the object) and its MCAP log (``trigrasp replay`` re-simulates it) in
     ``out_dir / folder``. Returns one entry per example, with the files relative to
     ``out_dir`` and ``reproduced``: whether the re-run's record equals the evaluated one.
+
+    The re-runs write into a staging folder beside ``folder``; their files are moved into
+    ``folder`` together once all are done (an exception or Ctrl-C before leaves none).
+    ``progress(done, total)`` is called with the re-runs done.
+    """
+    with _staged_examples(out_dir) as staging:
+        entries, files = _rerun_examples(
+            policy, config, records, out_dir, staging, per_kind, folder, progress
+        )
+        with signals_deferred():
+            _move_into_place(files)
+    return entries
+
+
+@contextlib.contextmanager
+def _staged_examples(out_dir: Path) -> Iterator[Path]:
+    """A staging folder in ``out_dir`` for re-run files, removed with what is left in it."""
+    staging = out_dir / f".episodes.partial-{os.getpid()}"
+    try:
+        yield staging
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _rerun_examples(
+    policy: str,
+    config: dict[str, Any] | None,
+    records: list[dict[str, Any]],
+    out_dir: Path,
+    staging: Path,
+    per_kind: int,
+    folder: str,
+    progress: ProgressCallback | None,
+) -> tuple[list[dict[str, Any]], list[tuple[Path, Path]]]:
+    """The re-runs of :func:`write_examples` into ``staging``, without moving their files.
+
+    Returns the entries, and the moves (staged file, final file) that put their files into
+    ``out_dir / folder``.
     """
     chosen = select_examples(records, per_kind)
     if not chosen:
-        return []
-    (out_dir / folder).mkdir(parents=True, exist_ok=True)
+        return [], []
+    staging.mkdir(parents=True, exist_ok=True)
     entries: list[dict[str, Any]] = []
     requests = []
+    moves: list[tuple[Path, Path]] = []
     for n, i in enumerate(chosen):
         r = records[i]
         kind = "success" if r["success"] else "failure"
@@ -224,11 +322,15 @@ def write_examples(
             {
                 "seed": r["seed"],
                 "object": r["object"],
-                "image": str(out_dir / folder / f"{stem}.png"),
-                "mcap": str(out_dir / folder / f"{stem}.mcap"),
+                "image": str(staging / f"{stem}.png"),
+                "mcap": str(staging / f"{stem}.mcap"),
             }
         )
-    reports = _native.render_episodes(json.dumps(config or {}), str(policy), json.dumps(requests))
+        for suffix in (".png", ".mcap"):
+            moves.append((staging / f"{stem}{suffix}", out_dir / folder / f"{stem}{suffix}"))
+    reports = _native.render_episodes(
+        json.dumps(config or {}), str(policy), json.dumps(requests), progress=progress
+    )
     for entry, report in zip(entries, reports, strict=True):
         record = records[entry["record_index"]]
         entry.update(
@@ -241,4 +343,13 @@ def write_examples(
         entry["reproduced"] = report["record"] == record
         if not entry["reproduced"]:
             entry["rerun"] = report["record"]
-    return entries
+    return entries, moves
+
+
+def _move_into_place(moves: list[tuple[Path, Path]]) -> None:
+    """Renames each staged file over its final name (same folder tree: one step each)."""
+    for staged, final in moves:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staged, final)
+    for folder in {final.parent for _, final in moves}:
+        fsync_folder(folder)

@@ -26,6 +26,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from trigrasp._io import atomic_path
 from trigrasp.evaluation import wilson_interval
 
 #: SB3's CSV log in the run's ``tb`` folder.
@@ -171,7 +172,8 @@ def _figure(
         axes[row][1].set_xlim(left=0)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    with atomic_path(out) as temporary:
+        fig.savefig(temporary, dpi=110, format="png")
     plt.close(fig)
     return out
 
@@ -260,7 +262,8 @@ def plot_curve(curve: list[dict[str, Any]], out: Path) -> None:
     ax.set_xlim(left=0)
     ax.legend(loc="lower right")
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
+    with atomic_path(out) as temporary:
+        fig.savefig(temporary, dpi=120, format="png")
     plt.close(fig)
 
 

@@ -18,6 +18,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from trigrasp import _native
+from trigrasp._io import atomic_write_text
 from trigrasp.evaluation import summarize
 from trigrasp.training.checkpoints import write_checkpoint
 from trigrasp.training.config import eval_env
@@ -75,7 +76,7 @@ class HeldOutEval(BaseCallback):
             best.mkdir(exist_ok=True)
             self.model.save(best / "model.zip")
             export_actor(self.model, best / "actor.npz")
-        (self.run_dir / "curve.json").write_text(json.dumps(self.state["curve"], indent=1))
+        atomic_write_text(self.run_dir / "curve.json", json.dumps(self.state["curve"], indent=1))
         if self.verbose >= 0:
             lo, hi = s["wilson_95"]
             print(

@@ -9,7 +9,6 @@ run it.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ from stable_baselines3 import SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from torch import nn
 
+from trigrasp._io import atomic_path
 from trigrasp.training.features import NormalizedFlatten
 
 
@@ -53,8 +53,8 @@ def export_actor(model: BaseAlgorithm, out: str | Path) -> Path:
     """Writes ``model``'s actor to ``out`` (``.npz``, atomically); returns the path."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp.npz")
-    # numpy's stub types savez's keywords as arrays or allow_pickle: these are all arrays.
-    np.savez(tmp, **actor_arrays(model))  # type: ignore[arg-type]
-    os.replace(tmp, out)
+    # A file object: given a path, np.savez would add ".npz" to the temporary name.
+    with atomic_path(out) as temporary, open(temporary, "xb") as f:
+        # numpy's stub types savez's keywords as arrays or allow_pickle: these are all arrays.
+        np.savez(f, **actor_arrays(model))  # type: ignore[arg-type]
     return out

@@ -19,6 +19,7 @@ from typing import Any
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from trigrasp._io import atomic_write_text
 from trigrasp.plots import keep_progress_log, plot_curve, plot_training
 from trigrasp.sb3 import GraspSB3VecEnv
 from trigrasp.training.algorithms import make_model, set_actor_learning_rate
@@ -75,7 +76,7 @@ def start_run(
     ``started`` is the run's ``time.monotonic()`` start: the returned state's clock counts
     the set-up.
     """
-    (run_dir / "config.json").write_text(json.dumps(config, indent=1))
+    atomic_write_text(run_dir / "config.json", json.dumps(config, indent=1))
     state: dict[str, Any] = {
         "num_timesteps": 0,
         "wall_s": 0.0,
@@ -140,7 +141,7 @@ def finish(
     state["time_to_80_s"] = next(
         (p["wall_s"] for p in state["curve"] if p["success_rate"] >= 0.8), None
     )
-    (run_dir / "state.json").write_text(json.dumps(state, indent=1))
+    atomic_write_text(run_dir / "state.json", json.dumps(state, indent=1))
     plot_curve(state["curve"], run_dir / "curve.png")
     for path in plot_training(run_dir):
         log(f"wrote {path}")

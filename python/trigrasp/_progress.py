@@ -12,6 +12,7 @@ command prints JSON. Functions of the Python API take any :class:`StageProgress`
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 from collections.abc import Callable, Iterator
 from typing import Protocol, TextIO
@@ -51,8 +52,18 @@ class TerminalProgress:
         if not self.enabled:
             yield None
             return
+        # A terminal that reports no size (a serial line, some pseudo-terminals) gets 80
+        # columns and 24 rows: tqdm draws nothing in 0.
+        sized = _columns(self.stream) > 0
         bar = tqdm(
-            desc=label, unit=unit, total=None, file=self.stream, leave=False, dynamic_ncols=True
+            desc=label,
+            unit=unit,
+            total=None,
+            file=self.stream,
+            leave=False,
+            dynamic_ncols=sized,
+            ncols=None if sized else 80,
+            nrows=None if sized else 24,
         )
 
         def update(done: int, total: int) -> None:
@@ -66,6 +77,14 @@ class TerminalProgress:
             yield update
         finally:
             bar.close()
+
+
+def _columns(stream: TextIO) -> int:
+    """The width of the terminal ``stream`` writes to (0: unknown)."""
+    try:
+        return os.get_terminal_size(stream.fileno()).columns
+    except (AttributeError, OSError, ValueError):
+        return 0
 
 
 class NoProgress:

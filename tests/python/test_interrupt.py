@@ -5,14 +5,18 @@ started (its progress bar, drawn on a pseudo-terminal, says so, or a fixed delay
 commands started without one).
 """
 
+import fcntl
 import json
 import os
 import pty
+import re
 import select
 import shutil
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import time
 from pathlib import Path
 
@@ -59,12 +63,57 @@ def _interrupt(args: list[str], cwd: Path, sig: int, delay_s: float = 2.0):
     return proc.returncode, err, time.monotonic() - sent
 
 
+def _open_terminal() -> tuple[int, int]:
+    """A pseudo-terminal (master, slave) of 24 rows of 100 columns, as a window reports."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    return master, slave
+
+
+def _read_terminal(master: int, proc: subprocess.Popen, until: str | None = None) -> str:
+    """What the terminal shows until ``until`` appears (None: until the process closes it)."""
+    seen = b""
+    while until is None or until.encode() not in seen:
+        ready, _, _ = select.select([master], [], [], 60)
+        if not ready:
+            proc.kill()
+            pytest.fail(f"waited 60 s for {until!r}; the terminal shows {seen[-500:]!r}")
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:  # the terminal closed with the process
+            break
+        if not chunk:
+            break
+        seen += chunk
+    return seen.decode(errors="replace")
+
+
+def _interrupt_on_terminal(args: list[str], cwd: Path, sig: int, after: str):
+    """Runs ``trigrasp ARGS`` with stderr on a terminal, sends ``sig`` once ``after`` shows.
+
+    Returns (exit code, what the terminal showed after the signal, seconds).
+    """
+    master, slave = _open_terminal()
+    proc = subprocess.Popen(
+        [TRIGRASP, *args], cwd=cwd, stdout=subprocess.DEVNULL, stderr=slave, env=_env()
+    )
+    os.close(slave)
+    _read_terminal(master, proc, until=after)
+    sent = time.monotonic()
+    proc.send_signal(sig)
+    rest = _read_terminal(master, proc)
+    os.close(master)
+    code = proc.wait(timeout=30)
+    return code, rest, time.monotonic() - sent
+
+
 def _assert_stopped(code: int, err: str, seconds: float, sig: int) -> None:
     name = signal.Signals(sig).name
     assert code == EXIT_CODES[sig], (code, err)
     assert seconds < STOP_WITHIN_S, f"took {seconds:.2f} s after {name}"
     assert "Traceback" not in err, err
-    lines = [line for line in err.strip().splitlines() if line.strip()]
+    # A progress bar redraws its line with carriage returns: the message is the last line.
+    lines = [line for line in re.split(r"[\r\n]+", err) if line.strip()]
     assert lines and name in lines[-1] and "interrupted" in lines[-1], err
 
 
@@ -96,14 +145,16 @@ def test_an_interrupted_evaluation_with_out_writes_nothing(tmp_path, sig):
 
 
 def test_an_evaluation_interrupted_while_its_examples_are_re_run_writes_nothing(tmp_path):
-    # The evaluation is short; the re-runs of its examples (a picture and a log each) take
-    # the rest of the run, and the signal comes during them.
+    # A long hold makes the grasp step of each episode last seconds: the signal comes
+    # during the re-runs of the examples (a picture and a log each), inside that step.
     out = tmp_path / "out"
-    args = ["evaluate", "scripted", "--episodes", "2", "--objects", "mug", "--out", "out"]
-    args += ["--examples", "100", "--config", json.dumps({"grasp": {"hold_time": 60.0}})]
-    code, err, seconds = _interrupt(args, tmp_path, signal.SIGINT, delay_s=4.0)
+    args = ["evaluate", "scripted", "--episodes", "1", "--objects", "mug", "--out", "out"]
+    args += ["--config", json.dumps({"grasp": {"hold_time": 5.0}})]
+    code, err, seconds = _interrupt_on_terminal(
+        args, tmp_path, signal.SIGINT, after="re-running examples"
+    )
     _assert_stopped(code, err, seconds, signal.SIGINT)
-    assert not out.exists() or _files(out) == [], _files(out)
+    assert not out.exists(), _files(out)
 
 
 @pytest.mark.parametrize(
@@ -145,27 +196,15 @@ def test_an_interrupted_bundle_writes_nothing(tmp_path):
 
 def _run_on_a_terminal(args: list[str], cwd: Path) -> tuple[int, str, str]:
     """Runs ``trigrasp ARGS`` with stderr on a pseudo-terminal; (exit code, stdout, terminal)."""
-    master, slave = pty.openpty()
+    master, slave = _open_terminal()
     proc = subprocess.Popen(
         [TRIGRASP, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=slave, env=_env()
     )
     os.close(slave)
-    seen = b""
-    while True:
-        ready, _, _ = select.select([master], [], [], 60)
-        if not ready:
-            proc.kill()
-            pytest.fail("no end after 60 s")
-        try:
-            chunk = os.read(master, 4096)
-        except OSError:  # the terminal closed with the process
-            break
-        if not chunk:
-            break
-        seen += chunk
+    terminal = _read_terminal(master, proc)
     os.close(master)
     out = proc.stdout.read().decode() if proc.stdout else ""
-    return proc.wait(timeout=30), out, seen.decode(errors="replace")
+    return proc.wait(timeout=30), out, terminal
 
 
 def test_progress_shows_on_a_terminal_and_not_with_json(tmp_path):

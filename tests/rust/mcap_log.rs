@@ -633,7 +633,10 @@ fn dropped_recorder_leaves_no_file_and_keeps_the_previous_log() {
         let mut recorder = EpisodeRecorder::create(&path).unwrap();
         record_episode(&mut recorder, 5, 3);
     }
-    assert!(fs::read(&path).unwrap() == complete, "the complete log was replaced");
+    assert!(
+        fs::read(&path).unwrap() == complete,
+        "the complete log was replaced"
+    );
     assert_eq!(names_in(dir.path()), ["aborted.mcap"]);
     let log = EpisodeLog::open(&path).unwrap();
     assert_eq!(log.actions().unwrap(), recorded.actions);

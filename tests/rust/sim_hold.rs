@@ -7,7 +7,9 @@ use grasp_core::objects::builtin_objects;
 use grasp_core::sim::{ArmMode, GripperBodyConfig, PhysicsConfig};
 use grasp_tools::benchmark::physics::{time_grasp_scene, GraspPhase, GraspScene};
 use grasp_tools::validation::gripper::{closing_cases, run_closing, run_empty_close};
-use grasp_tools::validation::hold::{run_hold_validation, HoldOptions};
+use grasp_tools::validation::hold::{
+    run_hold_validation, run_hold_validation_with_progress, HoldOptions,
+};
 
 /// The target: at least 22 of 24 held with the default physics and gripper parameters; the
 /// objects at the edge of what the grasp holds are explained in
@@ -23,6 +25,22 @@ fn hold_report_holds_at_least_22_of_24() {
         report.held,
         report.table()
     );
+}
+
+/// Cancelled before it starts, the report runs no object and says how far it got.
+#[test]
+fn a_cancelled_hold_report_stops_before_the_next_object() {
+    let progress = grasp_core::progress::Progress::new();
+    progress.cancel();
+    let started = std::time::Instant::now();
+    let stopped = run_hold_validation_with_progress(
+        &PhysicsConfig::default(),
+        &HoldOptions::default(),
+        &progress,
+    )
+    .unwrap_err();
+    assert_eq!((stopped.done, stopped.total), (0, 24));
+    assert!(started.elapsed().as_secs_f64() < 0.5);
 }
 
 #[test]

@@ -82,10 +82,7 @@ impl AtomicFile {
 
     fn file(&mut self) -> io::Result<&mut File> {
         self.file.as_mut().ok_or_else(|| {
-            io::Error::other(format!(
-                "{}: written after its commit",
-                self.path.display()
-            ))
+            io::Error::other(format!("{}: written after its commit", self.path.display()))
         })
     }
 
@@ -93,9 +90,10 @@ impl AtomicFile {
     /// flushes the folder, so that the rename survives a crash). On an error the temporary
     /// file is removed and the final name keeps what it held. Writes after a commit fail.
     pub fn commit(&mut self) -> io::Result<()> {
-        let file = self.file.take().ok_or_else(|| {
-            io::Error::other(format!("{}: committed twice", self.path.display()))
-        })?;
+        let file = self
+            .file
+            .take()
+            .ok_or_else(|| io::Error::other(format!("{}: committed twice", self.path.display())))?;
         file.sync_all()?;
         drop(file);
         fs::rename(&self.temporary, &self.path)?;

@@ -14,7 +14,10 @@ use crate::interrupt::interruptible;
 use crate::to_python::to_python;
 
 /// Maps a stopped benchmark: its own error through `failed`, a cancel to the interrupt.
-fn stopped_err<E: std::error::Error>(stopped: Stopped<E>, failed: impl FnOnce(E) -> PyErr) -> PyErr {
+fn stopped_err<E: std::error::Error>(
+    stopped: Stopped<E>,
+    failed: impl FnOnce(E) -> PyErr,
+) -> PyErr {
     match stopped {
         Stopped::Cancelled(c) => cancelled_err(c),
         Stopped::Failed(e) => failed(e),

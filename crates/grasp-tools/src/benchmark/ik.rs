@@ -579,6 +579,25 @@ mod tests {
     use grasp_core::arm::{ArmParameters, JointRange, PsiParametrisation};
 
     #[test]
+    fn counts_its_passes_and_stops_when_cancelled() {
+        let arm = ArmModel::iiwa14();
+        let config = IkBenchmarkConfig {
+            poses: 50,
+            repeats: 2,
+            ..IkBenchmarkConfig::default()
+        };
+        let progress = Progress::new();
+        run_ik_benchmark_with_progress(&arm, &config, &progress).unwrap();
+        assert_eq!((progress.done(), progress.total()), (9, 9));
+        let cancelled = Progress::new();
+        cancelled.cancel();
+        match run_ik_benchmark_with_progress(&arm, &config, &cancelled) {
+            Err(Stopped::Cancelled(c)) => assert_eq!((c.done, c.total), (0, 9)),
+            other => panic!("expected a cancel, got {other:?}"),
+        }
+    }
+
+    #[test]
     fn poses_are_reproducible_and_inside_the_sampling_region() {
         let arm = ArmModel::iiwa14();
         let a = reachable_poses(&arm, 200, 7).unwrap();

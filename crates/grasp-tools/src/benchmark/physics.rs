@@ -287,7 +287,7 @@ pub fn time_grasp_scene(
 }
 
 /// Physics steps between two checks of a benchmark's [`Progress`].
-const STEPS_PER_CHECK: u64 = 100;
+pub const STEPS_PER_CHECK: u64 = 100;
 
 /// [`time_grasp_scene`], counting the hold steps in `progress` and checking it every
 /// [`STEPS_PER_CHECK`] steps.

@@ -11,7 +11,6 @@ import os
 import pty
 import re
 import select
-import shutil
 import signal
 import struct
 import subprocess
@@ -21,8 +20,6 @@ import time
 from pathlib import Path
 
 import pytest
-
-from trigrasp.training.config import load_config
 
 TRIGRASP = str(Path(sys.executable).with_name("trigrasp"))
 REPO = Path(__file__).resolve().parents[2]
@@ -172,20 +169,8 @@ def test_long_reports_and_benchmarks_stop_on_ctrl_c(tmp_path, args):
     _assert_stopped(code, err, seconds, signal.SIGINT)
 
 
-def _fake_run(folder: Path) -> Path:
-    """A training run folder as ``bundle`` reads it, around the bundled actor."""
-    (folder / "best").mkdir(parents=True)
-    shutil.copyfile(ACTOR, folder / "best" / "actor.npz")
-    config = load_config(REPO / "policies" / "td3_grasp" / "config.toml")
-    (folder / "config.json").write_text(json.dumps(config))
-    point = {"timesteps": 1, "wall_s": 1.0, "success_rate": 0.5, "successes": 1, "episodes": 2}
-    state = {"num_timesteps": 1, "wall_s": 1.0, "curve": [point], "best": point}
-    (folder / "state.json").write_text(json.dumps(state))
-    return folder
-
-
-def test_an_interrupted_bundle_writes_nothing(tmp_path):
-    run = _fake_run(tmp_path / "run")
+def test_an_interrupted_bundle_writes_nothing(tmp_path, training_run):
+    run = training_run(tmp_path / "run")
     code, err, seconds = _interrupt(
         ["bundle", str(run), "bundled", "--episodes", "1000"], tmp_path, signal.SIGINT
     )

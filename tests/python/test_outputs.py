@@ -102,13 +102,12 @@ def test_episode_files_of_a_full_disk_are_never_left_half_written(tmp_path):
     ],
     ids=["evaluate", "bundle"],
 )
-def test_an_output_folder_that_cannot_be_created_is_refused_before_the_work(tmp_path, command):
+def test_an_output_folder_that_cannot_be_created_is_refused_before_the_work(
+    tmp_path, command, training_run
+):
     # Root ignores permission bits; a folder under a regular file cannot be created by anyone.
     (tmp_path / "a_file").write_text("not a folder")
-    run = tmp_path / "run"
-    (run / "best").mkdir(parents=True)
-    (run / "config.json").write_text("{}")
-    (run / "state.json").write_text("{}")
+    run = training_run(tmp_path / "run")
     args = [a.format(run=run) for a in command] + ["a_file/sub"]
     started = time.monotonic()
     done = _run(args, tmp_path, timeout=30)

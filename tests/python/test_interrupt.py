@@ -109,6 +109,7 @@ def _interrupt_on_terminal(args: list[str], cwd: Path, sig: int, after: str):
 
 def _assert_stopped(code: int, err: str, seconds: float, sig: int) -> None:
     name = signal.Signals(sig).name
+    print(f"stopped {seconds:.2f} s after {name}")
     assert code == EXIT_CODES[sig], (code, err)
     assert seconds < STOP_WITHIN_S, f"took {seconds:.2f} s after {name}"
     assert "Traceback" not in err, err
@@ -127,7 +128,6 @@ def test_a_long_scripted_evaluation_stops_on_the_signal(tmp_path, sig):
         ["evaluate", "scripted", "--episodes", "100000", "--objects", "mug"], tmp_path, sig
     )
     _assert_stopped(code, err, seconds, sig)
-    print(f"{signal.Signals(sig).name}: stopped {seconds:.2f} s after the signal")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

@@ -36,7 +36,8 @@ def _temporary_beside(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}-{next(_NEXT)}")
 
 
-def _fsync(path: Path) -> None:
+def fsync_path(path: Path) -> None:
+    """Flushes the file or folder ``path`` to disk (``OSError`` where it cannot be synced)."""
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
@@ -47,7 +48,7 @@ def _fsync(path: Path) -> None:
 def fsync_folder(folder: Path) -> None:
     """Makes the renames in ``folder`` durable, where the file system can sync a folder."""
     with contextlib.suppress(OSError):
-        _fsync(folder)
+        fsync_path(folder)
 
 
 @contextlib.contextmanager
@@ -62,7 +63,7 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     temporary = _temporary_beside(final)
     try:
         yield temporary
-        _fsync(temporary)
+        fsync_path(temporary)
         os.replace(temporary, final)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -20,6 +20,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from trigrasp._io import fsync_path
 from trigrasp.sb3 import GraspSB3VecEnv
 from trigrasp.training.algorithms import ALGORITHM_CLASSES, moved_class_objects
 
@@ -33,14 +34,6 @@ def _sha256(path: Path) -> str:
         for chunk in iter(lambda: f.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
-
-
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def write_checkpoint(run_dir: Path, model: OffPolicyAlgorithm, state: dict[str, Any]) -> Path:
@@ -77,14 +70,14 @@ def write_checkpoint(run_dir: Path, model: OffPolicyAlgorithm, state: dict[str, 
     (tmp / "state.json").write_text(json.dumps(state, indent=1))
     manifest = {}
     for f in sorted(tmp.iterdir()):
-        _fsync(f)
+        fsync_path(f)
         manifest[f.name] = _sha256(f)
     (tmp / "MANIFEST.json").write_text(json.dumps(manifest, indent=1))
-    _fsync(tmp / "MANIFEST.json")
+    fsync_path(tmp / "MANIFEST.json")
     if final.exists():
         shutil.rmtree(final)
     os.replace(tmp, final)
-    _fsync(ckdir)
+    fsync_path(ckdir)
     return final
 
 

@@ -256,32 +256,8 @@ impl UrdfChain {
     /// opens them.
     pub fn from_file(path: impl AsRef<Path>, base: &str, tip: &str) -> Result<Self, UrdfError> {
         let path = path.as_ref();
-        let file = path.display().to_string();
-        // Reading the file here rather than in urdf-rs keeps I/O failures apart from parse
-        // failures and lets both name the file.
-        let bytes = bounded_read::read_regular(path, MAX_URDF_BYTES).map_err(|e| match e {
-            ReadError::Io(e) => UrdfError::Io {
-                path: file.clone(),
-                message: e.to_string(),
-            },
-            ReadError::NotRegular(kind) => UrdfError::NotRegularFile {
-                path: file.clone(),
-                kind,
-            },
-            ReadError::TooLarge { bytes, limit } => UrdfError::TooLarge {
-                path: file.clone(),
-                bytes,
-                limit,
-            },
-        })?;
-        let xml = String::from_utf8(bytes).map_err(|e| UrdfError::Io {
-            path: file.clone(),
-            message: format!(
-                "stream did not contain valid UTF-8 (at byte {})",
-                e.utf8_error().valid_up_to()
-            ),
-        })?;
-        Self::from_named_str(&xml, &file, base, tip)
+        let xml = read_urdf_text(path)?;
+        Self::from_named_str(&xml, &path.display().to_string(), base, tip)
     }
 
     /// Parses URDF text and extracts the chain from link `base` to link `tip`.
@@ -515,9 +491,40 @@ impl UrdfChain {
     }
 }
 
+/// The text of the URDF file at `path`: a regular file of at most [`MAX_URDF_BYTES`], UTF-8.
+/// Reading it here rather than in urdf-rs keeps I/O failures apart from parse failures and
+/// lets both name the file.
+pub(crate) fn read_urdf_text(path: &Path) -> Result<String, UrdfError> {
+    let file = path.display().to_string();
+    let bytes = bounded_read::read_regular(path, MAX_URDF_BYTES).map_err(|e| match e {
+        ReadError::Io(e) => UrdfError::Io {
+            path: file.clone(),
+            message: e.to_string(),
+        },
+        ReadError::NotRegular(kind) => UrdfError::NotRegularFile {
+            path: file.clone(),
+            kind,
+        },
+        ReadError::TooLarge { bytes, limit } => UrdfError::TooLarge {
+            path: file.clone(),
+            bytes,
+            limit,
+        },
+    })?;
+    String::from_utf8(bytes).map_err(|e| UrdfError::Io {
+        path: file.clone(),
+        message: format!(
+            "stream did not contain valid UTF-8 (at byte {})",
+            e.utf8_error().valid_up_to()
+        ),
+    })
+}
+
 /// Parses URDF text with urdf-rs after the checks urdf-rs does not make: an empty document,
 /// nesting deep enough to overflow its recursion, and mesh paths that leave the folder.
-fn parse_robot(xml: &str, file: &str) -> Result<urdf_rs::Robot, UrdfError> {
+/// The object URDF reader ([`crate::objects::urdf_object`]) shares it, so that both readers
+/// keep the same rules.
+pub(crate) fn parse_robot(xml: &str, file: &str) -> Result<urdf_rs::Robot, UrdfError> {
     // urdf-rs accepts an empty document as a robot without links in some versions; an empty
     // file is always a mistake, so say so plainly.
     if xml.trim().is_empty() {

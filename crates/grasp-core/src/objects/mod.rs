@@ -11,7 +11,9 @@
 //! - [`decompose`](mod@decompose): parry's V-HACD with exposed parameters and an on-disk cache;
 //! - [`builtin`]: the 24 built-in objects and the [`ObjectSpec`] -> [`ObjectModel`] build;
 //! - [`procedural`]: the random training family; [`heldout`]: the disjoint held-out family
-//!   and the held-out meshes (evaluation only).
+//!   and the held-out meshes (evaluation only);
+//! - [`source`]: a user's files as objects (a mesh, a folder or dataset, a manifest, an
+//!   object URDF read by [`urdf_object`]), resolved with content digests.
 
 pub mod builtin;
 pub mod decompose;
@@ -22,6 +24,8 @@ pub mod material;
 pub mod mesh;
 pub mod procedural;
 pub mod shape;
+pub mod source;
+pub mod urdf_object;
 
 pub use builtin::{
     builtin_objects, DecompositionSummary, Family, ObjectError, ObjectGeometry, ObjectModel,
@@ -35,4 +39,5 @@ pub use io::{load_mesh, load_obj, load_stl, parse_obj, parse_stl};
 pub use mass::MassProperties;
 pub use material::Material;
 pub use mesh::{LoadOptions, MeshError, Topology, TriangleMesh};
+pub use source::{ObjectEntry, ObjectSource, ResolvedEntry, SourceError, SourceObject};
 pub use shape::{Aabb, Compound, ConvexHull, ConvexShape, GeometryError, Piece, Primitive};

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::TaskError;
 use crate::config_json;
+use crate::objects::source::ObjectEntry;
 use crate::gripper::GripMode;
 use crate::sim::{GripperBodyConfig, PhysicsConfig};
 
@@ -282,10 +283,12 @@ impl Default for SceneConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TaskConfig {
-    /// Names of the objects to draw from: built-ins, held-out meshes (`mesh_vase`, ...),
-    /// and/or `"procedural"` (training) or `"procedural_heldout"` (evaluation) for a fresh
-    /// random object of that family each episode (empty: all 24 built-ins).
-    pub objects: Vec<String>,
+    /// The objects to draw from, in order (object indices in infos refer to it): names of
+    /// built-ins, held-out meshes (`mesh_vase`, ...), `"procedural"` (training) or
+    /// `"procedural_heldout"` (evaluation) for a fresh random object of that family each
+    /// episode, and tables of files (`{"mesh": PATH}`, `{"dir": PATH, "fit_extent": 0.08}`,
+    /// `{"urdf": PATH}`; [`crate::objects::source`]). Empty: all 24 built-ins.
+    pub objects: Vec<ObjectEntry>,
     /// Episode length limit in agent steps (truncation).
     pub max_steps: u32,
     /// Shortest duration of one agent step's motion, s (the control period; a longer move
@@ -325,6 +328,23 @@ impl Default for TaskConfig {
             gripper: GripperBodyConfig::default(),
         }
     }
+}
+
+/// The names an `objects` entry may give: the built-ins, the held-out meshes and the two
+/// random families.
+pub fn known_object_names() -> Vec<String> {
+    let mut known: Vec<String> = crate::objects::builtin_objects()
+        .into_iter()
+        .map(|s| s.name)
+        .collect();
+    known.extend(
+        crate::objects::heldout::heldout_mesh_names()
+            .into_iter()
+            .map(String::from),
+    );
+    known.push(crate::objects::procedural::PROCEDURAL_NAME.into());
+    known.push(crate::objects::heldout::PROCEDURAL_HELDOUT_NAME.into());
+    known
 }
 
 fn in_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), TaskError> {
@@ -456,29 +476,35 @@ impl TaskConfig {
                 format!("at most grasp.lift_travel = {}", g.lift_travel),
             ));
         }
-        let mut known: Vec<String> = crate::objects::builtin_objects()
-            .into_iter()
-            .map(|s| s.name)
-            .collect();
-        known.extend(
-            crate::objects::heldout::heldout_mesh_names()
-                .into_iter()
-                .map(String::from),
-        );
-        known.push(crate::objects::procedural::PROCEDURAL_NAME.into());
-        known.push(crate::objects::heldout::PROCEDURAL_HELDOUT_NAME.into());
-        for (i, name) in self.objects.iter().enumerate() {
+        let known = known_object_names();
+        for (i, entry) in self.objects.iter().enumerate() {
+            let name = match entry {
+                ObjectEntry::Source(source) => {
+                    source
+                        .validate(&format!("objects[{i}]"))
+                        .map_err(TaskError::from_source)?;
+                    continue;
+                }
+                ObjectEntry::Name(name) => name,
+            };
             if !known.contains(name) {
+                let looks_like_a_path = name.contains(['/', '\\'])
+                    || std::path::Path::new(name).extension().is_some();
+                let hint = if looks_like_a_path {
+                    " (a file or folder goes in a table: {\"mesh\": PATH}, {\"dir\": PATH} or {\"urdf\": PATH})"
+                } else {
+                    ""
+                };
                 return Err(TaskError::invalid(
                     format!("objects[{i}]"),
                     name,
                     format!(
-                        "a built-in or held-out mesh object, \"procedural\" or \"procedural_heldout\": {}",
+                        "a built-in or held-out mesh object, \"procedural\" or \"procedural_heldout\": {}, or a table of files{hint}",
                         known.join(", ")
                     ),
                 ));
             }
-            if self.objects[..i].contains(name) {
+            if self.objects[..i].iter().any(|e| e.name() == Some(name)) {
                 return Err(TaskError::invalid(
                     format!("objects[{i}]"),
                     name,
@@ -514,6 +540,40 @@ mod tests {
         assert!(e.to_string().contains("objects[0]") && e.to_string().contains("unicorn"));
         let e = TaskConfig::from_json(r#"{"physics": {"substeps": 0}}"#).unwrap_err();
         assert!(e.to_string().contains("substeps"), "{e}");
+    }
+
+    #[test]
+    fn object_entries_are_names_or_tables_checked_without_touching_files() {
+        let c = TaskConfig::from_json(
+            r#"{"objects": ["mug", {"dir": "/nowhere/objects", "fit_extent": 0.08}]}"#,
+        )
+        .unwrap();
+        assert_eq!(c.objects[0], "mug");
+        let back = TaskConfig::from_json(&serde_json::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back, c);
+        for (text, expected) in [
+            (
+                r#"{"objects": [{"mesh": "a.obj", "scale": 0.001, "fit_extent": 0.1}]}"#,
+                "objects[0].fit_extent = 0.1; allowed: not together with objects[0].scale",
+            ),
+            (
+                r#"{"objects": ["mug", {"dir": "x", "fit_extnt": 0.1}]}"#,
+                "objects[1].fit_extnt = 0.1; allowed: a known key: one of mesh, dir, urdf",
+            ),
+            (
+                r#"{"objects": [{"dir": "x", "up": "x"}]}"#,
+                "objects[0].up = \"x\"; allowed: one of z, y",
+            ),
+            (
+                r#"{"objects": [{"mesh": "a.obj", "scale": "big"}]}"#,
+                "objects[0].scale = \"big\"",
+            ),
+            (r#"{"objects": [3]}"#, "objects[0] = 3"),
+            (r#"{"objects": ["my/mug.obj"]}"#, "a file or folder goes in a table"),
+        ] {
+            let e = TaskConfig::from_json(text).unwrap_err().to_string();
+            assert!(e.contains(expected), "{text}: {e}");
+        }
     }
 
     #[test]

@@ -3,6 +3,7 @@
 use thiserror::Error;
 
 use crate::arm::KinematicsError;
+use crate::objects::source::SourceError;
 use crate::objects::ObjectError;
 use crate::sim::SimError;
 
@@ -25,6 +26,10 @@ pub enum TaskError {
     /// An object could not be built.
     #[error(transparent)]
     Object(#[from] ObjectError),
+    /// An object source (a mesh file, a folder, a manifest, an object URDF) could not be
+    /// resolved or loaded; the message names the entry and the file.
+    #[error(transparent)]
+    Source(#[from] SourceError),
     /// The physics layer refused or faulted.
     #[error(transparent)]
     Sim(#[from] SimError),
@@ -51,6 +56,23 @@ pub enum TaskError {
 }
 
 impl TaskError {
+    /// A source error, with an out-of-range field reported as [`TaskError::InvalidParameter`]
+    /// like every other field of the configuration.
+    pub(crate) fn from_source(error: SourceError) -> Self {
+        match error {
+            SourceError::Invalid {
+                field,
+                value,
+                allowed,
+            } => TaskError::InvalidParameter {
+                field,
+                value,
+                allowed,
+            },
+            other => TaskError::Source(other),
+        }
+    }
+
     /// Shorthand for [`TaskError::InvalidParameter`].
     pub(crate) fn invalid(
         field: impl Into<String>,

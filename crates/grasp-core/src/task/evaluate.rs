@@ -38,6 +38,9 @@ pub struct EpisodeRecord {
     pub sim_time: f64,
     /// Physics steps.
     pub physics_steps: u64,
+    /// Why the hand cannot grasp the object ([`super::graspability()`]); empty when it can.
+    /// Such an object runs all the same.
+    pub ungraspable: Vec<String>,
 }
 
 /// Runs `episodes` episodes of every object with `policy` (observation in, action out);
@@ -121,6 +124,10 @@ where
 {
     let mut obs = vec![0.0f32; env.config().observation_dim()];
     let start = env.reset_with(Some(seed), Some(object), &mut obs)?;
+    let ungraspable = env
+        .object_model()
+        .map(|m| super::graspability::graspability(m, env.config()).reasons)
+        .unwrap_or_default();
     let mut record = EpisodeRecord {
         object: name.to_string(),
         seed,
@@ -134,6 +141,7 @@ where
         contacts: 0,
         sim_time: 0.0,
         physics_steps: 0,
+        ungraspable,
     };
     loop {
         progress.check()?;

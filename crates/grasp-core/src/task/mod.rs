@@ -11,6 +11,7 @@
 //! - [`observation`]: the observation layout and bounds; [`quality`]: grasp quality measures;
 //!   [`outline`]: the object outline from geometry;
 //! - [`snapshot`]: environments in flight saved and restored exactly (checkpoints);
+//! - [`graspability()`]: whether the hand can grasp an object at all, and why not;
 //! - [`ScriptedPlanner`]: the scripted top-down baseline; [`evaluate()`]: per-object evaluation;
 //!   [`rerun`]: evaluated episodes re-run with a picture and an episode log.
 
@@ -20,6 +21,7 @@ mod env;
 mod envs;
 mod error;
 pub mod evaluate;
+pub mod graspability;
 pub mod observation;
 pub mod outline;
 mod pool;
@@ -40,6 +42,7 @@ pub use env::{
 };
 pub use error::TaskError;
 pub use evaluate::{evaluate, evaluate_with_progress, EpisodeRecord};
+pub use graspability::{graspability, Graspability};
 pub use pool::{GraspPool, PoolStep};
 pub use replay::{replay, ReplayReport};
 pub use rerun::{

@@ -154,6 +154,11 @@ impl GraspEnv {
         self.episode.as_ref().map(|e| e.object_index)
     }
 
+    /// The current episode's object (a random family's draw included).
+    pub fn object_model(&self) -> Option<&crate::objects::ObjectModel> {
+        self.episode.as_ref().map(|e| &*e.model)
+    }
+
     /// Starts a new episode (re-seeding the random stream first when `seed` is given) and
     /// writes the first observation into `obs`.
     pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<StepInfo, TaskError> {

@@ -219,7 +219,9 @@ impl RecordSettings {
             .dir
             .join(format!("env{:03}_episode{n:06}.mcap", self.env));
         let mut recorder = EpisodeRecorder::create(&path)?;
-        let config_json = serde_json::to_string(&*setup.config)
+        // The objects pinned (one entry per file object, with its digest): the replay loads
+        // the same objects or refuses a file that changed since.
+        let config_json = serde_json::to_string(&setup.models.pinned_config(&setup.config))
             .map_err(|err| TaskError::Config(err.to_string()))?;
         recorder.episode_header(&EpisodeHeader::new(
             e.episode_seed,

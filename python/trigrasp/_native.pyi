@@ -299,6 +299,14 @@ def bench_camera(frames: int = ..., progress: _Progress = ...) -> CameraBenchRep
 
 # --- Objects ---
 
+class Graspability(TypedDict):
+    graspable: bool
+    reasons: list[str]
+    grasp_width_m: float
+    open_hand_m: float
+    grip_holds_n: float
+    lift_needs_n: float
+
 class ObjectSummary(TypedDict):
     name: str
     family: str
@@ -311,6 +319,7 @@ class ObjectSummary(TypedDict):
     volume_m3: float
     material: str
     friction: float
+    graspability: Graspability
 
 class VhacdParams(TypedDict):
     resolution: int
@@ -324,8 +333,13 @@ class VhacdParams(TypedDict):
     fill: Literal["flood_fill", "flood_fill_with_cavities", "surface_only"]
     exact_hulls: bool
 
+class ImportSource(TypedDict):
+    origin: str
+    digest: str
+
 class ImportReport(TypedDict):
     file: str
+    source: ImportSource | None
     object: ObjectSummary
     vertices: int
     triangles: int
@@ -347,6 +361,16 @@ def objects_import(
     cache_dir: str | None = ...,
 ) -> ImportReport: ...
 def vhacd_params(overrides: str) -> VhacdParams: ...
+def resolve_objects(
+    entries_json: str, base_dir: str | None = ..., field: str = ...
+) -> list[Any]: ...
+def check_object_split(train_json: str, eval_json: str, base_dir: str | None = ...) -> None: ...
+def objects_import_sources(
+    entries_json: str,
+    params_json: str | None = ...,
+    cache_dir: str | None = ...,
+    base_dir: str | None = ...,
+) -> list[ImportReport]: ...
 
 # --- Episode logs ---
 
@@ -430,6 +454,7 @@ class EpisodeRecord(TypedDict):
     contacts: int
     sim_time: float
     physics_steps: int
+    ungraspable: list[str]
 
 class RerunReport(TypedDict):
     record: EpisodeRecord

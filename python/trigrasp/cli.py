@@ -257,43 +257,129 @@ def objects_list(as_json: bool, cache_dir: str | None) -> None:
         click.echo(reports.render_object_list(listing))
 
 
+def objects_options(default_help: str) -> Any:
+    """The ``--objects`` / ``--object-scale`` / ``--object-fit`` options of a command.
+
+    ``--objects`` takes names and paths (a mesh, a folder, a manifest .toml, an object URDF),
+    mixed; ``default_help`` ends its help text.
+    """
+
+    def apply(f: Any) -> Any:
+        for option in reversed(
+            [
+                click.option(
+                    "--objects",
+                    "object_values",
+                    multiple=True,
+                    metavar="NAME|PATH",
+                    help="An object name, or a mesh file (.obj, .stl, .ply), a folder of them"
+                    " (recursively; dataset layouts with one folder per object are"
+                    f" recognised), a manifest .toml or an object URDF; repeatable. {default_help}",
+                ),
+                click.option(
+                    "--object-scale",
+                    type=click.FloatRange(min=0.0, min_open=True),
+                    default=None,
+                    help="Scale of the files of --objects (0.001 for millimetres).",
+                ),
+                click.option(
+                    "--object-fit",
+                    type=click.FloatRange(min=0.0, min_open=True),
+                    default=None,
+                    metavar="M",
+                    help="Scale each file of --objects so that its largest extent is M metres.",
+                ),
+            ]
+        ):
+            f = option(f)
+        return f
+
+    return apply
+
+
+def _object_entries(
+    values: tuple[str, ...], scale: float | None, fit: float | None
+) -> list[str | dict[str, Any]]:
+    """``--objects`` values as task ``objects`` entries (names stay names)."""
+    from trigrasp.objects import object_entries
+
+    if scale is not None and fit is not None:
+        raise click.UsageError("give --object-scale or --object-fit, not both")
+    entries = object_entries(values, scale, fit)
+    if (scale is not None or fit is not None) and all(isinstance(e, str) for e in entries):
+        raise click.UsageError(
+            "--object-scale and --object-fit apply to files given with --objects; none given"
+        )
+    return entries
+
+
 @objects.command("import")
-@click.argument("file", type=click.Path(exists=True, dir_okay=False))
+@click.argument("file", type=click.Path(exists=True, dir_okay=False), required=False)
 @json_option
+@objects_options("")
 @click.option(
     "--scale",
     type=click.FloatRange(min=0.0, min_open=True),
     default=1.0,
     show_default=True,
-    help="Unit scale applied to the file's coordinates (0.001 for millimetres).",
+    help="Unit scale applied to FILE's coordinates (0.001 for millimetres).",
 )
-@click.option("--material", default="plastic", show_default=True, help="Material preset.")
+@click.option("--material", default=None, help="Material preset (default: plastic).")
 @click.option("--resolution", type=click.IntRange(1, 1024), help="V-HACD voxel resolution.")
 @click.option("--concavity", type=click.FloatRange(min=0.0), help="V-HACD concavity.")
 @click.option("--max-hulls", type=click.IntRange(1, 1024), help="Most convex pieces.")
 @click.option("--cache-dir", type=click.Path(file_okay=False), default=None, help="Cache dir.")
 def objects_import(
-    file: str,
+    file: str | None,
     as_json: bool,
+    object_values: tuple[str, ...],
+    object_scale: float | None,
+    object_fit: float | None,
     scale: float,
-    material: str,
+    material: str | None,
     resolution: int | None,
     concavity: float | None,
     max_hulls: int | None,
     cache_dir: str | None,
 ) -> None:
-    """Import an OBJ or STL mesh: validate, convex-decompose (cached), report.
+    """Import meshes: validate, convex-decompose (cached), report.
 
+    FILE is one OBJ, STL or PLY mesh; ``--objects PATH`` (repeatable) takes a mesh, a
+    folder, a manifest .toml or an object URDF, as ``trigrasp evaluate --objects`` does.
     Reports the pieces, the volume error of the decomposition against the mesh, the mass
-    from the material's density, and whether the object fits the gripper.
+    from the material's density (or the URDF's or the given mass), and whether the hand can
+    grasp the object ("ungraspable: wider than the open hand", ...).
     """
-    from trigrasp.objects import import_mesh
+    from trigrasp.objects import import_mesh, import_objects
 
-    report = import_mesh(file, scale, material, resolution, concavity, max_hulls, cache_dir)
+    if file is not None and object_values:
+        raise click.UsageError("give FILE or --objects, not both")
+    if file is None and not object_values:
+        raise click.UsageError("give a mesh FILE or --objects PATH")
+    if file is not None:
+        report = import_mesh(
+            file, scale, material or "plastic", resolution, concavity, max_hulls, cache_dir
+        )
+        if as_json:
+            click.echo(json.dumps(report, indent=2))
+        else:
+            click.echo(reports.render_object_import(report))
+        return
+    entries = _object_entries(object_values, object_scale, object_fit)
+    names = [e for e in entries if isinstance(e, str)]
+    if names:
+        raise click.BadParameter(
+            f"{names[0]!r} is not a file or folder (built-in objects are listed by"
+            " `trigrasp objects list`)",
+            param_hint="'--objects'",
+        )
+    if material is not None:
+        entries = [{**e, "material": material} for e in entries if isinstance(e, dict)]
+    imported = import_objects(entries, resolution, concavity, max_hulls, cache_dir)
     if as_json:
-        click.echo(json.dumps(report, indent=2))
+        click.echo(json.dumps(imported, indent=2))
     else:
-        click.echo(reports.render_object_import(report))
+        click.echo(reports.render_object_imports(imported))
 
 
 @bench.command("physics")
@@ -389,12 +475,7 @@ def bench_env(
 @main.command("evaluate")
 @click.argument("policy", default="scripted")
 @json_option
-@click.option(
-    "--objects",
-    "object_names",
-    multiple=True,
-    help="Objects to evaluate (repeatable; default: the 24 built-ins).",
-)
+@objects_options("Default: the 24 built-ins.")
 @click.option("--episodes", type=click.IntRange(1, 100_000), default=5, show_default=True)
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True)
 @click.option(
@@ -430,7 +511,9 @@ def bench_env(
 def evaluate(
     policy: str,
     as_json: bool,
-    object_names: tuple[str, ...],
+    object_values: tuple[str, ...],
+    object_scale: float | None,
+    object_fit: float | None,
     episodes: int,
     seed: int,
     config_json: str,
@@ -448,6 +531,12 @@ def evaluate(
     key by key. The resolved task configuration is in the result (``config``) and in
     ``summary.json``. With ``--out`` the first successful and failed episodes are
     re-simulated exactly, pictured and logged to MCAP for the report.
+
+    ``--objects`` takes names and files alike: ``--objects path/to/my_objects --object-fit
+    0.08`` evaluates every mesh in the folder, each scaled to an 8 cm largest extent. The
+    files are hashed first, so the re-runs of the report refuse a file that changed meanwhile.
+    An object the hand cannot grasp (wider than the open hand, too heavy for the grip, too
+    small for the fingers) still runs, flagged in the tables.
 
     Ctrl-C (or SIGTERM) stops the evaluation within about a second and writes nothing: no
     partial result, and a report already in the ``--out`` folder stays as it was.
@@ -468,7 +557,9 @@ def evaluate(
         raise click.BadParameter(
             f"{policy!r} is neither 'scripted' nor a policy file", param_hint="POLICY"
         )
-    config = policy_config(policy, overrides, object_names)
+    config = policy_config(
+        policy, overrides, _object_entries(object_values, object_scale, object_fit)
+    )
     if show_config:
         _show_config(resolved_config(config))
         return

@@ -31,6 +31,7 @@ from trigrasp._interrupt import signals_deferred
 from trigrasp._io import atomic_write_text, fsync_folder
 from trigrasp._progress import ProgressCallback, StageProgress, stages
 from trigrasp.config import merge, to_json
+from trigrasp.objects import pin_objects
 from trigrasp.reports import render_evaluation_html
 from trigrasp.training.config import eval_env, load_config
 
@@ -58,7 +59,12 @@ def _stats(values: list[float]) -> dict[str, float]:
 
 
 def summarize(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Summary of episode records (the native ``EpisodeRecord`` fields)."""
+    """Summary of episode records (the native ``EpisodeRecord`` fields).
+
+    Each object's row says why the hand cannot grasp it (``ungraspable``: the reasons of its
+    episodes, empty when it can; ``ungraspable_episodes``: how many of them), so that an
+    object that fails for that reason is not mistaken for a policy's failure.
+    """
     n = len(records)
     wins = sum(1 for r in records if r["success"])
     per_object: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
@@ -78,6 +84,8 @@ def summarize(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                 "mean_return": _stats([r["episode_return"] for r in rows])["mean"],
                 "mean_length": _stats([float(r["length"]) for r in rows])["mean"],
                 "failures": dict(Counter(r["failure"] for r in rows if not r["success"])),
+                "ungraspable": sorted({why for r in rows for why in r.get("ungraspable", [])}),
+                "ungraspable_episodes": sum(1 for r in rows if r.get("ungraspable")),
             }
         )
     grasped = [r for r in records if r["contacts"] > 0]
@@ -127,15 +135,16 @@ def evaluate_native(
 
 
 def policy_config(
-    policy: str, overrides: Mapping[str, Any], objects: Sequence[str] = ()
+    policy: str, overrides: Mapping[str, Any], objects: Sequence[Any] = ()
 ) -> dict[str, Any]:
     """The task configuration to evaluate ``policy`` under: its layers, deep-merged.
 
     A policy file's neighbour ``config.toml`` (the training configuration bundled with it)
     supplies its ``[env]`` task settings, without its object set; ``overrides`` (keys of the
     native ``TaskConfig``) are merged over them key by key (:func:`trigrasp.config.merge`),
-    and ``objects``, when given, are the objects evaluated. The native defaults fill in the
-    rest (:func:`resolved_config` shows them).
+    and ``objects``, when given, are the objects evaluated (names and tables of files,
+    :mod:`trigrasp.objects`). The native defaults fill in the rest (:func:`resolved_config`
+    shows them).
     """
     base: dict[str, Any] = {}
     if policy != SCRIPTED:
@@ -167,16 +176,29 @@ def evaluate(
 ) -> dict[str, Any]:
     """Runs ``policy`` (``"scripted"`` or a native policy file) on every object of ``config``.
 
-    Returns the policy name, the resolved task configuration (:func:`resolved_config`), the
-    :func:`summarize` summary and the episode records. ``progress`` as for
-    :func:`evaluate_scripted`.
+    Returns the policy name, the resolved task configuration with its file objects pinned
+    (:func:`pinned_config`; the runs use it), the :func:`summarize` summary and the episode
+    records. ``progress`` as for :func:`evaluate_scripted`.
+    """
+    resolved = pinned_config(config)
+    if policy == SCRIPTED:
+        result = evaluate_scripted(resolved, episodes, seed, progress)
+    else:
+        result = evaluate_native(policy, resolved, episodes, seed, progress)
+    return {"policy": result.pop("policy"), "config": resolved, **result}
+
+
+def pinned_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """:func:`resolved_config` with its file objects pinned (:func:`trigrasp.objects.pin_objects`).
+
+    Each file object becomes a table with its absolute path, name and content digest: an
+    evaluation runs on exactly these files, and the re-runs of its report (or any later run
+    of the same configuration) refuse a file that changed since, naming it.
     """
     resolved = resolved_config(config)
-    if policy == SCRIPTED:
-        result = evaluate_scripted(config, episodes, seed, progress)
-    else:
-        result = evaluate_native(policy, config, episodes, seed, progress)
-    return {"policy": result.pop("policy"), "config": resolved, **result}
+    if any(not isinstance(e, str) for e in resolved.get("objects", [])):
+        resolved["objects"] = pin_objects(resolved["objects"])
+    return resolved
 
 
 def write_report(
@@ -203,6 +225,9 @@ def write_report(
     re-runs as stages.
     """
     policy = result["policy"]
+    # The configuration the evaluation ran on (its files pinned): the baseline and the
+    # re-runs use the same files, or refuse one that changed.
+    config = result.get("config", config)
     show = stages(progress)
     folder.mkdir(parents=True, exist_ok=True)
     base_result = None
@@ -243,6 +268,13 @@ def write_report(
         with signals_deferred():
             _move_into_place(files)
     return shown
+
+
+def file_stem(name: str, limit: int = 80) -> str:
+    """An object name as part of a file name: only ``A-Za-z0-9_.-`` (a ``/`` of a folder's
+    object becomes ``_``), no leading dot, at most ``limit`` characters."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "object"
+    return safe[:limit]
 
 
 def select_examples(records: list[dict[str, Any]], per_kind: int = 3) -> list[int]:
@@ -322,7 +354,7 @@ def _rerun_examples(
     for n, i in enumerate(chosen):
         r = records[i]
         kind = "success" if r["success"] else "failure"
-        stem = f"{n:02d}_{kind}_{re.sub(r'[^A-Za-z0-9_.-]', '_', r['object'])}_seed{r['seed']}"
+        stem = f"{n:02d}_{kind}_{file_stem(r['object'])}_seed{r['seed']}"
         entries.append(
             {
                 "kind": kind,

@@ -51,20 +51,34 @@ def render_arm_validation(report: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def graspability_text(graspability: Mapping[str, Any]) -> str:
+    """The native graspability verdict in one line: ``graspable`` or ``ungraspable: why``."""
+    if graspability.get("graspable", True):
+        return "graspable"
+    return "ungraspable: " + "; ".join(graspability.get("reasons", []))
+
+
 def render_object_list(listing: Sequence[Mapping[str, Any]]) -> str:
-    """Render the object listing as a table."""
+    """Render the object listing as a table (an ungraspable object says why below it)."""
+    width = max([16, *(len(o["name"]) for o in listing)])
     header = (
-        f"{'name':<16} {'family':<9} {'size x*y*z (mm)':<18} {'mass (g)':>8}"
+        f"{'name':<{width}} {'family':<9} {'size x*y*z (mm)':<18} {'mass (g)':>8}"
         f" {'pieces':>6} {'material':<10} low"
     )
     lines = [header, "-" * len(header)]
     for o in listing:
         size = "x".join(f"{1000 * v:.0f}" for v in o["size_m"])
         lines.append(
-            f"{o['name']:<16} {o['family']:<9} {size:<18} {1000 * o['mass_kg']:>8.0f}"
+            f"{o['name']:<{width}} {o['family']:<9} {size:<18} {1000 * o['mass_kg']:>8.0f}"
             f" {o['pieces']:>6} {o['material']:<10} {'yes' if o['low'] else ''}"
         )
-    lines.append(f"{len(listing)} objects, {sum(o['low'] for o in listing)} low")
+        verdict = o.get("graspability")
+        if verdict is not None and not verdict["graspable"]:
+            lines.append(f"  {graspability_text(verdict)}")
+    ungraspable = sum(1 for o in listing if not o.get("graspability", {}).get("graspable", True))
+    lines.append(
+        f"{len(listing)} objects, {sum(o['low'] for o in listing)} low, {ungraspable} ungraspable"
+    )
     return "\n".join(lines)
 
 
@@ -85,8 +99,20 @@ def render_object_import(report: Mapping[str, Any]) -> str:
         lines.append(f"  does not fit the gripper: {report['envelope_problem']}")
     else:
         lines.append("  fits the gripper's envelope")
+    if "graspability" in o:
+        lines.append(f"  {graspability_text(o['graspability'])}")
     lines += [f"  warning: {w}" for w in report.get("warnings", [])]
     return "\n".join(lines)
+
+
+def render_object_imports(reports: Sequence[Mapping[str, Any]]) -> str:
+    """Render the import reports of ``objects import --objects``, then a count."""
+    parts = [render_object_import(r) for r in reports]
+    ungraspable = sum(
+        1 for r in reports if not r["object"].get("graspability", {}).get("graspable", True)
+    )
+    parts.append(f"{len(reports)} objects imported, {ungraspable} ungraspable")
+    return "\n".join(parts)
 
 
 def render_empty_close(report: Mapping[str, Any]) -> str:
@@ -170,14 +196,30 @@ def render_evaluation(result: Mapping[str, Any]) -> str:
             "  failures: " + ", ".join(f"{k} {v}" for k, v in sorted(s["failures"].items()))
         )
     lines.append("")
-    lines.append(f"  {'object':<18} {'success':>9} {'95 % interval':>15} {'return':>8} {'len':>5}")
+    width = max([18, *(len(o["object"]) for o in s["objects"])])
+    lines.append(
+        f"  {'object':<{width}} {'success':>9} {'95 % interval':>15} {'return':>8} {'len':>5}"
+    )
     for o in s["objects"]:
         a, b = o["wilson_95"]
         lines.append(
-            f"  {o['object']:<18} {o['successes']:>4}/{o['episodes']:<4}"
+            f"  {o['object']:<{width}} {o['successes']:>4}/{o['episodes']:<4}"
             f" {100 * a:>6.1f}-{100 * b:<6.1f}% {o['mean_return']:>8.2f} {o['mean_length']:>5.1f}"
+            + (f"  {ungraspable_note(o)}" if o.get("ungraspable") else "")
         )
     return "\n".join(lines)
+
+
+def ungraspable_note(row: Mapping[str, Any]) -> str:
+    """The note of an evaluation row whose object the hand cannot grasp (empty if it can)."""
+    reasons = row.get("ungraspable") or []
+    if not reasons:
+        return ""
+    note = "ungraspable: " + "; ".join(reasons)
+    some = row.get("ungraspable_episodes", row["episodes"])
+    if some < row["episodes"]:
+        note += f" (in {some} of {row['episodes']} episodes)"
+    return note
 
 
 def render_env_bench(result: Mapping[str, Any]) -> str:
@@ -357,7 +399,7 @@ def render_evaluation_html(
             f"<tr><td>{escape(o['object'])}</td><td>{o['successes']}/{o['episodes']}</td>"
             f"<td>{o['mean_return']:.2f}</td><td>{o['mean_length']:.1f}</td>"
             f"<td>{escape(fails)}</td>"
-            f"<td>{scripted}</td></tr>"
+            f"<td>{scripted}</td><td>{escape(ungraspable_note(o)) or 'graspable'}</td></tr>"
         )
     style = (
         "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
@@ -374,7 +416,8 @@ def render_evaluation_html(
         " <code>grasp.success_height</code>, held <code>grasp.hold_time</code>).</p>"
         f"<table>{head}{''.join(rows)}</table><h2>Per object</h2>"
         "<table><tr><th>object</th><th>successes</th><th>return</th><th>length</th>"
-        f"<th>failures</th><th>scripted</th></tr>{''.join(per_object)}</table>"
+        f"<th>failures</th><th>scripted</th><th>graspability</th></tr>{''.join(per_object)}"
+        "</table>"
         f"{_examples_html(examples or [])}"
         "</body></html>"
     )

@@ -39,7 +39,7 @@ fn run_episode(env: &mut GraspEnv, seed: u64) -> (Vec<StepInfo>, Vec<Vec<f32>>, 
 
 fn config_with(objects: &[&str]) -> TaskConfig {
     TaskConfig {
-        objects: objects.iter().map(|s| s.to_string()).collect(),
+        objects: objects.iter().map(|s| (*s).into()).collect(),
         ..TaskConfig::default()
     }
 }

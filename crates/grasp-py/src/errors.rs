@@ -137,6 +137,15 @@ pub(crate) fn object_err(error: objects::ObjectError) -> PyErr {
     ObjectError::new_err(error.to_string())
 }
 
+/// Maps an object source error: a field out of range is invalid input, the rest (a file
+/// that cannot be read, a clash, a changed file, a shared file) an object error.
+pub(crate) fn source_err(error: objects::SourceError) -> PyErr {
+    match error {
+        objects::SourceError::Invalid { .. } => InvalidInputError::new_err(error.to_string()),
+        other => ObjectError::new_err(other.to_string()),
+    }
+}
+
 /// Maps a camera error: a parameter out of range is invalid input.
 pub(crate) fn camera_err(error: CameraError) -> PyErr {
     match error {
@@ -152,6 +161,7 @@ pub(crate) fn task_err(error: TaskError) -> PyErr {
             InvalidInputError::new_err(error.to_string())
         }
         TaskError::Object(e) => ObjectError::new_err(e.to_string()),
+        TaskError::Source(e) => source_err(e),
         TaskError::Sim(e) => sim_err(e),
         TaskError::Kinematics(e) => kinematics_err(e, "task"),
         TaskError::Log(e) => LogError::new_err(e.to_string()),

@@ -54,6 +54,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(objects::objects_list, m)?)?;
     m.add_function(wrap_pyfunction!(objects::objects_import, m)?)?;
     m.add_function(wrap_pyfunction!(objects::vhacd_params, m)?)?;
+    m.add_function(wrap_pyfunction!(objects::resolve_objects, m)?)?;
+    m.add_function(wrap_pyfunction!(objects::check_object_split, m)?)?;
+    m.add_function(wrap_pyfunction!(objects::objects_import_sources, m)?)?;
     m.add_function(wrap_pyfunction!(log::mcap_summary, m)?)?;
     m.add_function(wrap_pyfunction!(camera::render_depth, m)?)?;
     m.add_function(wrap_pyfunction!(camera::perceive, m)?)?;

@@ -1,12 +1,17 @@
-//! The objects to grasp: the built-in listing, mesh import and the V-HACD parameters, each
-//! returned as Python objects.
+//! The objects to grasp: the built-in listing, mesh import, object sources (resolution,
+//! split check, import) and the V-HACD parameters, each returned as Python objects.
+
+use std::path::Path;
 
 use grasp_core::config_json;
-use grasp_core::objects::{DecompositionCache, LoadOptions, Material, VhacdParams};
-use grasp_tools::import_report::{import_mesh, list_builtin};
+use grasp_core::objects::source::{check_split, resolve_entries};
+use grasp_core::objects::{
+    DecompositionCache, LoadOptions, Material, ObjectEntry, ResolvedEntry, VhacdParams,
+};
+use grasp_tools::import_report::{import_mesh, import_sources, list_builtin};
 use pyo3::prelude::*;
 
-use crate::errors::{compute, invalid, object_err};
+use crate::errors::{compute, invalid, object_err, source_err};
 use crate::to_python::to_python;
 
 /// The decomposition cache in `cache_dir`, or at its default location.
@@ -95,4 +100,101 @@ pub(crate) fn vhacd_params<'py>(py: Python<'py>, overrides: &str) -> PyResult<Bo
         .validate()
         .map_err(|e| invalid("vhacd parameters", overrides, &e.to_string()))?;
     to_python(py, &params)
+}
+
+/// Object entries (names and source tables) from a JSON list; errors name `field[i].key`.
+fn parse_entries(text: &str, field: &str) -> PyResult<Vec<ObjectEntry>> {
+    config_json::parse::<Vec<ObjectEntry>>(text).map_err(|e| {
+        let at = if e.path.is_empty() {
+            field.to_string()
+        } else {
+            format!("{field}{}", e.path)
+        };
+        invalid(&at, e.value, &e.allowed)
+    })
+}
+
+/// Resolves object entries (a JSON list of names and source tables; relative paths against
+/// `base_dir`, default the working directory) without loading a mesh: folders scanned,
+/// manifests and URDFs read, files hashed, names checked unique. Returns the pinned list:
+/// names as given, one table per file object (absolute path, name, digest).
+#[pyfunction]
+#[pyo3(signature = (entries_json, base_dir = None, field = "objects"))]
+pub(crate) fn resolve_objects<'py>(
+    py: Python<'py>,
+    entries_json: &str,
+    base_dir: Option<&str>,
+    field: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let entries = parse_entries(entries_json, field)?;
+    let base = base_dir.unwrap_or("").to_string();
+    let field = field.to_string();
+    let pinned = compute(py, move || {
+        let resolved = resolve_entries(&entries, Path::new(&base), &field).map_err(source_err)?;
+        Ok(resolved
+            .iter()
+            .map(|r| match r {
+                ResolvedEntry::Name { name, .. } => ObjectEntry::Name(name.clone()),
+                ResolvedEntry::Object(o) => ObjectEntry::Source(o.pinned()),
+            })
+            .collect::<Vec<_>>())
+    })?;
+    to_python(py, &pinned)
+}
+
+/// Refuses a training and an evaluation set (JSON lists of object entries) that share a mesh
+/// file by content, naming it.
+#[pyfunction]
+#[pyo3(signature = (train_json, eval_json, base_dir = None))]
+pub(crate) fn check_object_split(
+    py: Python<'_>,
+    train_json: &str,
+    eval_json: &str,
+    base_dir: Option<&str>,
+) -> PyResult<()> {
+    let train = parse_entries(train_json, "objects.train")?;
+    let eval = parse_entries(eval_json, "objects.eval")?;
+    let base = base_dir.unwrap_or("").to_string();
+    compute(py, move || {
+        let base = Path::new(&base);
+        let train = resolve_entries(&train, base, "objects.train").map_err(source_err)?;
+        let eval = resolve_entries(&eval, base, "objects.eval").map_err(source_err)?;
+        check_split(&train, &eval).map_err(source_err)
+    })
+}
+
+/// Imports every file object of a JSON list of source entries: resolve, load, decompose
+/// (cached, in parallel, in order) and summarise each. Name entries are refused.
+#[pyfunction]
+#[pyo3(signature = (entries_json, params_json = None, cache_dir = None, base_dir = None))]
+pub(crate) fn objects_import_sources<'py>(
+    py: Python<'py>,
+    entries_json: &str,
+    params_json: Option<&str>,
+    cache_dir: Option<&str>,
+    base_dir: Option<&str>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let entries = parse_entries(entries_json, "objects")?;
+    if let Some((i, ObjectEntry::Name(n))) = entries
+        .iter()
+        .enumerate()
+        .find(|(_, e)| matches!(e, ObjectEntry::Name(_)))
+    {
+        return Err(invalid(
+            &format!("objects[{i}]"),
+            format!("{n:?}"),
+            "a mesh file, a folder, a manifest or an object URDF (built-in objects are listed by `trigrasp objects list`)",
+        ));
+    }
+    let params: VhacdParams = match params_json {
+        Some(text) => parse_vhacd_params(text)?,
+        None => VhacdParams::default(),
+    };
+    let base = base_dir.unwrap_or("").to_string();
+    let cache_dir = cache_dir.map(str::to_string);
+    let reports = compute(py, move || {
+        let cache = object_cache(cache_dir.as_deref());
+        import_sources(&entries, Path::new(&base), &params, Some(&cache)).map_err(source_err)
+    })?;
+    to_python(py, &reports)
 }

@@ -7,8 +7,12 @@ use serde::Serialize;
 
 use grasp_core::objects::{
     builtin_objects, CacheOutcome, DecompositionCache, LoadOptions, Material, ObjectError,
-    ObjectGeometry, ObjectModel, ObjectSpec, Topology, VhacdParams,
+    ObjectGeometry, ObjectModel, ObjectSpec, SourceError, SourceObject, Topology, VhacdParams,
 };
+use grasp_core::objects::source::resolve_entries;
+use grasp_core::objects::{ObjectEntry, ResolvedEntry};
+use grasp_core::task::{graspability, Graspability, TaskConfig};
+use rayon::prelude::*;
 
 /// One object as a listing shows it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -35,11 +39,19 @@ pub struct ObjectSummary {
     pub material: String,
     /// Friction coefficient.
     pub friction: f64,
+    /// Whether the hand can grasp it with the default task settings (force byte 128), and
+    /// why not.
+    pub graspability: Graspability,
 }
 
 impl ObjectSummary {
     /// Summary of a built object; `description` comes from its spec.
     pub fn of(model: &ObjectModel, description: &str) -> Self {
+        Self::under(model, description, &TaskConfig::default())
+    }
+
+    /// [`ObjectSummary::of`], the graspability judged under `config`'s grasp settings.
+    pub fn under(model: &ObjectModel, description: &str, config: &TaskConfig) -> Self {
         let e = model.aabb.extents();
         ObjectSummary {
             name: model.name.clone(),
@@ -53,6 +65,7 @@ impl ObjectSummary {
             volume_m3: model.volume,
             material: model.material.name.clone(),
             friction: model.material.friction,
+            graspability: graspability(model, config),
         }
     }
 }
@@ -70,6 +83,9 @@ pub fn list_builtin(cache: Option<&DecompositionCache>) -> Result<Vec<ObjectSumm
 pub struct ImportReport {
     /// The file.
     pub file: String,
+    /// Where the object came from (`objects[0] (folder ...)`) when imported from a source
+    /// entry, and the content digest of its files.
+    pub source: Option<ImportSource>,
     /// The object as a listing would show it.
     pub object: ObjectSummary,
     /// Mesh vertices and triangles.
@@ -95,6 +111,15 @@ pub struct ImportReport {
     pub warnings: Vec<String>,
 }
 
+/// The source entry an imported object came from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ImportSource {
+    /// The entry and its file or folder.
+    pub origin: String,
+    /// The content digest of the object's files.
+    pub digest: String,
+}
+
 /// Loads, decomposes (through `cache`) and summarises a mesh file.
 pub fn import_mesh(
     path: &Path,
@@ -104,6 +129,54 @@ pub fn import_mesh(
     cache: Option<&DecompositionCache>,
 ) -> Result<ImportReport, ObjectError> {
     let spec = ObjectSpec::from_mesh_file(path, options, material, params.clone())?;
+    import_spec(path, spec, params, cache)
+}
+
+/// Loads, decomposes (through `cache`) and summarises an object of a source entry (a mesh,
+/// one object of a folder or manifest, an object URDF).
+pub fn import_source(
+    object: &SourceObject,
+    params: VhacdParams,
+    cache: Option<&DecompositionCache>,
+) -> Result<ImportReport, SourceError> {
+    let spec = object.spec(&params)?;
+    let mut report =
+        import_spec(&object.mesh, spec, params, cache).map_err(|source| SourceError::Object {
+            origin: object.origin_with_file(),
+            source,
+        })?;
+    report.source = Some(ImportSource {
+        origin: object.origin.clone(),
+        digest: object.digest.clone(),
+    });
+    Ok(report)
+}
+
+/// Resolves `entries` (relative paths against `base`) and imports every file object they
+/// give, in parallel, in their order ([`import_source`]); name entries give nothing.
+pub fn import_sources(
+    entries: &[ObjectEntry],
+    base: &Path,
+    params: &VhacdParams,
+    cache: Option<&DecompositionCache>,
+) -> Result<Vec<ImportReport>, SourceError> {
+    let resolved = resolve_entries(entries, base, "objects")?;
+    resolved
+        .par_iter()
+        .filter_map(|r| match r {
+            ResolvedEntry::Object(o) => Some(o),
+            ResolvedEntry::Name { .. } => None,
+        })
+        .map(|o| import_source(o, params.clone(), cache))
+        .collect()
+}
+
+fn import_spec(
+    path: &Path,
+    spec: ObjectSpec,
+    params: VhacdParams,
+    cache: Option<&DecompositionCache>,
+) -> Result<ImportReport, ObjectError> {
     let (vertices, triangles, topology, mesh_volume) = match &spec.geometry {
         ObjectGeometry::Mesh { mesh, .. } => (
             mesh.vertices.len(),
@@ -136,6 +209,7 @@ pub fn import_mesh(
         .collect();
     Ok(ImportReport {
         file: path.display().to_string(),
+        source: None,
         warnings,
         envelope_problem: model.check_envelope().err().map(|e| e.to_string()),
         object: ObjectSummary::of(&model, &spec.description),

@@ -9,7 +9,9 @@ Tables:
   lift at least ``grasp.success_height`` and hold ``grasp.hold_time``);
 - ``[train_env]``: overrides of ``[env]`` for the training environments only (a shaped reward,
   a shorter hold); evaluation never sees them;
-- ``[objects]``: ``train`` and ``eval`` object sets (never overlapping);
+- ``[objects]``: ``train`` and ``eval`` object sets (never overlapping): names and tables of
+  files (``{ dir = "path/to/my_objects", fit_extent = 0.08 }``, paths relative to the TOML
+  file; :mod:`trigrasp.objects`), no file (by content) in both;
 - ``[algorithm]``: SB3 algorithm and hyperparameters (SPEC section 7 by default);
 - ``[demos]``: scripted-planner demonstrations (behaviour-cloning warm start, replay pre-fill);
 - ``[run]``: environments, budget, evaluation and checkpoint cadence, seed, output folder.
@@ -25,6 +27,7 @@ from typing import Any
 
 from trigrasp import _native
 from trigrasp.config import ConfigError, check_values, merge, to_json
+from trigrasp.objects import absolute_paths
 
 #: Every key with its default; a key not listed here is refused.
 DEFAULTS: dict[str, Any] = {
@@ -164,7 +167,7 @@ def load_config(
     """
     layers: list[Mapping[str, Any]] = [] if base is None else [base]
     if path is not None:
-        layers.append(read_toml(path))
+        layers.append(_objects_relative_to(read_toml(path), Path(path).absolute().parent))
     layers += [override_layer(o) for o in overrides]
     given = merge({}, *layers)
     _check_keys(given)
@@ -172,6 +175,19 @@ def load_config(
     config = merge(DEFAULTS, given)
     validate(config)
     return config
+
+
+def _objects_relative_to(tables: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``tables`` with the relative file paths of its ``[objects]`` lists made absolute
+    against ``folder`` (the TOML file's): a run file names its objects relative to itself."""
+    objects = tables.get("objects")
+    if not isinstance(objects, dict):
+        return tables
+    fixed = dict(objects)
+    for key in ("train", "eval"):
+        if isinstance(fixed.get(key), list):
+            fixed[key] = absolute_paths(fixed[key], folder)
+    return {**tables, "objects": fixed}
 
 
 def load_run_config(
@@ -215,22 +231,41 @@ def validate(config: dict[str, Any]) -> None:
             raise ConfigError(f"run.{key} = {run[key]!r}; expected >= 1")
     objs = config["objects"]
     for key in ("train", "eval"):
-        if not all(isinstance(n, str) for n in objs[key]):
-            raise ConfigError(f"objects.{key}: expected a list of object names")
+        for i, entry in enumerate(objs[key]):
+            if not isinstance(entry, str | dict):
+                raise ConfigError(
+                    f"objects.{key}[{i}] = {entry!r}: expected an object name or a table of"
+                    ' files ({ dir = "path/to/my_objects", fit_extent = 0.08 })'
+                )
     for table in _FREE_TABLES:
         if "objects" in config[table]:
             raise ConfigError(f"{table}.objects: declare object sets in [objects] train / eval")
-    train_set = set(objs["train"]) or set(builtin_names())
-    eval_set = set(objs["eval"]) or set(builtin_names())
-    mixed = sorted(train_set & eval_set)
+
+    def names(entries: list[Any]) -> set[str]:
+        # An empty set is the 24 built-ins; a set of files alone names none of them.
+        if not entries:
+            return set(builtin_names())
+        return {e for e in entries if isinstance(e, str)}
+
+    mixed = sorted(names(objs["train"]) & names(objs["eval"]))
     if mixed:
         raise ConfigError(f"objects: {', '.join(mixed)} in both the training and the held-out set")
-    # The native core refuses unknown keys and out-of-range values, naming them.
+    # The native core refuses unknown keys and out-of-range values, naming them; the file
+    # objects are resolved (folders scanned, files hashed, names checked) but not loaded.
     for name, cfg in (("env", eval_env(config)), ("train_env", train_env(config))):
         try:
-            _native.GraspBatch(to_json(cfg), 1, 0, "same_step", 1)
+            _native.task_config(to_json(cfg))
+            if any(isinstance(e, dict) for e in cfg["objects"]):
+                _native.resolve_objects(json.dumps(cfg["objects"]))
         except _native.TriGraspError as e:
             raise ConfigError(f"[{name}]: {e}") from e
+    if any(isinstance(e, dict) for e in objs["train"]) and any(
+        isinstance(e, dict) for e in objs["eval"]
+    ):
+        try:
+            _native.check_object_split(json.dumps(objs["train"]), json.dumps(objs["eval"]))
+        except _native.TriGraspError as e:
+            raise ConfigError(f"objects: {e}") from e
 
 
 def eval_env(config: Mapping[str, Any]) -> dict[str, Any]:

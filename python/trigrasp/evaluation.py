@@ -271,8 +271,11 @@ def write_report(
 
 
 def file_stem(name: str, limit: int = 80) -> str:
-    """An object name as part of a file name: only ``A-Za-z0-9_.-`` (a ``/`` of a folder's
-    object becomes ``_``), no leading dot, at most ``limit`` characters."""
+    """An object name as part of a file name.
+
+    Only ``A-Za-z0-9_.-`` (the ``/`` of a folder's object name becomes ``_``), no leading
+    dot, at most ``limit`` characters.
+    """
     safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "object"
     return safe[:limit]
 

@@ -178,8 +178,10 @@ def load_config(
 
 
 def _objects_relative_to(tables: dict[str, Any], folder: Path) -> dict[str, Any]:
-    """``tables`` with the relative file paths of its ``[objects]`` lists made absolute
-    against ``folder`` (the TOML file's): a run file names its objects relative to itself."""
+    """``tables`` with the relative file paths of its ``[objects]`` lists made absolute.
+
+    A run file names its objects relative to itself: ``folder`` is the TOML file's.
+    """
     objects = tables.get("objects")
     if not isinstance(objects, dict):
         return tables

@@ -37,6 +37,7 @@ use rand_chacha::ChaCha8Rng;
 fn mutations(target: &str) -> usize {
     match target {
         "fuzz_urdf" => 1500,
+        "fuzz_urdf_object" => 3000,
         "fuzz_mesh_stl" => 2000,
         "fuzz_mesh_obj" => 4000,
         _ => 20_000,
@@ -121,6 +122,19 @@ fn dictionary(target: &str) -> &'static [&'static [u8]] {
             b"<!--",
             b"version=\"1.2\"",
             b"quat_xyzw=\"0 0 0 0\"",
+        ],
+        "fuzz_urdf_object" => &[
+            b"<link name=\"a\">",
+            b"</link>",
+            b"<collision><geometry><mesh filename=\"m.obj\"/></geometry></collision>",
+            b"<mesh filename=\"package://p/../../x.obj\"/>",
+            b"scale=\"-1 0 1e308\"",
+            b"<mass value=\"nan\"/>",
+            b"<contact><lateral_friction value=\"inf\"/></contact>",
+            b"<gazebo><mu1>1e9</mu1></gazebo>",
+            b"rpy=\"1e308 0 0\"",
+            b"<a><a><a><a><a><a><a><a>",
+            b"<!--",
         ],
         "fuzz_mesh_obj" => &[
             b"v 0 0 0\n",
@@ -307,6 +321,11 @@ fn check_of(target: &str) -> Check {
 #[test]
 fn fuzz_urdf() {
     smoke("fuzz_urdf", check_of("fuzz_urdf"));
+}
+
+#[test]
+fn fuzz_urdf_object() {
+    smoke("fuzz_urdf_object", check_of("fuzz_urdf_object"));
 }
 
 #[test]
@@ -520,6 +539,38 @@ fn ik_seed(rng: &mut ChaCha8Rng, arm: u8) -> Vec<u8> {
     out
 }
 
+/// Object URDFs of the kinds simulators ship: PyBullet's (a `<contact>` friction, an inertial
+/// mass, a scaled collision mesh and a visual one) and Gazebo's (`package://`, `<mu1>`).
+const OBJECT_URDF_SEEDS: [(&str, &str); 2] = [
+    (
+        "pybullet-mug.urdf",
+        r#"<?xml version="1.0"?>
+<robot name="mug">
+  <link name="base_link">
+    <contact><lateral_friction value="0.8"/><rolling_friction value="0.001"/></contact>
+    <inertial><origin xyz="0 0 0.02"/><mass value="0.25"/>
+      <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><geometry><mesh filename="mug_visual.obj" scale="1 1 1"/></geometry></visual>
+    <collision><origin rpy="1.5707963 0 0" xyz="0 0 0.01"/>
+      <geometry><mesh filename="meshes/mug.stl" scale="0.001 0.001 0.001"/></geometry></collision>
+  </link>
+</robot>
+"#,
+    ),
+    (
+        "gazebo-duck.urdf",
+        r#"<robot name="duck">
+  <link name="world"/>
+  <link name="duck">
+    <visual><geometry><mesh filename="package://ducks/meshes/duck.ply"/></geometry></visual>
+  </link>
+  <joint name="fix" type="fixed"><parent link="world"/><child link="duck"/></joint>
+  <gazebo reference="duck"><mu1>0.6</mu1><mu2>0.6</mu2></gazebo>
+</robot>
+"#,
+    ),
+];
+
 /// Writes the generated part of the seed corpus (deterministic; run by hand, see the top).
 #[test]
 #[ignore = "writes fuzz/corpus; run by hand when the formats change"]
@@ -546,6 +597,10 @@ fn write_seed_corpus() {
 </robot>
 "#,
     );
+
+    for (name, text) in OBJECT_URDF_SEEDS {
+        write_seed("fuzz_urdf_object", name, text.as_bytes());
+    }
 
     let cube = TriangleMesh::cuboid(Vector3::new(0.05, 0.04, 0.03));
     write_seed("fuzz_mesh_obj", "cube.obj", cube.to_obj_string().as_bytes());

@@ -5,9 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use grasp_core::arm::urdf::{MAX_URDF_BYTES, MAX_URDF_DEPTH};
-use grasp_core::objects::source::{
-    check_split, resolve_entries, scan_folder, MAX_FOLDER_OBJECTS,
-};
+use grasp_core::objects::source::{check_split, resolve_entries, scan_folder, MAX_FOLDER_OBJECTS};
 use grasp_core::objects::{
     DecompositionCache, ObjectEntry, ObjectGeometry, ResolvedEntry, SourceError, SourceObject,
     TriangleMesh, VhacdParams,
@@ -69,15 +67,27 @@ fn a_dataset_shaped_folder_gives_one_object_per_folder_in_sorted_order() {
     let d = dir.path();
     let cube = box_obj(0.05, 0.05, 0.05);
     // YCB: several variants per object, google_16k preferred.
-    write(d, "002_master_chef_can/google_16k/textured.obj", cube.as_bytes());
-    write(d, "002_master_chef_can/poisson/textured.obj", cube.as_bytes());
+    write(
+        d,
+        "002_master_chef_can/google_16k/textured.obj",
+        cube.as_bytes(),
+    );
+    write(
+        d,
+        "002_master_chef_can/poisson/textured.obj",
+        cube.as_bytes(),
+    );
     write(d, "002_master_chef_can/tsdf/textured.obj", cube.as_bytes());
     write(d, "003_cracker_box/poisson/textured.obj", cube.as_bytes());
     // Google Scanned Objects.
     write(d, "gso_mug/meshes/model.obj", cube.as_bytes());
     write(d, "gso_mug/materials/textures/texture.png", b"not a mesh");
     // A folder with a single mesh file, wherever it lies in it.
-    write(d, "duck/parts/duck.stl", &TriangleMesh::cuboid(Vector3::new(0.04, 0.03, 0.02)).to_binary_stl());
+    write(
+        d,
+        "duck/parts/duck.stl",
+        &TriangleMesh::cuboid(Vector3::new(0.04, 0.03, 0.02)).to_binary_stl(),
+    );
     // Plain files: one object each, named by their path.
     write(d, "loose.obj", cube.as_bytes());
     write(d, "shelf/a.obj", cube.as_bytes());
@@ -111,7 +121,9 @@ fn a_dataset_shaped_folder_gives_one_object_per_folder_in_sorted_order() {
     assert!(matches!(&r[8], ResolvedEntry::Name { name, entry: 2 } if name == "procedural"));
     let objs = objects(&r);
     assert_eq!(objs[1].name, "ycb/002_master_chef_can");
-    assert!(objs.iter().all(|o| o.entry == 1 && o.digest.starts_with("sha256:")));
+    assert!(objs
+        .iter()
+        .all(|o| o.entry == 1 && o.digest.starts_with("sha256:")));
     // The same bytes give the same digest, whatever the path.
     assert_eq!(objs[0].mesh_digest, objs[1].mesh_digest);
 }
@@ -129,22 +141,48 @@ fn y_up_files_are_turned_and_millimetre_files_fitted() {
     ))
     .unwrap();
     let o = objects(&r);
-    assert!(close(extents(o[0]), [0.02, 0.06, 0.04]), "{:?}", extents(o[0]));
+    assert!(
+        close(extents(o[0]), [0.02, 0.06, 0.04]),
+        "{:?}",
+        extents(o[0])
+    );
     // +90 degrees about x: y becomes z, z becomes -y.
-    assert!(close(extents(o[1]), [0.02, 0.04, 0.06]), "{:?}", extents(o[1]));
-    assert!(close(extents(o[2]), [0.02, 0.06, 0.04]), "{:?}", extents(o[2]));
-    assert!(close(extents(o[3]), [0.02, 0.12, 0.04]), "{:?}", extents(o[3]));
+    assert!(
+        close(extents(o[1]), [0.02, 0.04, 0.06]),
+        "{:?}",
+        extents(o[1])
+    );
+    assert!(
+        close(extents(o[2]), [0.02, 0.06, 0.04]),
+        "{:?}",
+        extents(o[2])
+    );
+    assert!(
+        close(extents(o[3]), [0.02, 0.12, 0.04]),
+        "{:?}",
+        extents(o[3])
+    );
     // Millimetres read as metres are 60 m: refused, naming the file and the unit.
     let r = resolve(&format!(r#"[{{"mesh": {}}}]"#, json_path(&mm))).unwrap();
-    let e = objects(&r)[0].spec(&VhacdParams::default()).unwrap_err().to_string();
-    assert!(e.contains("tall_y.obj") && e.contains("check the unit scale"), "{e}");
+    let e = objects(&r)[0]
+        .spec(&VhacdParams::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tall_y.obj") && e.contains("check the unit scale"),
+        "{e}"
+    );
 }
 
 #[test]
 fn an_object_urdf_gives_its_mesh_scale_mass_and_friction() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    write(d, "mug/meshes/mug.obj", box_obj(80.0, 80.0, 95.0).as_bytes());
+    write(
+        d,
+        "mug/meshes/mug.obj",
+        box_obj(80.0, 80.0, 95.0).as_bytes(),
+    );
     let urdf = write(
         d,
         "mug/mug.urdf",
@@ -168,7 +206,10 @@ fn an_object_urdf_gives_its_mesh_scale_mass_and_friction() {
     let model = spec.build(None).unwrap();
     assert!((model.mass_properties.mass - 0.3).abs() < 1e-12);
     let e = model.aabb.extents();
-    assert!((e.z - 0.095).abs() < 0.005 && (e.x - 0.08).abs() < 0.005, "{e}");
+    assert!(
+        (e.z - 0.095).abs() < 0.005 && (e.x - 0.08).abs() < 0.005,
+        "{e}"
+    );
     // The entry's own values win over the URDF's.
     let r = resolve(&format!(
         r#"[{{"urdf": {}, "name": "heavy_mug", "mass": 0.9, "friction": 0.2}}]"#,
@@ -176,7 +217,10 @@ fn an_object_urdf_gives_its_mesh_scale_mass_and_friction() {
     ))
     .unwrap();
     let spec = objects(&r)[0].spec(&VhacdParams::default()).unwrap();
-    assert_eq!((spec.name.as_str(), spec.mass, spec.material.friction), ("heavy_mug", Some(0.9), 0.2));
+    assert_eq!(
+        (spec.name.as_str(), spec.mass, spec.material.friction),
+        ("heavy_mug", Some(0.9), 0.2)
+    );
 }
 
 #[test]
@@ -190,8 +234,16 @@ fn hostile_object_urdfs_are_refused_naming_the_file() {
         )
     };
     let escaping = write(d, "objs/escape.urdf", urdf_with("../secret.obj").as_bytes());
-    let packaged = write(d, "objs/package.urdf", urdf_with("package://objs/../../secret.obj").as_bytes());
-    let absolute = write(d, "objs/absolute.urdf", urdf_with(&d.join("secret.obj").display().to_string()).as_bytes());
+    let packaged = write(
+        d,
+        "objs/package.urdf",
+        urdf_with("package://objs/../../secret.obj").as_bytes(),
+    );
+    let absolute = write(
+        d,
+        "objs/absolute.urdf",
+        urdf_with(&d.join("secret.obj").display().to_string()).as_bytes(),
+    );
     for (path, why) in [
         (&escaping, "climbs out of the folder"),
         (&packaged, "climbs out of the folder"),
@@ -200,7 +252,10 @@ fn hostile_object_urdfs_are_refused_naming_the_file() {
         let e = resolve(&format!(r#"[{{"urdf": {}}}]"#, json_path(path)))
             .unwrap_err()
             .to_string();
-        assert!(e.contains(&path.display().to_string()) && e.contains(why), "{e}");
+        assert!(
+            e.contains(&path.display().to_string()) && e.contains(why),
+            "{e}"
+        );
         assert!(e.contains("must lie inside its folder"), "{e}");
     }
     let deep = write(
@@ -213,13 +268,26 @@ fn hostile_object_urdfs_are_refused_naming_the_file() {
         )
         .as_bytes(),
     );
-    let e = resolve(&format!(r#"[{{"urdf": {}}}]"#, json_path(&deep))).unwrap_err().to_string();
-    assert!(e.contains("deep.urdf") && e.contains("nested more than"), "{e}");
+    let e = resolve(&format!(r#"[{{"urdf": {}}}]"#, json_path(&deep)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("deep.urdf") && e.contains("nested more than"),
+        "{e}"
+    );
     // Oversize: refused from its size alone (a sparse file: nothing is written or read).
     let huge = d.join("objs/huge.urdf");
-    std::fs::File::create(&huge).unwrap().set_len(MAX_URDF_BYTES + 1).unwrap();
-    let e = resolve(&format!(r#"[{{"urdf": {}}}]"#, json_path(&huge))).unwrap_err().to_string();
-    assert!(e.contains("huge.urdf") && e.contains("above the limit"), "{e}");
+    std::fs::File::create(&huge)
+        .unwrap()
+        .set_len(MAX_URDF_BYTES + 1)
+        .unwrap();
+    let e = resolve(&format!(r#"[{{"urdf": {}}}]"#, json_path(&huge)))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("huge.urdf") && e.contains("above the limit"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -254,7 +322,11 @@ fn the_same_mesh_through_two_paths_is_one_decomposition_and_cannot_be_in_both_se
         "{e}"
     );
     assert!(e.contains("in both the training set"), "{e}");
-    let other = resolve(&format!(r#"[{{"mesh": {}}}]"#, json_path(&d.join("eval/other.obj")))).unwrap();
+    let other = resolve(&format!(
+        r#"[{{"mesh": {}}}]"#,
+        json_path(&d.join("eval/other.obj"))
+    ))
+    .unwrap();
     check_split(&train, &other).unwrap();
 }
 
@@ -263,37 +335,70 @@ fn names_must_be_unique_and_bad_fields_are_named() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let a = write(d, "a/mug.obj", box_obj(0.05, 0.05, 0.05).as_bytes());
-    let b = write(d, "b/mug.stl", &TriangleMesh::cuboid(Vector3::new(0.05, 0.05, 0.05)).to_binary_stl());
-    let e = resolve(&format!(r#"[{{"mesh": {}}}, {{"mesh": {}}}]"#, json_path(&a), json_path(&b)))
-        .unwrap_err()
-        .to_string();
+    let b = write(
+        d,
+        "b/mug.stl",
+        &TriangleMesh::cuboid(Vector3::new(0.05, 0.05, 0.05)).to_binary_stl(),
+    );
+    let e = resolve(&format!(
+        r#"[{{"mesh": {}}}, {{"mesh": {}}}]"#,
+        json_path(&a),
+        json_path(&b)
+    ))
+    .unwrap_err()
+    .to_string();
     assert!(
         e.contains("\"mug\" is given twice")
             && e.contains(&a.display().to_string())
             && e.contains(&b.display().to_string()),
         "{e}"
     );
-    let e = resolve(&format!(r#"["mug", {{"mesh": {}}}]"#, json_path(&a))).unwrap_err().to_string();
+    let e = resolve(&format!(r#"["mug", {{"mesh": {}}}]"#, json_path(&a)))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("objects[0] and by objects[1]"), "{e}");
-    resolve(&format!(r#"["mug", {{"mesh": {}, "name": "my_mug"}}]"#, json_path(&a))).unwrap();
-    let e = resolve(r#"[{"mesh": "/no/such/file.obj"}]"#).unwrap_err().to_string();
-    assert!(e.starts_with("objects[0] (mesh /no/such/file.obj): cannot read"), "{e}");
-    let e = resolve(r#"[{"dir": "/no/such/folder"}]"#).unwrap_err().to_string();
+    resolve(&format!(
+        r#"["mug", {{"mesh": {}, "name": "my_mug"}}]"#,
+        json_path(&a)
+    ))
+    .unwrap();
+    let e = resolve(r#"[{"mesh": "/no/such/file.obj"}]"#)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("objects[0] (mesh /no/such/file.obj): cannot read"),
+        "{e}"
+    );
+    let e = resolve(r#"[{"dir": "/no/such/folder"}]"#)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("/no/such/folder"), "{e}");
     let empty = tempfile::tempdir().unwrap();
-    let e = resolve(&format!(r#"[{{"dir": {}}}]"#, json_path(empty.path()))).unwrap_err().to_string();
-    assert!(e.contains("objects[0].dir") && e.contains("it has none"), "{e}");
+    let e = resolve(&format!(r#"[{{"dir": {}}}]"#, json_path(empty.path())))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("objects[0].dir") && e.contains("it has none"),
+        "{e}"
+    );
     let e = TaskConfig::from_json(r#"{"objects": [{"mesh": "a.obj", "mass": 1, "density": 10}]}"#)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("objects[0].density = 10; allowed: not together with objects[0].mass"), "{e}");
+    assert!(
+        e.contains("objects[0].density = 10; allowed: not together with objects[0].mass"),
+        "{e}"
+    );
 }
 
 #[test]
 fn a_manifest_lists_tables_relative_to_itself_and_fills_in_the_entrys_options() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    write(d, "set/meshes/box_mm.obj", box_obj(80.0, 40.0, 20.0).as_bytes());
+    write(
+        d,
+        "set/meshes/box_mm.obj",
+        box_obj(80.0, 40.0, 20.0).as_bytes(),
+    );
     write(d, "set/more/one.obj", box_obj(0.03, 0.05, 0.07).as_bytes());
     let manifest = write(
         d,
@@ -314,15 +419,30 @@ dir = "more"
     ))
     .unwrap();
     let o = objects(&r);
-    assert_eq!(o.iter().map(|o| o.name.as_str()).collect::<Vec<_>>(), ["mine/box", "mine/one"]);
+    assert_eq!(
+        o.iter().map(|o| o.name.as_str()).collect::<Vec<_>>(),
+        ["mine/box", "mine/one"]
+    );
     // The table's own scale wins; the other table takes the entry's fit_extent.
-    assert!(close(extents(o[0]), [0.08, 0.04, 0.02]), "{:?}", extents(o[0]));
-    assert!(close(extents(o[1]), [0.1 * 3.0 / 7.0, 0.1 * 5.0 / 7.0, 0.1]), "{:?}", extents(o[1]));
+    assert!(
+        close(extents(o[0]), [0.08, 0.04, 0.02]),
+        "{:?}",
+        extents(o[0])
+    );
+    assert!(
+        close(extents(o[1]), [0.1 * 3.0 / 7.0, 0.1 * 5.0 / 7.0, 0.1]),
+        "{:?}",
+        extents(o[1])
+    );
     let bad = write(d, "bad.toml", b"[[objects]]\nmesh = \"x.obj\"\nscael = 2\n");
-    let e = resolve(&format!(r#"[{{"dir": {}}}]"#, json_path(&bad))).unwrap_err().to_string();
+    let e = resolve(&format!(r#"[{{"dir": {}}}]"#, json_path(&bad)))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("bad.toml") && e.contains("scael"), "{e}");
     let looping = write(d, "loop.toml", b"[[objects]]\ndir = \"loop.toml\"\n");
-    let e = resolve(&format!(r#"[{{"dir": {}}}]"#, json_path(&looping))).unwrap_err().to_string();
+    let e = resolve(&format!(r#"[{{"dir": {}}}]"#, json_path(&looping)))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("more than 8 deep"), "{e}");
 }
 
@@ -332,9 +452,14 @@ fn a_very_large_folder_is_refused_with_the_limit() {
     for i in 0..=MAX_FOLDER_OBJECTS {
         std::fs::write(dir.path().join(format!("m{i:05}.stl")), b"").unwrap();
     }
-    let e = scan_folder(dir.path(), "objects[0] (folder x)").unwrap_err().to_string();
+    let e = scan_folder(dir.path(), "objects[0] (folder x)")
+        .unwrap_err()
+        .to_string();
     assert!(
-        e.contains(&format!("{} objects, above the limit of {MAX_FOLDER_OBJECTS}", MAX_FOLDER_OBJECTS + 1)),
+        e.contains(&format!(
+            "{} objects, above the limit of {MAX_FOLDER_OBJECTS}",
+            MAX_FOLDER_OBJECTS + 1
+        )),
         "{e}"
     );
 }
@@ -346,7 +471,11 @@ fn task_models_load_file_objects_in_order_and_pin_their_digests() {
     // The decomposition cache of this test only (the default location reads this variable).
     std::env::set_var("TRIGRASP_CACHE_DIR", d.join("cache"));
     write(d, "objs/b_wide.obj", box_obj(300.0, 200.0, 50.0).as_bytes());
-    write(d, "objs/a_small_box.obj", box_obj(60.0, 50.0, 40.0).as_bytes());
+    write(
+        d,
+        "objs/a_small_box.obj",
+        box_obj(60.0, 50.0, 40.0).as_bytes(),
+    );
     let config = TaskConfig::from_json(&format!(
         r#"{{"objects": [{{"dir": {}, "scale": 0.001}}, "cube_40"]}}"#,
         json_path(&d.join("objs"))
@@ -357,7 +486,9 @@ fn task_models_load_file_objects_in_order_and_pin_their_digests() {
     assert!(models.graspability[0].graspable);
     assert!(!models.graspability[1].graspable);
     assert!(
-        models.graspability[1].verdict().starts_with("ungraspable: wider than the open hand"),
+        models.graspability[1]
+            .verdict()
+            .starts_with("ungraspable: wider than the open hand"),
         "{}",
         models.graspability[1].verdict()
     );
@@ -367,12 +498,20 @@ fn task_models_load_file_objects_in_order_and_pin_their_digests() {
     assert!(text.contains("sha256:"), "{text}");
     let again = TaskModels::load(&TaskConfig::from_json(&text).unwrap()).unwrap();
     assert_eq!(again.object_names(), models.object_names());
-    let pieces = |m: &TaskModels| m.objects.iter().map(|o| o.pieces.clone()).collect::<Vec<_>>();
+    let pieces = |m: &TaskModels| {
+        m.objects
+            .iter()
+            .map(|o| o.pieces.clone())
+            .collect::<Vec<_>>()
+    };
     assert_eq!(pieces(&again), pieces(&models));
     // ... and refuses a file that changed since, naming it.
     write(d, "objs/b_wide.obj", box_obj(310.0, 200.0, 50.0).as_bytes());
     let e = TaskModels::load(&TaskConfig::from_json(&text).unwrap())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("b_wide.obj changed since it was recorded"), "{e}");
+    assert!(
+        e.contains("b_wide.obj changed since it was recorded"),
+        "{e}"
+    );
 }

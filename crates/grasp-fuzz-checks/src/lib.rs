@@ -32,6 +32,7 @@ use grasp_core::arm::{
     PsiParametrisation, PsiPolicy, SolveOptions, ToolTransform, JOINT_COUNT,
 };
 use grasp_core::log::EpisodeLog;
+use grasp_core::objects::urdf_object::{parse_object_urdf, ObjectUrdf, MAX_FRICTION};
 use grasp_core::objects::{
     decompose, parse_obj, parse_stl, LoadOptions, MeshError, TriangleMesh, VhacdParams, VoxelFill,
 };
@@ -46,8 +47,9 @@ pub struct Violation(pub String);
 pub type Check = fn(&[u8]) -> Result<(), Violation>;
 
 /// Every check by its cargo-fuzz target name, in the order of `fuzz/Cargo.toml`.
-pub const TARGETS: [(&str, Check); 6] = [
+pub const TARGETS: [(&str, Check); 7] = [
     ("fuzz_urdf", urdf),
+    ("fuzz_urdf_object", urdf_object),
     ("fuzz_mesh_obj", mesh_obj),
     ("fuzz_mesh_stl", mesh_stl),
     ("fuzz_mcap", mcap),
@@ -57,6 +59,8 @@ pub const TARGETS: [(&str, Check); 6] = [
 
 /// Label the URDF check gives its input, so error messages can be checked for it.
 pub const URDF_LABEL: &str = "fuzz-input.urdf";
+/// Label the object URDF check gives its input.
+pub const URDF_OBJECT_LABEL: &str = "fuzz-input-object.urdf";
 /// Label of the OBJ input.
 pub const OBJ_LABEL: &str = "fuzz-input.obj";
 /// Label of the STL input.
@@ -183,6 +187,51 @@ fn check_chain(chain: &UrdfChain) -> Result<(), Violation> {
         ensure(chain.forward(&q).is_err(), || "forward accepted NaN".into())?;
     }
     Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Object URDFs
+
+/// Object URDF text (UTF-8, lossy) through [`parse_object_urdf`]: every error names the file;
+/// an `Ok` object has a plain relative mesh path, positive finite scale factors, a finite
+/// origin, a positive finite mass and a friction in [0, 10] where it has them, and its mesh
+/// file (for a URDF at `/fuzz/pkg/urdf/object.urdf`) lies under `/fuzz` without `..`.
+pub fn urdf_object(data: &[u8]) -> Result<(), Violation> {
+    let text = String::from_utf8_lossy(data);
+    match parse_object_urdf(&text, URDF_OBJECT_LABEL) {
+        Err(e) => names_file(&e, URDF_OBJECT_LABEL),
+        Ok(object) => check_object_urdf(&object),
+    }
+}
+
+fn check_object_urdf(u: &ObjectUrdf) -> Result<(), Violation> {
+    use std::path::{Component, Path};
+    let plain = |p: &Path| p.components().all(|c| matches!(c, Component::Normal(_)));
+    ensure(
+        plain(&u.mesh_path) && u.mesh_path.components().next().is_some(),
+        || format!("mesh path {:?} is not a plain relative path", u.mesh_path),
+    )?;
+    ensure(u.scale.iter().all(|s| s.is_finite() && *s > 0.0), || {
+        format!("scale {:?} is not positive and finite", u.scale)
+    })?;
+    ensure(
+        u.origin.translation.vector.iter().all(|v| v.is_finite())
+            && u.origin.rotation.coords.iter().all(|v| v.is_finite()),
+        || format!("origin {:?} is not finite", u.origin),
+    )?;
+    ensure(u.mass.is_none_or(|m| m.is_finite() && m > 0.0), || {
+        format!("mass {:?} is not positive and finite", u.mass)
+    })?;
+    ensure(
+        u.friction
+            .is_none_or(|f| f.is_finite() && (0.0..=MAX_FRICTION).contains(&f)),
+        || format!("friction {:?} is outside [0, {MAX_FRICTION}]", u.friction),
+    )?;
+    let file = u.mesh_file(Path::new("/fuzz/pkg/urdf/object.urdf"));
+    ensure(
+        file.starts_with("/fuzz") && plain(file.strip_prefix("/").unwrap_or(&file)),
+        || format!("mesh file {} leaves the model's folder", file.display()),
+    )
 }
 
 // ---------------------------------------------------------------------------------------------

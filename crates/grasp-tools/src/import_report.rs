@@ -5,11 +5,11 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use grasp_core::objects::source::resolve_entries;
 use grasp_core::objects::{
     builtin_objects, CacheOutcome, DecompositionCache, LoadOptions, Material, ObjectError,
     ObjectGeometry, ObjectModel, ObjectSpec, SourceError, SourceObject, Topology, VhacdParams,
 };
-use grasp_core::objects::source::resolve_entries;
 use grasp_core::objects::{ObjectEntry, ResolvedEntry};
 use grasp_core::task::{graspability, Graspability, TaskConfig};
 use rayon::prelude::*;

@@ -39,5 +39,5 @@ pub use io::{load_mesh, load_obj, load_stl, parse_obj, parse_stl};
 pub use mass::MassProperties;
 pub use material::Material;
 pub use mesh::{LoadOptions, MeshError, Topology, TriangleMesh};
-pub use source::{ObjectEntry, ObjectSource, ResolvedEntry, SourceError, SourceObject};
 pub use shape::{Aabb, Compound, ConvexHull, ConvexShape, GeometryError, Piece, Primitive};
+pub use source::{ObjectEntry, ObjectSource, ResolvedEntry, SourceError, SourceObject};

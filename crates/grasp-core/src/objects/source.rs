@@ -197,7 +197,11 @@ pub enum SourceError {
 }
 
 impl SourceError {
-    fn invalid(field: impl Into<String>, value: impl ErrorText, allowed: impl Into<String>) -> Self {
+    fn invalid(
+        field: impl Into<String>,
+        value: impl ErrorText,
+        allowed: impl Into<String>,
+    ) -> Self {
         SourceError::Invalid {
             field: field.into(),
             value: value.error_text(),
@@ -398,7 +402,11 @@ fn in_range(field: String, v: f64, [lo, hi]: [f64; 2], unit: &str) -> Result<(),
         Err(SourceError::invalid(
             field,
             v,
-            format!("a number in [{}, {}]{unit}", lo.error_text(), hi.error_text()),
+            format!(
+                "a number in [{}, {}]{unit}",
+                lo.error_text(),
+                hi.error_text()
+            ),
         ))
     }
 }
@@ -422,11 +430,15 @@ impl ObjectSource {
     /// (`objects[2]`), which the errors extend with the key.
     pub fn validate(&self, field: &str) -> Result<(), SourceError> {
         let Some((key, path)) = self.target() else {
-            let given: Vec<&str> = [("mesh", &self.mesh), ("dir", &self.dir), ("urdf", &self.urdf)]
-                .iter()
-                .filter(|(_, v)| v.is_some())
-                .map(|(k, _)| *k)
-                .collect();
+            let given: Vec<&str> = [
+                ("mesh", &self.mesh),
+                ("dir", &self.dir),
+                ("urdf", &self.urdf),
+            ]
+            .iter()
+            .filter(|(_, v)| v.is_some())
+            .map(|(k, _)| *k)
+            .collect();
             return Err(SourceError::invalid(
                 field,
                 if given.is_empty() {
@@ -577,7 +589,11 @@ fn has_mesh_extension(path: &Path) -> bool {
 /// The 32 bytes of a `sha256:<64 hex>` digest.
 fn parse_digest(text: &str) -> Option<[u8; 32]> {
     let hex = text.strip_prefix("sha256:")?;
-    if hex.len() != 64 || !hex.bytes().all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b)) {
+    if hex.len() != 64
+        || !hex
+            .bytes()
+            .all(|b| b.is_ascii_digit() || (b'a'..=b'f').contains(&b))
+    {
         return None;
     }
     let mut out = [0u8; 32];
@@ -758,8 +774,7 @@ fn expand(
             source,
         };
         let text = read_urdf_text(&path).map_err(|e| urdf_error(e.into()))?;
-        let parsed =
-            parse_object_urdf(&text, &path.display().to_string()).map_err(urdf_error)?;
+        let parsed = parse_object_urdf(&text, &path.display().to_string()).map_err(urdf_error)?;
         let mesh = parsed.mesh_file(&path);
         if !has_mesh_extension(&mesh) {
             return Err(SourceError::Urdf {
@@ -1163,7 +1178,9 @@ impl SourceObject {
         // A uniform factor goes through the loader, so that a file imported with the same
         // factor gives bit for bit the same mesh (and the same cache entry); anything else is
         // loaded as it is and sized afterwards, the size checked then.
-        let direct = uniform && o.fit_extent.is_none() && urdf.is_none_or(|u| u.origin == nalgebra::Isometry3::identity());
+        let direct = uniform
+            && o.fit_extent.is_none()
+            && urdf.is_none_or(|u| u.origin == nalgebra::Isometry3::identity());
         let options = if direct {
             LoadOptions {
                 unit_scale: factors[0],
@@ -1266,12 +1283,18 @@ mod tests {
 
     #[test]
     fn entries_are_names_or_tables() {
-        let e = entries(r#"["mug", {"dir": "objs", "fit_extent": 0.08}, {"mesh": "a.obj", "scale": [1, 2, 3]}]"#);
+        let e = entries(
+            r#"["mug", {"dir": "objs", "fit_extent": 0.08}, {"mesh": "a.obj", "scale": [1, 2, 3]}]"#,
+        );
         assert_eq!(e[0], "mug");
-        let ObjectEntry::Source(s) = &e[1] else { panic!() };
+        let ObjectEntry::Source(s) = &e[1] else {
+            panic!()
+        };
         assert_eq!(s.dir.as_deref(), Some("objs"));
         assert_eq!(s.fit_extent, Some(0.08));
-        let ObjectEntry::Source(s) = &e[2] else { panic!() };
+        let ObjectEntry::Source(s) = &e[2] else {
+            panic!()
+        };
         assert_eq!(s.scale, Some(Scale::Axes([1.0, 2.0, 3.0])));
         let back: Vec<ObjectEntry> =
             serde_json::from_str(&serde_json::to_string(&e).unwrap()).unwrap();
@@ -1281,17 +1304,41 @@ mod tests {
     #[test]
     fn validation_names_the_field_the_value_and_the_range() {
         for (json, expected) in [
-            (r#"{"mesh": "a.obj", "scale": 0.001, "fit_extent": 0.1}"#, "objects[0].fit_extent = 0.1; allowed: not together with objects[0].scale"),
-            (r#"{"mesh": "a.obj", "mass": 1, "density": 900}"#, "objects[0].density = 900"),
-            (r#"{"mesh": "a.obj", "fit_extent": 5}"#, "objects[0].fit_extent = 5; allowed: a number in [0.001, 2] m"),
-            (r#"{"mesh": "a.obj", "scale": [1, 0, 1]}"#, "objects[0].scale[1] = 0"),
-            (r#"{"mesh": "a.obj", "material": "cheese"}"#, "objects[0].material = \"cheese\"; allowed: one of plastic"),
+            (
+                r#"{"mesh": "a.obj", "scale": 0.001, "fit_extent": 0.1}"#,
+                "objects[0].fit_extent = 0.1; allowed: not together with objects[0].scale",
+            ),
+            (
+                r#"{"mesh": "a.obj", "mass": 1, "density": 900}"#,
+                "objects[0].density = 900",
+            ),
+            (
+                r#"{"mesh": "a.obj", "fit_extent": 5}"#,
+                "objects[0].fit_extent = 5; allowed: a number in [0.001, 2] m",
+            ),
+            (
+                r#"{"mesh": "a.obj", "scale": [1, 0, 1]}"#,
+                "objects[0].scale[1] = 0",
+            ),
+            (
+                r#"{"mesh": "a.obj", "material": "cheese"}"#,
+                "objects[0].material = \"cheese\"; allowed: one of plastic",
+            ),
             (r#"{"mesh": "a.dae"}"#, "objects[0].mesh = \"a.dae\""),
-            (r#"{"mesh": "a.obj", "dir": "b"}"#, "objects[0] = a table with mesh and dir"),
+            (
+                r#"{"mesh": "a.obj", "dir": "b"}"#,
+                "objects[0] = a table with mesh and dir",
+            ),
             (r#"{"name": "x"}"#, "exactly one of mesh"),
-            (r#"{"mesh": "a.obj", "friction": -1}"#, "objects[0].friction = -1; allowed: a number in [0, 10]"),
+            (
+                r#"{"mesh": "a.obj", "friction": -1}"#,
+                "objects[0].friction = -1; allowed: a number in [0, 10]",
+            ),
             (r#"{"mesh": "a.obj", "name": ""}"#, "objects[0].name = \"\""),
-            (r#"{"mesh": "a.obj", "digest": "md5:1"}"#, "objects[0].digest"),
+            (
+                r#"{"mesh": "a.obj", "digest": "md5:1"}"#,
+                "objects[0].digest",
+            ),
         ] {
             let s: ObjectSource = serde_json::from_str(json).unwrap();
             let e = s.validate("objects[0]").unwrap_err().to_string();

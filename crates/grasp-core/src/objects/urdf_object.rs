@@ -19,9 +19,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use quick_xml::events::Event;
 use thiserror::Error;
 
-use crate::arm::urdf::{
-    check_model_path, parse_robot, read_urdf_text, UrdfError, MAX_URDF_DEPTH,
-};
+use crate::arm::urdf::{check_model_path, parse_robot, read_urdf_text, UrdfError, MAX_URDF_DEPTH};
 use crate::float_text::Compact;
 
 /// Largest offset of a geometry origin accepted, metres (the arm's reader has the same cap on
@@ -388,17 +386,26 @@ mod tests {
 
     #[test]
     fn refuses_what_is_not_one_object() {
-        let e = parse_object_urdf(r#"<robot name="r"><link name="a"/></robot>"#, "r.urdf")
-            .unwrap_err();
+        let e =
+            parse_object_urdf(r#"<robot name="r"><link name="a"/></robot>"#, "r.urdf").unwrap_err();
         assert!(e.to_string().contains("no link has a mesh"), "{e}");
         let two = r#"<robot name="r">
   <link name="a"><visual><geometry><mesh filename="a.obj"/></geometry></visual></link>
   <link name="b"><visual><geometry><mesh filename="b.obj"/></geometry></visual></link></robot>"#;
         let e = parse_object_urdf(two, "r.urdf").unwrap_err();
-        assert!(e.to_string().contains("2 links have mesh geometry (a, b)"), "{e}");
-        let mirrored = MUG.replace("scale=\"0.001 0.001 0.001\"/></geometry></collision>", "scale=\"-1 1 1\"/></geometry></collision>");
+        assert!(
+            e.to_string().contains("2 links have mesh geometry (a, b)"),
+            "{e}"
+        );
+        let mirrored = MUG.replace(
+            "scale=\"0.001 0.001 0.001\"/></geometry></collision>",
+            "scale=\"-1 1 1\"/></geometry></collision>",
+        );
         let e = parse_object_urdf(&mirrored, "mug.urdf").unwrap_err();
-        assert!(e.to_string().contains("mesh scale") && e.to_string().contains("mirror"), "{e}");
+        assert!(
+            e.to_string().contains("mesh scale") && e.to_string().contains("mirror"),
+            "{e}"
+        );
         let heavy = MUG.replace("<mass value=\"0.25\"/>", "<mass value=\"-2\"/>");
         let e = parse_object_urdf(&heavy, "mug.urdf").unwrap_err();
         assert!(e.to_string().contains("inertial mass = -2"), "{e}");

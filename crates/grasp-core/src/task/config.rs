@@ -8,8 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::error::TaskError;
 use crate::config_json;
-use crate::objects::source::ObjectEntry;
 use crate::gripper::GripMode;
+use crate::objects::source::ObjectEntry;
 use crate::sim::{GripperBodyConfig, PhysicsConfig};
 
 /// A closed interval of a coordinate, m.
@@ -488,8 +488,8 @@ impl TaskConfig {
                 ObjectEntry::Name(name) => name,
             };
             if !known.contains(name) {
-                let looks_like_a_path = name.contains(['/', '\\'])
-                    || std::path::Path::new(name).extension().is_some();
+                let looks_like_a_path =
+                    name.contains(['/', '\\']) || std::path::Path::new(name).extension().is_some();
                 let hint = if looks_like_a_path {
                     " (a file or folder goes in a table: {\"mesh\": PATH}, {\"dir\": PATH} or {\"urdf\": PATH})"
                 } else {
@@ -569,7 +569,10 @@ mod tests {
                 "objects[0].scale = \"big\"",
             ),
             (r#"{"objects": [3]}"#, "objects[0] = 3"),
-            (r#"{"objects": ["my/mug.obj"]}"#, "a file or folder goes in a table"),
+            (
+                r#"{"objects": ["my/mug.obj"]}"#,
+                "a file or folder goes in a table",
+            ),
         ] {
             let e = TaskConfig::from_json(text).unwrap_err().to_string();
             assert!(e.contains(expected), "{text}: {e}");

@@ -147,7 +147,11 @@ mod tests {
     #[test]
     fn the_figures_come_from_the_hand_geometry() {
         // 158 mm is what the splay was chosen for (gripper_body docs).
-        assert!((open_hand_width() - 0.158).abs() < 0.001, "{}", open_hand_width());
+        assert!(
+            (open_hand_width() - 0.158).abs() < 0.001,
+            "{}",
+            open_hand_width()
+        );
         assert!((finger_gap() - 0.040).abs() < 1e-12);
     }
 
@@ -168,13 +172,16 @@ mod tests {
         let config = TaskConfig::default();
         let wide = graspability(&model([0.30, 0.20, 0.05], 0.2), &config);
         assert!(
-            wide.verdict().starts_with("ungraspable: wider than the open hand (200 mm across"),
+            wide.verdict()
+                .starts_with("ungraspable: wider than the open hand (200 mm across"),
             "{}",
             wide.verdict()
         );
         let heavy = graspability(&model([0.08, 0.08, 0.08], 30.0), &config);
         assert!(
-            heavy.verdict().contains("heavier than the grip can hold at the configured force"),
+            heavy
+                .verdict()
+                .contains("heavier than the grip can hold at the configured force"),
             "{}",
             heavy.verdict()
         );
@@ -185,6 +192,10 @@ mod tests {
         assert!(graspability(&m, &config).graspable);
         assert!(!graspability(&m, &weak).graspable);
         let tiny = graspability(&model([0.02, 0.03, 0.02], 0.01), &config);
-        assert!(tiny.verdict().contains("too small for the fingers (30 mm"), "{}", tiny.verdict());
+        assert!(
+            tiny.verdict().contains("too small for the fingers (30 mm"),
+            "{}",
+            tiny.verdict()
+        );
     }
 }

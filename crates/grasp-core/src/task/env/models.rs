@@ -129,9 +129,9 @@ impl TaskModels {
                         let spec = o.spec(&params).map_err(TaskError::from_source)?;
                         let built = match spec.build(Some(&cache)) {
                             // An unwritable cache only costs the decomposition.
-                            Err(ObjectError::Decomposition(DecompositionError::Cache { .. })) => {
-                                spec.build(None)
-                            }
+                            Err(ObjectError::Decomposition(DecompositionError::Cache {
+                                ..
+                            })) => spec.build(None),
                             other => other,
                         };
                         Slot::Fixed(built.map_err(|source| {

@@ -37,7 +37,7 @@ fn objects(resolved: &[ResolvedEntry]) -> Vec<&SourceObject> {
     resolved
         .iter()
         .filter_map(|r| match r {
-            ResolvedEntry::Object(o) => Some(o),
+            ResolvedEntry::Object(o) => Some(&**o),
             ResolvedEntry::Name { .. } => None,
         })
         .collect()

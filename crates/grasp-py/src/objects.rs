@@ -135,7 +135,7 @@ pub(crate) fn resolve_objects<'py>(
             .iter()
             .map(|r| match r {
                 ResolvedEntry::Name { name, .. } => ObjectEntry::Name(name.clone()),
-                ResolvedEntry::Object(o) => ObjectEntry::Source(o.pinned()),
+                ResolvedEntry::Object(o) => ObjectEntry::from(o.pinned()),
             })
             .collect::<Vec<_>>())
     })?;

@@ -143,7 +143,7 @@ pub fn import_source(
     let mut report =
         import_spec(&object.mesh, spec, params, cache).map_err(|source| SourceError::Object {
             origin: object.origin_with_file(),
-            source,
+            source: Box::new(source),
         })?;
     report.source = Some(ImportSource {
         origin: object.origin.clone(),

@@ -151,7 +151,7 @@ pub enum SourceError {
         origin: String,
         /// The cause (names the file).
         #[source]
-        source: ObjectUrdfError,
+        source: Box<ObjectUrdfError>,
     },
     /// Two entries give the same object name.
     #[error("object name {name:?} is given twice: by {first} and by {second}; names must be unique (set `name` on one of them)")]
@@ -192,7 +192,7 @@ pub enum SourceError {
         origin: String,
         /// The cause (names the file).
         #[source]
-        source: ObjectError,
+        source: Box<ObjectError>,
     },
 }
 
@@ -217,7 +217,7 @@ pub enum ObjectEntry {
     /// A built-in object, a held-out mesh or a random family.
     Name(String),
     /// Files: a mesh, a folder or manifest, an object URDF.
-    Source(ObjectSource),
+    Source(Box<ObjectSource>),
 }
 
 impl ObjectEntry {
@@ -244,7 +244,7 @@ impl From<String> for ObjectEntry {
 
 impl From<ObjectSource> for ObjectEntry {
     fn from(source: ObjectSource) -> Self {
-        ObjectEntry::Source(source)
+        ObjectEntry::Source(Box::new(source))
     }
 }
 
@@ -273,7 +273,7 @@ impl<'de> Deserialize<'de> for ObjectEntry {
             fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<ObjectEntry, A::Error> {
                 // Through the map access handed in, so that key paths stay tracked.
                 ObjectSource::deserialize(de::value::MapAccessDeserializer::new(map))
-                    .map(ObjectEntry::Source)
+                    .map(ObjectEntry::from)
             }
         }
         deserializer.deserialize_any(EntryVisitor)
@@ -641,7 +641,7 @@ pub enum ResolvedEntry {
         entry: usize,
     },
     /// One object of a source entry (a folder gives many).
-    Object(SourceObject),
+    Object(Box<SourceObject>),
 }
 
 /// A mesh file found for an entry, before hashing.
@@ -687,7 +687,11 @@ pub fn resolve_entries(
             Slot::Files(found) => {
                 let hashed: Result<Vec<SourceObject>, SourceError> =
                     found.into_par_iter().map(hash_candidate).collect();
-                out.extend(hashed?.into_iter().map(ResolvedEntry::Object));
+                out.extend(
+                    hashed?
+                        .into_iter()
+                        .map(|o| ResolvedEntry::Object(Box::new(o))),
+                );
             }
         }
     }
@@ -771,7 +775,7 @@ fn expand(
         let origin = format!("{at} (urdf {})", path.display());
         let urdf_error = |source: ObjectUrdfError| SourceError::Urdf {
             origin: origin.clone(),
-            source,
+            source: Box::new(source),
         };
         let text = read_urdf_text(&path).map_err(|e| urdf_error(e.into()))?;
         let parsed = parse_object_urdf(&text, &path.display().to_string()).map_err(urdf_error)?;
@@ -779,13 +783,13 @@ fn expand(
         if !has_mesh_extension(&mesh) {
             return Err(SourceError::Urdf {
                 origin,
-                source: ObjectUrdfError::NotAnObject {
+                source: Box::new(ObjectUrdfError::NotAnObject {
                     file: path.display().to_string(),
                     message: format!(
                         "the mesh {:?} is not a .obj, .stl or .ply file",
                         parsed.mesh_reference
                     ),
-                },
+                }),
             });
         }
         let name = match &source.name {
@@ -1162,7 +1166,7 @@ impl SourceObject {
     pub fn spec(&self, params: &VhacdParams) -> Result<ObjectSpec, SourceError> {
         let wrap = |source: ObjectError| SourceError::Object {
             origin: self.origin.clone(),
-            source,
+            source: Box::new(source),
         };
         let o = &self.options;
         let file = self.mesh.display().to_string();

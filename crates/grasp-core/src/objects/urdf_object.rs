@@ -428,6 +428,5 @@ mod tests {
         );
         let e = parse_object_urdf(&deep, "deep.urdf").unwrap_err();
         assert!(e.to_string().contains("nested more than"), "{e}");
-        assert!(crate::arm::urdf::MAX_URDF_BYTES >= 1 << 20);
     }
 }

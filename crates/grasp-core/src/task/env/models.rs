@@ -103,7 +103,7 @@ impl TaskModels {
         let builtins = builtin_objects();
         let params = VhacdParams::default();
         enum Slot {
-            Fixed(ObjectModel),
+            Fixed(Arc<ObjectModel>),
             Family(RandomFamily),
         }
         let slots: Vec<Slot> = resolved
@@ -114,9 +114,9 @@ impl TaskModels {
                         if let Some(family) = RandomFamily::from_name(name) {
                             Slot::Family(family)
                         } else if let Some(spec) = builtins.iter().find(|s| s.name == *name) {
-                            Slot::Fixed(spec.build(None)?)
+                            Slot::Fixed(Arc::new(spec.build(None)?))
                         } else if let Some(mesh) = heldout_mesh(name) {
-                            Slot::Fixed(mesh?)
+                            Slot::Fixed(Arc::new(mesh?))
                         } else {
                             return Err(TaskError::invalid(
                                 "objects",
@@ -134,12 +134,12 @@ impl TaskModels {
                             })) => spec.build(None),
                             other => other,
                         };
-                        Slot::Fixed(built.map_err(|source| {
+                        Slot::Fixed(Arc::new(built.map_err(|source| {
                             TaskError::Source(SourceError::Object {
                                 origin: o.origin_with_file(),
-                                source,
+                                source: Box::new(source),
                             })
-                        })?)
+                        })?))
                     }
                 })
             })
@@ -148,7 +148,7 @@ impl TaskModels {
         let mut families = Vec::new();
         for slot in slots {
             match slot {
-                Slot::Fixed(m) => objects.push(Arc::new(m)),
+                Slot::Fixed(m) => objects.push(m),
                 Slot::Family(f) => families.push(f),
             }
         }
@@ -161,7 +161,7 @@ impl TaskModels {
             .iter()
             .map(|r| match r {
                 ResolvedEntry::Name { name, .. } => ObjectEntry::Name(name.clone()),
-                ResolvedEntry::Object(o) => ObjectEntry::Source(o.pinned()),
+                ResolvedEntry::Object(o) => ObjectEntry::from(o.pinned()),
             })
             .collect();
         Ok(TaskModels {

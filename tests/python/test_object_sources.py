@@ -84,6 +84,16 @@ def test_evaluate_a_folder_of_meshes_end_to_end(my_objects, tmp_path):
     # A name with a folder in it becomes a file name without one.
     files = [p.name for p in (out / "episodes").iterdir()]
     assert files and all("/" not in f for f in files)
+    # The episode log records the pinned objects: it replays exactly, and refuses a file that
+    # changed since, naming it.
+    mcap = next((out / "episodes").glob("*.mcap"))
+    replayed = cli("replay", str(mcap), "--json")
+    assert replayed.exit_code == 0, replayed.output
+    assert json.loads(replayed.output)["identical"] is True
+    box_obj(my_objects / "block" / "google_16k" / "textured.obj", 60, 50, 41)
+    refused = cli("replay", str(mcap))
+    assert refused.exit_code == 2 and "textured.obj changed since it was recorded" in refused.output
+    box_obj(my_objects / "block" / "google_16k" / "textured.obj", 60, 50, 40)
     text = cli(
         "evaluate", "--objects", str(my_objects), "--object-fit", "0.08", "--episodes", "1"
     ).output

@@ -197,7 +197,8 @@ def _extra_heldout_sets(
     show: StageProgress,
 ) -> list[dict[str, Any]]:
     """The policy and the scripted planner on :data:`HELD_OUT_SETS` (those not trained on)."""
-    trained = set(config["objects"]["train"])
+    # The names trained on (tables of files name none of these sets).
+    trained = {e for e in config["objects"]["train"] if isinstance(e, str)}
     rows = []
     for name, objects in HELD_OUT_SETS.items():
         if trained & set(objects):

@@ -12,6 +12,7 @@ import trigrasp
 from trigrasp import _native
 from trigrasp.cli import main
 from trigrasp.config import ConfigError
+from trigrasp.env import GraspVectorEnv
 from trigrasp.evaluation import evaluate, file_stem, write_examples
 from trigrasp.objects import object_entry
 from trigrasp.training.config import eval_env, load_config, train_env
@@ -205,6 +206,12 @@ def test_training_configuration_takes_folders_relative_to_the_toml(my_objects, t
     assert config["objects"]["train"][0] == {"dir": str(my_objects), "fit_extent": 0.08}
     assert train_env(config)["objects"][1] == "procedural"
     assert eval_env(config)["objects"] == ["cube_40"]
+    # The training environments draw from the folder; infos name the objects.
+    env = GraspVectorEnv(2, train_env(config), threads=1)
+    assert env.object_names == ["block", "kitchen/peg", "kitchen/tray", "procedural"]
+    _, infos = env.reset(seed=3)
+    assert set(infos["object_name"]) <= set(env.object_names)
+    env.close()
     # The same file (by content) in both sets is refused, naming it.
     box_obj(tmp_path / "held_out" / "copy_of_tray.obj", 80, 70, 20)
     run.write_text(

@@ -6,6 +6,8 @@
 //! - [`finger`]: the per-finger closing state machine (thesis Fig. 4.10).
 //! - [`controller`]: the whole device ([`Gripper`]): activation, modes, go-to, individual
 //!   control, overall status and faults.
+//! - [`modbus`]: the device as a Modbus server: the requests it answers, the register map of
+//!   both address bases and the exceptions ([`ModbusRegisters`]).
 //!
 //! Nothing here depends on a physics engine. A simulation writes a [`GripperCommand`], calls
 //! [`Gripper::step`] each control step with per-phalanx contact flags and applies the joint
@@ -13,6 +15,7 @@
 
 pub mod controller;
 pub mod finger;
+pub mod modbus;
 pub mod model;
 pub mod registers;
 
@@ -21,6 +24,9 @@ pub use controller::{
 };
 pub use finger::{
     Finger, FingerInput, FingerOutput, FingerState, JointCommand, Transition, TransitionCause,
+};
+pub use modbus::{
+    ModbusException, ModbusRegisters, ReadFunction, RegisterRequest, RegisterResponse,
 };
 pub use model::{empty_close_reference, empty_close_reference_deg, GripperModel};
 pub use registers::{

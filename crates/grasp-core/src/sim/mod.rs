@@ -24,6 +24,7 @@ mod error;
 pub mod grasp;
 pub mod gripper_body;
 pub mod replay;
+pub mod rig;
 pub mod scene;
 pub mod world;
 
@@ -32,5 +33,6 @@ pub use config::{ArmDriveConfig, PhysicsConfig};
 pub use error::SimError;
 pub use gripper_body::{GripperBody, GripperBodyConfig, PhalanxContacts};
 pub use replay::SimulatedArmReplay;
+pub use rig::{GripperRig, RigConfig};
 pub use scene::{SimObject, Table};
 pub use world::{groups, World};

@@ -239,8 +239,10 @@ pub struct Finger {
     angles: [f64; 3],
     request: Option<u8>,
     latched: [bool; 3],
-    /// Contacts present when opening began: they do not block the opening until they clear,
-    /// since a finger releasing an object starts out touching it.
+    /// Links in contact when opening began: a finger releasing an object starts out touching
+    /// it, and those links do not block this opening. Not only until their contact clears:
+    /// the contact force of a link leaving the object fades over several physics steps and
+    /// crosses a force threshold back and forth on the way, which is no new obstacle.
     ignored_while_opening: [bool; 3],
     path: Vec<PathPoint>,
     speed: u8,
@@ -525,9 +527,6 @@ impl Finger {
         contacts: [bool; 3],
         log: &mut Vec<Transition>,
     ) {
-        for (ignored, contact) in self.ignored_while_opening.iter_mut().zip(contacts) {
-            *ignored &= contact;
-        }
         let blocked = contacts
             .iter()
             .zip(self.ignored_while_opening)
@@ -1016,6 +1015,37 @@ mod tests {
         for edge in &seen {
             println!("  {edge}");
         }
+    }
+
+    #[test]
+    fn a_fading_contact_of_the_released_object_does_not_block_the_opening() {
+        let model = GripperModel::default();
+        let mut finger = Finger::new();
+        let mut step = |finger: &mut Finger, position: u8, contacts: [bool; 3]| {
+            let input = FingerInput {
+                go: true,
+                position,
+                speed: 255,
+                force: 0,
+                contacts,
+            };
+            finger.step(&model, DT, &input).state
+        };
+        let tip = [false, false, true];
+        for _ in 0..500 {
+            let contacts = if finger.motor() >= 30.0 { tip } else { NONE };
+            step(&mut finger, 255, contacts);
+        }
+        assert_eq!(finger.state(), FingerState::Holding);
+        // Letting go: the fingertip's contact crosses the threshold back and forth.
+        for contacts in [tip, NONE, tip, NONE, tip] {
+            assert_eq!(step(&mut finger, 0, contacts), FingerState::Opening);
+        }
+        // A contact on another link is an obstacle.
+        assert_eq!(
+            step(&mut finger, 0, [true, false, false]),
+            FingerState::OpeningBlocked
+        );
     }
 
     #[test]

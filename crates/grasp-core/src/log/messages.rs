@@ -5,10 +5,11 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
-use crate::gripper::{GripperStatus, ObjectDetection};
+use crate::gripper::{GripperCommand, GripperStatus, ObjectDetection};
 
 use super::{
-    TOPIC_ACTION, TOPIC_CONTACTS, TOPIC_GRIPPER, TOPIC_JOINTS, TOPIC_OBSERVATION, TOPIC_REWARD,
+    TOPIC_ACTION, TOPIC_CONTACTS, TOPIC_GRIPPER, TOPIC_GRIPPER_COMMAND, TOPIC_GRIPPER_JOINTS,
+    TOPIC_JOINTS, TOPIC_OBSERVATION, TOPIC_REWARD,
 };
 
 /// `/arm/joints`: the arm's joint positions (rad) and velocities (rad/s), in joint order.
@@ -50,6 +51,44 @@ impl GripperStatusMsg {
             registers: status.to_registers().to_vec(),
             finger_positions,
             object_detected: status.detection.map(contact),
+        }
+    }
+}
+
+/// `/gripper/command`: a command write a Modbus client made (FC16), and the whole command
+/// block in force after it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GripperCommandMsg {
+    /// The 15 command bytes in force after the write (rACT ... rFRS).
+    pub bytes: Vec<u8>,
+    /// The same as the 8 command registers.
+    pub registers: Vec<u16>,
+    /// First register the client wrote (0 or 0x03E8 based).
+    pub address: u16,
+    /// The registers the client wrote.
+    pub written: Vec<u16>,
+    /// The Modbus unit id of the request.
+    pub unit: u8,
+    /// Which connection wrote it (numbered from 1 in the order they were accepted).
+    pub connection: u64,
+}
+
+impl GripperCommandMsg {
+    /// The message for a write of `written` at `address` that left `command` in force.
+    pub fn new(
+        command: &GripperCommand,
+        address: u16,
+        written: Vec<u16>,
+        unit: u8,
+        connection: u64,
+    ) -> Self {
+        GripperCommandMsg {
+            bytes: command.to_bytes().to_vec(),
+            registers: command.to_registers().to_vec(),
+            address,
+            written,
+            unit,
+            connection,
         }
     }
 }
@@ -164,8 +203,22 @@ fn object(title: &str, properties: Value) -> Value {
 /// Schema name and JSON Schema of a topic's messages: the task's typed channels have named
 /// schemas, any other topic a permissive one.
 pub(crate) fn schema_for_topic(topic: &str) -> (String, Value) {
+    let byte_array =
+        || json!({ "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 255 } });
+    let register_array = || json!({ "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 65535 } });
     let (name, schema) = match topic {
-        TOPIC_JOINTS => (
+        TOPIC_GRIPPER_COMMAND => (
+            "trigrasp.GripperCommand",
+            json!({
+                "bytes": byte_array(),
+                "registers": register_array(),
+                "address": { "type": "integer", "minimum": 0, "maximum": 65535 },
+                "written": register_array(),
+                "unit": { "type": "integer", "minimum": 0, "maximum": 255 },
+                "connection": { "type": "integer", "minimum": 0 }
+            }),
+        ),
+        TOPIC_JOINTS | TOPIC_GRIPPER_JOINTS => (
             "trigrasp.JointState",
             json!({
                 "names": { "type": "array", "items": { "type": "string" } },
@@ -176,8 +229,8 @@ pub(crate) fn schema_for_topic(topic: &str) -> (String, Value) {
         TOPIC_GRIPPER => (
             "trigrasp.GripperStatus",
             json!({
-                "bytes": { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 255 } },
-                "registers": { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 65535 } },
+                "bytes": byte_array(),
+                "registers": register_array(),
                 "finger_positions": numbers(),
                 "object_detected": {
                     "type": "array", "items": { "type": "boolean" }, "minItems": 3, "maxItems": 3

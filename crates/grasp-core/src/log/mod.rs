@@ -11,6 +11,8 @@
 //! | `/camera/depth` | `foxglove.RawImage` (`32FC1`, base64 data) | [`EpisodeRecorder::depth_image`] |
 //! | `/arm/joints` | `trigrasp.JointState` | [`EpisodeRecorder::message`] with [`JointState`] |
 //! | `/gripper/status` | `trigrasp.GripperStatus` | ... with [`GripperStatusMsg`] |
+//! | `/gripper/command` | `trigrasp.GripperCommand` | ... with [`GripperCommandMsg`] |
+//! | `/gripper/joints` | `trigrasp.JointState` | ... with [`JointState`] |
 //! | `/action` | `trigrasp.Action` | ... with [`ActionMsg`] |
 //! | `/reward` | `trigrasp.Reward` | ... with [`RewardMsg`] |
 //! | `/observation` | `trigrasp.Observation` | ... with [`ObservationMsg`] |
@@ -62,8 +64,8 @@ mod recorder;
 
 pub use error::LogError;
 pub use messages::{
-    ActionMsg, Contact, ContactsMsg, EpisodeHeader, GripperStatusMsg, JointState, ObservationMsg,
-    RewardMsg,
+    ActionMsg, Contact, ContactsMsg, EpisodeHeader, GripperCommandMsg, GripperStatusMsg,
+    JointState, ObservationMsg, RewardMsg,
 };
 pub use reader::{ChannelSummary, EpisodeLog, LogMessage, LogSummary, PoseSample};
 pub use recorder::{BodyGeometry, EpisodeRecorder, Geometry};
@@ -78,6 +80,10 @@ pub const TOPIC_DEPTH: &str = "/camera/depth";
 pub const TOPIC_JOINTS: &str = "/arm/joints";
 /// Topic of the gripper status ([`GripperStatusMsg`]).
 pub const TOPIC_GRIPPER: &str = "/gripper/status";
+/// Topic of the command writes of a Modbus client ([`GripperCommandMsg`]).
+pub const TOPIC_GRIPPER_COMMAND: &str = "/gripper/command";
+/// Topic of the gripper's simulated joints, phalanges and scissor ([`JointState`]).
+pub const TOPIC_GRIPPER_JOINTS: &str = "/gripper/joints";
 /// Topic of the agent's actions ([`ActionMsg`]).
 pub const TOPIC_ACTION: &str = "/action";
 /// Topic of the rewards ([`RewardMsg`]).

@@ -77,7 +77,7 @@ use crate::gripper::model::{
     FINGER_BASES, JOINT_RANGES, PALM_MASS, PALM_TO_JOINT1, PHALANX_LENGTHS, PHALANX_MASSES,
     SCISSOR_PINCH_DEG, SCISSOR_WIDE_DEG,
 };
-use crate::gripper::{Gripper, GripperContacts, GripperOutputs};
+use crate::gripper::{FingerId, FingerState, Gripper, GripperContacts, GripperOutputs};
 
 /// Outward splay of each finger at `theta1 = 0`, degrees (the fixed rotation in joint 1's
 /// origin in the URDF). Chosen so the open hand spans about 158 mm between the inner faces of
@@ -145,6 +145,11 @@ pub struct GripperBodyConfig {
     pub torque_scale: f64,
     /// Normal contact force above which a phalanx reports a contact, N.
     pub contact_threshold_n: f64,
+    /// Normal contact force above which a phalanx of an opening finger reports a contact,
+    /// N. The real device stops opening when its motor stalls: an object merely leaning on a
+    /// finger it lets go of (a 150 g cube weighs 1.5 N) does not stop it, an obstacle pushing
+    /// back with about the weakest grip force (15 N) does.
+    pub opening_contact_threshold_n: f64,
     /// Friction coefficient of the phalanx pads (combined with the object's by Rapier's
     /// average rule). 1.5, measured by the `hold` report: it held more objects than 1.0, and
     /// more than 2.0 at 8 substeps (`docs/physics-tuning.md`).
@@ -169,6 +174,7 @@ impl Default for GripperBodyConfig {
             finger_damping: 0.2,
             torque_scale: 1.0,
             contact_threshold_n: 0.5,
+            opening_contact_threshold_n: 15.0,
             pad_friction: 1.5,
             drive_stiffness: 4.0e4,
             drive_damping: 2.0e3,
@@ -187,6 +193,12 @@ impl GripperBodyConfig {
             ("finger_damping", self.finger_damping, 0.0, 1.0e4),
             ("torque_scale", self.torque_scale, 0.0, 100.0),
             ("contact_threshold_n", self.contact_threshold_n, 0.0, 1.0e3),
+            (
+                "opening_contact_threshold_n",
+                self.opening_contact_threshold_n,
+                0.0,
+                1.0e4,
+            ),
             ("pad_friction", self.pad_friction, 0.0, 10.0),
             ("drive_stiffness", self.drive_stiffness, 0.0, 1.0e8),
             ("drive_damping", self.drive_damping, 0.0, 1.0e7),
@@ -890,7 +902,8 @@ impl GripperBody {
         out
     }
 
-    /// One control step of the gripper: contact forces of the last physics step in, the
+    /// One control step of the gripper: contact forces of the last physics step in (for an
+    /// opening finger against [`GripperBodyConfig::opening_contact_threshold_n`]), the
     /// controller stepped by the world's timestep, its joint commands applied. Call before
     /// [`World::step`].
     pub fn control(
@@ -898,7 +911,16 @@ impl GripperBody {
         world: &mut World,
         gripper: &mut Gripper,
     ) -> Result<(GripperOutputs, PhalanxContacts), SimError> {
-        let sensed = self.sense(world);
+        let mut sensed = self.sense(world);
+        for id in FingerId::ALL {
+            if gripper.finger(id).state() == FingerState::Opening {
+                let f = id.index();
+                for k in 0..3 {
+                    sensed.contacts.fingers[f][k] =
+                        sensed.forces[f][k] > self.config.opening_contact_threshold_n;
+                }
+            }
+        }
         let outputs = gripper.step(self.dt, &sensed.contacts);
         self.apply(world, &outputs)?;
         Ok((outputs, sensed))

@@ -31,6 +31,7 @@ class ObjectError(TriGraspError): ...
 class SimulationError(TriGraspError): ...
 class LogError(TriGraspError): ...
 class PolicyFileError(TriGraspError): ...
+class GripperServerError(TriGraspError): ...
 class InternalError(RuntimeError): ...
 
 # --- The arm ---
@@ -543,3 +544,45 @@ class GraspPool(TaskEnvironments):
     def close(self) -> None: ...
     @property
     def closed(self) -> bool: ...
+
+# The simulated gripper on Modbus TCP.
+
+class GripperServerStats(TypedDict):
+    connections_open: int
+    connections_accepted: int
+    connections_refused: int
+    requests: int
+    exceptions: int
+    answered_by_guard: int
+    closed_malformed: int
+    closed_timed_out: int
+    steps: int
+    sim_time_s: float
+    wall_time_s: float
+    realtime_factor: float | None
+    step_work_s: float | None
+    max_lag_s: float
+    clock_resets: int
+    record_dropped: int
+
+class GripperServer:
+    def __init__(
+        self,
+        host: str = ...,
+        port: int = ...,
+        object: str | None = ...,
+        object_mesh: str | None = ...,
+        mode: str = ...,
+        interval: float = ...,
+        record: str | None = ...,
+        max_connections: int = ...,
+        idle_timeout: float = ...,
+        activation_time: float | None = ...,
+    ) -> None: ...
+    @property
+    def address(self) -> tuple[str, int]: ...
+    @property
+    def closed(self) -> bool: ...
+    def stats(self) -> GripperServerStats: ...
+    def fault(self) -> str | None: ...
+    def close(self) -> GripperServerStats | None: ...

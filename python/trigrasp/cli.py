@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from collections.abc import Mapping
 from typing import Any
 
 import click
 
 from trigrasp import TriGraspError, __version__, reports
-from trigrasp._interrupt import Stopped, handle_sigterm, noting
+from trigrasp._interrupt import Stopped, handle_sigterm, noting, signal_of, signals_deferred
 from trigrasp._progress import TerminalProgress
 from trigrasp.config import ConfigError, parse_object
 
@@ -686,6 +687,107 @@ def bench_camera(as_json: bool, frames: int) -> None:
     with TerminalProgress(not as_json).stage("timing frames", "frame") as progress:
         report = _native.bench_camera(frames, progress)
     _emit(report, as_json, reports.render_camera_bench)
+
+
+@main.group()
+def gripper() -> None:
+    """The simulated Robotiq 3F gripper as a device that Modbus clients drive."""
+
+
+@gripper.command("serve")
+@click.option("--host", default="127.0.0.1", show_default=True, help="Address to listen on.")
+@click.option(
+    "--port",
+    type=click.IntRange(0, 65535),
+    default=5020,
+    show_default=True,
+    help="TCP port (0: a free one, printed).",
+)
+@click.option(
+    "--object",
+    "object_name",
+    default=None,
+    metavar="NAME",
+    help="A built-in object under the palm (trigrasp objects list).",
+)
+@click.option(
+    "--object-mesh",
+    type=click.Path(exists=True, dir_okay=False),
+    default=None,
+    help="An OBJ or STL file under the palm instead.",
+)
+@click.option(
+    "--mode",
+    type=click.Choice(["realtime", "stepped"]),
+    default="realtime",
+    show_default=True,
+    help="realtime: the simulation keeps the wall clock; stepped: a fixed simulated interval"
+    " per request (deterministic).",
+)
+@click.option(
+    "--interval",
+    type=float,
+    default=0.01,
+    show_default=True,
+    help="Simulated seconds per request in stepped mode (a multiple of the 2 ms timestep).",
+)
+@click.option(
+    "--record",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="FILE.mcap",
+    help="Record the session (commands, status, joint states) to MCAP for Foxglove.",
+)
+def gripper_serve(
+    host: str,
+    port: int,
+    object_name: str | None,
+    object_mesh: str | None,
+    mode: str,
+    interval: float,
+    record: str | None,
+) -> None:
+    """Serve the simulated 3F over Modbus TCP until Ctrl-C or SIGTERM.
+
+    Commands: FC16 at 0 or 0x03E8; status: FC03/FC04 at 0 or 0x07D0; any unit id. The hand
+    hangs on a fixed mount above the table, with the object (if any) under it; the device
+    starts in reset, so a client activates it first (rACT, then gIMC = 3).
+    """
+    from trigrasp.gripper import GripperServer
+
+    if object_name is not None and object_mesh is not None:
+        raise click.UsageError("--object and --object-mesh exclude each other")
+    server = GripperServer(
+        host,
+        port,
+        object=object_name,
+        object_mesh=object_mesh,
+        mode="stepped" if mode == "stepped" else "realtime",
+        interval=interval,
+        record=record,
+    )
+    bound = server.address
+    what = object_name or object_mesh or "no object"
+    click.echo(
+        f"serving the simulated Robotiq 3F on {bound.host}:{bound.port} ({mode}, {what});"
+        " Ctrl-C stops"
+    )
+    how = "closed"
+    try:
+        while True:
+            time.sleep(0.25)
+    except KeyboardInterrupt as interrupt:
+        how = f"stopped by {signal_of(interrupt).name}"
+    finally:
+        # The recording is finished whole even if a second signal comes.
+        with signals_deferred():
+            stats = server.close()
+    if stats is not None:
+        click.echo(
+            f"{how}: {stats['requests']} requests from {stats['connections_accepted']}"
+            f" connections, {stats['sim_time_s']:.2f} s simulated in"
+            f" {stats['wall_time_s']:.2f} s" + (f"; recorded to {record}" if record else "")
+        )
 
 
 @main.command("replay")

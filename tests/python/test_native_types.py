@@ -139,7 +139,8 @@ def test_stub_names_exactly_what_the_extension_exports():
 
 def test_class_members_are_in_the_stub():
     stub = {n.name: n for n in _stub().body if isinstance(n, ast.ClassDef)}
-    for cls in (_native.Arm, _native.NativePolicy, _native.GraspBatch, _native.GraspPool):
+    classes = (_native.Arm, _native.NativePolicy, _native.GraspBatch, _native.GraspPool)
+    for cls in (*classes, _native.GripperServer):
         node = stub[cls.__name__]
         members = {n.name for n in node.body if isinstance(n, ast.FunctionDef)}
         for base in node.bases:
@@ -168,6 +169,10 @@ def test_reports_have_the_shapes_of_their_typed_dicts(tmp_path):
     assert reruns[0]["record"] == records[0]
     check(_native.mcap_summary(str(log)), returns("mcap_summary"), "mcap_summary")
     check(_native.replay(log), returns("replay"), "replay")
+    server = _native.GripperServer(port=0, mode="stepped")
+    stats = ast.Name(id="GripperServerStats")
+    check(server.stats(), stats, "GripperServer.stats")
+    check(server.close(), stats, "GripperServer.close")
 
 
 @pytest.mark.parametrize("config", ["{}", '{"objects": ["mug"], "max_steps": 7}'])

@@ -87,7 +87,7 @@ impl SessionRecorder {
     /// Records the status and the joints after a physics step, every `every` steps.
     pub fn sample(&mut self, rig: &GripperRig) {
         self.steps += 1;
-        if (self.steps - 1) % self.every != 0 {
+        if !(self.steps - 1).is_multiple_of(self.every) {
             return;
         }
         let t = rig.time();

@@ -82,6 +82,12 @@ create_exception!(
 );
 create_exception!(
     _native,
+    GripperServerError,
+    TriGraspError,
+    "The gripper's Modbus server could not listen on its address, or was used after close()."
+);
+create_exception!(
+    _native,
     InternalError,
     PyRuntimeError,
     "A bug inside the native core (a Rust panic), caught before it could abort Python."
@@ -101,6 +107,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SingularityError", py.get_type::<SingularityError>())?;
     m.add("JointLimitError", py.get_type::<JointLimitError>())?;
     m.add("NoFeasiblePsiError", py.get_type::<NoFeasiblePsiError>())?;
+    m.add("GripperServerError", py.get_type::<GripperServerError>())?;
     m.add("InternalError", py.get_type::<InternalError>())?;
     Ok(())
 }

@@ -3,8 +3,8 @@
 //! results back as numpy arrays (without a copy) and plain Python objects.
 //!
 //! One file per domain - `kinematics` (the `Arm` class), `task` (the batch and its base
-//! class), `pool`, `policy`, `rerun`, `validation`, `benchmarks`, `objects`, `log`, `camera` -
-//! over `errors` (exception classes and error mapping), `interrupt` (long work that Ctrl-C
+//! class), `pool`, `policy`, `rerun`, `validation`, `benchmarks`, `objects`, `log`, `camera`,
+//! `gripper` (the Modbus server of the simulated gripper) - over `errors` (exception classes and error mapping), `interrupt` (long work that Ctrl-C
 //! stops and that reports its progress), `convert` (numpy arrays) and `to_python` (reports
 //! as Python objects). This file only registers them.
 
@@ -12,6 +12,7 @@ mod benchmarks;
 mod camera;
 mod convert;
 mod errors;
+mod gripper;
 mod interrupt;
 mod kinematics;
 mod log;
@@ -57,6 +58,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(log::mcap_summary, m)?)?;
     m.add_function(wrap_pyfunction!(camera::render_depth, m)?)?;
     m.add_function(wrap_pyfunction!(camera::perceive, m)?)?;
+    // The simulated gripper on Modbus TCP.
+    m.add_class::<gripper::PyGripperServer>()?;
     errors::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -1021,7 +1021,7 @@ mod tests {
     fn a_fading_contact_of_the_released_object_does_not_block_the_opening() {
         let model = GripperModel::default();
         let mut finger = Finger::new();
-        let mut step = |finger: &mut Finger, position: u8, contacts: [bool; 3]| {
+        let step = |finger: &mut Finger, position: u8, contacts: [bool; 3]| {
             let input = FingerInput {
                 go: true,
                 position,

@@ -55,6 +55,7 @@ class GripperServer:
         max_connections: Most connections at once; one more is closed at accept.
         idle_timeout: Seconds a connection may stay without a request before it is closed.
         activation_time: The device's activation routine, s (default: the model's 3 s).
+
     """
 
     def __init__(

@@ -55,9 +55,7 @@ def _status(client: ModbusTcpClient, address: int = 0, unit: int = 0, fc: int = 
     return _bytes(response.registers)
 
 
-def _command(
-    client: ModbusTcpClient, data: list[int], address: int = 0, unit: int = 0
-) -> None:
+def _command(client: ModbusTcpClient, data: list[int], address: int = 0, unit: int = 0) -> None:
     response = client.write_registers(address, _registers(data), device_id=unit)
     assert not response.isError(), response
 

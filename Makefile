@@ -32,7 +32,7 @@ lint: setup
 # Release mode: the kinematics tests scan millions of arm angles, and the wheel build above
 # already compiled the dependencies with this profile.
 rust-test:
-	cargo test --release -p grasp-core -p grasp-tools -p grasp-fuzz-checks
+	cargo test --release -p grasp-core -p grasp-tools -p grasp-fuzz-checks -p grasp-gripper-server
 
 py-test: setup
 	$(PY) -m pytest

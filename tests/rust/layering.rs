@@ -10,7 +10,8 @@
 //! not imports and are skipped.
 //!
 //! It also holds two rules that keep tooling out of the runtime crate: grasp-core's
-//! `Cargo.toml` depends on neither `grasp-tools` nor `grasp-fuzz-checks`, and no file or folder
+//! `Cargo.toml` depends on none of `grasp-tools`, `grasp-fuzz-checks`, `grasp-gripper-server`
+//! and tokio (the server's transport stays in its own crate), and no file or folder
 //! under `crates/grasp-core/src` is named like a benchmark, a validation report or a fuzz body.
 
 use std::collections::BTreeSet;
@@ -22,8 +23,15 @@ fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Crates of tooling that the runtime crate must not depend on.
-const TOOLING_CRATES: [&str; 2] = ["grasp-tools", "grasp-fuzz-checks"];
+/// Crates the runtime crate must not depend on: the tooling, and the network server of the
+/// simulated gripper with its async runtime (the device logic it serves is grasp-core's).
+const TOOLING_CRATES: [&str; 5] = [
+    "grasp-tools",
+    "grasp-fuzz-checks",
+    "grasp-gripper-server",
+    "tokio",
+    "tokio-modbus",
+];
 
 /// Name fragments of tooling files (benchmarks, validation reports, fuzz bodies).
 const TOOLING_NAME_FRAGMENTS: [&str; 3] = ["bench", "validat", "fuzz"];
@@ -707,6 +715,8 @@ fn a_dependency_on_tooling_is_reported_in_every_dependency_table() {
             2,
         ),
         ("[dependencies.grasp-fuzz-checks]\npath = \"../f\"\n", 1),
+        ("[dependencies]\ntokio = { version = \"1\" }\n", 2),
+        ("[dependencies]\ngrasp-gripper-server.workspace = true\n", 2),
     ] {
         let violations = check_manifest(manifest);
         assert_eq!(violations.len(), 1, "{manifest}");

@@ -351,3 +351,34 @@ def test_the_command_refuses_two_objects(tmp_path):
         timeout=60,
     )
     assert done.returncode == 2 and "exclude each other" in done.stderr
+
+
+def _cube_obj(path: Path, edge: float) -> Path:
+    """A closed cube mesh of ``edge`` metres resting on z = 0, as an OBJ file."""
+    h = edge / 2
+    vertices = [(x, y, z) for x in (-h, h) for y in (-h, h) for z in (0.0, edge)]
+    faces = [
+        (1, 3, 4, 2), (5, 6, 8, 7), (1, 2, 6, 5), (3, 7, 8, 4), (1, 5, 7, 3), (2, 4, 8, 6),
+    ]  # fmt: skip
+    lines = [f"v {x} {y} {z}" for x, y, z in vertices]
+    for a, b, c, d in faces:
+        lines += [f"f {a} {b} {c}", f"f {a} {c} {d}"]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_mesh_object_is_closed_on_like_a_built_in(tmp_path, monkeypatch):
+    monkeypatch.setenv("TRIGRASP_CACHE_DIR", str(tmp_path / "cache"))
+    mesh = _cube_obj(tmp_path / "block.obj", 0.06)
+    with serve(port=0, object_mesh=mesh, mode="stepped", interval=INTERVAL) as address:
+        client = _client(address)
+
+        def read() -> list[int]:
+            return _status(client)
+
+        _command(client, [0x01] + [0] * 14)
+        _until(read, lambda s: GIMC(s) == 3, 6.0)
+        _command(client, [0x09, 0, 0, 255, 255, 100] + [0] * 9)
+        status = _until(read, lambda s: GSTA(s) != 0, 4.0)
+        assert GDT(status)[:3] == [2, 2, 2], status
+        client.close()

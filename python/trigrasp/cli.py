@@ -751,7 +751,8 @@ def gripper_serve(
 
     Commands: FC16 at 0 or 0x03E8; status: FC03/FC04 at 0 or 0x07D0; any unit id. The hand
     hangs on a fixed mount above the table, with the object (if any) under it; the device
-    starts in reset, so a client activates it first (rACT, then gIMC = 3).
+    starts in reset, so a client activates it first (rACT, then gIMC = 3). Ctrl-C or SIGTERM
+    is how a server ends: it closes the connections, finishes the recording and exits 0.
     """
     from trigrasp.gripper import GripperServer
 

@@ -260,8 +260,14 @@ impl Device<'_> {
             }
             let due = base_wall + Duration::from_secs_f64((self.rig.time() - base_sim).max(0.0));
             let now = Instant::now();
-            if let Some(wait) = due.checked_duration_since(now) {
-                thread::park_timeout(wait);
+            if due > now {
+                // A park may end early (a stop request, or spuriously): wait out the rest.
+                while let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    if self.shared.stopping() {
+                        return;
+                    }
+                    thread::park_timeout(wait);
+                }
             } else {
                 let lag = now.duration_since(due).as_secs_f64();
                 self.shared.counters.lagged(lag.min(MAX_LAG));

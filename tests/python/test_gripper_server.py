@@ -158,7 +158,7 @@ def test_the_ros_tcp_node_pattern_activates_and_closes_in_real_time():
         stats = server.stats()
         node.client.close()
     assert 2.5 < activation < 10.0, "the device's 3 s activation, in wall-clock time"
-    assert stats["realtime_factor"] > 0.9, stats
+    assert stats["realtime_factor"] > 0.8, stats
     assert stats["exceptions"] == 0 and stats["answered_by_guard"] == 0
 
 

@@ -8,7 +8,7 @@ overrides, so callers treat them as open mappings.
 """
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, Literal, TypedDict
 
 import numpy as np
@@ -463,7 +463,11 @@ class NativePolicy:
 
 def task_config(config_json: str = ...) -> dict[str, Any]: ...
 def evaluate_scripted(
-    config_json: str = ..., episodes: int = ..., seed: int = ..., progress: _Progress = ...
+    config_json: str = ...,
+    episodes: int = ...,
+    seed: int = ...,
+    progress: _Progress = ...,
+    indices: Sequence[int] | None = ...,
 ) -> list[EpisodeRecord]: ...
 def evaluate_policy(
     config_json: str,
@@ -471,6 +475,7 @@ def evaluate_policy(
     episodes: int = ...,
     seed: int = ...,
     progress: _Progress = ...,
+    indices: Sequence[int] | None = ...,
 ) -> list[EpisodeRecord]: ...
 def replay(path: str | os.PathLike[str]) -> ReplayReport: ...
 def scripted_actions(config_json: str, obs: NDArray[np.float32]) -> NDArray[np.float32]: ...

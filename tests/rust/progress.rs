@@ -8,8 +8,8 @@ use std::time::{Duration, Instant};
 
 use grasp_core::progress::Progress;
 use grasp_core::task::{
-    evaluate, evaluate_with_progress, rerun_episodes_with_progress, EpisodeView, GraspConfig,
-    RerunRequest, ScriptedPlanner, TaskConfig, TaskError,
+    evaluate, evaluate_subset_with_progress, evaluate_with_progress, rerun_episodes_with_progress,
+    EpisodeView, GraspConfig, RerunRequest, ScriptedPlanner, TaskConfig, TaskError,
 };
 
 /// One test at a time: the tests share rayon's pool, and a cancelled evaluation would wait
@@ -65,6 +65,29 @@ fn an_evaluation_counts_its_episodes_and_gives_the_same_records() {
     let counted = evaluate_with_progress(&config, 2, 7, &act, &progress).unwrap();
     assert_eq!((progress.done(), progress.total()), (4, 4));
     assert_eq!(counted, evaluate(&config, 2, 7, &act).unwrap());
+}
+
+#[test]
+fn a_subset_of_the_episodes_gives_the_whole_evaluations_records_for_them() {
+    let _alone = alone();
+    let config = config(0.5);
+    let planner = ScriptedPlanner::default();
+    let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+    let whole = evaluate(&config, 3, 11, &act).unwrap();
+    // Out of order, across both objects, one episode twice.
+    let indices = [5, 0, 3, 5];
+    let progress = Progress::new();
+    let part =
+        evaluate_subset_with_progress(&config, 3, 11, Some(&indices), &act, &progress).unwrap();
+    let expected: Vec<_> = indices.iter().map(|&i| whole[i].clone()).collect();
+    assert_eq!(part, expected);
+    assert_eq!((progress.done(), progress.total()), (4, 4));
+    assert_eq!(part[2].object, "cube_40");
+    assert_eq!(part[2].seed, 11 + 1000);
+    let e = evaluate_subset_with_progress(&config, 3, 11, Some(&[6]), &act, &Progress::new())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("episode index = 6") && e.contains("0..6"), "{e}");
 }
 
 #[test]

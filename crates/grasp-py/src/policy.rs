@@ -96,10 +96,10 @@ impl PyNativePolicy {
 }
 
 /// Evaluates the policy in `policy_path`: `episodes` episodes of every object of the
-/// configuration's set, lift-verified; a list of episode records. `progress` and Ctrl-C as
-/// for `evaluate_scripted`.
+/// configuration's set, lift-verified; a list of episode records. `progress`, `indices` (some
+/// of the episodes, seeded as in the whole evaluation) and Ctrl-C as for `evaluate_scripted`.
 #[pyfunction]
-#[pyo3(signature = (config_json, policy_path, episodes = 5, seed = 0, progress = None))]
+#[pyo3(signature = (config_json, policy_path, episodes = 5, seed = 0, progress = None, indices = None))]
 pub(crate) fn evaluate_policy<'py>(
     py: Python<'py>,
     config_json: &str,
@@ -107,6 +107,7 @@ pub(crate) fn evaluate_policy<'py>(
     episodes: usize,
     seed: u64,
     progress: Option<Bound<'py, PyAny>>,
+    indices: Option<Vec<usize>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     if !(1..=100_000).contains(&episodes) {
         return Err(InvalidInputError::new_err(format!(
@@ -116,8 +117,15 @@ pub(crate) fn evaluate_policy<'py>(
     let config = TaskConfig::from_json(config_json).map_err(task_err)?;
     let actor = MlpPolicy::load(policy_path).map_err(policy_err)?;
     let records = interruptible(py, progress.as_ref(), move |progress| {
-        policy::evaluate_policy_with_progress(&config, &actor, episodes, seed, progress)
-            .map_err(policy_err)
+        policy::evaluate_policy_subset_with_progress(
+            &config,
+            &actor,
+            episodes,
+            seed,
+            indices.as_deref(),
+            progress,
+        )
+        .map_err(policy_err)
     })?;
     to_python(py, &records)
 }

@@ -376,17 +376,23 @@ impl PyGraspBatch {
 /// Evaluates the scripted top-down planner: `episodes` episodes of every object of the
 /// configuration's set; a list of episode records.
 ///
+/// `indices`, when given, runs only the episodes at those positions of the whole
+/// evaluation's order (episode k of object j at `episodes * j + k`), each seeded as in the
+/// whole evaluation, so its record is the one the whole evaluation gives it; the records come
+/// in the order of `indices`.
+///
 /// `progress(done, total)`, when given, is called with the episodes done about every
 /// 100 ms. Ctrl-C (or an exception raised by `progress` or a signal handler) stops the
 /// evaluation within a step of each episode in flight and is raised; no records are kept.
 #[pyfunction]
-#[pyo3(signature = (config_json = "{}", episodes = 5, seed = 0, progress = None))]
+#[pyo3(signature = (config_json = "{}", episodes = 5, seed = 0, progress = None, indices = None))]
 pub(crate) fn evaluate_scripted<'py>(
     py: Python<'py>,
     config_json: &str,
     episodes: usize,
     seed: u64,
     progress: Option<Bound<'py, PyAny>>,
+    indices: Option<Vec<usize>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     if !(1..=100_000).contains(&episodes) {
         return Err(InvalidInputError::new_err(format!(
@@ -397,8 +403,15 @@ pub(crate) fn evaluate_scripted<'py>(
     let records = interruptible(py, progress.as_ref(), move |progress| {
         let planner = grasp_core::task::ScriptedPlanner::default();
         let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
-        grasp_core::task::evaluate_with_progress(&config, episodes, seed, &act, progress)
-            .map_err(task_err)
+        grasp_core::task::evaluate_subset_with_progress(
+            &config,
+            episodes,
+            seed,
+            indices.as_deref(),
+            &act,
+            progress,
+        )
+        .map_err(task_err)
     })?;
     to_python(py, &records)
 }

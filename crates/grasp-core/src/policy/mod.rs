@@ -24,7 +24,7 @@ use thiserror::Error;
 use crate::bounded_read::FileKind;
 use crate::float_text::Compact;
 use crate::progress::Progress;
-use crate::task::{evaluate_with_progress, EpisodeRecord, TaskConfig, TaskError};
+use crate::task::{evaluate_subset_with_progress, EpisodeRecord, TaskConfig, TaskError};
 
 /// Errors of loading or running a policy.
 #[derive(Debug, Error)]
@@ -461,7 +461,7 @@ pub fn evaluate_policy(
 }
 
 /// [`evaluate_policy`], counting the episodes in `progress` and stopping when it is
-/// cancelled, as [`evaluate_with_progress`] does.
+/// cancelled, as [`evaluate_with_progress`](crate::task::evaluate_with_progress) does.
 pub fn evaluate_policy_with_progress(
     config: &TaskConfig,
     policy: &MlpPolicy,
@@ -469,10 +469,24 @@ pub fn evaluate_policy_with_progress(
     seed: u64,
     progress: &Progress,
 ) -> Result<Vec<EpisodeRecord>, PolicyError> {
+    evaluate_policy_subset_with_progress(config, policy, episodes, seed, None, progress)
+}
+
+/// [`evaluate_policy_with_progress`] for the episodes at `indices` of the whole evaluation's
+/// order, each seeded as there, as
+/// [`evaluate_subset_with_progress`](crate::task::evaluate_subset_with_progress) does.
+pub fn evaluate_policy_subset_with_progress(
+    config: &TaskConfig,
+    policy: &MlpPolicy,
+    episodes: usize,
+    seed: u64,
+    indices: Option<&[usize]>,
+    progress: &Progress,
+) -> Result<Vec<EpisodeRecord>, PolicyError> {
     policy.check_task(config)?;
     let zero = vec![0.0; policy.action_dim()];
     // The dimensions are checked above, so `act` cannot fail inside the episodes.
     let act = |_c: &TaskConfig, obs: &[f32]| policy.act(obs).unwrap_or_else(|_| zero.clone());
-    let records = evaluate_with_progress(config, episodes, seed, &act, progress)?;
+    let records = evaluate_subset_with_progress(config, episodes, seed, indices, &act, progress)?;
     Ok(records)
 }

@@ -69,6 +69,27 @@ pub fn evaluate_with_progress<P>(
 where
     P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
 {
+    evaluate_subset_with_progress(config, episodes, seed, None, policy, progress)
+}
+
+/// [`evaluate_with_progress`] for some of the episodes: `indices` are positions in the
+/// whole evaluation's order, where episode k of object j is at `episodes * j + k` (`None`:
+/// every episode). Each episode is seeded as in the whole evaluation, so its record is the
+/// one the whole evaluation gives it, bit for bit: evaluations split into parts (over
+/// processes or machines) and put back in order equal the evaluation run at once. The
+/// records come in the order of `indices`; an index past the last episode is refused,
+/// naming it and the range.
+pub fn evaluate_subset_with_progress<P>(
+    config: &TaskConfig,
+    episodes: usize,
+    seed: u64,
+    indices: Option<&[usize]>,
+    policy: &P,
+    progress: &Progress,
+) -> Result<Vec<EpisodeRecord>, TaskError>
+where
+    P: Fn(&TaskConfig, &[f32]) -> Vec<f32> + Sync,
+{
     config.validate()?;
     let config = Arc::new(config.clone());
     let models = Arc::new(TaskModels::load(&config)?);
@@ -85,9 +106,28 @@ where
             ),
         )?;
     }
-    let jobs: Vec<(usize, usize)> = (0..models.slots())
-        .flat_map(|j| (0..episodes).map(move |k| (j, k)))
-        .collect();
+    let total = models.slots() * episodes;
+    let jobs: Vec<(usize, usize)> = match indices {
+        None => (0..total).map(|i| (i / episodes, i % episodes)).collect(),
+        Some(chosen) => chosen
+            .iter()
+            .map(|&i| {
+                if i < total {
+                    Ok((i / episodes, i % episodes))
+                } else {
+                    Err(TaskError::invalid(
+                        "episode index",
+                        i,
+                        format!(
+                            "0..{total} ({} objects of {episodes} episodes, episode k of \
+                             object j at {episodes} j + k)",
+                            models.slots()
+                        ),
+                    ))
+                }
+            })
+            .collect::<Result<_, _>>()?,
+    };
     progress.add_total(jobs.len() as u64);
     jobs.par_iter()
         .map(|&(j, k)| {

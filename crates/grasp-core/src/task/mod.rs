@@ -39,7 +39,9 @@ pub use env::{
     EpisodeScene, Failure, GraspEnv, RandomFamily, RewardTerms, StepInfo, StepOutcome, TaskModels,
 };
 pub use error::TaskError;
-pub use evaluate::{evaluate, evaluate_with_progress, EpisodeRecord};
+pub use evaluate::{
+    evaluate, evaluate_subset_with_progress, evaluate_with_progress, EpisodeRecord,
+};
 pub use pool::{GraspPool, PoolStep};
 pub use replay::{replay, ReplayReport};
 pub use rerun::{

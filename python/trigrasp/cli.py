@@ -8,9 +8,11 @@ stop within about a second on Ctrl-C or SIGTERM, with a one-line message and the
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import click
@@ -386,6 +388,29 @@ def bench_env(
     _emit(result, as_json, reports.render_env_bench)
 
 
+@contextlib.contextmanager
+def _episode_runner(workers: int | None, address: str | None) -> Iterator[Any]:
+    """The runner of ``evaluate``'s episodes: None (here), or Ray workers for the command."""
+    if workers is None:
+        yield None
+        return
+    from trigrasp.cluster import ClusterExtraMissing, evaluate_on_workers, ray_session, require_ray
+
+    what = "trigrasp evaluate --workers"
+    try:
+        require_ray(what)
+    except ClusterExtraMissing as e:
+        raise InputError(str(e)) from None
+    with ray_session(address, workers, what) as ray:
+
+        def runner(
+            policy: str, config: Any, episodes: int, seed: int, progress: Any
+        ) -> list[dict[str, Any]]:
+            return evaluate_on_workers(policy, config, episodes, seed, progress, workers, ray)
+
+        yield runner
+
+
 @main.command("evaluate")
 @click.argument("policy", default="scripted")
 @json_option
@@ -426,6 +451,21 @@ def bench_env(
     help="With --out: re-run the first N successful and N failed episodes with a shaded"
     " picture and an MCAP log each (in episodes/, shown in report.html).",
 )
+@click.option(
+    "--workers",
+    type=click.IntRange(1, 4096),
+    default=None,
+    help="Share the episodes out to this many Ray workers (the cluster extra); the records"
+    " equal those of a local run bit for bit. Without --address (or RAY_ADDRESS) Ray starts"
+    " on this machine for the command.",
+)
+@click.option(
+    "--address",
+    default=None,
+    metavar="ADDR",
+    help="With --workers: the Ray cluster to join (HOST:PORT of its head; default:"
+    " $RAY_ADDRESS, else a local Ray).",
+)
 @show_config_option
 def evaluate(
     policy: str,
@@ -437,6 +477,8 @@ def evaluate(
     out: str | None,
     baseline: bool,
     examples: int,
+    workers: int | None,
+    address: str | None,
     show_config: bool,
 ) -> None:
     """Evaluate POLICY on every object for the same number of lift-verified episodes.
@@ -448,6 +490,9 @@ def evaluate(
     key by key. The resolved task configuration is in the result (``config``) and in
     ``summary.json``. With ``--out`` the first successful and failed episodes are
     re-simulated exactly, pictured and logged to MCAP for the report.
+
+    ``--workers N`` runs the episodes (and the baseline's) as Ray tasks of one CPU each, N
+    at a time, each with the seeds of the whole evaluation: the records are a local run's.
 
     Ctrl-C (or SIGTERM) stops the evaluation within about a second and writes nothing: no
     partial result, and a report already in the ``--out`` folder stays as it was.
@@ -468,6 +513,8 @@ def evaluate(
         raise click.BadParameter(
             f"{policy!r} is neither 'scripted' nor a policy file", param_hint="POLICY"
         )
+    if address is not None and workers is None:
+        raise click.UsageError("--address needs --workers (how many Ray workers to use)")
     config = policy_config(policy, overrides, object_names)
     if show_config:
         _show_config(resolved_config(config))
@@ -478,18 +525,27 @@ def evaluate(
     name = "scripted planner" if policy == SCRIPTED else Path(policy).name
     try:
         with noting(f"nothing written to {folder}" if folder else "no result printed"):
-            with display.stage(f"evaluating {name}") as progress:
-                result = evaluate(policy, config, episodes, seed, progress)
-            if folder is not None:
-                try:
-                    shown = write_report(
-                        result, config, episodes, seed, folder, baseline, examples, display
-                    )
-                except OSError as e:
-                    raise OutputError(
-                        f"could not write the report into {folder}: {e.strerror or e}"
-                        " (no file there is left half-written)"
-                    ) from e
+            with _episode_runner(workers, address) as runner:
+                with display.stage(f"evaluating {name}") as progress:
+                    result = evaluate(policy, config, episodes, seed, progress, runner)
+                if folder is not None:
+                    try:
+                        shown = write_report(
+                            result,
+                            config,
+                            episodes,
+                            seed,
+                            folder,
+                            baseline,
+                            examples,
+                            display,
+                            runner,
+                        )
+                    except OSError as e:
+                        raise OutputError(
+                            f"could not write the report into {folder}: {e.strerror or e}"
+                            " (no file there is left half-written)"
+                        ) from e
     except BaseException:
         if created and folder is not None:
             remove_if_empty(folder)
@@ -564,6 +620,103 @@ def train(
         ) from e
     state = run_training(config, Path(resume) if resume else None, log=click.echo)
     click.echo(reports.render_training(state))
+
+
+@main.command("sweep")
+@click.argument("config_file", type=click.Path(exists=True, dir_okay=False))
+@click.option(
+    "--space",
+    "space_file",
+    required=True,
+    type=click.Path(exists=True, dir_okay=False),
+    help="The search space (TOML): configuration keys as --set names them, each with one"
+    " distribution: uniform, loguniform, int (both ends included) or choice.",
+)
+@click.option(
+    "--trials", type=click.IntRange(1, 100_000), default=8, show_default=True, help="Trials."
+)
+@click.option(
+    "--address",
+    default=None,
+    metavar="ADDR",
+    help="The Ray cluster to join (HOST:PORT of its head; default: $RAY_ADDRESS, else a Ray"
+    " started on this machine for the sweep).",
+)
+@click.option(
+    "--cpus-per-trial",
+    type=click.IntRange(1, 1024),
+    default=1,
+    show_default=True,
+    help="Ray CPUs of each trial (its native threads and torch's).",
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default="runs/sweep",
+    show_default=True,
+    help="The sweep's folder: Tune's state, each trial's run, the results. The same command"
+    " with the same folder resumes an interrupted sweep.",
+)
+@click.option(
+    "--scheduler",
+    type=click.Choice(["asha", "median", "none"]),
+    default="asha",
+    show_default=True,
+    help="Early stopping of poor trials: ASHA, the median stopping rule, or none.",
+)
+@click.option(
+    "--seed", type=click.IntRange(0, 2**31 - 1), default=0, show_default=True, help="Search seed."
+)
+def sweep_cmd(
+    config_file: str,
+    space_file: str,
+    trials: int,
+    address: str | None,
+    cpus_per_trial: int,
+    out: str,
+    scheduler: str,
+    seed: int,
+) -> None:
+    """Sweep training configurations: Ray Tune trials of ``trigrasp train`` over CONFIG_FILE.
+
+    Each trial trains with the values an Optuna search picked from the --space file and
+    reports its held-out success at every evaluation; poor trials are stopped early. A line
+    per trial event shows the trials running, finished and stopped, and the best so far. The
+    --out folder gets results.csv and results.json (a row per trial), best.toml (the best
+    trial's configuration) and plots/ (held-out success against each searched parameter and
+    against trial time). A bad space is refused, naming the key, before anything starts.
+    Ctrl-C or SIGTERM stops the sweep once Tune has saved it; the same command resumes it.
+    Needs the cluster and train extras (pip install 'trigrasp[train,cluster]').
+    """
+    import importlib.util
+
+    from trigrasp.cluster import INSTALL_HINT
+
+    missing = [m for m in ("ray", "optuna", "tomli_w") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise InputError(
+            f"trigrasp sweep needs the cluster extra ({', '.join(missing)} missing): {INSTALL_HINT}"
+        )
+    from trigrasp.cluster import ray_session
+    from trigrasp.sweep import prepare, run_sweep
+
+    plan = prepare(config_file, space_file, trials, out, cpus_per_trial, scheduler, seed)
+    missing = [m for m in ("torch", "stable_baselines3") if importlib.util.find_spec(m) is None]
+    if missing:
+        raise InputError(
+            f"the trials of trigrasp sweep train, which needs the train extra"
+            f" ({', '.join(missing)} missing): pip install 'trigrasp[train,cluster]'"
+        )
+    saved = f"the sweep in {out} is saved; the same command resumes it"
+    with noting(saved), ray_session(address, os.cpu_count() or 1, "trigrasp sweep") as ray:
+        result = run_sweep(plan, ray, log=click.echo)
+    click.echo(reports.render_sweep(result.rows, result.best, [p.key for p in plan.params]))
+    for path in result.files:
+        click.echo(f"wrote {path}")
+    if not result.complete:
+        interrupt = KeyboardInterrupt()
+        interrupt.add_note(saved)
+        raise Stopped(interrupt)
 
 
 @main.command("report")

@@ -93,19 +93,27 @@ class GraspEnv(gym.Env[np.ndarray, np.ndarray]):
     Args:
         config: task configuration (nested dict, keys of the native ``TaskConfig``).
         render_mode: unused (no renderer yet); accepted for Gymnasium compatibility.
+        seed: the seed of the first reset when it is given none (None: a random one, as
+            Gymnasium does).
 
     """
 
     metadata = {"render_modes": []}
 
     def __init__(
-        self, config: dict[str, Any] | None = None, render_mode: str | None = None
+        self,
+        config: dict[str, Any] | None = None,
+        render_mode: str | None = None,
+        seed: int | None = None,
     ) -> None:
+        if seed is not None:
+            _non_negative(seed=seed)
         self._batch = GraspBatch(json.dumps(config or {}), 1, 0, "next_step")
         self.observation_space, self.action_space = _spaces(self._batch)
         self.render_mode = render_mode
         self._needs_reset = True
         self._seeded = False
+        self._first_seed = seed
 
     @property
     def object_names(self) -> list[str]:
@@ -121,6 +129,8 @@ class GraspEnv(gym.Env[np.ndarray, np.ndarray]):
         :data:`RESET_OPTIONS`), and an unknown key is refused rather than ignored.
         """
         _check_reset_options(options)
+        if seed is None and not self._seeded:
+            seed = self._first_seed
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             # Gymnasium's convention: an unseeded first reset draws a random seed.

@@ -22,7 +22,7 @@ import os
 import re
 import shutil
 from collections import Counter, defaultdict
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,13 @@ from trigrasp.training.config import eval_env, load_config
 
 #: The policy name of the native scripted planner.
 SCRIPTED = "scripted"
+
+#: What runs the episodes of an evaluation: ``(policy, config, episodes, seed, progress)`` to
+#: the episode records in the native order (episode k of object j at ``episodes * j + k``).
+#: :func:`run_episodes` runs them in this process; ``trigrasp.cluster`` on Ray workers.
+EpisodeRunner = Callable[
+    [str, "dict[str, Any] | None", int, int, "ProgressCallback | None"], list[dict[str, Any]]
+]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -126,6 +133,19 @@ def evaluate_native(
     return {"policy": str(policy_path), "summary": summarize(records), "records": records}
 
 
+def run_episodes(
+    policy: str,
+    config: dict[str, Any] | None = None,
+    episodes: int = 5,
+    seed: int = 0,
+    progress: ProgressCallback | None = None,
+) -> list[dict[str, Any]]:
+    """The episode records of ``policy`` (``"scripted"`` or a policy file), run natively here."""
+    if policy == SCRIPTED:
+        return evaluate_scripted(config, episodes, seed, progress)["records"]
+    return evaluate_native(policy, config, episodes, seed, progress)["records"]
+
+
 def policy_config(
     policy: str, overrides: Mapping[str, Any], objects: Sequence[str] = ()
 ) -> dict[str, Any]:
@@ -164,19 +184,19 @@ def evaluate(
     episodes: int = 5,
     seed: int = 0,
     progress: ProgressCallback | None = None,
+    runner: EpisodeRunner | None = None,
 ) -> dict[str, Any]:
     """Runs ``policy`` (``"scripted"`` or a native policy file) on every object of ``config``.
 
     Returns the policy name, the resolved task configuration (:func:`resolved_config`), the
     :func:`summarize` summary and the episode records. ``progress`` as for
-    :func:`evaluate_scripted`.
+    :func:`evaluate_scripted`; ``runner`` runs the episodes (:func:`run_episodes`, here, by
+    default).
     """
     resolved = resolved_config(config)
-    if policy == SCRIPTED:
-        result = evaluate_scripted(config, episodes, seed, progress)
-    else:
-        result = evaluate_native(policy, config, episodes, seed, progress)
-    return {"policy": result.pop("policy"), "config": resolved, **result}
+    records = (runner or run_episodes)(policy, config, episodes, seed, progress)
+    name = SCRIPTED if policy == SCRIPTED else str(policy)
+    return {"policy": name, "config": resolved, "summary": summarize(records), "records": records}
 
 
 def write_report(
@@ -188,6 +208,7 @@ def write_report(
     baseline: bool = True,
     examples: int = 3,
     progress: StageProgress | None = None,
+    runner: EpisodeRunner | None = None,
 ) -> list[dict[str, Any]]:
     """Writes an evaluation's ``summary.json`` and ``report.html`` into ``folder``.
 
@@ -200,7 +221,7 @@ def write_report(
     Nothing is written until everything is computed and written to a staging folder beside
     the files: an exception (a full disk) or Ctrl-C before then leaves ``folder`` as it was.
     The files are then renamed into place together. ``progress`` shows the baseline and the
-    re-runs as stages.
+    re-runs as stages; ``runner`` runs the baseline's episodes (as for :func:`evaluate`).
     """
     policy = result["policy"]
     show = stages(progress)
@@ -208,7 +229,14 @@ def write_report(
     base_result = None
     if baseline and policy != SCRIPTED:
         with show.stage("scripted baseline") as progress_of_baseline:
-            base_result = evaluate_scripted(config, episodes, seed, progress_of_baseline)
+            base_records = (runner or run_episodes)(
+                SCRIPTED, config, episodes, seed, progress_of_baseline
+            )
+            base_result = {
+                "policy": SCRIPTED,
+                "summary": summarize(base_records),
+                "records": base_records,
+            }
     with _staged_examples(folder) as staging:
         with show.stage("re-running examples") as progress_of_reruns:
             shown, files = _rerun_examples(

@@ -15,7 +15,11 @@ minutes since the run started (right):
 
 A resumed run keeps the interrupted run's log as ``progress.1.csv`` (and so on); the rows it
 logged past its last checkpoint are left out, since the resumed run repeats those steps.
-Needs matplotlib (the ``train`` extra), not torch.
+The plots of a sweep (:func:`plot_sweep`, ``trigrasp sweep``) are each trial's best held-out
+success against each searched parameter, and every trial's held-out success against its
+time.
+
+Needs matplotlib (the ``train`` and ``cluster`` extras), not torch.
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -283,4 +289,83 @@ def plot_run(run_dir: Path) -> list[Path]:
     if curve:
         plot_curve(curve, run_dir / "curve.png")
         written.append(run_dir / "curve.png")
+    return written
+
+
+def plot_sweep(
+    rows: list[dict[str, Any]],
+    params: Sequence[Any],
+    curves: Mapping[str, list[dict[str, float]]],
+    folder: Path,
+) -> list[Path]:
+    """The plots of a sweep into ``folder``; returns the files written.
+
+    ``rows`` are the sweep's trials (``trial``, ``status``, each parameter's value by its key,
+    ``best_success_rate``), ``params`` the searched parameters (``key``, ``kind``; a
+    ``loguniform`` one gets a log axis, a ``choice`` one its values as categories), ``curves``
+    each trial's held-out evaluations (``wall_s``, ``success_rate``). Writes
+    ``success_vs_<key>.png`` per parameter and ``success_vs_time.png``.
+    """
+    plt = _pyplot()
+    folder.mkdir(parents=True, exist_ok=True)
+    scored = [r for r in rows if r.get("best_success_rate") is not None]
+    written = []
+    markers = {"finished": "o", "stopped early": "x", "failed": "s", "unfinished": "^"}
+    for p in params:
+        fig, ax = plt.subplots(figsize=(5.5, 3.5))
+        if p.kind == "choice":
+            labels = [json.dumps(c) for c in p.choices]
+            ax.set_xticks(range(len(labels)), labels, rotation=20, fontsize=8)
+        elif p.kind == "loguniform":
+            ax.set_xscale("log")
+
+        def x_of(value: Any, p: Any = p) -> float:
+            if p.kind == "choice":
+                return float([json.dumps(c) for c in p.choices].index(json.dumps(value)))
+            return float(value)
+
+        for status, marker in markers.items():
+            points = [r for r in scored if r["status"] == status]
+            if points:
+                ax.scatter(
+                    [x_of(r[p.key]) for r in points],
+                    [100 * r["best_success_rate"] for r in points],
+                    marker=marker,
+                    label=status,
+                )
+        ax.set_xlabel(p.key)
+        ax.set_ylabel("best held-out success, %")
+        ax.set_ylim(-2, 102)
+        ax.grid(True, alpha=0.3)
+        if scored:
+            ax.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+        out = folder / f"success_vs_{re.sub(r'[^A-Za-z0-9_.-]', '_', p.key)}.png"
+        with atomic_path(out) as temporary:
+            fig.savefig(temporary, dpi=110, format="png")
+        plt.close(fig)
+        written.append(out)
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for trial, curve in sorted(curves.items()):
+        if curve:
+            ax.plot(
+                [c["wall_s"] / 60 for c in curve],
+                [100 * c["success_rate"] for c in curve],
+                marker="o",
+                ms=3,
+                label=trial,
+            )
+    ax.set_xlabel("trial time, min")
+    ax.set_ylabel("held-out success, %")
+    ax.set_ylim(-2, 102)
+    ax.set_xlim(left=0)
+    ax.grid(True, alpha=0.3)
+    if any(curves.values()) and len(curves) <= 12:
+        ax.legend(loc="best", fontsize=7)
+    fig.tight_layout()
+    out = folder / "success_vs_time.png"
+    with atomic_path(out) as temporary:
+        fig.savefig(temporary, dpi=110, format="png")
+    plt.close(fig)
+    written.append(out)
     return written

@@ -399,3 +399,28 @@ def render_bundle(report: dict[str, Any]) -> str:
         f" 95 % [{100 * lo:.1f}, {100 * hi:.1f}] %; scripted"
         f" {100 * report['scripted_baseline']['success_rate']:.1f} %"
     )
+
+
+def render_sweep(rows: list[dict[str, Any]], best: dict[str, Any] | None, keys: list[str]) -> str:
+    """Render the end of ``trigrasp sweep``: a line per trial and the best trial.
+
+    Each line: the trial, its status, its best held-out success, its steps and time, and
+    the values searched (``keys``).
+    """
+
+    def percent(value: float | None) -> str:
+        return "-" if value is None else f"{100 * value:.1f} %"
+
+    lines = [f"{'trial':<12} {'status':<14} {'best':>8} {'steps':>8} {'time s':>8}  values"]
+    for r in rows:
+        values = ", ".join(f"{k}={r[k]!r}" for k in keys)
+        lines.append(
+            f"{r['trial']:<12} {r['status']:<14} {percent(r['best_success_rate']):>8}"
+            f" {r['timesteps']:>8} {r['wall_s'] if r['wall_s'] is not None else '-':>8}  {values}"
+        )
+    if best is not None:
+        lines.append(
+            f"best: trial {best['trial']}, held-out success {percent(best['best_success_rate'])}"
+            f" (run folder {best['run_dir']})"
+        )
+    return "\n".join(lines)

@@ -3,14 +3,16 @@
 Every ``run.eval_every`` steps the current actor is exported to ``.npz`` and evaluated
 natively on the held-out objects with the strict criterion of ``[env]``; the point goes to
 the learning curve (``curve.json``: held-out success against wall-clock seconds since the
-run started) and the best actor so far to ``best/``. Every ``run.checkpoint_every`` steps a
-checkpoint is written (:mod:`trigrasp.training.checkpoints`).
+run started) and the best actor so far to ``best/``, and to the run's ``on_eval`` hook (a
+sweep's trial reports it). Every ``run.checkpoint_every`` steps a checkpoint is written
+(:mod:`trigrasp.training.checkpoints`).
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +32,16 @@ class HeldOutEval(BaseCallback):
 
     model: OffPolicyAlgorithm
 
-    def __init__(self, run_dir: Path, config: dict[str, Any], state: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        run_dir: Path,
+        config: dict[str, Any],
+        state: dict[str, Any],
+        on_eval: Callable[[dict[str, Any]], None] | None = None,
+    ) -> None:
         super().__init__()
         self.run_dir, self.config, self.state = run_dir, config, state
+        self.on_eval = on_eval
         self.eval_json = json.dumps(eval_env(config))
         self.t0 = time.monotonic() - state["wall_s"]
         run = config["run"]
@@ -85,6 +94,8 @@ class HeldOutEval(BaseCallback):
                 f" [{100 * lo:.0f}, {100 * hi:.0f}] ({s['successes']}/{s['episodes']})",
                 flush=True,
             )
+        if self.on_eval is not None:
+            self.on_eval(point)
         return point
 
     def _on_step(self) -> bool:

@@ -131,10 +131,23 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 def override_layer(text: str) -> dict[str, Any]:
     """An override ``table.key=value`` as a configuration layer: ``{table: {key: value}}``."""
     path, value = parse_override(text)
+    return path_layer(path, value)
+
+
+def path_layer(path: list[str], value: Any) -> dict[str, Any]:
+    """``value`` at the key path ``path`` as a configuration layer."""
     layer: dict[str, Any] = {path[-1]: value}
     for key in reversed(path[:-1]):
         layer = {key: layer}
     return layer
+
+
+def dotted_layer(key: str, value: Any) -> dict[str, Any]:
+    """``value`` at the dotted key ``key`` (``table.key``, as ``--set`` takes) as a layer."""
+    path = [p for p in key.split(".") if p]
+    if len(path) < 2:
+        raise ConfigError(f"{key!r}: expected table.key")
+    return path_layer(path, value)
 
 
 def builtin_names() -> list[str]:
@@ -156,16 +169,19 @@ def load_config(
     path: str | Path | None,
     overrides: list[str] | tuple[str, ...] = (),
     base: Mapping[str, Any] | None = None,
+    settings: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The resolved configuration: the layers merged (:func:`trigrasp.config.merge`), validated.
 
     Bottom first: :data:`DEFAULTS`, ``base`` (a resumed run's configuration), the TOML file at
-    ``path``, then each of ``overrides`` (``table.key=value``) in order.
+    ``path``, each of ``overrides`` (``table.key=value``) in order, then ``settings`` (values
+    by dotted key, as ``--set`` names them: a sweep's trial).
     """
     layers: list[Mapping[str, Any]] = [] if base is None else [base]
     if path is not None:
         layers.append(read_toml(path))
     layers += [override_layer(o) for o in overrides]
+    layers += [dotted_layer(k, v) for k, v in (settings or {}).items()]
     given = merge({}, *layers)
     _check_keys(given)
     check_values(given)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -31,11 +32,17 @@ from trigrasp.training.export import export_actor
 from trigrasp.training.features import observation_normalization
 
 
-def train(config: dict[str, Any], resume: Path | None = None, log: Log = print) -> dict[str, Any]:
+def train(
+    config: dict[str, Any],
+    resume: Path | None = None,
+    log: Log = print,
+    on_eval: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
     """Runs (or resumes) a training run; returns the final state (curve, best, counters).
 
     ``resume`` is a run folder: the run continues from its newest complete checkpoint, or
-    starts fresh in it when there is none.
+    starts fresh in it when there is none. ``on_eval`` gets each held-out evaluation's point
+    of the learning curve once it is written (``curve.json``).
     """
     run = config["run"]
     run_dir = Path(resume or run["out"])
@@ -56,7 +63,7 @@ def train(config: dict[str, Any], resume: Path | None = None, log: Log = print) 
         model, state = start_run(config, env, run_dir, started, log)
     set_actor_learning_rate(model, config["algorithm"]["actor_learning_rate"])
     open_logs(model, run_dir, resumed=checkpoint is not None)
-    callback = HeldOutEval(run_dir, config, state)
+    callback = HeldOutEval(run_dir, config, state, on_eval)
     if checkpoint is None:
         # The warm-started actor's own point on the curve (step 0).
         callback.init_callback(model)

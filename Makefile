@@ -12,9 +12,14 @@ $(PY):
 	$(PY) -m pip install --quiet --upgrade pip
 
 # Builds the wheel from the Rust crates through maturin (pyproject.toml) and installs it
-# with the test tools; cargo's incremental build keeps re-runs short.
+# with the test tools; cargo's incremental build keeps re-runs short. The checks also install
+# the cluster extra (Ray, Optuna): the suite runs distributed evaluations and the sweep
+# machinery on a local Ray. The demo needs neither.
+EXTRAS ?= test
 setup: $(PY)
-	$(PY) -m pip install --quiet ".[test]"
+	$(PY) -m pip install --quiet ".[$(EXTRAS)]"
+
+test lint py-test: EXTRAS = test,cluster
 
 # The main job: the bundled policy (policies/td3_grasp) on the 24 held-out built-in objects,
 # lift-verified, native inference (no torch); HTML report and JSON summary in reports/.

@@ -688,25 +688,23 @@ def sweep_cmd(
     Ctrl-C or SIGTERM stops the sweep once Tune has saved it; the same command resumes it.
     Needs the cluster and train extras (pip install 'trigrasp[train,cluster]').
     """
-    import importlib.util
+    from trigrasp.cluster import ClusterExtraMissing, ray_session, require_cluster_extra
 
-    from trigrasp.cluster import INSTALL_HINT
-
-    missing = [m for m in ("ray", "optuna", "tomli_w") if importlib.util.find_spec(m) is None]
-    if missing:
-        raise InputError(
-            f"trigrasp sweep needs the cluster extra ({', '.join(missing)} missing): {INSTALL_HINT}"
-        )
-    from trigrasp.cluster import ray_session
+    try:
+        require_cluster_extra("trigrasp sweep")
+    except ClusterExtraMissing as e:
+        raise InputError(str(e)) from None
     from trigrasp.sweep import prepare, run_sweep
 
     plan = prepare(config_file, space_file, trials, out, cpus_per_trial, scheduler, seed)
-    missing = [m for m in ("torch", "stable_baselines3") if importlib.util.find_spec(m) is None]
-    if missing:
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError as e:
         raise InputError(
-            f"the trials of trigrasp sweep train, which needs the train extra"
-            f" ({', '.join(missing)} missing): pip install 'trigrasp[train,cluster]'"
-        )
+            f"the trials of trigrasp sweep train, which needs the train extra ({e}):"
+            " pip install 'trigrasp[train,cluster]'"
+        ) from None
     saved = f"the sweep in {out} is saved; the same command resumes it"
     with noting(saved), ray_session(address, os.cpu_count() or 1, "trigrasp sweep") as ray:
         result = run_sweep(plan, ray, log=click.echo)

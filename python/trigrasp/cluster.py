@@ -31,6 +31,9 @@ from trigrasp.config import to_json
 #: What to tell a user whose installation lacks Ray.
 INSTALL_HINT = "pip install 'trigrasp[cluster]' (Ray with Tune, and Optuna)"
 
+#: Ray's switch of multi-machine clusters on desktops; off, a node uses the loopback address.
+_LOOPBACK_ONLY = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
 #: Native threads of one evaluation task: one Ray CPU each.
 _TASK_THREADS = 1
 
@@ -52,6 +55,17 @@ def require_ray(what: str) -> Any:
     return ray
 
 
+def require_cluster_extra(what: str) -> None:
+    """Checks that the whole cluster extra is installed (Ray Tune, Optuna, its writers)."""
+    try:
+        import matplotlib  # noqa: F401
+        import optuna  # noqa: F401
+        import tomli_w  # noqa: F401
+        from ray import tune  # noqa: F401
+    except ImportError as e:
+        raise ClusterExtraMissing(f"{what} needs the cluster extra ({e}): {INSTALL_HINT}") from e
+
+
 def cluster_address(address: str | None) -> str | None:
     """The cluster to join: ``address``, else ``RAY_ADDRESS``, else None (a local Ray)."""
     return address or os.environ.get("RAY_ADDRESS") or None
@@ -63,15 +77,20 @@ def ray_session(address: str | None, num_cpus: int, what: str) -> Iterator[Any]:
 
     ``address`` (or ``RAY_ADDRESS``) joins that cluster, and the session only disconnects at
     the end. Without one, Ray starts on this machine with ``num_cpus`` CPUs (at most the
-    machine's), no dashboard, warnings only, listening on 127.0.0.1 alone and without usage
-    statistics, and is stopped at the end. A Ray already connected in this process (a
-    caller's) is used as it is and left running.
+    machine's), no dashboard, warnings only, listening on 127.0.0.1 alone (when Ray was not
+    imported before in this process) and without usage statistics, and is stopped at the
+    end. A Ray already connected in this process (a caller's) is used as it is and left
+    running.
     """
+    target = cluster_address(address)
+    if target is None:
+        # Read when Ray is imported: the node's address becomes 127.0.0.1 (as Ray does on a
+        # desktop), so that a Ray started here listens on the loopback interface only.
+        os.environ.setdefault(_LOOPBACK_ONLY, "0")
     ray = require_ray(what)
     if ray.is_initialized():
         yield ray
         return
-    target = cluster_address(address)
     common: dict[str, Any] = {
         "logging_level": logging.WARNING,
         "log_to_driver": False,
@@ -93,7 +112,6 @@ def ray_session(address: str | None, num_cpus: int, what: str) -> Iterator[Any]:
             address="local",
             num_cpus=max(1, min(num_cpus, os.cpu_count() or 1)),
             include_dashboard=False,
-            _node_ip_address="127.0.0.1",
             **common,
         )
     for s, handler in handlers.items():

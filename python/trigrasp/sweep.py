@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import os
 import shutil
@@ -227,9 +228,11 @@ def check_space(base: Mapping[str, Any], params: list[Param], where: str) -> dic
     """
     resolved = load_config(None, (), base)
     for p in params:
+        # The task tables are built natively for keys that reach the task alone.
+        task = p.key.split(".", 1)[0] in ("env", "train_env", "objects")
         for value in p.probes():
             try:
-                load_config(None, (), base, {p.key: value})
+                load_config(None, (), base, {p.key: value}, task=task)
             except ConfigError as e:
                 raise ConfigError(f"{where}: {p.key} = {value!r} is refused: {e}") from None
     return resolved
@@ -585,6 +588,8 @@ def collect(sweep: Sweep) -> SweepResult:
     """The sweep's table, best trial and files, from Tune's saved state of its trials."""
     from ray.tune import ExperimentAnalysis
 
+    # A trial not started yet has no results: it is a row of its own, not a warning.
+    logging.getLogger("ray.tune.analysis.experiment_analysis").setLevel(logging.ERROR)
     analysis = ExperimentAnalysis(str(sweep.experiment.resolve()))
     frames = analysis.trial_dataframes
     rows: list[dict[str, Any]] = []

@@ -170,12 +170,16 @@ def load_config(
     overrides: list[str] | tuple[str, ...] = (),
     base: Mapping[str, Any] | None = None,
     settings: Mapping[str, Any] | None = None,
+    *,
+    task: bool = True,
 ) -> dict[str, Any]:
     """The resolved configuration: the layers merged (:func:`trigrasp.config.merge`), validated.
 
     Bottom first: :data:`DEFAULTS`, ``base`` (a resumed run's configuration), the TOML file at
     ``path``, each of ``overrides`` (``table.key=value``) in order, then ``settings`` (values
-    by dotted key, as ``--set`` names them: a sweep's trial).
+    by dotted key, as ``--set`` names them: a sweep's trial). ``task=False`` leaves out
+    the native check of the task tables (:func:`validate`), for a caller that changed none
+    of them since it checked them.
     """
     layers: list[Mapping[str, Any]] = [] if base is None else [base]
     if path is not None:
@@ -186,7 +190,7 @@ def load_config(
     _check_keys(given)
     check_values(given)
     config = merge(DEFAULTS, given)
-    validate(config)
+    validate(config, task=task)
     return config
 
 
@@ -213,8 +217,11 @@ def load_run_config(
     return load_config(path, overrides, base)
 
 
-def validate(config: dict[str, Any]) -> None:
-    """Checks values and the object split; the task tables are checked by the native core."""
+def validate(config: dict[str, Any], *, task: bool = True) -> None:
+    """Checks values and the object split; the task tables are checked by the native core.
+
+    ``task=False`` skips the native check (building a batch of each task configuration).
+    """
     alg = config["algorithm"]
     if alg["name"] not in ALGORITHMS:
         raise ConfigError(f"algorithm.name = {alg['name']!r}; expected one of {ALGORITHMS}")
@@ -241,6 +248,8 @@ def validate(config: dict[str, Any]) -> None:
     mixed = sorted(train_set & eval_set)
     if mixed:
         raise ConfigError(f"objects: {', '.join(mixed)} in both the training and the held-out set")
+    if not task:
+        return
     # The native core refuses unknown keys and out-of-range values, naming them.
     for name, cfg in (("env", eval_env(config)), ("train_env", train_env(config))):
         try:

@@ -130,7 +130,7 @@ def _evaluate_part(
     episodes: int,
     seed: int,
     indices: list[int],
-) -> list[dict[str, Any]]:
+) -> list[Any]:
     """One Ray task: the records of the episodes at ``indices`` (the native core's seeds).
 
     ``weights`` are the bytes of the policy file, carried to the worker (its machine may not

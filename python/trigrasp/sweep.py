@@ -470,7 +470,7 @@ def _scheduler(sweep: Sweep, tune: Any) -> Any:
 def _callback_class(tune: Any) -> type:
     """:class:`_Progress` as a Tune callback (Tune's base class comes with Ray)."""
 
-    class ProgressCallback(_Progress, tune.Callback):  # type: ignore[misc, name-defined]
+    class ProgressCallback(_Progress, tune.Callback):
         pass
 
     return ProgressCallback

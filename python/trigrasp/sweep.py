@@ -43,6 +43,7 @@ import shutil
 import signal
 import tempfile
 import threading
+import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -501,6 +502,8 @@ def run_sweep(
     from ray.tune.search.optuna import OptunaSearch
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # A trial resumed from a checkpoint reports again the evaluation it was stopped in.
+    warnings.filterwarnings("ignore", "The reported value is ignored", UserWarning)
     sweep.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(sweep.out / REQUEST_FILE, json.dumps(sweep.request(), indent=1))
     trainable = tune.with_resources(

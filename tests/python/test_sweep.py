@@ -195,8 +195,10 @@ def test_a_sweep_searches_stops_early_and_writes_its_results(sweep_ray, tmp_path
 
 
 @pytest.mark.ray
-def test_an_interrupted_sweep_resumes_where_it_stopped(sweep_ray, tmp_path):
-    from trigrasp.sweep import run_sweep
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_sweep_resumes_where_it_stopped(sweep_ray, tmp_path, stop):
+    from trigrasp._interrupt import Terminated
+    from trigrasp.sweep import collect, run_sweep
 
     marks = tmp_path / "marks"
     marks.mkdir()
@@ -204,14 +206,25 @@ def test_an_interrupted_sweep_resumes_where_it_stopped(sweep_ray, tmp_path):
     space = write(tmp_path, "s.toml", SPACE)
     plan = prepare(config, space, 3, tmp_path / "out", scheduler="none")
 
-    def interrupt_after_a_finished_trial(line: str) -> None:
-        # As Ctrl-C would: the progress lines are written by the sweep's own process.
-        if " finished |" in line:
-            os.kill(os.getpid(), signal.SIGINT)
+    sent = []
 
-    first = run_sweep(
-        plan, sweep_ray, log=interrupt_after_a_finished_trial, train_fn=_stand_in(marks, 0.4)
-    )
+    def interrupt_after_a_finished_trial(line: str) -> None:
+        # As Ctrl-C would (the progress lines are written by the sweep's own process), once
+        # a trial finished and another is on its way.
+        points = _points(marks).values()
+        on_its_way = any(1 < len(steps) < 5 for steps in points)
+        if not sent and any(len(steps) == 5 for steps in points) and on_its_way:
+            sent.append(line)
+            os.kill(os.getpid(), stop)
+
+    stand_in = _stand_in(marks, 0.4)
+    if stop == signal.SIGINT:
+        first = run_sweep(plan, sweep_ray, log=interrupt_after_a_finished_trial, train_fn=stand_in)
+    else:
+        # SIGTERM stops the sweep as Ctrl-C does, then ends the command (exit 143).
+        with pytest.raises(Terminated):
+            run_sweep(plan, sweep_ray, log=interrupt_after_a_finished_trial, train_fn=stand_in)
+        first = collect(plan)
     assert not first.complete
     done = {r["trial"] for r in first.rows if r["status"] == "finished"}
     assert done and len(done) < 3
@@ -222,12 +235,22 @@ def test_an_interrupted_sweep_resumes_where_it_stopped(sweep_ray, tmp_path):
     assert [r["status"] for r in second.rows] == ["finished"] * 3
     after = _points(marks)
     assert len(after) == 3
+    full = [0, 100, 200, 300, 400]
+    continued = 0
     for trial, steps in after.items():
-        # Every step evaluated once: the finished trials were not run again, the one in
-        # flight went on from its last checkpoint.
-        assert steps == [0, 100, 200, 300, 400], (trial, steps)
+        earlier = before.get(trial, [])
         if trial.removeprefix("trial_") in done:
-            assert steps == before[trial]
+            # A finished trial is not run again.
+            assert steps == earlier == full
+            continue
+        assert sorted(set(steps)) == full, (trial, steps)
+        resumed = steps[len(earlier) :]
+        if len(earlier) >= 2:
+            # It went on from its last checkpoint: at most the evaluation in flight when
+            # the sweep stopped is repeated.
+            assert resumed[0] >= earlier[-2], (trial, earlier, resumed)
+            continued += 1
+    assert continued >= 1
     assert {r["trial"] for r in second.rows} >= done
 
 

@@ -688,6 +688,8 @@ def sweep_cmd(
     Ctrl-C or SIGTERM stops the sweep once Tune has saved it; the same command resumes it.
     Needs the cluster and train extras (pip install 'trigrasp[train,cluster]').
     """
+    from pathlib import Path
+
     from trigrasp.cluster import ClusterExtraMissing, ray_session, require_cluster_extra
 
     try:
@@ -715,6 +717,11 @@ def sweep_cmd(
         interrupt = KeyboardInterrupt()
         interrupt.add_note(saved)
         raise Stopped(interrupt)
+    failed = [r for r in result.rows if r["status"] == "failed"]
+    if failed and result.best is None:
+        raise click.ClickException(
+            f"every trial failed; the first one's error is in {Path(failed[0]['run_dir']).parent}"
+        )
 
 
 @main.command("report")

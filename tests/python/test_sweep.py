@@ -254,33 +254,12 @@ def test_an_interrupted_sweep_resumes_where_it_stopped(sweep_ray, tmp_path, stop
     assert {r["trial"] for r in second.rows} >= done
 
 
-TRAIN = """
-[objects]
-train = ["procedural"]
-eval = ["cube_40"]
-
-[algorithm]
-net_arch = [32, 32]
-batch_size = 32
-buffer_size = 2000
-
-[run]
-num_envs = 2
-total_timesteps = 200
-eval_every = 100
-eval_episodes = 1
-checkpoint_every = 100
-"""
-
-TRAIN_SPACE = """
-[algorithm]
-learning_rate = { loguniform = [1e-4, 1e-2] }
-"""
+#: The sweep of docs/benchmarks.md: a few hundred training steps per trial.
+BENCH = Path(__file__).resolve().parents[2] / "benches" / "sweep"
 
 
 def _sweep_command(tmp_path: Path, out: Path, trials: int) -> list[str]:
-    config = write(tmp_path, "train.toml", TRAIN)
-    space = write(tmp_path, "space.toml", TRAIN_SPACE)
+    config, space = BENCH / "train.toml", BENCH / "space.toml"
     return [
         sys.executable, "-m", "trigrasp.cli", "sweep", str(config), "--space", str(space),
         "--trials", str(trials), "--out", str(out),

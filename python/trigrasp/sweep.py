@@ -504,6 +504,12 @@ def run_sweep(
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     # A trial resumed from a checkpoint reports again the evaluation it was stopped in.
     warnings.filterwarnings("ignore", "The reported value is ignored", UserWarning)
+    cpus = float(ray.cluster_resources().get("CPU", 0))
+    if cpus < sweep.cpus_per_trial:
+        # Tune would wait for a node large enough for ever.
+        raise ConfigError(
+            f"--cpus-per-trial = {sweep.cpus_per_trial}; the Ray cluster has {cpus:g} CPUs"
+        )
     sweep.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(sweep.out / REQUEST_FILE, json.dumps(sweep.request(), indent=1))
     trainable = tune.with_resources(

@@ -195,6 +195,17 @@ def test_a_sweep_searches_stops_early_and_writes_its_results(sweep_ray, tmp_path
 
 
 @pytest.mark.ray
+def test_a_trial_larger_than_the_cluster_is_refused(sweep_ray, tmp_path):
+    from trigrasp.sweep import run_sweep
+
+    config = write(tmp_path, "c.toml", BASE)
+    plan = prepare(config, write(tmp_path, "s.toml", SPACE), 2, tmp_path / "out", 3)
+    with pytest.raises(ConfigError, match="--cpus-per-trial = 3; the Ray cluster has 2 CPUs"):
+        run_sweep(plan, sweep_ray, log=lambda _: None)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.ray
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_an_interrupted_sweep_resumes_where_it_stopped(sweep_ray, tmp_path, stop):
     from trigrasp._interrupt import Terminated

@@ -474,7 +474,7 @@ pub fn evaluate_policy_with_progress(
 
 /// [`evaluate_policy_with_progress`] for the episodes at `indices` of the whole evaluation's
 /// order, each seeded as there, as
-/// [`evaluate_subset_with_progress`](crate::task::evaluate_subset_with_progress) does.
+/// [`evaluate_subset_with_progress`] does.
 pub fn evaluate_policy_subset_with_progress(
     config: &TaskConfig,
     policy: &MlpPolicy,

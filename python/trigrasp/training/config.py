@@ -134,10 +134,23 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 def override_layer(text: str) -> dict[str, Any]:
     """An override ``table.key=value`` as a configuration layer: ``{table: {key: value}}``."""
     path, value = parse_override(text)
+    return path_layer(path, value)
+
+
+def path_layer(path: list[str], value: Any) -> dict[str, Any]:
+    """``value`` at the key path ``path`` as a configuration layer."""
     layer: dict[str, Any] = {path[-1]: value}
     for key in reversed(path[:-1]):
         layer = {key: layer}
     return layer
+
+
+def dotted_layer(key: str, value: Any) -> dict[str, Any]:
+    """``value`` at the dotted key ``key`` (``table.key``, as ``--set`` takes) as a layer."""
+    path = [p for p in key.split(".") if p]
+    if len(path) < 2:
+        raise ConfigError(f"{key!r}: expected table.key")
+    return path_layer(path, value)
 
 
 def builtin_names() -> list[str]:
@@ -159,21 +172,28 @@ def load_config(
     path: str | Path | None,
     overrides: list[str] | tuple[str, ...] = (),
     base: Mapping[str, Any] | None = None,
+    settings: Mapping[str, Any] | None = None,
+    *,
+    task: bool = True,
 ) -> dict[str, Any]:
     """The resolved configuration: the layers merged (:func:`trigrasp.config.merge`), validated.
 
     Bottom first: :data:`DEFAULTS`, ``base`` (a resumed run's configuration), the TOML file at
-    ``path``, then each of ``overrides`` (``table.key=value``) in order.
+    ``path``, each of ``overrides`` (``table.key=value``) in order, then ``settings`` (values
+    by dotted key, as ``--set`` names them: a sweep's trial). ``task=False`` leaves out
+    the native check of the task tables (:func:`validate`), for a caller that changed none
+    of them since it checked them.
     """
     layers: list[Mapping[str, Any]] = [] if base is None else [base]
     if path is not None:
         layers.append(_objects_relative_to(read_toml(path), Path(path).absolute().parent))
     layers += [override_layer(o) for o in overrides]
+    layers += [dotted_layer(k, v) for k, v in (settings or {}).items()]
     given = merge({}, *layers)
     _check_keys(given)
     check_values(given)
     config = merge(DEFAULTS, given)
-    validate(config)
+    validate(config, task=task)
     return config
 
 
@@ -215,8 +235,11 @@ def load_run_config(
     return load_config(path, overrides, base)
 
 
-def validate(config: dict[str, Any]) -> None:
-    """Checks values and the object split; the task tables are checked by the native core."""
+def validate(config: dict[str, Any], *, task: bool = True) -> None:
+    """Checks values and the object split; the task tables are checked by the native core.
+
+    ``task=False`` skips the native check (building a batch of each task configuration).
+    """
     alg = config["algorithm"]
     if alg["name"] not in ALGORITHMS:
         raise ConfigError(f"algorithm.name = {alg['name']!r}; expected one of {ALGORITHMS}")
@@ -252,6 +275,8 @@ def validate(config: dict[str, Any]) -> None:
     mixed = sorted(names(objs["train"]) & names(objs["eval"]))
     if mixed:
         raise ConfigError(f"objects: {', '.join(mixed)} in both the training and the held-out set")
+    if not task:
+        return
     # The native core refuses unknown keys and out-of-range values, naming them; the file
     # objects are resolved (folders scanned, files hashed, names checked) but not loaded.
     for name, cfg in (("env", eval_env(config)), ("train_env", train_env(config))):

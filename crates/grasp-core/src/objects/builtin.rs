@@ -47,12 +47,15 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
 use super::decompose::{
-    decompose, CacheOutcome, DecompositionCache, DecompositionError, VhacdParams,
+    decompose_within, CacheOutcome, DecompositionBudget, DecompositionCache, DecompositionError,
+    Fallback, VhacdParams,
 };
-use super::io::load_mesh;
+use super::io::load_mesh_with_repairs;
 use super::mass::MassProperties;
 use super::material::Material;
 use super::mesh::{LoadOptions, MeshError, TriangleMesh};
+use super::repair::RepairReport;
+use crate::progress::Progress;
 use super::shape::{Aabb, Compound, ConvexHull, ConvexShape, GeometryError, Piece, Primitive};
 
 /// Widest grasp width (narrower horizontal extent) an object may have: the gripper opens to
@@ -169,6 +172,9 @@ pub struct DecompositionSummary {
     pub volume_error: f64,
     /// Cache outcome, `None` when built without a cache.
     pub cache: Option<CacheOutcome>,
+    /// Set when the decomposition is not the one asked for (the budget or V-HACD forced a
+    /// cheaper one).
+    pub fallback: Option<Fallback>,
 }
 
 /// A built object: convex collision pieces, mass properties and material, ready for the
@@ -237,24 +243,47 @@ impl ObjectSpec {
         material: Material,
         params: VhacdParams,
     ) -> Result<Self, ObjectError> {
-        let mesh = load_mesh(path, options)?;
+        Self::from_mesh_file_with_repairs(path, options, material, params).map(|(spec, _)| spec)
+    }
+
+    /// [`from_mesh_file`](Self::from_mesh_file), with what the repair on load changed.
+    pub fn from_mesh_file_with_repairs(
+        path: &Path,
+        options: &LoadOptions,
+        material: Material,
+        params: VhacdParams,
+    ) -> Result<(Self, RepairReport), ObjectError> {
+        let (mesh, report) = load_mesh_with_repairs(path, options)?;
         let name = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "mesh".into());
-        Ok(Self {
+        let spec = Self {
             description: format!("imported from {}", path.display()),
             name,
             family: Family::Everyday,
             material,
             mass: None,
             geometry: ObjectGeometry::Mesh { mesh, params },
-        })
+        };
+        Ok((spec, report))
     }
 
-    /// Builds the physics model: decomposes mesh geometry (through `cache` when given), moves
-    /// the pieces into the resting frame and computes the mass properties.
+    /// Builds the physics model: decomposes mesh geometry (through `cache` when given, within
+    /// the default [`DecompositionBudget`]), moves the pieces into the resting frame and
+    /// computes the mass properties.
     pub fn build(&self, cache: Option<&DecompositionCache>) -> Result<ObjectModel, ObjectError> {
+        self.build_with(cache, &DecompositionBudget::default(), None)
+    }
+
+    /// [`build`](Self::build) with the decomposition held to `budget` and stopped by
+    /// `cancel` ([`decompose_within`]).
+    pub fn build_with(
+        &self,
+        cache: Option<&DecompositionCache>,
+        budget: &DecompositionBudget,
+        cancel: Option<&Progress>,
+    ) -> Result<ObjectModel, ObjectError> {
         let geometry_err = |source| ObjectError::Geometry {
             name: self.name.clone(),
             source,
@@ -265,15 +294,20 @@ impl ObjectSpec {
             ObjectGeometry::Mesh { mesh, params } => {
                 let (d, outcome) = match cache {
                     Some(cache) => {
-                        let (d, o) = cache.get_or_compute(&self.name, mesh, params)?;
+                        let (d, o) =
+                            cache.get_or_compute_within(&self.name, mesh, params, budget, cancel)?;
                         (d, Some(o))
                     }
-                    None => (decompose(&self.name, mesh, params)?, None),
+                    None => (
+                        decompose_within(&self.name, mesh, params, budget, cancel)?,
+                        None,
+                    ),
                 };
                 let summary = DecompositionSummary {
                     pieces: d.hulls.len(),
                     volume_error: d.volume_error,
                     cache: outcome,
+                    fallback: d.fallback,
                 };
                 let pieces = d.hulls.into_iter().map(Piece::hull).collect();
                 (Compound::new(pieces).map_err(geometry_err)?, Some(summary))

@@ -1,4 +1,21 @@
-//! Approximate convex decomposition with parry's V-HACD, and its on-disk cache.
+//! Approximate convex decomposition with parry's V-HACD, bounded in time and memory, and its
+//! on-disk cache.
+//!
+//! What V-HACD costs is set by the voxel grid and by how much surface crosses it, not by the
+//! triangle count: every voxel a triangle touches is one entry of the voxel-to-triangle map
+//! that the exact hulls ([`VhacdParams::exact_hulls`]) clip the triangles against, voxel by
+//! voxel. A closed sphere of 100,000 small triangles touches a few thousand voxels; a soup of
+//! 10,000 triangles spanning the bounding box touches millions, and the clipped pieces take
+//! gigabytes. [`estimate_cost`] predicts that before anything runs, from the grid parry will
+//! build and the area of each triangle in voxels, and [`decompose_within`] plans within a
+//! [`DecompositionBudget`]: hulls from voxel corners instead of exact ones (which needs no
+//! map), then coarser voxels, then a single convex hull. V-HACD itself runs on a worker
+//! thread that the caller watches for its deadline and for the cancel request of a
+//! [`Progress`]; past the deadline the caller falls back (coarser voxels, then one hull) and
+//! leaves the worker to finish on its own (parry cannot be interrupted), its memory counted
+//! against later plans until it does. Every fallback is named in the result
+//! ([`Decomposition::fallback`]); only results planned from the estimate are cached, under
+//! the key of the parameters actually used.
 //!
 //! parry works in glam vectors; the conversion to and from nalgebra happens only here and in
 //! [`super::shape`].
@@ -9,9 +26,11 @@ use std::io::Write;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Once;
+use std::sync::{mpsc, Arc, Mutex, Once};
+use std::time::{Duration, Instant};
 
 use nalgebra::Point3;
+use parry3d_f64::math::Vector as ParryVector;
 use parry3d_f64::transformation::vhacd::{VHACDParameters, VHACD};
 use parry3d_f64::transformation::voxelization::FillMode;
 use serde::{Deserialize, Serialize};
@@ -21,7 +40,8 @@ use thiserror::Error;
 use super::mesh::TriangleMesh;
 use super::shape::{from_parry, to_parry, ConvexHull};
 use crate::bounded_read::{self, ReadError};
-use crate::float_text::ErrorText;
+use crate::float_text::{Compact, ErrorText};
+use crate::progress::Progress;
 
 /// Why a decomposition failed.
 #[derive(Debug, Error)]
@@ -64,6 +84,12 @@ pub enum DecompositionError {
         mesh: String,
         /// The panic message, where there was one.
         message: String,
+    },
+    /// The decomposition was stopped by the cancel request of its [`Progress`].
+    #[error("{mesh}: decomposition cancelled")]
+    Cancelled {
+        /// Label of the mesh.
+        mesh: String,
     },
     /// The cache directory could not be created or written.
     #[error("decomposition cache {path}: {source}")]
@@ -199,6 +225,76 @@ impl VhacdParams {
     }
 }
 
+/// The time and memory one decomposition may take.
+///
+/// Before V-HACD runs, its cost is estimated ([`estimate_cost`]); a plan above either limit is
+/// made cheaper first (module docs). V-HACD then gets three quarters of `max_seconds`; past
+/// that it is abandoned and the rest of the time goes to a coarser run, and past
+/// `max_seconds` to a single convex hull.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DecompositionBudget {
+    /// Wall-clock seconds, `(0, 86400]`.
+    pub max_seconds: f64,
+    /// Estimated peak memory of V-HACD, MB (2^20 bytes), `[16, 1048576]`.
+    pub max_memory_mb: f64,
+}
+
+impl Default for DecompositionBudget {
+    fn default() -> Self {
+        Self {
+            max_seconds: 120.0,
+            max_memory_mb: 1024.0,
+        }
+    }
+}
+
+impl DecompositionBudget {
+    /// Checks both limits against their ranges.
+    pub fn validate(&self) -> Result<(), DecompositionError> {
+        if !(self.max_seconds > 0.0 && self.max_seconds <= 86_400.0) {
+            return Err(DecompositionError::InvalidParameter {
+                name: "max_seconds",
+                value: self.max_seconds.error_text(),
+                reason: "must be within (0, 86400]",
+            });
+        }
+        if !(16.0..=1_048_576.0).contains(&self.max_memory_mb) {
+            return Err(DecompositionError::InvalidParameter {
+                name: "max_memory_mb",
+                value: self.max_memory_mb.error_text(),
+                reason: "must be within [16, 1048576]",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What [`decompose_within`] did instead of the decomposition it was asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FallbackKind {
+    /// Hulls from voxel corners rather than from the clipped triangles (`exact_hulls` off).
+    VoxelHulls,
+    /// A coarser voxel grid (and hulls from voxel corners).
+    CoarserVoxels,
+    /// One convex hull of the whole mesh.
+    ConvexHull,
+}
+
+/// A fallback of a decomposition and why it happened.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Fallback {
+    /// What was done instead.
+    pub kind: FallbackKind,
+    /// Decided before running, from the cost estimate (the same on every machine, so the
+    /// result is cached under the parameters used); `false` after an overrun or an internal
+    /// failure of V-HACD (never cached).
+    pub planned: bool,
+    /// One sentence for the report: what was asked, why it was not done, what was done.
+    pub note: String,
+}
+
 /// The result of a decomposition: convex hulls in the mesh's frame and how well they match.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decomposition {
@@ -210,10 +306,20 @@ pub struct Decomposition {
     pub mesh_volume: f64,
     /// `|hull_volume - mesh_volume| / |mesh_volume|` (infinite for a zero-volume mesh).
     pub volume_error: f64,
+    /// The V-HACD parameters the hulls were computed with (those asked for, unless a fallback
+    /// changed them).
+    pub params: VhacdParams,
+    /// Set when the result is not the decomposition asked for.
+    pub fallback: Option<Fallback>,
 }
 
 impl Decomposition {
-    fn from_hulls(hulls: Vec<ConvexHull>, mesh: &TriangleMesh) -> Self {
+    fn from_hulls(
+        hulls: Vec<ConvexHull>,
+        mesh: &TriangleMesh,
+        params: VhacdParams,
+        fallback: Option<Fallback>,
+    ) -> Self {
         let hull_volume: f64 = hulls.iter().map(ConvexHull::volume).sum();
         let mesh_volume = mesh.signed_volume();
         let volume_error = if mesh_volume.abs() > 0.0 {
@@ -226,6 +332,8 @@ impl Decomposition {
             hull_volume,
             mesh_volume,
             volume_error,
+            params,
+            fallback,
         }
     }
 }
@@ -260,19 +368,386 @@ fn quietly<R>(f: impl FnOnce() -> R) -> std::thread::Result<R> {
     result
 }
 
-/// Decomposes `mesh` (labelled `name` in errors) into convex hulls, without caching.
-pub fn decompose(
-    name: &str,
-    mesh: &TriangleMesh,
+/// What a V-HACD run is expected to cost ([`estimate_cost`]), from the voxel grid parry will
+/// build and the triangles' area in voxels.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CostEstimate {
+    /// Voxels along each axis of the grid.
+    pub grid: [u64; 3],
+    /// Voxel-triangle overlap tests of the voxelisation (exact: parry tests every voxel of a
+    /// triangle's bounding box).
+    pub voxel_tests: u64,
+    /// Voxel-triangle intersections (estimated): the entries of the map the exact hulls need.
+    pub surface_pairs: u64,
+    /// Voxels of the filled set V-HACD splits (estimated; the whole grid for an open mesh
+    /// under flood fill, whose inside cannot be told in advance).
+    pub voxels: u64,
+    /// Peak memory, MB.
+    pub memory_mb: f64,
+    /// Wall-clock time on one core, s (calibrated to err on the long side).
+    pub seconds: f64,
+}
+
+// The constants below were fitted to peak memory and run times of V-HACD over meshes from a
+// 12-triangle box to a 100,000-triangle sphere and soups of large triangles, at resolutions 32
+// to 256 (docs/benchmarks.md). Memory errs on the high side (it guards the budget); time is an
+// expected value (how much V-HACD splits depends on the concavity it finds), and the deadline
+// guards the rest.
+
+/// Bytes per grid cell while voxelising (a value and an intersection count).
+const BYTES_PER_CELL: f64 = 5.0;
+/// Bytes per voxel of the filled set, for the set and the copies the splits make.
+const BYTES_PER_VOXEL: f64 = 96.0;
+/// Bytes per voxel-triangle intersection with exact hulls: the map (a pair while voxelising, an
+/// index after) and the clipped polygon each pair adds to its part's point cloud, hulled.
+const BYTES_PER_PAIR: f64 = 12.0 + 150.0;
+/// Seconds per voxel-triangle overlap test.
+const SECONDS_PER_TEST: f64 = 2e-8;
+/// Seconds per voxel per cutting plane evaluated, per level of the split tree.
+const SECONDS_PER_VOXEL_PLANE: f64 = 5e-9;
+/// Seconds per voxel-triangle intersection clipped and hulled for the exact hulls.
+const SECONDS_PER_PAIR: f64 = 1.5e-5;
+
+/// Predicts what V-HACD will cost on `mesh` with `params` (see [`CostEstimate`]), in one pass
+/// over the triangles and without allocating.
+pub fn estimate_cost(mesh: &TriangleMesh, params: &VhacdParams) -> CostEstimate {
+    let aabb = mesh.aabb();
+    let d = aabb.extents();
+    let res = params.resolution.max(2);
+    // The grid of parry's `VoxelizedVolume::voxelize`: `resolution` voxels along the longest
+    // edge (the first of equal ones), the others in proportion plus two.
+    let axis = if d.x >= d.y && d.x >= d.z {
+        0
+    } else if d.y >= d.x && d.y >= d.z {
+        1
+    } else {
+        2
+    };
+    let dmax = d[axis];
+    let mut grid = [0u64; 3];
+    for (i, g) in grid.iter_mut().enumerate() {
+        *g = if i == axis || dmax <= 0.0 {
+            u64::from(res)
+        } else {
+            2 + (f64::from(res) * d[i] / dmax) as u64
+        };
+    }
+    let scale = if dmax > 0.0 {
+        dmax / (f64::from(res) - 1.0)
+    } else {
+        1.0
+    };
+    let origin = aabb.min;
+    let cells = grid[0] * grid[1] * grid[2];
+    let mut tests = 0u64;
+    let mut pairs = 0u64;
+    let mut surface = 0.0f64;
+    for t in &mesh.triangles {
+        let Some(p) = t
+            .iter()
+            .map(|&i| mesh.vertices.get(i as usize).map(|v| (v - origin) / scale))
+            .collect::<Option<Vec<_>>>()
+        else {
+            continue;
+        };
+        let mut lo = [i64::MAX; 3];
+        let mut hi = [i64::MIN; 3];
+        for v in &p {
+            for k in 0..3 {
+                let c = (v[k] + 0.5) as i64;
+                lo[k] = lo[k].min(c);
+                hi[k] = hi[k].max(c);
+            }
+        }
+        let mut box_cells = 1u64;
+        for k in 0..3 {
+            let a = (lo[k] - 1).max(0);
+            let b = (hi[k] + 1).min(grid[k] as i64);
+            box_cells = box_cells.saturating_mul((b - a).max(0) as u64);
+        }
+        tests = tests.saturating_add(box_cells);
+        let n = (p[1] - p[0]).cross(&(p[2] - p[0]));
+        let area = 0.5 * n.norm();
+        let l1 = if area > 0.0 {
+            (n.x.abs() + n.y.abs() + n.z.abs()) / n.norm()
+        } else {
+            0.0
+        };
+        let perimeter = (p[1] - p[0]).norm() + (p[2] - p[1]).norm() + (p[0] - p[2]).norm();
+        let crossed = area * l1;
+        surface += crossed;
+        pairs = pairs.saturating_add(((crossed + perimeter + 1.0) as u64).min(box_cells));
+    }
+    let surface_voxels = (surface as u64).min(cells).min(pairs);
+    let voxels = match params.fill {
+        VoxelFill::SurfaceOnly => surface_voxels,
+        VoxelFill::FloodFill | VoxelFill::FloodFillWithCavities => {
+            if mesh.is_watertight() {
+                let inside = (mesh.signed_volume().abs() / scale.powi(3)) as u64;
+                inside.saturating_add(surface_voxels).min(cells)
+            } else {
+                cells
+            }
+        }
+    };
+    // parry's split tree: one more level than the hull count needs (see its `do_compute_acd`),
+    // each level evaluating the axis-aligned planes over every voxel, then the refinement.
+    let mut depth = 1u32;
+    let mut hull_count = 2u32;
+    while params.max_convex_hulls > hull_count {
+        depth += 1;
+        hull_count = hull_count.saturating_mul(2);
+    }
+    depth += 1;
+    let ds = u64::from(params.plane_downsampling.max(1));
+    let planes = (grid[0] + grid[1] + grid[2]) / ds + 2 * ds + 1;
+    let mesh_bytes = 2.0 * (mesh.vertices.len() as f64 * 24.0 + mesh.triangles.len() as f64 * 12.0);
+    let exact_pairs = if params.exact_hulls { pairs as f64 } else { 0.0 };
+    let bytes = BYTES_PER_CELL * cells as f64
+        + BYTES_PER_VOXEL * voxels as f64
+        + BYTES_PER_PAIR * exact_pairs
+        + mesh_bytes;
+    let seconds = SECONDS_PER_TEST * tests as f64
+        + SECONDS_PER_VOXEL_PLANE * voxels as f64 * planes as f64 * f64::from(depth)
+        + SECONDS_PER_PAIR * exact_pairs;
+    CostEstimate {
+        grid,
+        voxel_tests: tests,
+        surface_pairs: pairs,
+        voxels,
+        memory_mb: bytes / f64::from(1u32 << 20),
+        seconds,
+    }
+}
+
+/// Share of the time budget the first V-HACD run gets; the rest is kept for a coarser one.
+const FIRST_RUN_SHARE: f64 = 0.75;
+
+/// How often the caller looks at the deadline and the cancel request while V-HACD runs.
+const POLL: Duration = Duration::from_millis(20);
+
+/// Coarsest grid a fallback steps down to.
+const MIN_RESOLUTION: u32 = 8;
+
+/// Memory of abandoned V-HACD workers still running, KB: later plans leave it out of their
+/// budget, so that abandoned runs and new ones together stay within it.
+static ABANDONED_KB: AtomicU64 = AtomicU64::new(0);
+
+/// The memory abandoned V-HACD workers still hold (estimated), MB.
+pub fn abandoned_memory_mb() -> f64 {
+    ABANDONED_KB.load(Ordering::SeqCst) as f64 / 1024.0
+}
+
+/// What will be run: the parameters, and the planned fallback when they are not those asked.
+#[derive(Debug, Clone)]
+struct Plan {
+    params: VhacdParams,
+    fallback: Option<Fallback>,
+    hull_only: bool,
+    memory_mb: f64,
+}
+
+/// Why an estimate does not fit (for the fallback note).
+fn over_budget(e: &CostEstimate, memory_mb: f64, seconds: f64) -> String {
+    if e.memory_mb > memory_mb {
+        format!(
+            "estimated at {} MB, above the {} MB budget",
+            Compact(e.memory_mb.round()),
+            Compact(memory_mb.round())
+        )
+    } else {
+        format!(
+            "estimated at {} s, above the {} s allowed for it",
+            Compact((e.seconds * 10.0).round() / 10.0),
+            Compact((seconds * 10.0).round() / 10.0)
+        )
+    }
+}
+
+/// What the run of `params` would be called in a note.
+fn describe_run(params: &VhacdParams) -> String {
+    format!(
+        "V-HACD at resolution {}{}",
+        params.resolution,
+        if params.exact_hulls {
+            " with exact hulls"
+        } else {
+            ""
+        }
+    )
+}
+
+/// The cheapest change of `params` that fits the budget (module docs).
+fn plan(mesh: &TriangleMesh, params: &VhacdParams, budget: &DecompositionBudget) -> Plan {
+    let memory = (budget.max_memory_mb - abandoned_memory_mb()).max(0.0);
+    let seconds = budget.max_seconds * FIRST_RUN_SHARE;
+    let fits = |e: &CostEstimate| e.memory_mb <= memory && e.seconds <= seconds;
+    let first = estimate_cost(mesh, params);
+    if fits(&first) {
+        return Plan {
+            params: params.clone(),
+            fallback: None,
+            hull_only: false,
+            memory_mb: first.memory_mb,
+        };
+    }
+    let why = format!(
+        "{} was {}",
+        describe_run(params),
+        over_budget(&first, memory, seconds)
+    );
+    let mut p = params.clone();
+    let mut kind = FallbackKind::CoarserVoxels;
+    if p.exact_hulls {
+        p.exact_hulls = false;
+        kind = FallbackKind::VoxelHulls;
+    }
+    let mut e = estimate_cost(mesh, &p);
+    while !fits(&e) && p.resolution > MIN_RESOLUTION {
+        p.resolution = (p.resolution / 2).max(MIN_RESOLUTION);
+        kind = FallbackKind::CoarserVoxels;
+        e = estimate_cost(mesh, &p);
+    }
+    if fits(&e) {
+        let instead = match kind {
+            FallbackKind::VoxelHulls => "hulls from voxel corners instead".to_string(),
+            _ => format!(
+                "resolution {} with hulls from voxel corners instead",
+                p.resolution
+            ),
+        };
+        Plan {
+            fallback: Some(Fallback {
+                kind,
+                planned: true,
+                note: format!("{why}: {instead}"),
+            }),
+            params: p,
+            hull_only: false,
+            memory_mb: e.memory_mb,
+        }
+    } else {
+        Plan {
+            params: params.clone(),
+            fallback: Some(Fallback {
+                kind: FallbackKind::ConvexHull,
+                planned: true,
+                note: format!(
+                    "{why}, and so was every coarser grid down to resolution {MIN_RESOLUTION}: \
+                     one convex hull of the mesh instead"
+                ),
+            }),
+            hull_only: true,
+            memory_mb: 0.0,
+        }
+    }
+}
+
+/// Raw hulls as parry returns them.
+type RawHulls = Vec<(Vec<ParryVector>, Vec<[u32; 3]>)>;
+
+/// How a bounded V-HACD run ended.
+enum Run {
+    /// It returned (or panicked: the message).
+    Done(Result<RawHulls, String>),
+    /// The deadline passed first; the worker was left to finish on its own.
+    TimedOut,
+    /// The cancel request came first; the worker was left to finish on its own.
+    Cancelled,
+}
+
+/// Where a V-HACD worker is, for the memory accounting of abandoned ones.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Worker {
+    Running,
+    Abandoned,
+    Finished,
+}
+
+fn vhacd_hulls(params: &VhacdParams, points: &[ParryVector], triangles: &[[u32; 3]]) -> RawHulls {
+    let p = params.to_parry();
+    let v = VHACD::decompose(&p, points, triangles, params.exact_hulls);
+    if params.exact_hulls {
+        v.compute_exact_convex_hulls(points, triangles)
+    } else {
+        v.compute_convex_hulls(params.convex_hull_downsampling)
+    }
+}
+
+/// Runs V-HACD on a worker thread and waits for it until `deadline` or a cancel request.
+fn run_bounded(
+    points: &Arc<Vec<ParryVector>>,
+    triangles: &Arc<Vec<[u32; 3]>>,
     params: &VhacdParams,
-) -> Result<Decomposition, DecompositionError> {
-    params.validate()?;
+    deadline: Instant,
+    cancel: Option<&Progress>,
+    memory_mb: f64,
+) -> Run {
+    let (tx, rx) = mpsc::channel();
+    let state = Arc::new(Mutex::new(Worker::Running));
+    let memory_kb = (memory_mb * 1024.0).ceil().max(0.0) as u64;
+    let (pts, tris, p, st) = (
+        Arc::clone(points),
+        Arc::clone(triangles),
+        params.clone(),
+        Arc::clone(&state),
+    );
+    let spawned = std::thread::Builder::new()
+        .name("vhacd".into())
+        .spawn(move || {
+            let result = quietly(|| vhacd_hulls(&p, &pts, &tris))
+                .map_err(|payload| crate::caught_panic::panic_text(&payload));
+            drop((pts, tris));
+            let _ = tx.send(result);
+            if let Ok(mut s) = st.lock() {
+                if *s == Worker::Abandoned {
+                    ABANDONED_KB.fetch_sub(memory_kb, Ordering::SeqCst);
+                }
+                *s = Worker::Finished;
+            }
+        });
+    if spawned.is_err() {
+        // No thread to be had: run here, unbounded but still contained.
+        return Run::Done(
+            quietly(|| vhacd_hulls(params, points, triangles))
+                .map_err(|payload| crate::caught_panic::panic_text(&payload)),
+        );
+    }
+    let abandon = || {
+        if let Ok(mut s) = state.lock() {
+            if *s == Worker::Running {
+                *s = Worker::Abandoned;
+                ABANDONED_KB.fetch_add(memory_kb, Ordering::SeqCst);
+            }
+        }
+    };
+    loop {
+        match rx.recv_timeout(POLL) {
+            Ok(result) => return Run::Done(result),
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                return Run::Done(Err("the V-HACD worker ended without a result".into()))
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                if cancel.is_some_and(Progress::is_cancelled) {
+                    abandon();
+                    return Run::Cancelled;
+                }
+                if Instant::now() >= deadline {
+                    abandon();
+                    return Run::TimedOut;
+                }
+            }
+        }
+    }
+}
+
+/// Checks what parry would index without checks (a bad index panics deep inside V-HACD).
+fn check_input(name: &str, mesh: &TriangleMesh) -> Result<(), DecompositionError> {
     if mesh.triangles.is_empty() || mesh.vertices.is_empty() {
         return Err(DecompositionError::EmptyMesh {
             mesh: name.to_owned(),
         });
     }
-    // parry indexes without checks; a bad index would panic deep inside V-HACD.
     let n = mesh.vertices.len();
     if mesh
         .triangles
@@ -294,35 +769,164 @@ pub fn decompose(
             reason: "non-finite vertex",
         });
     }
-    let points: Vec<_> = mesh.vertices.iter().map(to_parry).collect();
-    let p = params.to_parry();
-    let raw = quietly(|| {
-        let v = VHACD::decompose(&p, &points, &mesh.triangles, params.exact_hulls);
-        if params.exact_hulls {
-            v.compute_exact_convex_hulls(&points, &mesh.triangles)
-        } else {
-            v.compute_convex_hulls(params.convex_hull_downsampling)
-        }
-    })
-    .map_err(|payload| DecompositionError::Failed {
-        mesh: name.to_owned(),
-        message: crate::caught_panic::panic_text(&payload),
-    })?;
-    let mut hulls = Vec::with_capacity(raw.len());
-    for (verts, _) in raw {
-        let pts: Vec<Point3<f64>> = verts.iter().map(from_parry).collect();
-        // Re-hull through our checked constructor: drops flat or empty parts (thin features
-        // below the voxel size) instead of handing zero-volume pieces to the physics engine.
-        if let Ok(h) = ConvexHull::from_points(&pts) {
-            hulls.push(h);
-        }
-    }
-    if hulls.is_empty() {
-        return Err(DecompositionError::NoHulls {
+    Ok(())
+}
+
+/// Decomposes `mesh` (labelled `name` in errors) into convex hulls with the default
+/// [`DecompositionBudget`], without caching and without a cancel request.
+pub fn decompose(
+    name: &str,
+    mesh: &TriangleMesh,
+    params: &VhacdParams,
+) -> Result<Decomposition, DecompositionError> {
+    decompose_within(name, mesh, params, &DecompositionBudget::default(), None)
+}
+
+/// Decomposes `mesh` into convex hulls within `budget`, stopping with
+/// [`DecompositionError::Cancelled`] soon after `cancel` is cancelled (module docs).
+pub fn decompose_within(
+    name: &str,
+    mesh: &TriangleMesh,
+    params: &VhacdParams,
+    budget: &DecompositionBudget,
+    cancel: Option<&Progress>,
+) -> Result<Decomposition, DecompositionError> {
+    params.validate()?;
+    budget.validate()?;
+    check_input(name, mesh)?;
+    let started = Instant::now();
+    let plan = plan(mesh, params, budget);
+    run_plan(name, mesh, params, plan, budget, cancel, started)
+}
+
+/// One convex hull of the whole mesh, as the last fallback.
+fn single_hull(
+    name: &str,
+    mesh: &TriangleMesh,
+    params: &VhacdParams,
+    fallback: Fallback,
+) -> Result<Decomposition, DecompositionError> {
+    match ConvexHull::from_points(&mesh.vertices) {
+        Ok(h) => Ok(Decomposition::from_hulls(
+            vec![h],
+            mesh,
+            params.clone(),
+            Some(fallback),
+        )),
+        Err(_) => Err(DecompositionError::NoHulls {
             mesh: name.to_owned(),
-        });
+        }),
     }
-    Ok(Decomposition::from_hulls(hulls, mesh))
+}
+
+/// Re-hulls parry's output through our checked constructor: drops flat or empty parts (thin
+/// features below the voxel size) instead of handing zero-volume pieces to the physics engine.
+fn checked_hulls(raw: RawHulls) -> Vec<ConvexHull> {
+    raw.into_iter()
+        .filter_map(|(verts, _)| {
+            let pts: Vec<Point3<f64>> = verts.iter().map(from_parry).collect();
+            ConvexHull::from_points(&pts).ok()
+        })
+        .collect()
+}
+
+fn run_plan(
+    name: &str,
+    mesh: &TriangleMesh,
+    params: &VhacdParams,
+    plan: Plan,
+    budget: &DecompositionBudget,
+    cancel: Option<&Progress>,
+    started: Instant,
+) -> Result<Decomposition, DecompositionError> {
+    let cancelled = || DecompositionError::Cancelled {
+        mesh: name.to_owned(),
+    };
+    if cancel.is_some_and(Progress::is_cancelled) {
+        return Err(cancelled());
+    }
+    if plan.hull_only {
+        let fallback = plan.fallback.unwrap_or(Fallback {
+            kind: FallbackKind::ConvexHull,
+            planned: true,
+            note: "one convex hull of the mesh".into(),
+        });
+        return single_hull(name, mesh, params, fallback);
+    }
+    let points: Arc<Vec<ParryVector>> = Arc::new(mesh.vertices.iter().map(to_parry).collect());
+    let triangles = Arc::new(mesh.triangles.clone());
+    let full = Duration::from_secs_f64(budget.max_seconds);
+    let end = started + full;
+    let first_end = started + full.mul_f64(FIRST_RUN_SHARE);
+    let mut attempt = plan.params.clone();
+    let mut fallback = plan.fallback.clone();
+    let mut memory_mb = plan.memory_mb;
+    let mut deadline = first_end;
+    let mut retried = false;
+    loop {
+        let why = match run_bounded(&points, &triangles, &attempt, deadline, cancel, memory_mb) {
+            Run::Cancelled => return Err(cancelled()),
+            Run::Done(Ok(raw)) => {
+                let hulls = checked_hulls(raw);
+                if !hulls.is_empty() {
+                    return Ok(Decomposition::from_hulls(hulls, mesh, attempt, fallback));
+                }
+                format!(
+                    "{} found no hull with volume (parts thinner than a voxel)",
+                    describe_run(&attempt)
+                )
+            }
+            Run::Done(Err(message)) => {
+                format!("{} failed internally ({message})", describe_run(&attempt))
+            }
+            Run::TimedOut => format!(
+                "{} ran past {} s",
+                describe_run(&attempt),
+                Compact(
+                    (deadline.saturating_duration_since(started).as_secs_f64() * 10.0).round()
+                        / 10.0
+                )
+            ),
+        };
+        // One retry on a coarser grid with hulls from voxel corners, in what time is left,
+        // when it fits the memory the abandoned run leaves; then one hull.
+        let coarser = VhacdParams {
+            resolution: (attempt.resolution / 2).max(MIN_RESOLUTION),
+            exact_hulls: false,
+            ..attempt.clone()
+        };
+        let available = (budget.max_memory_mb - abandoned_memory_mb()).max(0.0);
+        let estimate = estimate_cost(mesh, &coarser);
+        let left = end.saturating_duration_since(Instant::now()).as_secs_f64();
+        let can_retry = !retried
+            && coarser != attempt
+            && estimate.memory_mb <= available
+            && estimate.seconds <= left;
+        if !can_retry {
+            return single_hull(
+                name,
+                mesh,
+                params,
+                Fallback {
+                    kind: FallbackKind::ConvexHull,
+                    planned: false,
+                    note: format!("{why}: one convex hull of the mesh instead"),
+                },
+            );
+        }
+        fallback = Some(Fallback {
+            kind: FallbackKind::CoarserVoxels,
+            planned: false,
+            note: format!(
+                "{why}: resolution {} with hulls from voxel corners instead",
+                coarser.resolution
+            ),
+        });
+        attempt = coarser;
+        memory_mb = estimate.memory_mb;
+        deadline = end;
+        retried = true;
+    }
 }
 
 /// Where a decomposition came from.
@@ -438,34 +1042,81 @@ impl DecompositionCache {
     }
 
     /// The cached decomposition of `mesh` with `params`, computing and storing it when the
-    /// entry is missing or fails its checks.
+    /// entry is missing or fails its checks, within the default [`DecompositionBudget`].
     pub fn get_or_compute(
         &self,
         name: &str,
         mesh: &TriangleMesh,
         params: &VhacdParams,
     ) -> Result<(Decomposition, CacheOutcome), DecompositionError> {
+        self.get_or_compute_within(name, mesh, params, &DecompositionBudget::default(), None)
+    }
+
+    /// [`get_or_compute`](Self::get_or_compute) within `budget`, stopping when `cancel` is
+    /// cancelled ([`decompose_within`]).
+    ///
+    /// The entry of `params` is read first, whatever the budget. A planned fallback
+    /// ([`Fallback::planned`]) is read from and stored under the key of the parameters it
+    /// used, which is exactly what a decomposition with those parameters gives; a fallback
+    /// after an overrun or a failure, and a single convex hull, are never stored, so a later
+    /// run with more time computes the real decomposition.
+    pub fn get_or_compute_within(
+        &self,
+        name: &str,
+        mesh: &TriangleMesh,
+        params: &VhacdParams,
+        budget: &DecompositionBudget,
+        cancel: Option<&Progress>,
+    ) -> Result<(Decomposition, CacheOutcome), DecompositionError> {
         params.validate()?;
+        budget.validate()?;
+        check_input(name, mesh)?;
         let key = Self::key(mesh, params);
-        let path = self.entry_path(&key);
-        // A FIFO or a device put where an entry belongs is refused unread (and replaced by
-        // the store below) rather than waited on.
-        let outcome = match bounded_read::read_regular(&path, MAX_ENTRY_BYTES) {
-            Ok(bytes) => match Self::parse_entry(&bytes, &key) {
-                Ok(hulls) => {
-                    return Ok((Decomposition::from_hulls(hulls, mesh), CacheOutcome::Hit))
-                }
-                Err(reason) => CacheOutcome::Recomputed(reason),
-            },
-            Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => CacheOutcome::Miss,
-            Err(e @ (ReadError::NotRegular(_) | ReadError::TooLarge { .. })) => {
-                CacheOutcome::Recomputed(format!("entry {}: {e}", path.display()))
+        let outcome = match self.read(&key) {
+            Ok(hulls) => {
+                return Ok((
+                    Decomposition::from_hulls(hulls, mesh, params.clone(), None),
+                    CacheOutcome::Hit,
+                ))
             }
-            Err(e) => CacheOutcome::Recomputed(format!("unreadable entry: {e}")),
+            Err(outcome) => outcome,
         };
-        let result = decompose(name, mesh, params)?;
-        self.store(&key, &result.hulls)?;
+        let started = Instant::now();
+        let plan = plan(mesh, params, budget);
+        if plan.fallback.is_some() && !plan.hull_only {
+            if let Ok(hulls) = self.read(&Self::key(mesh, &plan.params)) {
+                return Ok((
+                    Decomposition::from_hulls(hulls, mesh, plan.params, plan.fallback),
+                    CacheOutcome::Hit,
+                ));
+            }
+        }
+        let result = run_plan(name, mesh, params, plan, budget, cancel, started)?;
+        let storable = match &result.fallback {
+            None => true,
+            Some(f) => f.planned && f.kind != FallbackKind::ConvexHull,
+        };
+        if storable {
+            self.store(&Self::key(mesh, &result.params), &result.hulls)?;
+        }
         Ok((result, outcome))
+    }
+
+    /// The hulls of the entry `key`, or the outcome to report when there is no valid one.
+    fn read(&self, key: &str) -> Result<Vec<ConvexHull>, CacheOutcome> {
+        let path = self.entry_path(key);
+        // A FIFO or a device put where an entry belongs is refused unread (and replaced by
+        // the store) rather than waited on.
+        match bounded_read::read_regular(&path, MAX_ENTRY_BYTES) {
+            Ok(bytes) => Self::parse_entry(&bytes, key).map_err(CacheOutcome::Recomputed),
+            Err(ReadError::Io(e)) if e.kind() == std::io::ErrorKind::NotFound => {
+                Err(CacheOutcome::Miss)
+            }
+            Err(e @ (ReadError::NotRegular(_) | ReadError::TooLarge { .. })) => Err(
+                CacheOutcome::Recomputed(format!("entry {}: {e}", path.display())),
+            ),
+            Err(e) => Err(CacheOutcome::Recomputed(format!("unreadable entry: {e}"))),
+        }
     }
 
     fn parse_entry(bytes: &[u8], key: &str) -> Result<Vec<ConvexHull>, String> {
@@ -551,7 +1202,7 @@ impl DecompositionCache {
             .write(true)
             .create_new(true)
             .open(&tmp)
-            .and_then(|mut f| f.write_all(&bytes))
+            .and_then(|mut f| f.write_all(&bytes).and_then(|()| f.sync_data()))
             .and_then(|()| fs::rename(&tmp, &path));
         if let Err(e) = written {
             // Best effort: a leftover temp file is harmless but untidy.

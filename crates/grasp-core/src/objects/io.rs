@@ -1,11 +1,14 @@
-//! Loading triangle meshes from Wavefront OBJ (`tobj`) and STL (`stl_io`) files, and writing
-//! them back.
+//! Loading triangle meshes from Wavefront OBJ (`tobj`), STL (`stl_io`) and PLY (`ply-rs-bw`)
+//! files, and writing them back.
 //!
 //! The parsers are wrapped so that hostile input ends in a [`MeshError`]: only regular files
 //! are read (a FIFO or a device is refused unread), sizes and counts are capped before the
-//! parsers allocate, non-finite coordinates are located by line (OBJ) or triangle (STL), a
-//! binary STL must be exactly as long as its header says, text saved as `.stl` is named as
-//! such, and a panic inside a parser is caught and reported.
+//! parsers allocate, non-finite coordinates are located by line (OBJ, ASCII PLY), vertex (PLY)
+//! or triangle (STL), a binary STL must be exactly as long as its header says, text saved as
+//! `.stl` is named as such, and a panic inside a parser is caught and reported.
+//!
+//! What the parsers return is repaired ([`TriangleMesh::repair`]) unless
+//! [`LoadOptions::repair`] is off, in which case it is only validated.
 
 use std::collections::HashMap;
 use std::io::{BufRead, Cursor, Read};
@@ -15,22 +18,71 @@ use std::path::Path;
 use nalgebra::Point3;
 
 use super::mesh::{LoadOptions, MeshError, TriangleMesh};
+use super::repair::RepairReport;
 use crate::bounded_read::{self, ReadError};
 
-/// Loads an OBJ or STL file, chosen by extension (case-insensitive), scaled to metres and
-/// validated with `options`.
-pub fn load_mesh(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, MeshError> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("obj") => load_obj(path, options),
-        Some("stl") => load_stl(path, options),
-        _ => Err(MeshError::UnsupportedFormat {
-            file: path.display().to_string(),
-        }),
+/// The mesh file formats read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    /// Wavefront OBJ.
+    Obj,
+    /// STL, ASCII or binary.
+    Stl,
+    /// PLY (Stanford), ASCII or binary of either byte order.
+    Ply,
+}
+
+impl MeshFormat {
+    /// The format of `path` by its extension (case-insensitive), `None` for other extensions.
+    pub fn of_path(path: &Path) -> Option<Self> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("obj") => Some(Self::Obj),
+            Some("stl") => Some(Self::Stl),
+            Some("ply") => Some(Self::Ply),
+            _ => None,
+        }
     }
+}
+
+/// Loads an OBJ, STL or PLY file, chosen by extension (case-insensitive), scaled to metres
+/// and repaired (or only validated) with `options`.
+pub fn load_mesh(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, MeshError> {
+    load_mesh_with_repairs(path, options).map(|(mesh, _)| mesh)
+}
+
+/// [`load_mesh`], with the report of what the repair changed.
+pub fn load_mesh_with_repairs(
+    path: &Path,
+    options: &LoadOptions,
+) -> Result<(TriangleMesh, RepairReport), MeshError> {
+    let Some(format) = MeshFormat::of_path(path) else {
+        return Err(MeshError::UnsupportedFormat {
+            file: path.display().to_string(),
+        });
+    };
+    let bytes = read_capped(path, options)?;
+    parse_with_repairs(&path.display().to_string(), &bytes, format, options)
+}
+
+/// Parses mesh bytes held in memory (`file` labels the errors), scaled, then repaired or
+/// validated as [`load_mesh_with_repairs`] does.
+pub fn parse_with_repairs(
+    file: &str,
+    bytes: &[u8],
+    format: MeshFormat,
+    options: &LoadOptions,
+) -> Result<(TriangleMesh, RepairReport), MeshError> {
+    check_scale(file, options)?;
+    let (vertices, triangles) = match format {
+        MeshFormat::Obj => raw_obj(file, bytes, options)?,
+        MeshFormat::Stl => raw_stl(file, bytes, options)?,
+        MeshFormat::Ply => raw_ply(file, bytes, options)?,
+    };
+    finish(file, vertices, triangles, options)
 }
 
 /// Loads a Wavefront OBJ file (all objects and groups merged, polygons fan-triangulated).
@@ -44,6 +96,14 @@ pub fn load_obj(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, Mesh
 pub fn load_stl(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, MeshError> {
     let bytes = read_capped(path, options)?;
     parse_stl(&path.display().to_string(), &bytes, options)
+}
+
+/// Loads an ASCII or binary PLY file (the `vertex` element's `x`, `y`, `z` and the `face`
+/// element's `vertex_indices` or `vertex_index` lists; polygons fan-triangulated; other
+/// elements and properties skipped).
+pub fn load_ply(path: &Path, options: &LoadOptions) -> Result<TriangleMesh, MeshError> {
+    let bytes = read_capped(path, options)?;
+    parse_ply(&path.display().to_string(), &bytes, options)
 }
 
 fn read_capped(path: &Path, options: &LoadOptions) -> Result<Vec<u8>, MeshError> {
@@ -126,6 +186,7 @@ fn prescan_obj(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<(), Me
                             return Err(MeshError::NonFiniteVertex {
                                 file: file.to_owned(),
                                 line: Some(line),
+                                vertex: None,
                                 triangle: None,
                             });
                         }
@@ -183,7 +244,10 @@ pub fn parse_obj(
     bytes: &[u8],
     options: &LoadOptions,
 ) -> Result<TriangleMesh, MeshError> {
-    check_scale(file, options)?;
+    parse_with_repairs(file, bytes, MeshFormat::Obj, options).map(|(mesh, _)| mesh)
+}
+
+fn raw_obj(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<RawMesh, MeshError> {
     prescan_obj(file, bytes, options)?;
     // The struct update stays: tobj's `merging`/`reordering` features (enabled by any other
     // crate in a build) add fields.
@@ -242,7 +306,7 @@ pub fn parse_obj(
             triangles.push([idx(t[0])?, idx(t[1])?, idx(t[2])?]);
         }
     }
-    finish(file, vertices, triangles, options)
+    Ok((vertices, triangles))
 }
 
 /// Parses STL (ASCII or binary) held in memory; `file` labels the errors.
@@ -251,7 +315,10 @@ pub fn parse_stl(
     bytes: &[u8],
     options: &LoadOptions,
 ) -> Result<TriangleMesh, MeshError> {
-    check_scale(file, options)?;
+    parse_with_repairs(file, bytes, MeshFormat::Stl, options).map(|(mesh, _)| mesh)
+}
+
+fn raw_stl(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<RawMesh, MeshError> {
     if bytes.is_empty() {
         return Err(MeshError::Empty {
             file: file.to_owned(),
@@ -319,16 +386,13 @@ pub fn parse_stl(
     let result = catch_unwind(AssertUnwindSafe(|| {
         read_stl_triangles(file, &mut cursor, options)
     }));
-    let (vertices, triangles) = match result {
-        Err(_) => {
-            return Err(MeshError::ParserPanic {
-                file: file.to_owned(),
-                parser: "stl_io",
-            })
-        }
-        Ok(r) => r?,
-    };
-    finish(file, vertices, triangles, options)
+    match result {
+        Err(_) => Err(MeshError::ParserPanic {
+            file: file.to_owned(),
+            parser: "stl_io",
+        }),
+        Ok(r) => r,
+    }
 }
 
 /// Whether the start of `bytes` is text (printable ASCII, whitespace or UTF-8): a binary STL
@@ -381,6 +445,7 @@ fn read_stl_triangles(
                 return Err(MeshError::NonFiniteVertex {
                     file: file.to_owned(),
                     line: None,
+                    vertex: None,
                     triangle: Some(ti),
                 });
             }
@@ -408,6 +473,333 @@ fn read_stl_triangles(
     Ok((vertices, triangles))
 }
 
+/// Parses PLY (ASCII or binary) held in memory; `file` labels the errors.
+pub fn parse_ply(
+    file: &str,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<TriangleMesh, MeshError> {
+    parse_with_repairs(file, bytes, MeshFormat::Ply, options).map(|(mesh, _)| mesh)
+}
+
+/// Longest PLY header read (a header names elements and properties, it holds no data).
+const MAX_PLY_HEADER_BYTES: usize = 1 << 20;
+
+/// What the header of a PLY file announces, as far as the caps need it.
+struct PlyHeaderScan {
+    /// Lines of the header, `end_header` included.
+    lines: usize,
+    /// Elements in file order with their announced counts.
+    elements: Vec<(String, u64)>,
+}
+
+/// Reads the PLY header text before `ply-rs` does, to refuse counts above the caps before it
+/// allocates or loops, and to name what is wrong with the lines it is on.
+fn prescan_ply(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<PlyHeaderScan, MeshError> {
+    let parse = |line: usize, message: String| MeshError::Parse {
+        file: file.to_owned(),
+        line: Some(line),
+        message,
+    };
+    let head = &bytes[..bytes.len().min(MAX_PLY_HEADER_BYTES)];
+    let mut elements = Vec::new();
+    for (i, raw) in head.split(|&b| b == b'\n').enumerate() {
+        let line = i + 1;
+        let text = String::from_utf8_lossy(raw);
+        let mut tokens = text.split_whitespace();
+        let first = tokens.next();
+        if i == 0 {
+            if first != Some("ply") || tokens.next().is_some() {
+                return Err(parse(line, "not a PLY file (it must start with \"ply\")".into()));
+            }
+            continue;
+        }
+        match first {
+            Some("end_header") => {
+                return Ok(PlyHeaderScan {
+                    lines: line,
+                    elements,
+                })
+            }
+            Some("element") => {
+                let name = tokens.next().unwrap_or("").to_owned();
+                let Some(count) = tokens.next().and_then(|c| c.parse::<u64>().ok()) else {
+                    return Err(parse(line, format!("element {name:?} without a valid count")));
+                };
+                let vertices = options.max_vertices;
+                let triangles = options.max_triangles;
+                let refused = match name.as_str() {
+                    "vertex" => (count > vertices as u64).then(|| MeshError::TooManyVertices {
+                        file: file.to_owned(),
+                        limit: vertices,
+                    }),
+                    "face" => (count > triangles as u64).then(|| MeshError::TooManyTriangles {
+                        file: file.to_owned(),
+                        limit: triangles,
+                    }),
+                    // Other elements (edges, materials, ...) are skipped, but reading them
+                    // still costs a step each.
+                    _ => {
+                        let limit = vertices.saturating_add(triangles);
+                        (count > limit as u64).then(|| {
+                            parse(
+                                line,
+                                format!(
+                                    "element {name:?} announces {count} entries, above the \
+                                     limit of {limit}"
+                                ),
+                            )
+                        })
+                    }
+                };
+                if let Some(e) = refused {
+                    return Err(e);
+                }
+                elements.push((name, count));
+            }
+            _ => {}
+        }
+    }
+    Err(MeshError::Parse {
+        file: file.to_owned(),
+        line: None,
+        message: format!("no end_header within the first {MAX_PLY_HEADER_BYTES} bytes"),
+    })
+}
+
+/// A PLY scalar as f64 (`None` for a list).
+fn ply_scalar(p: &ply_rs_bw::ply::Property) -> Option<f64> {
+    use ply_rs_bw::ply::Property as P;
+    Some(match *p {
+        P::Char(v) => f64::from(v),
+        P::UChar(v) => f64::from(v),
+        P::Short(v) => f64::from(v),
+        P::UShort(v) => f64::from(v),
+        P::Int(v) => f64::from(v),
+        P::UInt(v) => f64::from(v),
+        P::Float(v) => f64::from(v),
+        P::Double(v) => v,
+        _ => return None,
+    })
+}
+
+/// A PLY integer list as i64 (`None` for a scalar or a float list).
+fn ply_index_list(p: ply_rs_bw::ply::Property) -> Option<Vec<i64>> {
+    use ply_rs_bw::ply::Property as P;
+    Some(match p {
+        P::ListChar(v) => v.into_iter().map(i64::from).collect(),
+        P::ListUChar(v) => v.into_iter().map(i64::from).collect(),
+        P::ListShort(v) => v.into_iter().map(i64::from).collect(),
+        P::ListUShort(v) => v.into_iter().map(i64::from).collect(),
+        P::ListInt(v) => v.into_iter().map(i64::from).collect(),
+        P::ListUInt(v) => v.into_iter().map(i64::from).collect(),
+        _ => return None,
+    })
+}
+
+/// One PLY vertex: its position (other properties, such as normals and colours, are skipped).
+#[derive(Default)]
+struct PlyVertex([f64; 3]);
+
+impl ply_rs_bw::ply::PropertyAccess for PlyVertex {
+    fn new() -> Self {
+        Self::default()
+    }
+
+    fn set_property(
+        &mut self,
+        name: &str,
+        property: ply_rs_bw::ply::Property,
+    ) -> ply_rs_bw::ply::PropertyAccessResult {
+        use ply_rs_bw::ply::PropertyAccessResult as R;
+        let k = match name {
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            _ => return R::Ignored,
+        };
+        match ply_scalar(&property) {
+            Some(v) => {
+                self.0[k] = v;
+                R::Set
+            }
+            None => R::UnsupportedType,
+        }
+    }
+}
+
+/// One PLY face: its vertex indices.
+#[derive(Default)]
+struct PlyFace(Vec<i64>);
+
+impl ply_rs_bw::ply::PropertyAccess for PlyFace {
+    fn new() -> Self {
+        Self::default()
+    }
+
+    fn set_property(
+        &mut self,
+        name: &str,
+        property: ply_rs_bw::ply::Property,
+    ) -> ply_rs_bw::ply::PropertyAccessResult {
+        use ply_rs_bw::ply::PropertyAccessResult as R;
+        if name != "vertex_indices" && name != "vertex_index" {
+            return R::Ignored;
+        }
+        match ply_index_list(property) {
+            Some(v) => {
+                self.0 = v;
+                R::Set
+            }
+            None => R::UnsupportedType,
+        }
+    }
+}
+
+/// An element read only to step over it.
+struct PlySkip;
+
+impl ply_rs_bw::ply::PropertyAccess for PlySkip {
+    fn new() -> Self {
+        PlySkip
+    }
+}
+
+fn raw_ply(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<RawMesh, MeshError> {
+    use ply_rs_bw::parser::{Parser, Reader};
+    use ply_rs_bw::ply::{Encoding, PropertyType};
+
+    if bytes.is_empty() {
+        return Err(MeshError::Empty {
+            file: file.to_owned(),
+        });
+    }
+    let scan = prescan_ply(file, bytes, options)?;
+    let parse = |line: Option<usize>, message: String| MeshError::Parse {
+        file: file.to_owned(),
+        line,
+        message,
+    };
+    // ply-rs writes "Line N: ..." itself; the line goes in the error's own field.
+    let ply_err = |e: ply_rs_bw::parser::ParseError| {
+        let text = e.to_string();
+        let message = match (e.line(), text.split_once(": ")) {
+            (Some(_), Some((head, rest))) if head.starts_with("Line ") => rest.to_owned(),
+            _ => text,
+        };
+        parse(e.line(), message)
+    };
+    let result = catch_unwind(AssertUnwindSafe(|| -> Result<RawMesh, MeshError> {
+        let mut reader = Reader::new(Cursor::new(bytes));
+        let header = Parser::<PlySkip>::new()
+            .read_header(&mut reader)
+            .map_err(ply_err)?;
+        let ascii = header.encoding == Encoding::Ascii;
+        let Some(vertex_def) = header.elements.get("vertex") else {
+            return Err(parse(None, "no vertex element".into()));
+        };
+        for axis in ["x", "y", "z"] {
+            match vertex_def.properties.get(axis).map(|p| &p.data_type) {
+                Some(PropertyType::Scalar(_)) => {}
+                Some(PropertyType::List(..)) => {
+                    return Err(parse(None, format!("vertex property {axis} is a list")))
+                }
+                None => return Err(parse(None, format!("vertex element has no property {axis}"))),
+            }
+        }
+        if let Some(face_def) = header.elements.get("face") {
+            let list = face_def
+                .properties
+                .get("vertex_indices")
+                .or_else(|| face_def.properties.get("vertex_index"));
+            if !matches!(list.map(|p| &p.data_type), Some(PropertyType::List(..))) {
+                return Err(parse(
+                    None,
+                    "face element has no vertex_indices (or vertex_index) list".into(),
+                ));
+            }
+        }
+        let mut vertices = Vec::new();
+        let mut faces = Vec::new();
+        // Body line of the first vertex (ASCII: one element a line, in header order).
+        let mut vertex_line = scan.lines + 1;
+        let mut before_vertices = true;
+        for (name, def) in &header.elements {
+            match name.as_str() {
+                "vertex" => {
+                    before_vertices = false;
+                    vertices = Parser::<PlyVertex>::new()
+                        .read_payload_for_element(&mut reader, def, &header)
+                        .map_err(ply_err)?;
+                }
+                "face" => {
+                    faces = Parser::<PlyFace>::new()
+                        .read_payload_for_element(&mut reader, def, &header)
+                        .map_err(ply_err)?;
+                }
+                _ => {
+                    Parser::<PlySkip>::new()
+                        .read_payload_for_element(&mut reader, def, &header)
+                        .map_err(ply_err)?;
+                }
+            }
+            if before_vertices {
+                let count = scan
+                    .elements
+                    .iter()
+                    .find(|(n, _)| n == name)
+                    .map_or(0, |e| e.1 as usize);
+                vertex_line = vertex_line.saturating_add(count);
+            }
+        }
+        let mut points = Vec::with_capacity(vertices.len());
+        for (i, v) in vertices.iter().enumerate() {
+            if !v.0.iter().all(|c| c.is_finite()) {
+                return Err(MeshError::NonFiniteVertex {
+                    file: file.to_owned(),
+                    line: ascii.then(|| vertex_line + i),
+                    vertex: Some(i),
+                    triangle: None,
+                });
+            }
+            points.push(Point3::new(v.0[0], v.0[1], v.0[2]));
+        }
+        let mut triangles = Vec::new();
+        for (fi, face) in faces.iter().enumerate() {
+            if face.0.len() < 3 {
+                return Err(parse(
+                    None,
+                    format!("face {fi} has {} vertices", face.0.len()),
+                ));
+            }
+            let mut idx = Vec::with_capacity(face.0.len());
+            for &k in &face.0 {
+                let Ok(k) = u32::try_from(k) else {
+                    return Err(parse(None, format!("face {fi} refers to vertex {k}")));
+                };
+                idx.push(k);
+            }
+            for j in 1..idx.len() - 1 {
+                if triangles.len() >= options.max_triangles {
+                    return Err(MeshError::TooManyTriangles {
+                        file: file.to_owned(),
+                        limit: options.max_triangles,
+                    });
+                }
+                triangles.push([idx[0], idx[j], idx[j + 1]]);
+            }
+        }
+        Ok((points, triangles))
+    }));
+    match result {
+        Err(_) => Err(MeshError::ParserPanic {
+            file: file.to_owned(),
+            parser: "ply-rs",
+        }),
+        Ok(r) => r,
+    }
+}
+
 fn check_scale(file: &str, options: &LoadOptions) -> Result<(), MeshError> {
     let s = options.unit_scale;
     if s.is_finite() && s > 0.0 {
@@ -425,18 +817,26 @@ fn finish(
     vertices: Vec<Point3<f64>>,
     triangles: Vec<[u32; 3]>,
     options: &LoadOptions,
-) -> Result<TriangleMesh, MeshError> {
+) -> Result<(TriangleMesh, RepairReport), MeshError> {
     let mut mesh = TriangleMesh {
         vertices,
         triangles,
     };
     mesh.scale(options.unit_scale);
-    mesh.validate(file, options)?;
-    // Only a closed surface has a meaningful sign; inside-out exports are common.
-    if mesh.is_watertight() {
-        mesh.orient_outward();
-    }
-    Ok(mesh)
+    let report = if options.repair {
+        mesh.check_basic(file, options)?;
+        let report = mesh.repair(file, options)?;
+        mesh.check_watertight(file, options)?;
+        report
+    } else {
+        mesh.validate(file, options)?;
+        // Only a closed surface has a meaningful sign; inside-out exports are common.
+        if mesh.is_watertight() {
+            mesh.orient_outward();
+        }
+        mesh.inspect()
+    };
+    Ok((mesh, report))
 }
 
 impl TriangleMesh {
@@ -451,6 +851,64 @@ impl TriangleMesh {
             s.push_str(&format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1));
         }
         s
+    }
+
+    /// The mesh as ASCII PLY text (full precision doubles, triangles as `vertex_indices`).
+    pub fn to_ascii_ply(&self) -> String {
+        let mut s = self.ply_header("ascii");
+        for v in &self.vertices {
+            s.push_str(&format!("{:?} {:?} {:?}\n", v.x, v.y, v.z));
+        }
+        for t in &self.triangles {
+            s.push_str(&format!("3 {} {} {}\n", t[0], t[1], t[2]));
+        }
+        s
+    }
+
+    /// The mesh as binary PLY bytes (doubles, so exact), little- or big-endian.
+    pub fn to_binary_ply(&self, big_endian: bool) -> Vec<u8> {
+        let format = if big_endian {
+            "binary_big_endian"
+        } else {
+            "binary_little_endian"
+        };
+        let mut out = self.ply_header(format).into_bytes();
+        let f64_bytes = |v: f64| {
+            if big_endian {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        let u32_bytes = |v: u32| {
+            if big_endian {
+                v.to_be_bytes()
+            } else {
+                v.to_le_bytes()
+            }
+        };
+        for v in &self.vertices {
+            for c in [v.x, v.y, v.z] {
+                out.extend_from_slice(&f64_bytes(c));
+            }
+        }
+        for t in &self.triangles {
+            out.push(3);
+            for &i in t {
+                out.extend_from_slice(&u32_bytes(i));
+            }
+        }
+        out
+    }
+
+    fn ply_header(&self, format: &str) -> String {
+        format!(
+            "ply\nformat {format} 1.0\ncomment TriGrasp mesh\nelement vertex {}\n\
+             property double x\nproperty double y\nproperty double z\nelement face {}\n\
+             property list uchar uint vertex_indices\nend_header\n",
+            self.vertices.len(),
+            self.triangles.len()
+        )
     }
 
     /// The mesh as binary STL bytes (coordinates rounded to f32, as the format stores them).

@@ -30,8 +30,8 @@ pub enum MeshError {
         #[source]
         source: std::io::Error,
     },
-    /// The file's extension is neither `.obj` nor `.stl`.
-    #[error("{file}: unsupported mesh format (expected .obj or .stl)")]
+    /// The file's extension is none of `.obj`, `.stl` and `.ply`.
+    #[error("{file}: unsupported mesh format (expected .obj, .stl or .ply)")]
     UnsupportedFormat {
         /// The file.
         file: String,
@@ -126,12 +126,14 @@ pub enum MeshError {
         limit: usize,
     },
     /// A vertex coordinate is NaN or infinite (also after scaling).
-    #[error("{file}{}{}: non-finite vertex coordinate", line.map(|l| format!(": line {l}")).unwrap_or_default(), triangle.map(|t| format!(": triangle {t}")).unwrap_or_default())]
+    #[error("{file}{}{}{}: non-finite vertex coordinate", line.map(|l| format!(": line {l}")).unwrap_or_default(), vertex.map(|v| format!(": vertex {v}")).unwrap_or_default(), triangle.map(|t| format!(": triangle {t}")).unwrap_or_default())]
     NonFiniteVertex {
         /// The file.
         file: String,
-        /// 1-based line of the vertex (OBJ).
+        /// 1-based line of the vertex (OBJ, ASCII PLY).
         line: Option<usize>,
+        /// 0-based index of the vertex (PLY).
+        vertex: Option<usize>,
         /// Triangle using the vertex (STL, in-memory meshes).
         triangle: Option<usize>,
     },
@@ -171,12 +173,27 @@ pub enum MeshError {
         /// Which rule.
         reason: &'static str,
     },
+    /// Every vertex lies in one plane: the surface encloses no volume and cannot be simulated
+    /// as a solid (a voxel grid finds nothing inside it either).
+    #[error(
+        "{file}: the surface is flat ({} m thick across {} m): it encloses no volume, so it \
+         cannot be simulated as a solid; give the object some thickness",
+        Compact(*thickness), Compact(*extent)
+    )]
+    Flat {
+        /// The file.
+        file: String,
+        /// Distance between the two planes that enclose every vertex, m.
+        thickness: f64,
+        /// Largest bounding-box edge, m.
+        extent: f64,
+    },
     /// The surface has boundary edges although a closed surface was required.
-    #[error("{file}: mesh is not watertight ({open_edges} boundary edges)")]
+    #[error("{file}: mesh is not watertight ({open_edges} edges not shared by exactly two consistently oriented triangles)")]
     NotWatertight {
         /// The file.
         file: String,
-        /// Number of edges used by only one triangle.
+        /// Edges used by one triangle, by more than two, or twice in the same direction.
         open_edges: usize,
     },
     /// The mesh is implausibly small or large for a graspable object (often a unit mistake).
@@ -212,8 +229,9 @@ pub enum MeshError {
     },
 }
 
-/// Limits and checks applied when a mesh is loaded or validated.
+/// Limits, checks and repairs applied when a mesh is loaded or validated.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct LoadOptions {
     /// Factor from file units to metres (0.001 for files in millimetres).
     pub unit_scale: f64,
@@ -229,8 +247,21 @@ pub struct LoadOptions {
     pub max_extent: f64,
     /// Reject meshes with boundary edges.
     pub require_watertight: bool,
-    /// Drop degenerate triangles instead of rejecting the mesh (real exports often hold a few).
+    /// Drop degenerate triangles instead of rejecting the mesh (real exports often hold a few);
+    /// implied by [`repair`](Self::repair).
     pub drop_degenerate: bool,
+    /// Repair the mesh on load ([`TriangleMesh::repair`]: weld, drop degenerate and duplicate
+    /// triangles, orient consistently and outward, close small holes). Off, a mesh with
+    /// degenerate triangles, edges shared by more than two triangles or inconsistent winding
+    /// is refused, as [`TriangleMesh::validate`] does.
+    pub repair: bool,
+    /// Vertices closer than this fraction of the bounding-box diagonal are welded by the
+    /// repair, `[0, 1e-3]` (0: only identical positions).
+    pub weld_tolerance: f64,
+    /// The repair closes a hole whose perimeter is at most this fraction of its part's
+    /// bounding-box diagonal, `[0, 1]` (0: no hole is closed). At the default a bottle's open
+    /// neck is closed and a cup's rim is not.
+    pub max_hole_fraction: f64,
 }
 
 impl Default for LoadOptions {
@@ -244,6 +275,9 @@ impl Default for LoadOptions {
             max_extent: 2.0,
             require_watertight: false,
             drop_degenerate: false,
+            repair: true,
+            weld_tolerance: 1e-6,
+            max_hole_fraction: 0.5,
         }
     }
 }
@@ -293,8 +327,36 @@ impl TriangleMesh {
     }
 
     /// Checks a mesh against `options`, in place (it may drop degenerate triangles when
-    /// [`LoadOptions::drop_degenerate`] is set). Scaling is not applied here.
+    /// [`LoadOptions::drop_degenerate`] is set), without repairing it: degenerate triangles,
+    /// edges shared by more than two triangles and inconsistent winding are refused. Scaling
+    /// is not applied here.
     pub fn validate(&mut self, name: &str, options: &LoadOptions) -> Result<(), MeshError> {
+        let file = || name.to_owned();
+        self.check_basic(name, options)?;
+        let mut kept = Vec::with_capacity(self.triangles.len());
+        for (ti, t) in self.triangles.iter().enumerate() {
+            if self.is_degenerate(t) {
+                if options.drop_degenerate {
+                    continue;
+                }
+                return Err(MeshError::DegenerateTriangle {
+                    file: file(),
+                    triangle: ti,
+                });
+            }
+            kept.push(*t);
+        }
+        if kept.is_empty() {
+            return Err(MeshError::Empty { file: file() });
+        }
+        self.triangles = kept;
+        self.check_manifold(name)?;
+        self.check_watertight(name, options)
+    }
+
+    /// The checks no repair can mend: triangles present, counts within the caps, indices in
+    /// range, finite coordinates and a plausible size.
+    pub fn check_basic(&self, name: &str, options: &LoadOptions) -> Result<(), MeshError> {
         let file = || name.to_owned();
         if self.triangles.is_empty() {
             return Err(MeshError::Empty { file: file() });
@@ -325,6 +387,7 @@ impl TriangleMesh {
                     return Err(MeshError::NonFiniteVertex {
                         file: file(),
                         line: None,
+                        vertex: None,
                         triangle: Some(ti),
                     });
                 }
@@ -339,37 +402,26 @@ impl TriangleMesh {
                 max: options.max_extent,
             });
         }
-        let mut kept = Vec::with_capacity(self.triangles.len());
-        for (ti, t) in self.triangles.iter().enumerate() {
-            if self.is_degenerate(t) {
-                if options.drop_degenerate {
-                    continue;
-                }
-                return Err(MeshError::DegenerateTriangle {
-                    file: file(),
-                    triangle: ti,
-                });
-            }
-            kept.push(*t);
-        }
-        if kept.is_empty() {
-            return Err(MeshError::Empty { file: file() });
-        }
-        self.triangles = kept;
-        self.check_manifold(name)?;
+        Ok(())
+    }
+
+    /// [`MeshError::NotWatertight`] when `options` require a closed surface and this is not one.
+    pub fn check_watertight(&self, name: &str, options: &LoadOptions) -> Result<(), MeshError> {
         if options.require_watertight {
             let topo = self.topology();
             if !topo.is_watertight() {
                 return Err(MeshError::NotWatertight {
-                    file: file(),
-                    open_edges: topo.boundary_edges + topo.misoriented_edges,
+                    file: name.to_owned(),
+                    open_edges: topo.boundary_edges
+                        + topo.misoriented_edges
+                        + topo.non_manifold_edges,
                 });
             }
         }
         Ok(())
     }
 
-    fn is_degenerate(&self, t: &[u32; 3]) -> bool {
+    pub(super) fn is_degenerate(&self, t: &[u32; 3]) -> bool {
         if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
             return true;
         }

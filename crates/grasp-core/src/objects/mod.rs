@@ -6,9 +6,12 @@
 //!
 //! - [`shape`]: primitives (box, cylinder, sphere, capsule) with closed-form mass properties,
 //!   convex hulls and compounds of placed pieces;
-//! - [`mesh`] and [`io`]: triangle meshes, OBJ/STL loading that turns hostile input into typed
-//!   errors, divergence-theorem volume and watertightness;
-//! - [`decompose`](mod@decompose): parry's V-HACD with exposed parameters and an on-disk cache;
+//! - [`mesh`] and [`io`]: triangle meshes, OBJ/STL/PLY loading that turns hostile input into
+//!   typed errors, divergence-theorem volume and watertightness;
+//! - [`repair`]: welding, degenerate and duplicate triangles, orientation, holes, as real
+//!   exports need;
+//! - [`decompose`](mod@decompose): parry's V-HACD with exposed parameters, a time and memory
+//!   budget with fallbacks, cancellation and an on-disk cache;
 //! - [`builtin`]: the 24 built-in objects and the [`ObjectSpec`] -> [`ObjectModel`] build;
 //! - [`procedural`]: the random training family; [`heldout`]: the disjoint held-out family
 //!   and the held-out meshes (evaluation only).
@@ -21,6 +24,7 @@ pub mod mass;
 pub mod material;
 pub mod mesh;
 pub mod procedural;
+pub mod repair;
 pub mod shape;
 
 pub use builtin::{
@@ -28,11 +32,16 @@ pub use builtin::{
     ObjectSpec,
 };
 pub use decompose::{
-    decompose, CacheOutcome, Decomposition, DecompositionCache, DecompositionError, VhacdParams,
-    VoxelFill,
+    decompose, decompose_within, estimate_cost, CacheOutcome, CostEstimate, Decomposition,
+    DecompositionBudget, DecompositionCache, DecompositionError, Fallback, FallbackKind,
+    VhacdParams, VoxelFill,
 };
-pub use io::{load_mesh, load_obj, load_stl, parse_obj, parse_stl};
+pub use io::{
+    load_mesh, load_mesh_with_repairs, load_obj, load_ply, load_stl, parse_obj, parse_ply,
+    parse_stl, parse_with_repairs, MeshFormat,
+};
 pub use mass::MassProperties;
 pub use material::Material;
 pub use mesh::{LoadOptions, MeshError, Topology, TriangleMesh};
+pub use repair::RepairReport;
 pub use shape::{Aabb, Compound, ConvexHull, ConvexShape, GeometryError, Piece, Primitive};

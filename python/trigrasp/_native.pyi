@@ -324,17 +324,47 @@ class VhacdParams(TypedDict):
     fill: Literal["flood_fill", "flood_fill_with_cavities", "surface_only"]
     exact_hulls: bool
 
+class RepairReport(TypedDict):
+    repaired: bool
+    welded_vertices: int
+    unused_vertices: int
+    dropped_degenerate: int
+    dropped_duplicate: int
+    flipped: int
+    orientation_conflicts: int
+    holes: int
+    filled_holes: int
+    added_triangles: int
+    boundary_edges: int
+    non_manifold_edges: int
+    parts: int
+    closed_parts: int
+    watertight: bool
+
+class DecompositionBudget(TypedDict):
+    max_seconds: float
+    max_memory_mb: float
+
+class Fallback(TypedDict):
+    kind: Literal["voxel_hulls", "coarser_voxels", "convex_hull"]
+    planned: bool
+    note: str
+
 class ImportReport(TypedDict):
     file: str
     object: ObjectSummary
     vertices: int
     triangles: int
     watertight: bool
+    repair: RepairReport
+    repairs: list[str]
     mesh_volume_m3: float
     volume_error: float
     cache: str
     build_seconds: float
     params: VhacdParams
+    budget: DecompositionBudget
+    fallback: Fallback | None
     envelope_problem: str | None
     warnings: list[str]
 
@@ -345,6 +375,9 @@ def objects_import(
     material: str = ...,
     params_json: str | None = ...,
     cache_dir: str | None = ...,
+    repair: bool = ...,
+    max_seconds: float | None = ...,
+    max_memory_mb: float | None = ...,
 ) -> ImportReport: ...
 def vhacd_params(overrides: str) -> VhacdParams: ...
 

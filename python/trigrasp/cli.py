@@ -272,6 +272,24 @@ def objects_list(as_json: bool, cache_dir: str | None) -> None:
 @click.option("--concavity", type=click.FloatRange(min=0.0), help="V-HACD concavity.")
 @click.option("--max-hulls", type=click.IntRange(1, 1024), help="Most convex pieces.")
 @click.option("--cache-dir", type=click.Path(file_okay=False), default=None, help="Cache dir.")
+@click.option(
+    "--max-seconds",
+    type=click.FloatRange(min=0.0, max=86400.0, min_open=True),
+    default=None,
+    help="Time budget of the decomposition (default 120 s); past it a coarser one, then a hull.",
+)
+@click.option(
+    "--max-memory-mb",
+    type=click.FloatRange(min=16.0, max=1048576.0),
+    default=None,
+    help="Memory budget of the decomposition, estimated before it runs (default 1024 MB).",
+)
+@click.option(
+    "--no-repair",
+    "no_repair",
+    is_flag=True,
+    help="Refuse a defective mesh instead of repairing it (welding, winding, holes).",
+)
 def objects_import(
     file: str,
     as_json: bool,
@@ -281,15 +299,31 @@ def objects_import(
     concavity: float | None,
     max_hulls: int | None,
     cache_dir: str | None,
+    max_seconds: float | None,
+    max_memory_mb: float | None,
+    no_repair: bool,
 ) -> None:
-    """Import an OBJ or STL mesh: validate, convex-decompose (cached), report.
+    """Import an OBJ, STL or PLY mesh: repair, convex-decompose (cached), report.
 
-    Reports the pieces, the volume error of the decomposition against the mesh, the mass
-    from the material's density, and whether the object fits the gripper.
+    Reports every repair (welded vertices, dropped triangles, flipped triangles, holes), any
+    fallback the time or memory budget forced, the pieces, the volume error of the
+    decomposition against the mesh, the mass from the material's density, and whether the
+    object fits the gripper. Ctrl-C stops the decomposition.
     """
     from trigrasp.objects import import_mesh
 
-    report = import_mesh(file, scale, material, resolution, concavity, max_hulls, cache_dir)
+    report = import_mesh(
+        file,
+        scale,
+        material,
+        resolution,
+        concavity,
+        max_hulls,
+        cache_dir,
+        repair=not no_repair,
+        max_seconds=max_seconds,
+        max_memory_mb=max_memory_mb,
+    )
     if as_json:
         click.echo(json.dumps(report, indent=2))
     else:

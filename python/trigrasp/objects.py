@@ -1,8 +1,11 @@
-"""The objects to grasp: importing a mesh (OBJ or STL) as a graspable object.
+"""The objects to grasp: importing a mesh (OBJ, STL or PLY) as a graspable object.
 
-The native core validates the mesh, convex-decomposes it with V-HACD (cached by content and
-parameters), and reports the pieces, the volume error of the decomposition against the mesh,
-the mass from the material's density, and whether the object fits the gripper.
+The native core repairs the mesh as real exports need (welds duplicate vertices, drops
+degenerate and duplicate triangles, orients it consistently and outward, closes small holes),
+convex-decomposes it with V-HACD (cached by content and parameters) within a time and memory
+budget, and reports every repair, any fallback the budget forced, the pieces, the volume error
+of the decomposition against the mesh, the mass from the material's density, and whether the
+object fits the gripper.
 """
 
 from __future__ import annotations
@@ -45,12 +48,29 @@ def import_mesh(
     concavity: float | None = None,
     max_convex_hulls: int | None = None,
     cache_dir: str | None = None,
+    repair: bool = True,
+    max_seconds: float | None = None,
+    max_memory_mb: float | None = None,
 ) -> dict[str, Any]:
     """Imports the mesh ``file`` and returns the import report (the module docs).
 
     ``scale`` multiplies the file's coordinates (0.001 for millimetres); ``material`` names
     a material preset; the V-HACD values left None keep the core's defaults; ``cache_dir``
     holds the decompositions (None: ``$TRIGRASP_CACHE_DIR`` or ``~/.cache/trigrasp``).
+    ``repair=False`` refuses a defective mesh instead of repairing it; ``max_seconds`` and
+    ``max_memory_mb`` bound the decomposition (None: the core's defaults). Ctrl-C stops the
+    decomposition and raises ``KeyboardInterrupt``.
     """
     params = vhacd_params(resolution, concavity, max_convex_hulls)
-    return dict(_native.objects_import(file, scale, material, params, cache_dir))
+    return dict(
+        _native.objects_import(
+            file,
+            scale,
+            material,
+            params,
+            cache_dir,
+            repair=repair,
+            max_seconds=max_seconds,
+            max_memory_mb=max_memory_mb,
+        )
+    )

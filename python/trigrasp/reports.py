@@ -81,6 +81,14 @@ def render_object_import(report: Mapping[str, Any]) -> str:
         f" cache {report['cache']}, {report['build_seconds']:.2f} s",
         f"  size {size} mm, mass {1000 * o['mass_kg']:.1f} g ({o['material']})",
     ]
+    repair = report.get("repair")
+    if repair is not None and not repair.get("repaired", True):
+        lines.insert(2, "  repair: off")
+    elif report.get("repairs"):
+        lines.insert(2, f"  repaired: {', '.join(report['repairs'])}")
+    fallback = report.get("fallback")
+    if fallback:
+        lines.append(f"  fallback: {fallback['note']}")
     if report["envelope_problem"]:
         lines.append(f"  does not fit the gripper: {report['envelope_problem']}")
     else:

@@ -27,7 +27,7 @@ use std::time::{Duration, Instant};
 use grasp_core::log::{BodyGeometry, EpisodeHeader, EpisodeRecorder, Geometry};
 use grasp_core::objects::TriangleMesh;
 use grasp_fuzz_checks::{Check, TARGETS};
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -39,6 +39,7 @@ fn mutations(target: &str) -> usize {
         "fuzz_urdf" => 1500,
         "fuzz_mesh_stl" => 2000,
         "fuzz_mesh_obj" => 4000,
+        "fuzz_mesh_ply" => 2000,
         _ => 20_000,
     }
 }
@@ -146,6 +147,22 @@ fn dictionary(target: &str) -> &'static [&'static [u8]] {
             b"\x00\x00\xc0\x7f",
             b"\x00\x00\x80\x7f",
             b"nan",
+        ],
+        "fuzz_mesh_ply" => &[
+            b"ply\n",
+            b"format ascii 1.0\n",
+            b"format binary_little_endian 1.0\n",
+            b"format binary_big_endian 1.0\n",
+            b"element vertex 4294967295\n",
+            b"element face 3\n",
+            b"property float x\n",
+            b"property list uchar int vertex_indices\n",
+            b"property list uint uint vertex_index\n",
+            b"end_header\n",
+            b"\xff\xff\xff\xff",
+            b"\x00\x00\xc0\x7f",
+            b"nan",
+            b"-1",
         ],
         "fuzz_mcap" => &[
             b"\x89MCAP0\r\n",
@@ -317,6 +334,11 @@ fn fuzz_mesh_obj() {
 #[test]
 fn fuzz_mesh_stl() {
     smoke("fuzz_mesh_stl", check_of("fuzz_mesh_stl"));
+}
+
+#[test]
+fn fuzz_mesh_ply() {
+    smoke("fuzz_mesh_ply", check_of("fuzz_mesh_ply"));
 }
 
 #[test]
@@ -573,6 +595,51 @@ fn write_seed_corpus() {
           facet normal -1 0 0\n outer loop\n  vertex 0 0 0\n  vertex 0 0 0.05\n  vertex 0 0.05 0\n endloop\nendfacet\n\
           facet normal 1 1 1\n outer loop\n  vertex 0.05 0 0\n  vertex 0 0.05 0\n  vertex 0 0 0.05\n endloop\nendfacet\n\
           endsolid tetra\n",
+    );
+
+    // Meshes as exports come: every defect the repair mends, in one small file each.
+    let mut flipped = cube.clone();
+    flipped.triangles[4].swap(0, 1);
+    flipped.triangles.push(flipped.triangles[0]);
+    write_seed(
+        "fuzz_mesh_obj",
+        "repair-winding-duplicate.obj",
+        flipped.to_obj_string().as_bytes(),
+    );
+    let mut holed = TriangleMesh::uv_sphere(0.03, 8, 4);
+    holed.triangles.drain(10..12);
+    write_seed("fuzz_mesh_obj", "repair-hole.obj", holed.to_obj_string().as_bytes());
+    write_seed(
+        "fuzz_mesh_obj",
+        "repair-unwelded-degenerate-parts.obj",
+        b"v 0 0 0\nv 0.04 0 0\nv 0 0.04 0\nv 0 0 0.04\nv 0.04 0 0\nv 0.02 0 0\n\
+          f 1 3 2\nf 1 2 4\nf 1 4 3\nf 5 3 4\nf 1 6 2\n\
+          v 0.1 0 0\nv 0.14 0 0\nv 0.1 0.04 0\nv 0.1 0 0.04\n\
+          f 7 8 9\nf 7 10 8\nf 7 9 10\nf 8 10 9\n",
+    );
+    write_seed("fuzz_mesh_stl", "repair-flipped.stl", &flipped.to_binary_stl());
+    let tetra = TriangleMesh {
+        vertices: vec![
+            Point3::new(0.0, 0.0, 0.0),
+            Point3::new(0.05, 0.0, 0.0),
+            Point3::new(0.0, 0.05, 0.0),
+            Point3::new(0.0, 0.0, 0.05),
+        ],
+        triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    };
+    write_seed("fuzz_mesh_ply", "cube-binary-le.ply", &cube.to_binary_ply(false));
+    write_seed("fuzz_mesh_ply", "tetra-binary-be.ply", &tetra.to_binary_ply(true));
+    write_seed(
+        "fuzz_mesh_ply",
+        "cube-ascii-extras.ply",
+        b"ply\nformat ascii 1.0\ncomment quads, normals, colours, an edge element\n\
+          element vertex 8\nproperty float x\nproperty float y\nproperty float z\n\
+          property float nx\nproperty uchar red\n\
+          element face 6\nproperty list uchar int vertex_indices\n\
+          element edge 1\nproperty int vertex1\nproperty int vertex2\nend_header\n\
+          0 0 0 1 255\n0.04 0 0 1 255\n0 0.04 0 1 255\n0.04 0.04 0 1 255\n\
+          0 0 0.04 1 255\n0.04 0 0.04 1 255\n0 0.04 0.04 1 255\n0.04 0.04 0.04 1 255\n\
+          4 0 2 3 1\n4 4 5 7 6\n4 0 1 5 4\n4 1 3 7 5\n4 3 2 6 7\n4 2 0 4 6\n0 1\n",
     );
 
     let recorded = recorded_episode();

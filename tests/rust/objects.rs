@@ -217,6 +217,11 @@ fn hostile_files_give_typed_errors_naming_file_line_or_triangle() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let opts = LoadOptions::default();
+    // The defects a repair mends are refused by name when it is off.
+    let strict = LoadOptions {
+        repair: false,
+        ..LoadOptions::default()
+    };
     let tri = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\n";
 
     assert!(matches!(
@@ -289,7 +294,7 @@ fn hostile_files_give_typed_errors_naming_file_line_or_triangle() {
         d,
         "degenerate.obj",
         format!("{tri}v 0.2 0 0\nf 1 2 3\nf 1 2 4\n").as_bytes(),
-        &opts,
+        &strict,
     );
     assert!(
         matches!(e, MeshError::DegenerateTriangle { triangle: 1, .. }),
@@ -298,7 +303,7 @@ fn hostile_files_give_typed_errors_naming_file_line_or_triangle() {
     assert!(e.to_string().contains("triangle 1"), "{e}");
     let lenient = LoadOptions {
         drop_degenerate: true,
-        ..LoadOptions::default()
+        ..strict.clone()
     };
     let p = write(
         d,
@@ -308,7 +313,7 @@ fn hostile_files_give_typed_errors_naming_file_line_or_triangle() {
     assert_eq!(load_mesh(&p, &lenient).unwrap().triangles.len(), 1);
 
     let fan = format!("{tri}v 0 0 0.1\nv 0 0 -0.1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n");
-    let e = load_err(d, "fan.obj", fan.as_bytes(), &opts);
+    let e = load_err(d, "fan.obj", fan.as_bytes(), &strict);
     assert!(
         matches!(e, MeshError::NonManifoldEdge { triangle: 2, .. }),
         "{e}"
@@ -316,7 +321,7 @@ fn hostile_files_give_typed_errors_naming_file_line_or_triangle() {
 
     let watertight = LoadOptions {
         require_watertight: true,
-        ..LoadOptions::default()
+        ..strict.clone()
     };
     let e = load_err(
         d,
@@ -422,8 +427,9 @@ fn hostile_files_give_typed_errors_naming_file_line_or_triangle() {
     );
     assert!(matches!(e, MeshError::Parse { .. }), "{e}");
 
-    let e = load_err(d, "mesh.ply", b"ply\n", &opts);
+    let e = load_err(d, "mesh.3ds", b"3DS", &opts);
     assert!(matches!(e, MeshError::UnsupportedFormat { .. }), "{e}");
+    assert!(e.to_string().ends_with("(expected .obj, .stl or .ply)"), "{e}");
     let missing = d.join("missing.obj");
     assert!(matches!(
         load_mesh(&missing, &opts),
@@ -843,4 +849,681 @@ fn huge_and_tiny_floats_in_mesh_errors_print_compactly() {
             .ends_with("scale.obj: invalid unit scale -1e-300"),
         "{e}"
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Meshes as real exports come: repair on load
+
+fn strict() -> LoadOptions {
+    LoadOptions {
+        repair: false,
+        ..LoadOptions::default()
+    }
+}
+
+/// Writes `mesh` as OBJ text under `name` and loads it with the repairs.
+fn load_repaired(dir: &Path, name: &str, mesh: &TriangleMesh) -> (TriangleMesh, RepairReport) {
+    let p = write(dir, name, mesh.to_obj_string().as_bytes());
+    load_mesh_with_repairs(&p, &LoadOptions::default())
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Every triangle given its own three corners, as exporters that split vertices write it.
+fn unshared(mesh: &TriangleMesh) -> TriangleMesh {
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    for t in &mesh.triangles {
+        let base = vertices.len() as u32;
+        vertices.extend(t.iter().map(|&i| mesh.vertices[i as usize]));
+        triangles.push([base, base + 1, base + 2]);
+    }
+    TriangleMesh {
+        vertices,
+        triangles,
+    }
+}
+
+#[test]
+fn inconsistent_winding_is_flipped_where_the_strict_loader_refuses_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let cube = TriangleMesh::cuboid(Vector3::repeat(0.05));
+    let mut bad = cube.clone();
+    bad.triangles[2].swap(0, 1);
+    bad.triangles[3].swap(0, 1);
+    let p = write(dir.path(), "winding.obj", bad.to_obj_string().as_bytes());
+    let e = load_mesh(&p, &strict()).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("traversed twice in the same direction (inconsistent orientation)"),
+        "{e}"
+    );
+    let (m, r) = load_repaired(dir.path(), "winding.obj", &bad);
+    assert_eq!(r.flipped, 2, "{r:?}");
+    assert!(r.watertight && m.is_watertight());
+    assert!(rel(m.signed_volume(), 1.25e-4) < 1e-12);
+    // Most triangles wrong: the part is made consistent, then turned outward as a whole.
+    let mut inside_out = bad.clone();
+    for t in &mut inside_out.triangles {
+        t.swap(1, 2);
+    }
+    let (m, r) = load_repaired(dir.path(), "inside_out.obj", &inside_out);
+    assert_eq!(r.flipped, 10, "{r:?}");
+    assert!(rel(m.signed_volume(), 1.25e-4) < 1e-12);
+}
+
+#[test]
+fn duplicate_vertices_zero_area_and_duplicate_triangles_are_welded_and_dropped() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = TriangleMesh::uv_sphere(0.03, 16, 8);
+    let mut soup = unshared(&sphere);
+    // One corner copied a nanometre away (welded: within 1e-6 of the size); a later copy, so
+    // that the earlier one is the one kept.
+    let later = (1..soup.vertices.len())
+        .rev()
+        .find(|&i| soup.vertices[..i].contains(&soup.vertices[i]))
+        .unwrap();
+    soup.vertices[later].x += 1e-9;
+    // Two zero-area triangles: a repeated corner and three collinear points.
+    let (a, b) = (soup.vertices[0], soup.vertices[1]);
+    let n = soup.vertices.len() as u32;
+    soup.vertices.push(Point3::from((a.coords + b.coords) / 2.0));
+    soup.triangles.push([0, 0, 1]);
+    soup.triangles.push([0, 1, n]);
+    // The same triangle again, once rotated and once reversed.
+    let t = soup.triangles[5];
+    soup.triangles.push([t[1], t[2], t[0]]);
+    soup.triangles.push([t[0], t[2], t[1]]);
+    let (m, r) = load_repaired(dir.path(), "soup.obj", &soup);
+    assert_eq!(
+        r.welded_vertices,
+        3 * sphere.triangles.len() - sphere.vertices.len(),
+        "{r:?}"
+    );
+    assert_eq!(r.dropped_degenerate, 2);
+    assert_eq!(r.dropped_duplicate, 2);
+    assert_eq!(r.unused_vertices, 1, "the collinear midpoint is left unused");
+    assert_eq!(r.flipped, 0);
+    assert!(r.watertight, "{r:?}");
+    assert_eq!(m.vertices.len(), sphere.vertices.len());
+    assert_eq!(m.triangles.len(), sphere.triangles.len());
+    assert!(rel(m.signed_volume(), sphere.signed_volume()) < 1e-12);
+    let text = r.describe().join(", ");
+    assert!(
+        text.starts_with(&format!(
+            "welded {} vertices, dropped 1 unused vertex, dropped 2 degenerate triangles, \
+             dropped 2 duplicate triangles",
+            r.welded_vertices
+        )),
+        "{text}"
+    );
+    // The strict loader refuses the same file at its first defect.
+    let p = write(dir.path(), "soup2.obj", soup.to_obj_string().as_bytes());
+    assert!(matches!(
+        load_mesh(&p, &strict()),
+        Err(MeshError::DegenerateTriangle { .. })
+    ));
+}
+
+#[test]
+fn a_small_hole_is_closed_and_a_large_one_left_open_but_decomposed() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = TriangleMesh::uv_sphere(0.03, 24, 12);
+    // Two neighbouring triangles of one band make a four-edge hole.
+    let mut holed = sphere.clone();
+    let band = holed.triangles.len() / 2;
+    holed.triangles.drain(band..band + 2);
+    let (m, r) = load_repaired(dir.path(), "holed.obj", &holed);
+    assert_eq!((r.holes, r.filled_holes), (1, 1), "{r:?}");
+    assert!(r.added_triangles >= 2);
+    assert!(r.watertight && m.is_watertight());
+    assert!(rel(m.signed_volume(), sphere.signed_volume()) < 0.01);
+    assert!(r.describe().contains(&"1 hole, 1 filled".to_string()));
+    // With hole filling off the hole stays, counted.
+    let p = write(dir.path(), "holed2.obj", holed.to_obj_string().as_bytes());
+    let keep = LoadOptions {
+        max_hole_fraction: 0.0,
+        ..LoadOptions::default()
+    };
+    let (_, r) = load_mesh_with_repairs(&p, &keep).unwrap();
+    assert_eq!((r.holes, r.filled_holes, r.boundary_edges), (1, 0, 4));
+
+    // A box without its top: the hole is the size of the box, so it is not guessed closed, and
+    // the open mesh is decomposed all the same.
+    let mut open = TriangleMesh::cuboid(Vector3::new(0.06, 0.05, 0.04));
+    open.triangles.retain(|t| t.iter().any(|&i| i & 4 == 0));
+    assert_eq!(open.triangles.len(), 10);
+    let (m, r) = load_repaired(dir.path(), "open_box.obj", &open);
+    assert_eq!((r.holes, r.filled_holes, r.boundary_edges), (1, 0, 4), "{r:?}");
+    assert!(!r.watertight);
+    let d = decompose("open_box", &m, &coarse()).unwrap();
+    assert!(!d.hulls.is_empty());
+}
+
+#[test]
+fn disconnected_parts_are_kept_and_each_closed_part_turned_outward() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = TriangleMesh::cuboid(Vector3::repeat(0.04));
+    let mut both = a.clone();
+    let offset = both.vertices.len() as u32;
+    both.vertices.extend(
+        a.vertices
+            .iter()
+            .map(|p| p + Vector3::new(0.1, 0.0, 0.0)),
+    );
+    // The second box inside out.
+    both.triangles
+        .extend(a.triangles.iter().map(|t| [t[0] + offset, t[2] + offset, t[1] + offset]));
+    let (m, r) = load_repaired(dir.path(), "two.obj", &both);
+    assert_eq!((r.parts, r.closed_parts, r.flipped), (2, 2, 12), "{r:?}");
+    assert!(rel(m.signed_volume(), 2.0 * 6.4e-5) < 1e-12);
+
+    // A hollow box: the inner shell faces inward (a cavity) and is left so.
+    let mut hollow = TriangleMesh::cuboid(Vector3::repeat(0.06));
+    let inner = TriangleMesh::cuboid(Vector3::repeat(0.04));
+    let offset = hollow.vertices.len() as u32;
+    hollow.vertices.extend(inner.vertices.iter().copied());
+    hollow
+        .triangles
+        .extend(inner.triangles.iter().map(|t| [t[0] + offset, t[2] + offset, t[1] + offset]));
+    let (m, r) = load_repaired(dir.path(), "hollow.obj", &hollow);
+    assert!(r.is_unchanged(), "{r:?}");
+    let as_read = load_mesh(&dir.path().join("hollow.obj"), &strict()).unwrap();
+    assert!(m == as_read, "a clean hollow mesh comes out as it went in");
+    assert!(rel(m.signed_volume(), 2.16e-4 - 6.4e-5) < 1e-12);
+    // The same with the cavity wound outward: it is turned inward.
+    let mut wrong = hollow.clone();
+    for t in &mut wrong.triangles[12..] {
+        t.swap(1, 2);
+    }
+    let p = write(dir.path(), "hollow_wrong.ply", &wrong.to_binary_ply(false));
+    let (m, r) = load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(r.flipped, 12, "{r:?}");
+    assert!(m == hollow, "the cavity faces inward again");
+
+    // Two boxes sharing an edge: four triangles on one edge. The strict loader refuses it;
+    // the repair keeps both closed boxes.
+    // Box a spans [-0.02, 0.02]^3; the other is shifted by +0.04 in x and y and shares a's
+    // vertical edge at x = y = 0.02 (a's vertices 3 and 7, its own 0 and 4).
+    let mut touching = a.clone();
+    let mut index = [0u32; 8];
+    for (i, p) in a.vertices.iter().enumerate() {
+        index[i] = match i {
+            0 => 3,
+            4 => 7,
+            _ => {
+                touching.vertices.push(p + Vector3::new(0.04, 0.04, 0.0));
+                touching.vertices.len() as u32 - 1
+            }
+        };
+    }
+    touching
+        .triangles
+        .extend(a.triangles.iter().map(|t| t.map(|i| index[i as usize])));
+    let p = write(dir.path(), "touching.obj", touching.to_obj_string().as_bytes());
+    let e = load_mesh(&p, &strict()).unwrap_err();
+    assert!(e.to_string().contains("shared by more than two triangles"), "{e}");
+    let (m, r) = load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(
+        (r.parts, r.closed_parts, r.non_manifold_edges, r.welded_vertices),
+        (2, 2, 1, 0),
+        "{r:?}"
+    );
+    assert!(rel(m.signed_volume(), 2.0 * 6.4e-5) < 1e-12);
+    let spec = ObjectSpec::from_mesh_file(&p, &LoadOptions::default(), Material::wood(), coarse())
+        .unwrap();
+    let model = spec.build(None).unwrap();
+    assert!(model.decomposition.unwrap().pieces >= 2);
+}
+
+#[test]
+fn a_flat_surface_is_refused_naming_the_file_and_the_defect() {
+    let dir = tempfile::tempdir().unwrap();
+    // A square sheet, tilted so that no bounding-box edge is zero.
+    let r = nalgebra::Rotation3::from_euler_angles(0.3, 0.5, 0.1);
+    let sheet = TriangleMesh {
+        vertices: [(0.0, 0.0), (0.1, 0.0), (0.1, 0.1), (0.0, 0.1)]
+            .iter()
+            .map(|&(x, y)| r * Point3::new(x, y, 0.0))
+            .collect(),
+        triangles: vec![[0, 1, 2], [0, 2, 3]],
+    };
+    let e = load_err(
+        dir.path(),
+        "sheet.obj",
+        sheet.to_obj_string().as_bytes(),
+        &LoadOptions::default(),
+    );
+    assert!(matches!(e, MeshError::Flat { .. }), "{e}");
+    assert!(e.to_string().contains("the surface is flat"), "{e}");
+    assert!(e.to_string().contains("encloses no volume"), "{e}");
+}
+
+#[test]
+fn a_file_in_millimetres_loads_like_the_same_file_in_metres() {
+    let dir = tempfile::tempdir().unwrap();
+    let sphere = TriangleMesh::uv_sphere(0.03, 16, 8);
+    let mut mm = unshared(&sphere);
+    mm.scale(1000.0);
+    let p = write(dir.path(), "sphere_mm.stl", &mm.to_binary_stl());
+    let e = load_mesh(&p, &LoadOptions::default()).unwrap_err();
+    assert!(matches!(e, MeshError::AbsurdSize { .. }), "{e}");
+    let opts = LoadOptions {
+        unit_scale: 0.001,
+        ..LoadOptions::default()
+    };
+    let (m, r) = load_mesh_with_repairs(&p, &opts).unwrap();
+    assert!(r.watertight, "{r:?}");
+    assert_eq!(m.vertices.len(), sphere.vertices.len());
+    assert!(rel(m.signed_volume(), sphere.signed_volume()) < 1e-5, "f32 storage");
+    let extent = m.aabb().extents().max();
+    assert!((extent - 0.06).abs() < 1e-6, "{extent}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// PLY
+
+/// A 40 mm cube as ASCII PLY the way scanners write it: float coordinates with normals and
+/// colours, quads, comments, and an edge element after the faces.
+fn cube_ascii_ply() -> String {
+    let s = 0.04;
+    let mut text = String::from(
+        "ply\nformat ascii 1.0\ncomment made by hand\nelement vertex 8\nproperty float x\n\
+         property float y\nproperty float z\nproperty float nx\nproperty float ny\n\
+         property float nz\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n\
+         element face 6\nproperty list uchar int vertex_indices\nelement edge 1\n\
+         property int vertex1\nproperty int vertex2\nend_header\n",
+    );
+    for i in 0..8 {
+        let (x, y, z) = ((i & 1) as f64 * s, ((i >> 1) & 1) as f64 * s, (i >> 2) as f64 * s);
+        text.push_str(&format!("{x} {y} {z} 0 0 1 255 128 0\n"));
+    }
+    for q in [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [1, 3, 7, 5],
+        [3, 2, 6, 7],
+        [2, 0, 4, 6],
+    ] {
+        text.push_str(&format!("4 {} {} {} {}\n", q[0], q[1], q[2], q[3]));
+    }
+    text.push_str("0 1\n");
+    text
+}
+
+#[test]
+fn ply_ascii_and_binary_of_both_byte_orders_read_like_obj() {
+    let dir = tempfile::tempdir().unwrap();
+    let opts = LoadOptions::default();
+    let p = write(dir.path(), "cube.ply", cube_ascii_ply().as_bytes());
+    let (m, r) = load_mesh_with_repairs(&p, &opts).unwrap();
+    assert_eq!((m.vertices.len(), m.triangles.len()), (8, 12));
+    assert!(r.watertight && r.is_unchanged(), "{r:?}");
+    assert!(rel(m.signed_volume(), 6.4e-5) < 1e-6);
+
+    let sphere = TriangleMesh::uv_sphere(0.03, 24, 12);
+    for (name, bytes) in [
+        ("le.ply", sphere.to_binary_ply(false)),
+        ("be.PLY", sphere.to_binary_ply(true)),
+        ("text.ply", sphere.to_ascii_ply().into_bytes()),
+    ] {
+        let p = write(dir.path(), name, &bytes);
+        assert_eq!(load_mesh(&p, &opts).unwrap(), sphere, "{name} reads back exactly");
+    }
+
+    // Hostile PLY: typed errors naming the file (and the line or vertex where known).
+    let d = dir.path();
+    let e = load_err(d, "notply.ply", b"solid x\n", &opts);
+    assert!(matches!(e, MeshError::Parse { line: Some(1), .. }), "{e}");
+    // 1e39 overflows a PLY float to infinity (the text grammar has no "nan").
+    let nan = cube_ascii_ply().replacen("0.04 0 0 0 0 1", "1e39 0 0 0 0 1", 1);
+    let e = load_err(d, "nan.ply", nan.as_bytes(), &opts);
+    assert!(
+        matches!(
+            e,
+            MeshError::NonFiniteVertex {
+                line: Some(21),
+                vertex: Some(1),
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let mut binary_nan = sphere.to_binary_ply(false);
+    let header = binary_nan
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .unwrap()
+        + 11;
+    let at = header + 24 * 5 + 8;
+    binary_nan[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+    let e = load_err(d, "nan_binary.ply", &binary_nan, &opts);
+    assert!(
+        matches!(e, MeshError::NonFiniteVertex { vertex: Some(5), line: None, .. }),
+        "{e}"
+    );
+    let huge = cube_ascii_ply().replace("element vertex 8", "element vertex 999999999");
+    let e = load_err(d, "huge.ply", huge.as_bytes(), &opts);
+    assert!(matches!(e, MeshError::TooManyVertices { .. }), "{e}");
+    let many_edges = cube_ascii_ply().replace("element edge 1", "element edge 99999999999");
+    let e = load_err(d, "edges.ply", many_edges.as_bytes(), &opts);
+    assert!(matches!(e, MeshError::Parse { .. }), "{e}");
+    let mut short = sphere.to_binary_ply(true);
+    short.truncate(short.len() - 7);
+    let e = load_err(d, "short.ply", &short, &opts);
+    assert!(matches!(e, MeshError::Parse { .. }), "{e}");
+    let no_z = cube_ascii_ply().replace("property float z\n", "");
+    let e = load_err(d, "no_z.ply", no_z.as_bytes(), &opts);
+    assert!(e.to_string().contains("no property z"), "{e}");
+    let bad_index = cube_ascii_ply().replacen("4 0 2 3 1", "4 0 2 3 99", 1);
+    let e = load_err(d, "index.ply", bad_index.as_bytes(), &opts);
+    assert!(matches!(e, MeshError::IndexOutOfRange { index: 99, .. }), "{e}");
+    let negative = cube_ascii_ply().replacen("4 0 2 3 1", "4 0 2 3 -1", 1);
+    let e = load_err(d, "negative.ply", negative.as_bytes(), &opts);
+    assert!(e.to_string().contains("refers to vertex -1"), "{e}");
+    let no_end = "ply\nformat ascii 1.0\nelement vertex 1\n".repeat(40_000);
+    let e = load_err(d, "no_end.ply", no_end.as_bytes(), &opts);
+    assert!(matches!(e, MeshError::Parse { .. }), "{e}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Clean meshes are left alone
+
+#[test]
+fn clean_meshes_come_out_bit_identical_so_their_cache_keys_do_not_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let params = VhacdParams::default();
+    // The held-out meshes as parsed by the set (repairing) and by the strict loader.
+    let heldout = grasp_core::objects::heldout::heldout_mesh_specs().unwrap();
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/objects/heldout");
+    let mut files: Vec<_> = std::fs::read_dir(&assets)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "obj"))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), heldout.len());
+    for spec in &heldout {
+        let ObjectGeometry::Mesh { mesh, .. } = &spec.geometry else {
+            panic!("{} is a mesh object", spec.name);
+        };
+        let file = files
+            .iter()
+            .find(|f| spec.name.ends_with(f.file_stem().unwrap().to_str().unwrap()))
+            .unwrap_or_else(|| panic!("no file for {}", spec.name));
+        let unrepaired = load_mesh(file, &strict()).unwrap();
+        let (repaired, r) = load_mesh_with_repairs(file, &LoadOptions::default()).unwrap();
+        assert!(r.is_unchanged() && r.watertight, "{}: {r:?}", spec.name);
+        assert!(&repaired == mesh, "{}: the set's mesh changed", spec.name);
+        assert!(repaired == unrepaired, "{}: the repair changed it", spec.name);
+        assert_eq!(
+            DecompositionCache::key(&repaired, &params),
+            DecompositionCache::key(&unrepaired, &params),
+            "{}",
+            spec.name
+        );
+    }
+    // The bowl and generated meshes, through every format.
+    let bowl = builtin_objects()
+        .into_iter()
+        .find(|s| s.name == "bowl")
+        .unwrap();
+    let ObjectGeometry::Mesh { mesh: bowl, .. } = bowl.geometry else {
+        panic!("bowl is a mesh object");
+    };
+    for (name, mesh) in [
+        ("bowl", bowl),
+        ("sphere", TriangleMesh::uv_sphere(0.03, 24, 12)),
+        ("l_shape", l_shape()),
+        ("box", TriangleMesh::cuboid(Vector3::new(0.1, 0.05, 0.02))),
+    ] {
+        for (ext, bytes) in [
+            ("obj", mesh.to_obj_string().into_bytes()),
+            ("ply", mesh.to_binary_ply(false)),
+            ("stl", mesh.to_binary_stl()),
+        ] {
+            let p = write(dir.path(), &format!("{name}.{ext}"), &bytes);
+            let (repaired, r) = load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap();
+            assert!(r.is_unchanged(), "{name}.{ext}: {r:?}");
+            assert!(
+                repaired == load_mesh(&p, &strict()).unwrap(),
+                "{name}.{ext}: the repair changed a clean mesh"
+            );
+            // PLY keeps the vertex order (tobj renumbers OBJ vertices by first use).
+            if ext == "ply" {
+                assert!(repaired == mesh, "{name}.{ext} reads back exactly");
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Budget, fallbacks, cancellation
+
+/// Large triangles with random corners in a 0.1 m box (what makes exact hulls costly).
+fn triangle_soup(triangles: usize, seed: u64) -> TriangleMesh {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let vertices = (0..3 * triangles)
+        .map(|_| {
+            Point3::new(
+                rng.random::<f64>(),
+                rng.random::<f64>(),
+                rng.random::<f64>(),
+            ) * 0.1
+        })
+        .collect();
+    let triangles = (0..triangles as u32)
+        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
+    TriangleMesh {
+        vertices,
+        triangles,
+    }
+}
+
+/// Held by the tests whose plans depend on the memory that abandoned V-HACD runs still hold
+/// (a process-wide figure), so that one test's cancelled run does not shrink another's budget.
+static BUDGET_TESTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Waits (a few seconds at most) until no abandoned V-HACD run holds memory any more.
+fn no_abandoned_runs() {
+    let t = Instant::now();
+    while grasp_core::objects::decompose::abandoned_memory_mb() > 0.0 {
+        assert!(t.elapsed().as_secs() < 120, "an abandoned V-HACD run never ended");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_soup_over_the_memory_budget_is_planned_cheaper_and_cached_under_what_was_used() {
+    let _serial = BUDGET_TESTS.lock().unwrap_or_else(|e| e.into_inner());
+    no_abandoned_runs();
+    let dir = tempfile::tempdir().unwrap();
+    let cache = DecompositionCache::new(dir.path().join("vhacd"));
+    let soup = triangle_soup(300, 1);
+    let params = VhacdParams::default();
+    let full = estimate_cost(&soup, &params);
+    let budget = DecompositionBudget {
+        max_memory_mb: (full.memory_mb / 2.0).max(16.0),
+        ..DecompositionBudget::default()
+    };
+    assert!(full.memory_mb > budget.max_memory_mb, "{full:?}");
+    let t = Instant::now();
+    let (d, outcome) = cache
+        .get_or_compute_within("soup", &soup, &params, &budget, None)
+        .unwrap();
+    println!("soup of 300, planned within {budget:?}: {:?}", t.elapsed());
+    assert_eq!(outcome, CacheOutcome::Miss);
+    let f = d.fallback.clone().expect("a planned fallback");
+    assert!(f.planned);
+    assert_eq!(f.kind, FallbackKind::VoxelHulls, "{}", f.note);
+    assert!(!d.params.exact_hulls);
+    assert!(!d.hulls.is_empty());
+    // Not under the key of what was asked: a run with a larger budget computes that.
+    assert!(!cache
+        .entry_path(&DecompositionCache::key(&soup, &params))
+        .exists());
+    assert!(cache
+        .entry_path(&DecompositionCache::key(&soup, &d.params))
+        .exists());
+    let (again, outcome) = cache
+        .get_or_compute_within("soup", &soup, &params, &budget, None)
+        .unwrap();
+    assert_eq!(outcome, CacheOutcome::Hit);
+    assert_eq!(again, d);
+}
+
+#[test]
+fn a_cancelled_build_stops_within_a_poll_and_raises_nothing_else() {
+    let _serial = BUDGET_TESTS.lock().unwrap_or_else(|e| e.into_inner());
+    let soup = triangle_soup(150, 2);
+    let spec = ObjectSpec {
+        name: "soup".into(),
+        family: Family::Everyday,
+        description: "triangle soup".into(),
+        material: Material::plastic(),
+        mass: None,
+        geometry: ObjectGeometry::Mesh {
+            mesh: soup,
+            params: VhacdParams::default(),
+        },
+    };
+    let progress = grasp_core::progress::Progress::new();
+    let p = progress.clone();
+    let canceller = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        p.cancel();
+    });
+    let t = Instant::now();
+    let budget = DecompositionBudget {
+        max_seconds: 3600.0,
+        max_memory_mb: 1_048_576.0,
+    };
+    let e = spec.build_with(None, &budget, Some(&progress)).unwrap_err();
+    let waited = t.elapsed();
+    canceller.join().unwrap();
+    assert!(
+        matches!(
+            e,
+            ObjectError::Decomposition(DecompositionError::Cancelled { .. })
+        ),
+        "{e}"
+    );
+    assert!(waited.as_secs_f64() < 1.0, "waited {waited:?}");
+    // The worker left behind ends on its own, and gives its memory back.
+    no_abandoned_runs();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The cache under concurrent builders
+
+/// The hulls as text, to compare results across threads and processes.
+fn hull_text(d: &Decomposition) -> String {
+    d.hulls
+        .iter()
+        .map(|h| {
+            h.vertices
+                .iter()
+                .map(|p| format!("{:x}/{:x}/{:x}", p.x.to_bits(), p.y.to_bits(), p.z.to_bits()))
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect::<Vec<_>>()
+        .join(";")
+}
+
+fn no_temporaries(cache: &DecompositionCache) {
+    let left: Vec<_> = std::fs::read_dir(cache.dir())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left: {left:?}");
+}
+
+#[test]
+fn threads_building_the_same_entry_at_once_all_get_the_same_valid_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = DecompositionCache::new(dir.path().join("vhacd"));
+    let mesh = l_shape();
+    let params = coarse();
+    let threads = 6;
+    let barrier = std::sync::Barrier::new(threads);
+    let results: Vec<(Decomposition, CacheOutcome)> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                s.spawn(|| {
+                    barrier.wait();
+                    cache.get_or_compute("l", &mesh, &params).unwrap()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let first = hull_text(&results[0].0);
+    for (d, outcome) in &results {
+        assert_eq!(hull_text(d), first);
+        assert!(
+            matches!(outcome, CacheOutcome::Miss | CacheOutcome::Hit),
+            "no builder ever read a partial entry: {outcome:?}"
+        );
+    }
+    let (d, outcome) = cache.get_or_compute("l", &mesh, &params).unwrap();
+    assert_eq!(outcome, CacheOutcome::Hit, "the entry left is valid");
+    assert_eq!(hull_text(&d), first);
+    no_temporaries(&cache);
+}
+
+/// Set in the child processes of the next test: the cache folder they share.
+const RACE_DIR: &str = "TRIGRASP_TEST_CACHE_RACE_DIR";
+
+#[test]
+fn processes_building_the_same_entry_at_once_all_get_the_same_valid_result() {
+    let mesh = l_shape();
+    let params = coarse();
+    if let Some(dir) = std::env::var_os(RACE_DIR) {
+        // A child: build the entry and print what it got.
+        let cache = DecompositionCache::new(PathBuf::from(dir));
+        let (d, outcome) = cache.get_or_compute("l", &mesh, &params).unwrap();
+        println!("RESULT {:?} {}", outcome, hull_text(&d));
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cache_dir = dir.path().join("vhacd");
+    let exe = std::env::current_exe().unwrap();
+    let children: Vec<_> = (0..4)
+        .map(|_| {
+            std::process::Command::new(&exe)
+                .args([
+                    "--exact",
+                    "processes_building_the_same_entry_at_once_all_get_the_same_valid_result",
+                    "--nocapture",
+                    "--test-threads=1",
+                ])
+                .env(RACE_DIR, &cache_dir)
+                .stdout(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    let mut texts = Vec::new();
+    for child in children {
+        let out = child.wait_with_output().unwrap();
+        assert!(out.status.success());
+        let stdout = String::from_utf8(out.stdout).unwrap();
+        let line = stdout
+            .lines()
+            .find_map(|l| l.find("RESULT ").map(|at| &l[at + 7..]))
+            .unwrap_or_else(|| panic!("no result in {stdout}"));
+        let (outcome, text) = line.split_once(' ').unwrap();
+        assert!(outcome == "Miss" || outcome == "Hit", "{outcome}");
+        texts.push(text.to_owned());
+    }
+    assert!(texts.iter().all(|t| *t == texts[0]));
+    let cache = DecompositionCache::new(&cache_dir);
+    let (d, outcome) = cache.get_or_compute("l", &mesh, &params).unwrap();
+    assert_eq!(outcome, CacheOutcome::Hit, "the entry left is valid");
+    assert_eq!(hull_text(&d), texts[0]);
+    no_temporaries(&cache);
 }

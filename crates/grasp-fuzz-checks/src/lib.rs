@@ -33,7 +33,8 @@ use grasp_core::arm::{
 };
 use grasp_core::log::EpisodeLog;
 use grasp_core::objects::{
-    decompose, parse_obj, parse_stl, LoadOptions, MeshError, TriangleMesh, VhacdParams, VoxelFill,
+    decompose, parse_with_repairs, LoadOptions, MeshError, MeshFormat, RepairReport,
+    TriangleMesh, VhacdParams, VoxelFill,
 };
 use grasp_core::policy::{npz, MlpPolicy};
 
@@ -46,10 +47,11 @@ pub struct Violation(pub String);
 pub type Check = fn(&[u8]) -> Result<(), Violation>;
 
 /// Every check by its cargo-fuzz target name, in the order of `fuzz/Cargo.toml`.
-pub const TARGETS: [(&str, Check); 6] = [
+pub const TARGETS: [(&str, Check); 7] = [
     ("fuzz_urdf", urdf),
     ("fuzz_mesh_obj", mesh_obj),
     ("fuzz_mesh_stl", mesh_stl),
+    ("fuzz_mesh_ply", mesh_ply),
     ("fuzz_mcap", mcap),
     ("fuzz_policy_npz", policy_npz),
     ("fuzz_ik", ik),
@@ -61,6 +63,8 @@ pub const URDF_LABEL: &str = "fuzz-input.urdf";
 pub const OBJ_LABEL: &str = "fuzz-input.obj";
 /// Label of the STL input.
 pub const STL_LABEL: &str = "fuzz-input.stl";
+/// Label of the PLY input.
+pub const PLY_LABEL: &str = "fuzz-input.ply";
 /// Label of the MCAP input.
 pub const MCAP_LABEL: &str = "fuzz-input.mcap";
 /// Label of the policy input.
@@ -188,8 +192,9 @@ fn check_chain(chain: &UrdfChain) -> Result<(), Violation> {
 // ---------------------------------------------------------------------------------------------
 // Meshes
 
-/// Limits small enough that no input of a fuzzer's size can ask for much memory.
-fn fuzz_options() -> [LoadOptions; 2] {
+/// Limits small enough that no input of a fuzzer's size can ask for much memory: the repairing
+/// loader at two scales (once requiring a closed result), and the strict one.
+fn fuzz_options() -> [LoadOptions; 3] {
     let base = LoadOptions {
         max_file_bytes: 1 << 20,
         max_vertices: 100_000,
@@ -201,6 +206,10 @@ fn fuzz_options() -> [LoadOptions; 2] {
         LoadOptions {
             unit_scale: 0.001,
             require_watertight: true,
+            ..base.clone()
+        },
+        LoadOptions {
+            repair: false,
             drop_degenerate: true,
             ..base
         },
@@ -211,14 +220,61 @@ fn fuzz_options() -> [LoadOptions; 2] {
 /// than the parsers, even at the smallest resolution).
 const MAX_DECOMPOSED_TRIANGLES: usize = 64;
 
+/// What a repaired mesh promises: no repeated corner, no triangle twice, every vertex used,
+/// and a report that agrees with the mesh.
+fn check_repaired(mesh: &TriangleMesh, report: &RepairReport) -> Result<(), Violation> {
+    let mut seen = std::collections::HashSet::new();
+    let mut used = vec![false; mesh.vertices.len()];
+    for t in &mesh.triangles {
+        ensure(t[0] != t[1] && t[1] != t[2] && t[0] != t[2], || {
+            format!("repaired mesh keeps a triangle with a repeated corner {t:?}")
+        })?;
+        let mut key = *t;
+        key.sort_unstable();
+        ensure(seen.insert(key), || {
+            format!("repaired mesh keeps the triangle {t:?} twice")
+        })?;
+        for &i in t {
+            used[i as usize] = true;
+        }
+    }
+    ensure(used.iter().all(|&u| u), || {
+        "repaired mesh keeps an unused vertex".into()
+    })?;
+    ensure(report.repaired, || "repair report says it did not run".into())?;
+    ensure(report.watertight == mesh.is_watertight(), || {
+        format!(
+            "repair report says watertight = {}, the mesh's topology {:?}",
+            report.watertight,
+            mesh.topology()
+        )
+    })?;
+    ensure(
+        report.closed_parts <= report.parts && report.filled_holes <= report.holes,
+        || format!("inconsistent repair report {report:?}"),
+    )?;
+    Ok(())
+}
+
+/// What to re-read a written mesh with: the same checks at scale 1, no holes closed (so that a
+/// repaired mesh, re-read, must come back unchanged).
+fn reread_options(options: &LoadOptions) -> LoadOptions {
+    LoadOptions {
+        unit_scale: 1.0,
+        drop_degenerate: false,
+        max_hole_fraction: 0.0,
+        ..options.clone()
+    }
+}
+
 fn check_mesh(
     label: &str,
-    result: Result<TriangleMesh, MeshError>,
+    result: Result<(TriangleMesh, RepairReport), MeshError>,
     options: &LoadOptions,
-    reparse: impl Fn(&TriangleMesh) -> Result<TriangleMesh, MeshError>,
+    reparse: impl Fn(&TriangleMesh, &RepairReport) -> Option<Result<(TriangleMesh, RepairReport), MeshError>>,
     decompose_it: bool,
 ) -> Result<(), Violation> {
-    let mesh = match result {
+    let (mesh, report) = match result {
         Err(e) => {
             // A caught parser panic is a panic all the same (the hook reports it first).
             ensure(!matches!(e, MeshError::ParserPanic { .. }), || {
@@ -259,16 +315,32 @@ fn check_mesh(
             && mass.inertia.iter().all(|c| c.is_finite()),
         || format!("Ok mesh with non-finite mass properties {mass:?}"),
     )?;
-    // What the library writes it must read back.
-    match reparse(&mesh) {
-        Ok(back) => ensure(back.triangles.len() == mesh.triangles.len(), || {
-            format!(
-                "re-reading the written mesh gave {} triangles instead of {}",
-                back.triangles.len(),
-                mesh.triangles.len()
-            )
-        })?,
-        Err(e) => return violation(format!("the written mesh does not read back: {e}")),
+    if options.repair {
+        check_repaired(&mesh, &report)?;
+    }
+    if options.require_watertight {
+        ensure(mesh.is_watertight(), || {
+            "Ok mesh that was required closed is not".into()
+        })?;
+    }
+    // What the library writes it must read back, and a repaired mesh must need no repair.
+    match reparse(&mesh, &report) {
+        None => {}
+        Some(Ok((back, again))) => {
+            ensure(back.triangles.len() == mesh.triangles.len(), || {
+                format!(
+                    "re-reading the written mesh gave {} triangles instead of {}",
+                    back.triangles.len(),
+                    mesh.triangles.len()
+                )
+            })?;
+            if options.repair {
+                ensure(again.is_unchanged(), || {
+                    format!("a repaired mesh, written and read again, was repaired again: {again:?}")
+                })?;
+            }
+        }
+        Some(Err(e)) => return violation(format!("the written mesh does not read back: {e}")),
     }
     if decompose_it && mesh.triangles.len() <= MAX_DECOMPOSED_TRIANGLES {
         let params = VhacdParams {
@@ -283,8 +355,8 @@ fn check_mesh(
             },
             ..VhacdParams::default()
         };
-        // V-HACD panics on some valid meshes; `decompose` contains that (quietly) as
-        // `DecompositionError::Failed`, which names the mesh like every other error.
+        // V-HACD panics on some valid meshes; `decompose` contains that (quietly) and falls
+        // back, or fails with an error that names the mesh like every other error.
         match decompose(label, &mesh, &params) {
             Ok(d) => {
                 ensure(!d.hulls.is_empty(), || {
@@ -302,20 +374,24 @@ fn check_mesh(
     Ok(())
 }
 
-/// OBJ bytes through [`parse_obj`] with two option sets; an `Ok` mesh must be finite,
-/// indexable, within the options, write back as OBJ and decompose or fail by name.
+/// OBJ bytes through [`parse_with_repairs`] with three option sets; an `Ok` mesh must be
+/// finite, indexable, within the options, repaired as promised, write back as OBJ that needs
+/// no further repair, and decompose or fail by name.
 pub fn mesh_obj(data: &[u8]) -> Result<(), Violation> {
     for (i, options) in fuzz_options().into_iter().enumerate() {
-        let exact = LoadOptions {
-            unit_scale: 1.0,
-            drop_degenerate: false,
-            ..options.clone()
-        };
+        let exact = reread_options(&options);
         check_mesh(
             OBJ_LABEL,
-            parse_obj(OBJ_LABEL, data, &options),
+            parse_with_repairs(OBJ_LABEL, data, MeshFormat::Obj, &options),
             &options,
-            |m| parse_obj(OBJ_LABEL, m.to_obj_string().as_bytes(), &exact),
+            |m, _| {
+                Some(parse_with_repairs(
+                    OBJ_LABEL,
+                    m.to_obj_string().as_bytes(),
+                    MeshFormat::Obj,
+                    &exact,
+                ))
+            },
             // V-HACD costs a hundred times the parse: once per input is enough.
             i == 0,
         )?;
@@ -323,28 +399,47 @@ pub fn mesh_obj(data: &[u8]) -> Result<(), Violation> {
     Ok(())
 }
 
-/// STL bytes (ASCII or binary) through [`parse_stl`], checked like [`mesh_obj`]; the written
-/// binary STL must read back when the input was read at scale 1 (f32 coordinates, exact).
+/// STL bytes (ASCII or binary) through [`parse_with_repairs`], checked like [`mesh_obj`]; the
+/// written binary STL must read back when the input was read at scale 1 and nothing was added
+/// (f32 coordinates, exact).
 pub fn mesh_stl(data: &[u8]) -> Result<(), Violation> {
     for (i, options) in fuzz_options().into_iter().enumerate() {
-        let exact = LoadOptions {
-            unit_scale: 1.0,
-            drop_degenerate: false,
-            ..options.clone()
-        };
+        let exact = reread_options(&options);
         let scaled = options.unit_scale != 1.0;
         check_mesh(
             STL_LABEL,
-            parse_stl(STL_LABEL, data, &options),
+            parse_with_repairs(STL_LABEL, data, MeshFormat::Stl, &options),
             &options,
-            |m| {
-                if scaled {
-                    // Scaled coordinates are no longer f32-exact; writing rounds them, which
-                    // may legitimately merge vertices. Only the unscaled case must round-trip.
-                    Ok(m.clone())
-                } else {
-                    parse_stl(STL_LABEL, &m.to_binary_stl(), &exact)
-                }
+            |m, report| {
+                // Scaled coordinates, and the centres of closed holes, are no longer f32-exact;
+                // writing rounds them, which may legitimately merge vertices.
+                (!scaled && report.added_triangles == 0).then(|| {
+                    parse_with_repairs(STL_LABEL, &m.to_binary_stl(), MeshFormat::Stl, &exact)
+                })
+            },
+            i == 0,
+        )?;
+    }
+    Ok(())
+}
+
+/// PLY bytes (ASCII or binary of either byte order) through [`parse_with_repairs`], checked
+/// like [`mesh_obj`]; the written PLY (binary little- or big-endian or ASCII, by option set:
+/// doubles, so exact) must read back.
+pub fn mesh_ply(data: &[u8]) -> Result<(), Violation> {
+    for (i, options) in fuzz_options().into_iter().enumerate() {
+        let exact = reread_options(&options);
+        check_mesh(
+            PLY_LABEL,
+            parse_with_repairs(PLY_LABEL, data, MeshFormat::Ply, &options),
+            &options,
+            |m, _| {
+                let bytes = match i {
+                    0 => m.to_binary_ply(false),
+                    1 => m.to_binary_ply(true),
+                    _ => m.to_ascii_ply().into_bytes(),
+                };
+                Some(parse_with_repairs(PLY_LABEL, &bytes, MeshFormat::Ply, &exact))
             },
             i == 0,
         )?;

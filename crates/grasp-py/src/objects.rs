@@ -2,11 +2,15 @@
 //! returned as Python objects.
 
 use grasp_core::config_json;
-use grasp_core::objects::{DecompositionCache, LoadOptions, Material, VhacdParams};
-use grasp_tools::import_report::{import_mesh, list_builtin};
+use grasp_core::objects::{
+    DecompositionBudget, DecompositionCache, DecompositionError, LoadOptions, Material,
+    VhacdParams,
+};
+use grasp_tools::import_report::{import_mesh_with, list_builtin};
 use pyo3::prelude::*;
 
 use crate::errors::{compute, invalid, object_err};
+use crate::interrupt::interruptible;
 use crate::to_python::to_python;
 
 /// The decomposition cache in `cache_dir`, or at its default location.
@@ -31,10 +35,13 @@ pub(crate) fn objects_list<'py>(
     to_python(py, &list)
 }
 
-/// Imports a mesh file (OBJ or STL): load, validate, decompose (cached) and summarise.
-/// `params_json` holds V-HACD parameters to override (unknown keys are refused).
+/// Imports a mesh file (OBJ, STL or PLY): load, repair (unless `repair` is false), decompose
+/// (cached) within the time and memory budget, and summarise. `params_json` holds V-HACD
+/// parameters to override (unknown keys are refused). The decomposition runs on a worker
+/// thread: Ctrl-C stops it.
 #[pyfunction]
-#[pyo3(signature = (path, unit_scale = 1.0, material = "plastic", params_json = None, cache_dir = None))]
+#[pyo3(signature = (path, unit_scale = 1.0, material = "plastic", params_json = None, cache_dir = None, repair = true, max_seconds = None, max_memory_mb = None))]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn objects_import<'py>(
     py: Python<'py>,
     path: &str,
@@ -42,6 +49,9 @@ pub(crate) fn objects_import<'py>(
     material: &str,
     params_json: Option<&str>,
     cache_dir: Option<&str>,
+    repair: bool,
+    max_seconds: Option<f64>,
+    max_memory_mb: Option<f64>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let material = Material::by_name(material).ok_or_else(|| {
         let names: Vec<String> = Material::presets().into_iter().map(|m| m.name).collect();
@@ -55,18 +65,36 @@ pub(crate) fn objects_import<'py>(
         Some(text) => parse_vhacd_params(text)?,
         None => VhacdParams::default(),
     };
+    let defaults = DecompositionBudget::default();
+    let budget = DecompositionBudget {
+        max_seconds: max_seconds.unwrap_or(defaults.max_seconds),
+        max_memory_mb: max_memory_mb.unwrap_or(defaults.max_memory_mb),
+    };
+    if let Err(e) = budget.validate() {
+        return Err(match e {
+            DecompositionError::InvalidParameter {
+                name,
+                value,
+                reason,
+            } => invalid(name, value, reason),
+            other => invalid("decomposition budget", other, "a valid budget"),
+        });
+    }
     let options = LoadOptions {
         unit_scale,
+        repair,
         ..LoadOptions::default()
     };
-    let report = compute(py, || {
+    let report = interruptible(py, None, |progress| {
         let cache = object_cache(cache_dir);
-        import_mesh(
+        import_mesh_with(
             std::path::Path::new(path),
             &options,
             material,
             params,
             Some(&cache),
+            &budget,
+            Some(progress),
         )
         .map_err(object_err)
     })?;

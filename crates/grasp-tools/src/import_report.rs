@@ -6,9 +6,11 @@ use std::time::Instant;
 use serde::Serialize;
 
 use grasp_core::objects::{
-    builtin_objects, CacheOutcome, DecompositionCache, LoadOptions, Material, ObjectError,
-    ObjectGeometry, ObjectModel, ObjectSpec, Topology, VhacdParams,
+    builtin_objects, CacheOutcome, DecompositionBudget, DecompositionCache, Fallback,
+    LoadOptions, Material, ObjectError, ObjectGeometry, ObjectModel, ObjectSpec, RepairReport,
+    Topology, VhacdParams,
 };
+use grasp_core::progress::Progress;
 
 /// One object as a listing shows it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -76,8 +78,13 @@ pub struct ImportReport {
     pub vertices: usize,
     /// Mesh triangles.
     pub triangles: usize,
-    /// Whether every edge is shared by exactly two triangles.
+    /// Whether every edge is shared by exactly two triangles (after the repair).
     pub watertight: bool,
+    /// What the repair on load changed (all zero, `repaired` false, when it was off).
+    pub repair: RepairReport,
+    /// The repairs as phrases ("welded 312 vertices", "flipped 57 triangles", "2 holes");
+    /// empty for a clean mesh.
+    pub repairs: Vec<String>,
     /// Volume enclosed by the mesh, m^3.
     pub mesh_volume_m3: f64,
     /// Relative volume error of the convex pieces against the mesh.
@@ -86,8 +93,13 @@ pub struct ImportReport {
     pub cache: String,
     /// Wall-clock time of the build (decomposition or cache read), s.
     pub build_seconds: f64,
-    /// Decomposition parameters used.
+    /// Decomposition parameters asked for.
     pub params: VhacdParams,
+    /// The time and memory the decomposition was allowed.
+    pub budget: DecompositionBudget,
+    /// Set when the decomposition is not the one asked for (the budget or V-HACD forced a
+    /// cheaper one); its note says what was done instead and why.
+    pub fallback: Option<Fallback>,
     /// Why the object does not fit the gripper, if it does not.
     pub envelope_problem: Option<String>,
     /// What makes the imported object doubtful although it was accepted (an open mesh,
@@ -95,7 +107,8 @@ pub struct ImportReport {
     pub warnings: Vec<String>,
 }
 
-/// Loads, decomposes (through `cache`) and summarises a mesh file.
+/// Loads, decomposes (through `cache`) and summarises a mesh file, within the default
+/// [`DecompositionBudget`].
 pub fn import_mesh(
     path: &Path,
     options: &LoadOptions,
@@ -103,7 +116,29 @@ pub fn import_mesh(
     params: VhacdParams,
     cache: Option<&DecompositionCache>,
 ) -> Result<ImportReport, ObjectError> {
-    let spec = ObjectSpec::from_mesh_file(path, options, material, params.clone())?;
+    import_mesh_with(
+        path,
+        options,
+        material,
+        params,
+        cache,
+        &DecompositionBudget::default(),
+        None,
+    )
+}
+
+/// [`import_mesh`] with the decomposition held to `budget` and stopped by `cancel`.
+pub fn import_mesh_with(
+    path: &Path,
+    options: &LoadOptions,
+    material: Material,
+    params: VhacdParams,
+    cache: Option<&DecompositionCache>,
+    budget: &DecompositionBudget,
+    cancel: Option<&Progress>,
+) -> Result<ImportReport, ObjectError> {
+    let (spec, repair) =
+        ObjectSpec::from_mesh_file_with_repairs(path, options, material, params.clone())?;
     let (vertices, triangles, topology, mesh_volume) = match &spec.geometry {
         ObjectGeometry::Mesh { mesh, .. } => (
             mesh.vertices.len(),
@@ -115,8 +150,9 @@ pub fn import_mesh(
     };
     let watertight = topology.is_none_or(|t| t.is_watertight());
     let started = Instant::now();
-    let model = spec.build(cache)?;
+    let model = spec.build_with(cache, budget, cancel)?;
     let build_seconds = started.elapsed().as_secs_f64();
+    let fallback = model.decomposition.as_ref().and_then(|d| d.fallback.clone());
     let (volume_error, cache_outcome) = match &model.decomposition {
         Some(d) => (
             d.volume_error,
@@ -142,11 +178,15 @@ pub fn import_mesh(
         vertices,
         triangles,
         watertight,
+        repairs: repair.describe(),
+        repair,
         mesh_volume_m3: mesh_volume,
         volume_error,
         cache: cache_outcome,
         build_seconds,
         params,
+        budget: budget.clone(),
+        fallback,
     })
 }
 
@@ -240,5 +280,103 @@ mod tests {
             "{}",
             open.warnings[0]
         );
+    }
+
+    #[test]
+    fn the_report_counts_every_repair_and_names_the_fallback() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = DecompositionCache::new(dir.path().join("cache"));
+        // The cube with every face given its own corners (24 vertices, as exporters that split
+        // vertices by normal write it), the top face wound the wrong way and one side twice.
+        let s = 0.04;
+        let corner = |i: usize| [(i & 1) as f64 * s, ((i >> 1) & 1) as f64 * s, (i >> 2) as f64 * s];
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [1, 3, 7, 5],
+            [3, 2, 6, 7],
+            [2, 0, 4, 6],
+        ];
+        let mut text = String::new();
+        let mut faces = String::new();
+        for (q, quad) in quads.iter().enumerate() {
+            for &c in quad {
+                let [x, y, z] = corner(c);
+                text.push_str(&format!("v {x} {y} {z}\n"));
+            }
+            let b = 4 * q + 1;
+            let (t1, t2) = if q == 1 {
+                ([b, b + 2, b + 1], [b, b + 3, b + 2])
+            } else {
+                ([b, b + 1, b + 2], [b, b + 2, b + 3])
+            };
+            faces.push_str(&format!("f {} {} {}\nf {} {} {}\n", t1[0], t1[1], t1[2], t2[0], t2[1], t2[2]));
+            if q == 2 {
+                faces.push_str(&format!("f {} {} {}\n", t1[0], t1[1], t1[2]));
+            }
+        }
+        text.push_str(&faces);
+        let path = dir.path().join("split_cube.obj");
+        std::fs::write(&path, text).unwrap();
+        let report = import_mesh(
+            &path,
+            &LoadOptions::default(),
+            Material::plastic(),
+            VhacdParams::default(),
+            Some(&cache),
+        )
+        .unwrap();
+        assert!(report.watertight, "{report:?}");
+        assert_eq!(report.repair.welded_vertices, 16);
+        assert_eq!(report.repair.dropped_duplicate, 1);
+        assert_eq!(report.repair.flipped, 2);
+        assert_eq!(
+            report.repairs,
+            [
+                "welded 16 vertices",
+                "dropped 1 duplicate triangle",
+                "flipped 2 triangles"
+            ]
+        );
+        assert!(report.fallback.is_none());
+        assert!((report.mesh_volume_m3 - s * s * s).abs() < 1e-15);
+
+        // Without the repair the same file is refused, naming the defect.
+        let strict = LoadOptions {
+            repair: false,
+            ..LoadOptions::default()
+        };
+        let e = import_mesh(&path, &strict, Material::plastic(), VhacdParams::default(), None)
+            .unwrap_err();
+        assert!(e.to_string().contains("split_cube.obj"), "{e}");
+
+        // A budget too small for the asked resolution: the report says what was done instead.
+        let fine = VhacdParams {
+            resolution: 256,
+            ..VhacdParams::default()
+        };
+        let tight = DecompositionBudget {
+            max_memory_mb: 16.0,
+            ..DecompositionBudget::default()
+        };
+        let report = import_mesh_with(
+            &path,
+            &LoadOptions::default(),
+            Material::plastic(),
+            fine,
+            Some(&cache),
+            &tight,
+            None,
+        )
+        .unwrap();
+        let fallback = report.fallback.expect("a fallback");
+        assert!(fallback.planned);
+        assert!(
+            fallback.note.starts_with("V-HACD at resolution 256 with exact hulls was estimated at"),
+            "{}",
+            fallback.note
+        );
+        assert!(fallback.note.contains("above the 16 MB budget"), "{}", fallback.note);
     }
 }

@@ -883,8 +883,8 @@ fn run_plan(
                 "{} ran past {} s",
                 describe_run(&attempt),
                 Compact(
-                    (deadline.saturating_duration_since(started).as_secs_f64() * 10.0).round()
-                        / 10.0
+                    (deadline.saturating_duration_since(started).as_secs_f64() * 100.0).round()
+                        / 100.0
                 )
             ),
         };
@@ -1083,6 +1083,23 @@ impl DecompositionCache {
         };
         let started = Instant::now();
         let plan = plan(mesh, params, budget);
+        self.compute_planned(name, mesh, params, plan, budget, cancel, started, outcome)
+    }
+
+    /// The rest of [`get_or_compute_within`](Self::get_or_compute_within) once the entry of
+    /// `params` was found missing or invalid (`outcome`) and `plan` made.
+    #[allow(clippy::too_many_arguments)]
+    fn compute_planned(
+        &self,
+        name: &str,
+        mesh: &TriangleMesh,
+        params: &VhacdParams,
+        plan: Plan,
+        budget: &DecompositionBudget,
+        cancel: Option<&Progress>,
+        started: Instant,
+        outcome: CacheOutcome,
+    ) -> Result<(Decomposition, CacheOutcome), DecompositionError> {
         if plan.fallback.is_some() && !plan.hull_only {
             if let Ok(hulls) = self.read(&Self::key(mesh, &plan.params)) {
                 return Ok((
@@ -1297,6 +1314,170 @@ mod tests {
         assert!(m.signed_volume().is_nan());
         m.triangles[0][0] = 99;
         let _ = m.signed_volume(); // must not panic
+    }
+
+    /// Large triangles with random corners in a 0.1 m box: each crosses many voxels, which is
+    /// what makes exact hulls costly.
+    fn soup(triangles: usize, seed: u64) -> TriangleMesh {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let vertices = (0..3 * triangles)
+            .map(|_| Point3::new(rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>()) * 0.1)
+            .collect();
+        let triangles = (0..triangles as u32)
+            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+            .collect();
+        TriangleMesh {
+            vertices,
+            triangles,
+        }
+    }
+
+    #[test]
+    fn budget_is_validated_and_serde_round_trips() {
+        let b = DecompositionBudget::default();
+        b.validate().unwrap();
+        let text = serde_json::to_string(&b).unwrap();
+        assert_eq!(serde_json::from_str::<DecompositionBudget>(&text).unwrap(), b);
+        let partial: DecompositionBudget = serde_json::from_str(r#"{"max_seconds": 5}"#).unwrap();
+        assert_eq!(partial.max_seconds, 5.0);
+        assert_eq!(partial.max_memory_mb, b.max_memory_mb);
+        assert!(serde_json::from_str::<DecompositionBudget>(r#"{"max_second": 5}"#).is_err());
+        for (bad, field) in [
+            (
+                DecompositionBudget {
+                    max_seconds: 0.0,
+                    ..b.clone()
+                },
+                "max_seconds",
+            ),
+            (
+                DecompositionBudget {
+                    max_seconds: f64::NAN,
+                    ..b.clone()
+                },
+                "max_seconds",
+            ),
+            (
+                DecompositionBudget {
+                    max_memory_mb: 8.0,
+                    ..b.clone()
+                },
+                "max_memory_mb",
+            ),
+        ] {
+            let e = bad.validate().unwrap_err();
+            assert!(
+                matches!(e, DecompositionError::InvalidParameter { name, .. } if name == field),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_overrun_falls_back_to_one_hull_without_waiting_and_is_not_cached() {
+        let dir = tempfile::tempdir().unwrap();
+        let cache = DecompositionCache::new(dir.path());
+        let mesh = soup(150, 3);
+        let params = VhacdParams::default();
+        let budget = DecompositionBudget {
+            max_seconds: 0.05,
+            ..DecompositionBudget::default()
+        };
+        // The plan the estimate would make is bypassed: V-HACD is started as asked, as if the
+        // estimate had been low, so that only the deadline can stop it.
+        let forced = Plan {
+            params: params.clone(),
+            fallback: None,
+            hull_only: false,
+            memory_mb: 1.0,
+        };
+        let t = Instant::now();
+        let (d, outcome) = cache
+            .compute_planned(
+                "soup",
+                &mesh,
+                &params,
+                forced,
+                &budget,
+                None,
+                t,
+                CacheOutcome::Miss,
+            )
+            .unwrap();
+        let waited = t.elapsed();
+        assert!(waited < Duration::from_secs(2), "waited {waited:?}");
+        let f = d.fallback.expect("a fallback");
+        assert_eq!(f.kind, FallbackKind::ConvexHull);
+        assert!(!f.planned);
+        assert!(
+            f.note
+                .starts_with("V-HACD at resolution 64 with exact hulls ran past 0.04 s"),
+            "{}",
+            f.note
+        );
+        assert!(f.note.ends_with("one convex hull of the mesh instead"), "{}", f.note);
+        assert_eq!(d.hulls.len(), 1);
+        assert_eq!(outcome, CacheOutcome::Miss);
+        assert!(
+            fs::read_dir(dir.path()).map_or(true, |mut d| d.next().is_none()),
+            "a fallback after an overrun is never stored"
+        );
+    }
+
+    #[test]
+    fn a_cancel_request_stops_the_wait_at_once() {
+        let mesh = soup(150, 4);
+        let progress = Progress::new();
+        let canceller = {
+            let p = progress.clone();
+            std::thread::spawn(move || {
+                std::thread::sleep(Duration::from_millis(50));
+                p.cancel();
+            })
+        };
+        let t = Instant::now();
+        let e = decompose_within(
+            "soup",
+            &mesh,
+            &VhacdParams::default(),
+            &DecompositionBudget {
+                max_seconds: 3600.0,
+                max_memory_mb: 1_048_576.0,
+            },
+            Some(&progress),
+        )
+        .unwrap_err();
+        let waited = t.elapsed();
+        canceller.join().unwrap();
+        assert!(matches!(e, DecompositionError::Cancelled { .. }), "{e}");
+        assert_eq!(e.to_string(), "soup: decomposition cancelled");
+        assert!(waited < Duration::from_secs(1), "waited {waited:?}");
+    }
+
+    #[test]
+    fn large_triangles_cost_voxels_not_triangle_count() {
+        // The exact-hull map grows with the voxels each triangle crosses: 1,000 large triangles
+        // cost more than a closed sphere of 60 times as many small ones.
+        let soup = soup(1000, 1);
+        let sphere = TriangleMesh::uv_sphere(0.05, 174, 174);
+        assert!(sphere.triangles.len() > 60_000);
+        let p = VhacdParams::default();
+        let (a, b) = (estimate_cost(&soup, &p), estimate_cost(&sphere, &p));
+        assert!(a.surface_pairs > 2 * b.surface_pairs, "{a:?} {b:?}");
+        assert!(a.memory_mb > 2.0 * b.memory_mb, "{a:?} {b:?}");
+        // Without exact hulls the map is not built.
+        let voxel = estimate_cost(
+            &soup,
+            &VhacdParams {
+                exact_hulls: false,
+                ..p.clone()
+            },
+        );
+        assert!(voxel.memory_mb < a.memory_mb / 4.0, "{voxel:?} {a:?}");
+        // The grid is parry's: the longest edge gets the resolution.
+        let bar = TriangleMesh::cuboid(nalgebra::Vector3::new(0.2, 0.1, 0.05));
+        assert_eq!(estimate_cost(&bar, &p).grid, [64, 34, 18]);
     }
 
     #[test]

@@ -826,6 +826,8 @@ fn finish(
     let report = if options.repair {
         mesh.check_basic(file, options)?;
         let report = mesh.repair(file, options)?;
+        // Dropping unused vertices can shrink the size, and closing holes adds vertices.
+        mesh.check_basic(file, options)?;
         mesh.check_watertight(file, options)?;
         report
     } else {

@@ -608,7 +608,11 @@ fn write_seed_corpus() {
     );
     let mut holed = TriangleMesh::uv_sphere(0.03, 8, 4);
     holed.triangles.drain(10..12);
-    write_seed("fuzz_mesh_obj", "repair-hole.obj", holed.to_obj_string().as_bytes());
+    write_seed(
+        "fuzz_mesh_obj",
+        "repair-hole.obj",
+        holed.to_obj_string().as_bytes(),
+    );
     write_seed(
         "fuzz_mesh_obj",
         "repair-unwelded-degenerate-parts.obj",
@@ -617,7 +621,11 @@ fn write_seed_corpus() {
           v 0.1 0 0\nv 0.14 0 0\nv 0.1 0.04 0\nv 0.1 0 0.04\n\
           f 7 8 9\nf 7 10 8\nf 7 9 10\nf 8 10 9\n",
     );
-    write_seed("fuzz_mesh_stl", "repair-flipped.stl", &flipped.to_binary_stl());
+    write_seed(
+        "fuzz_mesh_stl",
+        "repair-flipped.stl",
+        &flipped.to_binary_stl(),
+    );
     let tetra = TriangleMesh {
         vertices: vec![
             Point3::new(0.0, 0.0, 0.0),
@@ -627,8 +635,16 @@ fn write_seed_corpus() {
         ],
         triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
     };
-    write_seed("fuzz_mesh_ply", "cube-binary-le.ply", &cube.to_binary_ply(false));
-    write_seed("fuzz_mesh_ply", "tetra-binary-be.ply", &tetra.to_binary_ply(true));
+    write_seed(
+        "fuzz_mesh_ply",
+        "cube-binary-le.ply",
+        &cube.to_binary_ply(false),
+    );
+    write_seed(
+        "fuzz_mesh_ply",
+        "tetra-binary-be.ply",
+        &tetra.to_binary_ply(true),
+    );
     write_seed(
         "fuzz_mesh_ply",
         "cube-ascii-extras.ply",

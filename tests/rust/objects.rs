@@ -429,7 +429,10 @@ fn hostile_files_give_typed_errors_naming_file_line_or_triangle() {
 
     let e = load_err(d, "mesh.3ds", b"3DS", &opts);
     assert!(matches!(e, MeshError::UnsupportedFormat { .. }), "{e}");
-    assert!(e.to_string().ends_with("(expected .obj, .stl or .ply)"), "{e}");
+    assert!(
+        e.to_string().ends_with("(expected .obj, .stl or .ply)"),
+        "{e}"
+    );
     let missing = d.join("missing.obj");
     assert!(matches!(
         load_mesh(&missing, &opts),
@@ -864,8 +867,7 @@ fn strict() -> LoadOptions {
 /// Writes `mesh` as OBJ text under `name` and loads it with the repairs.
 fn load_repaired(dir: &Path, name: &str, mesh: &TriangleMesh) -> (TriangleMesh, RepairReport) {
     let p = write(dir, name, mesh.to_obj_string().as_bytes());
-    load_mesh_with_repairs(&p, &LoadOptions::default())
-        .unwrap_or_else(|e| panic!("{name}: {e}"))
+    load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
 /// Every triangle given its own three corners, as exporters that split vertices write it.
@@ -926,7 +928,8 @@ fn duplicate_vertices_zero_area_and_duplicate_triangles_are_welded_and_dropped()
     // Two zero-area triangles: a repeated corner and three collinear points.
     let (a, b) = (soup.vertices[0], soup.vertices[1]);
     let n = soup.vertices.len() as u32;
-    soup.vertices.push(Point3::from((a.coords + b.coords) / 2.0));
+    soup.vertices
+        .push(Point3::from((a.coords + b.coords) / 2.0));
     soup.triangles.push([0, 0, 1]);
     soup.triangles.push([0, 1, n]);
     // The same triangle again, once rotated and once reversed.
@@ -941,7 +944,10 @@ fn duplicate_vertices_zero_area_and_duplicate_triangles_are_welded_and_dropped()
     );
     assert_eq!(r.dropped_degenerate, 2);
     assert_eq!(r.dropped_duplicate, 2);
-    assert_eq!(r.unused_vertices, 1, "the collinear midpoint is left unused");
+    assert_eq!(
+        r.unused_vertices, 1,
+        "the collinear midpoint is left unused"
+    );
     assert_eq!(r.flipped, 0);
     assert!(r.watertight, "{r:?}");
     assert_eq!(m.vertices.len(), sphere.vertices.len());
@@ -993,7 +999,11 @@ fn a_small_hole_is_closed_and_a_large_one_left_open_but_decomposed() {
     open.triangles.retain(|t| t.iter().any(|&i| i & 4 == 0));
     assert_eq!(open.triangles.len(), 10);
     let (m, r) = load_repaired(dir.path(), "open_box.obj", &open);
-    assert_eq!((r.holes, r.filled_holes, r.boundary_edges), (1, 0, 4), "{r:?}");
+    assert_eq!(
+        (r.holes, r.filled_holes, r.boundary_edges),
+        (1, 0, 4),
+        "{r:?}"
+    );
     assert!(!r.watertight);
     let d = decompose("open_box", &m, &coarse()).unwrap();
     assert!(!d.hulls.is_empty());
@@ -1005,14 +1015,14 @@ fn disconnected_parts_are_kept_and_each_closed_part_turned_outward() {
     let a = TriangleMesh::cuboid(Vector3::repeat(0.04));
     let mut both = a.clone();
     let offset = both.vertices.len() as u32;
-    both.vertices.extend(
-        a.vertices
-            .iter()
-            .map(|p| p + Vector3::new(0.1, 0.0, 0.0)),
-    );
+    both.vertices
+        .extend(a.vertices.iter().map(|p| p + Vector3::new(0.1, 0.0, 0.0)));
     // The second box inside out.
-    both.triangles
-        .extend(a.triangles.iter().map(|t| [t[0] + offset, t[2] + offset, t[1] + offset]));
+    both.triangles.extend(
+        a.triangles
+            .iter()
+            .map(|t| [t[0] + offset, t[2] + offset, t[1] + offset]),
+    );
     let (m, r) = load_repaired(dir.path(), "two.obj", &both);
     assert_eq!((r.parts, r.closed_parts, r.flipped), (2, 2, 12), "{r:?}");
     assert!(rel(m.signed_volume(), 2.0 * 6.4e-5) < 1e-12);
@@ -1022,9 +1032,12 @@ fn disconnected_parts_are_kept_and_each_closed_part_turned_outward() {
     let inner = TriangleMesh::cuboid(Vector3::repeat(0.04));
     let offset = hollow.vertices.len() as u32;
     hollow.vertices.extend(inner.vertices.iter().copied());
-    hollow
-        .triangles
-        .extend(inner.triangles.iter().map(|t| [t[0] + offset, t[2] + offset, t[1] + offset]));
+    hollow.triangles.extend(
+        inner
+            .triangles
+            .iter()
+            .map(|t| [t[0] + offset, t[2] + offset, t[1] + offset]),
+    );
     let (m, r) = load_repaired(dir.path(), "hollow.obj", &hollow);
     assert!(r.is_unchanged(), "{r:?}");
     let as_read = load_mesh(&dir.path().join("hollow.obj"), &strict()).unwrap();
@@ -1059,12 +1072,24 @@ fn disconnected_parts_are_kept_and_each_closed_part_turned_outward() {
     touching
         .triangles
         .extend(a.triangles.iter().map(|t| t.map(|i| index[i as usize])));
-    let p = write(dir.path(), "touching.obj", touching.to_obj_string().as_bytes());
+    let p = write(
+        dir.path(),
+        "touching.obj",
+        touching.to_obj_string().as_bytes(),
+    );
     let e = load_mesh(&p, &strict()).unwrap_err();
-    assert!(e.to_string().contains("shared by more than two triangles"), "{e}");
+    assert!(
+        e.to_string().contains("shared by more than two triangles"),
+        "{e}"
+    );
     let (m, r) = load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap();
     assert_eq!(
-        (r.parts, r.closed_parts, r.non_manifold_edges, r.welded_vertices),
+        (
+            r.parts,
+            r.closed_parts,
+            r.non_manifold_edges,
+            r.welded_vertices
+        ),
         (2, 2, 1, 0),
         "{r:?}"
     );
@@ -1114,7 +1139,10 @@ fn a_file_in_millimetres_loads_like_the_same_file_in_metres() {
     let (m, r) = load_mesh_with_repairs(&p, &opts).unwrap();
     assert!(r.watertight, "{r:?}");
     assert_eq!(m.vertices.len(), sphere.vertices.len());
-    assert!(rel(m.signed_volume(), sphere.signed_volume()) < 1e-5, "f32 storage");
+    assert!(
+        rel(m.signed_volume(), sphere.signed_volume()) < 1e-5,
+        "f32 storage"
+    );
     let extent = m.aabb().extents().max();
     assert!((extent - 0.06).abs() < 1e-6, "{extent}");
 }
@@ -1134,7 +1162,11 @@ fn cube_ascii_ply() -> String {
          property int vertex1\nproperty int vertex2\nend_header\n",
     );
     for i in 0..8 {
-        let (x, y, z) = ((i & 1) as f64 * s, ((i >> 1) & 1) as f64 * s, (i >> 2) as f64 * s);
+        let (x, y, z) = (
+            (i & 1) as f64 * s,
+            ((i >> 1) & 1) as f64 * s,
+            (i >> 2) as f64 * s,
+        );
         text.push_str(&format!("{x} {y} {z} 0 0 1 255 128 0\n"));
     }
     for q in [
@@ -1168,7 +1200,11 @@ fn ply_ascii_and_binary_of_both_byte_orders_read_like_obj() {
         ("text.ply", sphere.to_ascii_ply().into_bytes()),
     ] {
         let p = write(dir.path(), name, &bytes);
-        assert_eq!(load_mesh(&p, &opts).unwrap(), sphere, "{name} reads back exactly");
+        assert_eq!(
+            load_mesh(&p, &opts).unwrap(),
+            sphere,
+            "{name} reads back exactly"
+        );
     }
 
     // Hostile PLY: typed errors naming the file (and the line or vertex where known).
@@ -1199,7 +1235,14 @@ fn ply_ascii_and_binary_of_both_byte_orders_read_like_obj() {
     binary_nan[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
     let e = load_err(d, "nan_binary.ply", &binary_nan, &opts);
     assert!(
-        matches!(e, MeshError::NonFiniteVertex { vertex: Some(5), line: None, .. }),
+        matches!(
+            e,
+            MeshError::NonFiniteVertex {
+                vertex: Some(5),
+                line: None,
+                ..
+            }
+        ),
         "{e}"
     );
     let huge = cube_ascii_ply().replace("element vertex 8", "element vertex 999999999");
@@ -1217,7 +1260,10 @@ fn ply_ascii_and_binary_of_both_byte_orders_read_like_obj() {
     assert!(e.to_string().contains("no property z"), "{e}");
     let bad_index = cube_ascii_ply().replacen("4 0 2 3 1", "4 0 2 3 99", 1);
     let e = load_err(d, "index.ply", bad_index.as_bytes(), &opts);
-    assert!(matches!(e, MeshError::IndexOutOfRange { index: 99, .. }), "{e}");
+    assert!(
+        matches!(e, MeshError::IndexOutOfRange { index: 99, .. }),
+        "{e}"
+    );
     let negative = cube_ascii_ply().replacen("4 0 2 3 1", "4 0 2 3 -1", 1);
     let e = load_err(d, "negative.ply", negative.as_bytes(), &opts);
     assert!(e.to_string().contains("refers to vertex -1"), "{e}");
@@ -1249,13 +1295,20 @@ fn clean_meshes_come_out_bit_identical_so_their_cache_keys_do_not_change() {
         };
         let file = files
             .iter()
-            .find(|f| spec.name.ends_with(f.file_stem().unwrap().to_str().unwrap()))
+            .find(|f| {
+                spec.name
+                    .ends_with(f.file_stem().unwrap().to_str().unwrap())
+            })
             .unwrap_or_else(|| panic!("no file for {}", spec.name));
         let unrepaired = load_mesh(file, &strict()).unwrap();
         let (repaired, r) = load_mesh_with_repairs(file, &LoadOptions::default()).unwrap();
         assert!(r.is_unchanged() && r.watertight, "{}: {r:?}", spec.name);
         assert!(&repaired == mesh, "{}: the set's mesh changed", spec.name);
-        assert!(repaired == unrepaired, "{}: the repair changed it", spec.name);
+        assert!(
+            repaired == unrepaired,
+            "{}: the repair changed it",
+            spec.name
+        );
         assert_eq!(
             DecompositionCache::key(&repaired, &params),
             DecompositionCache::key(&unrepaired, &params),
@@ -1329,7 +1382,10 @@ static BUDGET_TESTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
 fn no_abandoned_runs() {
     let t = Instant::now();
     while grasp_core::objects::decompose::abandoned_memory_mb() > 0.0 {
-        assert!(t.elapsed().as_secs() < 120, "an abandoned V-HACD run never ended");
+        assert!(
+            t.elapsed().as_secs() < 120,
+            "an abandoned V-HACD run never ended"
+        );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
@@ -1424,7 +1480,14 @@ fn hull_text(d: &Decomposition) -> String {
         .map(|h| {
             h.vertices
                 .iter()
-                .map(|p| format!("{:x}/{:x}/{:x}", p.x.to_bits(), p.y.to_bits(), p.z.to_bits()))
+                .map(|p| {
+                    format!(
+                        "{:x}/{:x}/{:x}",
+                        p.x.to_bits(),
+                        p.y.to_bits(),
+                        p.z.to_bits()
+                    )
+                })
                 .collect::<Vec<_>>()
                 .join(",")
         })

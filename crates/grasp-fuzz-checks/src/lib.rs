@@ -33,8 +33,8 @@ use grasp_core::arm::{
 };
 use grasp_core::log::EpisodeLog;
 use grasp_core::objects::{
-    decompose, parse_with_repairs, LoadOptions, MeshError, MeshFormat, RepairReport,
-    TriangleMesh, VhacdParams, VoxelFill,
+    decompose, parse_with_repairs, LoadOptions, MeshError, MeshFormat, RepairReport, TriangleMesh,
+    VhacdParams, VoxelFill,
 };
 use grasp_core::policy::{npz, MlpPolicy};
 
@@ -241,7 +241,9 @@ fn check_repaired(mesh: &TriangleMesh, report: &RepairReport) -> Result<(), Viol
     ensure(used.iter().all(|&u| u), || {
         "repaired mesh keeps an unused vertex".into()
     })?;
-    ensure(report.repaired, || "repair report says it did not run".into())?;
+    ensure(report.repaired, || {
+        "repair report says it did not run".into()
+    })?;
     ensure(report.watertight == mesh.is_watertight(), || {
         format!(
             "repair report says watertight = {}, the mesh's topology {:?}",
@@ -271,7 +273,10 @@ fn check_mesh(
     label: &str,
     result: Result<(TriangleMesh, RepairReport), MeshError>,
     options: &LoadOptions,
-    reparse: impl Fn(&TriangleMesh, &RepairReport) -> Option<Result<(TriangleMesh, RepairReport), MeshError>>,
+    reparse: impl Fn(
+        &TriangleMesh,
+        &RepairReport,
+    ) -> Option<Result<(TriangleMesh, RepairReport), MeshError>>,
     decompose_it: bool,
 ) -> Result<(), Violation> {
     let (mesh, report) = match result {
@@ -336,7 +341,9 @@ fn check_mesh(
             })?;
             if options.repair {
                 ensure(again.is_unchanged(), || {
-                    format!("a repaired mesh, written and read again, was repaired again: {again:?}")
+                    format!(
+                        "a repaired mesh, written and read again, was repaired again: {again:?}"
+                    )
                 })?;
             }
         }
@@ -439,7 +446,12 @@ pub fn mesh_ply(data: &[u8]) -> Result<(), Violation> {
                     1 => m.to_binary_ply(true),
                     _ => m.to_ascii_ply().into_bytes(),
                 };
-                Some(parse_with_repairs(PLY_LABEL, &bytes, MeshFormat::Ply, &exact))
+                Some(parse_with_repairs(
+                    PLY_LABEL,
+                    &bytes,
+                    MeshFormat::Ply,
+                    &exact,
+                ))
             },
             i == 0,
         )?;

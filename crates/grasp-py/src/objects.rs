@@ -3,8 +3,7 @@
 
 use grasp_core::config_json;
 use grasp_core::objects::{
-    DecompositionBudget, DecompositionCache, DecompositionError, LoadOptions, Material,
-    VhacdParams,
+    DecompositionBudget, DecompositionCache, DecompositionError, LoadOptions, Material, VhacdParams,
 };
 use grasp_tools::import_report::{import_mesh_with, list_builtin};
 use pyo3::prelude::*;

@@ -6,9 +6,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use grasp_core::objects::{
-    builtin_objects, CacheOutcome, DecompositionBudget, DecompositionCache, Fallback,
-    LoadOptions, Material, ObjectError, ObjectGeometry, ObjectModel, ObjectSpec, RepairReport,
-    Topology, VhacdParams,
+    builtin_objects, CacheOutcome, DecompositionBudget, DecompositionCache, Fallback, LoadOptions,
+    Material, ObjectError, ObjectGeometry, ObjectModel, ObjectSpec, RepairReport, Topology,
+    VhacdParams,
 };
 use grasp_core::progress::Progress;
 
@@ -152,7 +152,10 @@ pub fn import_mesh_with(
     let started = Instant::now();
     let model = spec.build_with(cache, budget, cancel)?;
     let build_seconds = started.elapsed().as_secs_f64();
-    let fallback = model.decomposition.as_ref().and_then(|d| d.fallback.clone());
+    let fallback = model
+        .decomposition
+        .as_ref()
+        .and_then(|d| d.fallback.clone());
     let (volume_error, cache_outcome) = match &model.decomposition {
         Some(d) => (
             d.volume_error,
@@ -289,7 +292,13 @@ mod tests {
         // The cube with every face given its own corners (24 vertices, as exporters that split
         // vertices by normal write it), the top face wound the wrong way and one side twice.
         let s = 0.04;
-        let corner = |i: usize| [(i & 1) as f64 * s, ((i >> 1) & 1) as f64 * s, (i >> 2) as f64 * s];
+        let corner = |i: usize| {
+            [
+                (i & 1) as f64 * s,
+                ((i >> 1) & 1) as f64 * s,
+                (i >> 2) as f64 * s,
+            ]
+        };
         let quads = [
             [0, 2, 3, 1],
             [4, 5, 7, 6],
@@ -311,7 +320,10 @@ mod tests {
             } else {
                 ([b, b + 1, b + 2], [b, b + 2, b + 3])
             };
-            faces.push_str(&format!("f {} {} {}\nf {} {} {}\n", t1[0], t1[1], t1[2], t2[0], t2[1], t2[2]));
+            faces.push_str(&format!(
+                "f {} {} {}\nf {} {} {}\n",
+                t1[0], t1[1], t1[2], t2[0], t2[1], t2[2]
+            ));
             if q == 2 {
                 faces.push_str(&format!("f {} {} {}\n", t1[0], t1[1], t1[2]));
             }
@@ -347,8 +359,14 @@ mod tests {
             repair: false,
             ..LoadOptions::default()
         };
-        let e = import_mesh(&path, &strict, Material::plastic(), VhacdParams::default(), None)
-            .unwrap_err();
+        let e = import_mesh(
+            &path,
+            &strict,
+            Material::plastic(),
+            VhacdParams::default(),
+            None,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("split_cube.obj"), "{e}");
 
         // A budget too small for the asked resolution: the report says what was done instead.
@@ -373,10 +391,16 @@ mod tests {
         let fallback = report.fallback.expect("a fallback");
         assert!(fallback.planned);
         assert!(
-            fallback.note.starts_with("V-HACD at resolution 256 with exact hulls was estimated at"),
+            fallback
+                .note
+                .starts_with("V-HACD at resolution 256 with exact hulls was estimated at"),
             "{}",
             fallback.note
         );
-        assert!(fallback.note.contains("above the 16 MB budget"), "{}", fallback.note);
+        assert!(
+            fallback.note.contains("above the 16 MB budget"),
+            "{}",
+            fallback.note
+        );
     }
 }

@@ -55,8 +55,8 @@ use super::mass::MassProperties;
 use super::material::Material;
 use super::mesh::{LoadOptions, MeshError, TriangleMesh};
 use super::repair::RepairReport;
-use crate::progress::Progress;
 use super::shape::{Aabb, Compound, ConvexHull, ConvexShape, GeometryError, Piece, Primitive};
+use crate::progress::Progress;
 
 /// Widest grasp width (narrower horizontal extent) an object may have: the gripper opens to
 /// about 0.155 m, less a margin for the approach.
@@ -294,8 +294,8 @@ impl ObjectSpec {
             ObjectGeometry::Mesh { mesh, params } => {
                 let (d, outcome) = match cache {
                     Some(cache) => {
-                        let (d, o) =
-                            cache.get_or_compute_within(&self.name, mesh, params, budget, cancel)?;
+                        let (d, o) = cache
+                            .get_or_compute_within(&self.name, mesh, params, budget, cancel)?;
                         (d, Some(o))
                     }
                     None => (

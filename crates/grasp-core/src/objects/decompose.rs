@@ -502,7 +502,11 @@ pub fn estimate_cost(mesh: &TriangleMesh, params: &VhacdParams) -> CostEstimate 
     let ds = u64::from(params.plane_downsampling.max(1));
     let planes = (grid[0] + grid[1] + grid[2]) / ds + 2 * ds + 1;
     let mesh_bytes = 2.0 * (mesh.vertices.len() as f64 * 24.0 + mesh.triangles.len() as f64 * 12.0);
-    let exact_pairs = if params.exact_hulls { pairs as f64 } else { 0.0 };
+    let exact_pairs = if params.exact_hulls {
+        pairs as f64
+    } else {
+        0.0
+    };
     let bytes = BYTES_PER_CELL * cells as f64
         + BYTES_PER_VOXEL * voxels as f64
         + BYTES_PER_PAIR * exact_pairs
@@ -1322,7 +1326,13 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let vertices = (0..3 * triangles)
-            .map(|_| Point3::new(rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>()) * 0.1)
+            .map(|_| {
+                Point3::new(
+                    rng.random::<f64>(),
+                    rng.random::<f64>(),
+                    rng.random::<f64>(),
+                ) * 0.1
+            })
             .collect();
         let triangles = (0..triangles as u32)
             .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
@@ -1338,7 +1348,10 @@ mod tests {
         let b = DecompositionBudget::default();
         b.validate().unwrap();
         let text = serde_json::to_string(&b).unwrap();
-        assert_eq!(serde_json::from_str::<DecompositionBudget>(&text).unwrap(), b);
+        assert_eq!(
+            serde_json::from_str::<DecompositionBudget>(&text).unwrap(),
+            b
+        );
         let partial: DecompositionBudget = serde_json::from_str(r#"{"max_seconds": 5}"#).unwrap();
         assert_eq!(partial.max_seconds, 5.0);
         assert_eq!(partial.max_memory_mb, b.max_memory_mb);
@@ -1416,7 +1429,11 @@ mod tests {
             "{}",
             f.note
         );
-        assert!(f.note.ends_with("one convex hull of the mesh instead"), "{}", f.note);
+        assert!(
+            f.note.ends_with("one convex hull of the mesh instead"),
+            "{}",
+            f.note
+        );
         assert_eq!(d.hulls.len(), 1);
         assert_eq!(outcome, CacheOutcome::Miss);
         assert!(

@@ -495,7 +495,11 @@ struct PlyHeaderScan {
 
 /// Reads the PLY header text before `ply-rs` does, to refuse counts above the caps before it
 /// allocates or loops, and to name what is wrong with the lines it is on.
-fn prescan_ply(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<PlyHeaderScan, MeshError> {
+fn prescan_ply(
+    file: &str,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<PlyHeaderScan, MeshError> {
     let parse = |line: usize, message: String| MeshError::Parse {
         file: file.to_owned(),
         line: Some(line),
@@ -510,7 +514,10 @@ fn prescan_ply(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<PlyHea
         let first = tokens.next();
         if i == 0 {
             if first != Some("ply") || tokens.next().is_some() {
-                return Err(parse(line, "not a PLY file (it must start with \"ply\")".into()));
+                return Err(parse(
+                    line,
+                    "not a PLY file (it must start with \"ply\")".into(),
+                ));
             }
             continue;
         }
@@ -524,7 +531,10 @@ fn prescan_ply(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<PlyHea
             Some("element") => {
                 let name = tokens.next().unwrap_or("").to_owned();
                 let Some(count) = tokens.next().and_then(|c| c.parse::<u64>().ok()) else {
-                    return Err(parse(line, format!("element {name:?} without a valid count")));
+                    return Err(parse(
+                        line,
+                        format!("element {name:?} without a valid count"),
+                    ));
                 };
                 let vertices = options.max_vertices;
                 let triangles = options.max_triangles;
@@ -704,7 +714,12 @@ fn raw_ply(file: &str, bytes: &[u8], options: &LoadOptions) -> Result<RawMesh, M
                 Some(PropertyType::List(..)) => {
                     return Err(parse(None, format!("vertex property {axis} is a list")))
                 }
-                None => return Err(parse(None, format!("vertex element has no property {axis}"))),
+                None => {
+                    return Err(parse(
+                        None,
+                        format!("vertex element has no property {axis}"),
+                    ))
+                }
             }
         }
         if let Some(face_def) = header.elements.get("face") {

@@ -168,11 +168,7 @@ impl TriangleMesh {
     /// Repairs the mesh in place as the module docs describe, labelled `name` in errors, with
     /// the tolerances of `options`. The mesh must have passed the basic checks (triangles,
     /// indices in range, finite coordinates).
-    pub fn repair(
-        &mut self,
-        name: &str,
-        options: &LoadOptions,
-    ) -> Result<RepairReport, MeshError> {
+    pub fn repair(&mut self, name: &str, options: &LoadOptions) -> Result<RepairReport, MeshError> {
         let mut report = RepairReport {
             repaired: true,
             ..RepairReport::default()
@@ -650,10 +646,9 @@ fn fill_hole(mesh: &mut TriangleMesh, hole: &[HalfEdge]) -> usize {
         mesh.triangles.push(t);
         return 1;
     }
-    let centroid = hole
-        .iter()
-        .fold(Vector3::zeros(), |s, e| s + mesh.vertices[e.a as usize].coords)
-        / hole.len() as f64;
+    let centroid = hole.iter().fold(Vector3::zeros(), |s, e| {
+        s + mesh.vertices[e.a as usize].coords
+    }) / hole.len() as f64;
     let c = mesh.vertices.len() as u32;
     mesh.vertices.push(Point3::from(centroid));
     let fan: Vec<[u32; 3]> = hole.iter().map(|e| [c, e.b, e.a]).collect();
@@ -775,13 +770,16 @@ fn check_volume(mesh: &TriangleMesh, name: &str) -> Result<(), MeshError> {
         .eigenvalues
         .iter()
         .enumerate()
-        .fold((0, f64::INFINITY), |best, (i, &v)| {
-            if v < best.1 {
-                (i, v)
-            } else {
-                best
-            }
-        });
+        .fold(
+            (0, f64::INFINITY),
+            |best, (i, &v)| {
+                if v < best.1 {
+                    (i, v)
+                } else {
+                    best
+                }
+            },
+        );
     let normal = eigen.eigenvectors.column(k).into_owned();
     let (lo, hi) = mesh
         .vertices

@@ -743,7 +743,7 @@ fn outward_flips(mesh: &TriangleMesh, part: &[u32], parts: usize, closed: &[bool
     for (k, &p) in closed_parts.iter().enumerate() {
         let first = mesh.triangles[members[p][0]][0];
         let volume = part_volume(mesh, &members[p], mesh.vertices[first as usize]);
-        let want_positive = depth[k] % 2 == 0;
+        let want_positive = depth[k].is_multiple_of(2);
         if volume != 0.0 && (volume > 0.0) != want_positive {
             flips.push(p as u32);
         }

@@ -864,10 +864,29 @@ fn strict() -> LoadOptions {
     }
 }
 
+/// Prints what the repair of a fixture did (`--nocapture`: the figures of docs/benchmarks.md).
+fn show(name: &str, r: &RepairReport) {
+    let what = r.describe();
+    let what = if what.is_empty() {
+        "none".to_string()
+    } else {
+        what.join(", ")
+    };
+    println!("repairs of {name}: {what}");
+}
+
+/// Loads `p` with the repairs and prints what they did.
+fn load_shown(p: &Path, options: &LoadOptions) -> (TriangleMesh, RepairReport) {
+    let (m, r) =
+        load_mesh_with_repairs(p, options).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    show(&p.file_name().unwrap().to_string_lossy(), &r);
+    (m, r)
+}
+
 /// Writes `mesh` as OBJ text under `name` and loads it with the repairs.
 fn load_repaired(dir: &Path, name: &str, mesh: &TriangleMesh) -> (TriangleMesh, RepairReport) {
     let p = write(dir, name, mesh.to_obj_string().as_bytes());
-    load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"))
+    load_shown(&p, &LoadOptions::default())
 }
 
 /// Every triangle given its own three corners, as exporters that split vertices write it.
@@ -990,7 +1009,7 @@ fn a_small_hole_is_closed_and_a_large_one_left_open_but_decomposed() {
         max_hole_fraction: 0.0,
         ..LoadOptions::default()
     };
-    let (_, r) = load_mesh_with_repairs(&p, &keep).unwrap();
+    let (_, r) = load_shown(&p, &keep);
     assert_eq!((r.holes, r.filled_holes, r.boundary_edges), (1, 0, 4));
 
     // A box without its top: the hole is the size of the box, so it is not guessed closed, and
@@ -1049,7 +1068,7 @@ fn disconnected_parts_are_kept_and_each_closed_part_turned_outward() {
         t.swap(1, 2);
     }
     let p = write(dir.path(), "hollow_wrong.ply", &wrong.to_binary_ply(false));
-    let (m, r) = load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap();
+    let (m, r) = load_shown(&p, &LoadOptions::default());
     assert_eq!(r.flipped, 12, "{r:?}");
     assert!(m == hollow, "the cavity faces inward again");
 
@@ -1082,7 +1101,7 @@ fn disconnected_parts_are_kept_and_each_closed_part_turned_outward() {
         e.to_string().contains("shared by more than two triangles"),
         "{e}"
     );
-    let (m, r) = load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap();
+    let (m, r) = load_shown(&p, &LoadOptions::default());
     assert_eq!(
         (
             r.parts,
@@ -1136,7 +1155,7 @@ fn a_file_in_millimetres_loads_like_the_same_file_in_metres() {
         unit_scale: 0.001,
         ..LoadOptions::default()
     };
-    let (m, r) = load_mesh_with_repairs(&p, &opts).unwrap();
+    let (m, r) = load_shown(&p, &opts);
     assert!(r.watertight, "{r:?}");
     assert_eq!(m.vertices.len(), sphere.vertices.len());
     assert!(
@@ -1188,7 +1207,7 @@ fn ply_ascii_and_binary_of_both_byte_orders_read_like_obj() {
     let dir = tempfile::tempdir().unwrap();
     let opts = LoadOptions::default();
     let p = write(dir.path(), "cube.ply", cube_ascii_ply().as_bytes());
-    let (m, r) = load_mesh_with_repairs(&p, &opts).unwrap();
+    let (m, r) = load_shown(&p, &opts);
     assert_eq!((m.vertices.len(), m.triangles.len()), (8, 12));
     assert!(r.watertight && r.is_unchanged(), "{r:?}");
     assert!(rel(m.signed_volume(), 6.4e-5) < 1e-6);
@@ -1336,7 +1355,7 @@ fn clean_meshes_come_out_bit_identical_so_their_cache_keys_do_not_change() {
             ("stl", mesh.to_binary_stl()),
         ] {
             let p = write(dir.path(), &format!("{name}.{ext}"), &bytes);
-            let (repaired, r) = load_mesh_with_repairs(&p, &LoadOptions::default()).unwrap();
+            let (repaired, r) = load_shown(&p, &LoadOptions::default());
             assert!(r.is_unchanged(), "{name}.{ext}: {r:?}");
             assert!(
                 repaired == load_mesh(&p, &strict()).unwrap(),

@@ -1526,6 +1526,8 @@ fn no_temporaries(cache: &DecompositionCache) {
 
 #[test]
 fn threads_building_the_same_entry_at_once_all_get_the_same_valid_result() {
+    let _serial = BUDGET_TESTS.lock().unwrap_or_else(|e| e.into_inner());
+    no_abandoned_runs();
     let dir = tempfile::tempdir().unwrap();
     let cache = DecompositionCache::new(dir.path().join("vhacd"));
     let mesh = l_shape();
@@ -1554,6 +1556,46 @@ fn threads_building_the_same_entry_at_once_all_get_the_same_valid_result() {
     let (d, outcome) = cache.get_or_compute("l", &mesh, &params).unwrap();
     assert_eq!(outcome, CacheOutcome::Hit, "the entry left is valid");
     assert_eq!(hull_text(&d), first);
+
+    // The same race for a decomposition the budget plans coarser: every builder gets the same
+    // planned fallback, stored under the parameters it used and never under those asked.
+    let fine = VhacdParams {
+        resolution: 256,
+        ..params.clone()
+    };
+    let tight = DecompositionBudget {
+        max_memory_mb: 16.0,
+        ..DecompositionBudget::default()
+    };
+    let results: Vec<Decomposition> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                s.spawn(|| {
+                    barrier.wait();
+                    cache
+                        .get_or_compute_within("l", &mesh, &fine, &tight, None)
+                        .unwrap()
+                        .0
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let f = results[0].fallback.clone().expect("a planned fallback");
+    assert!(f.planned && f.kind == FallbackKind::CoarserVoxels, "{f:?}");
+    for d in &results {
+        assert_eq!(d, &results[0]);
+    }
+    assert!(!cache
+        .entry_path(&DecompositionCache::key(&mesh, &fine))
+        .exists());
+    let used = cache.entry_path(&DecompositionCache::key(&mesh, &results[0].params));
+    assert!(used.exists());
+    let (d, outcome) = cache
+        .get_or_compute_within("l", &mesh, &fine, &tight, None)
+        .unwrap();
+    assert_eq!(outcome, CacheOutcome::Hit);
+    assert_eq!(d, results[0]);
     no_temporaries(&cache);
 }
 

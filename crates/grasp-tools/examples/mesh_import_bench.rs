@@ -184,8 +184,8 @@ fn soup(n: usize, mode: &str) {
     let estimate = estimate_cost(&mesh, &params);
     let before = peak_rss_mb();
     let t = Instant::now();
-    let d = decompose_within("soup", &mesh, &params, &budget, None)
-        .unwrap_or_else(|e| panic!("{e}"));
+    let d =
+        decompose_within("soup", &mesh, &params, &budget, None).unwrap_or_else(|e| panic!("{e}"));
     println!(
         "soup of {n} triangles, {mode} budget: {:.2} s, peak RSS {:.0} MB (before V-HACD \
          {before:.0} MB), {} hulls, resolution {} exact hulls {}; estimate of the full run \

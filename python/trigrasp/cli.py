@@ -332,6 +332,24 @@ def _object_entries(
 @click.option("--concavity", type=click.FloatRange(min=0.0), help="V-HACD concavity.")
 @click.option("--max-hulls", type=click.IntRange(1, 1024), help="Most convex pieces.")
 @click.option("--cache-dir", type=click.Path(file_okay=False), default=None, help="Cache dir.")
+@click.option(
+    "--max-seconds",
+    type=click.FloatRange(min=0.0, max=86400.0, min_open=True),
+    default=None,
+    help="Time budget of the decomposition (default 120 s); past it a coarser one, then a hull.",
+)
+@click.option(
+    "--max-memory-mb",
+    type=click.FloatRange(min=16.0, max=1048576.0),
+    default=None,
+    help="Memory budget of the decomposition, estimated before it runs (default 1024 MB).",
+)
+@click.option(
+    "--no-repair",
+    "no_repair",
+    is_flag=True,
+    help="Refuse a defective mesh instead of repairing it (welding, winding, holes).",
+)
 def objects_import(
     file: str | None,
     as_json: bool,
@@ -344,14 +362,19 @@ def objects_import(
     concavity: float | None,
     max_hulls: int | None,
     cache_dir: str | None,
+    max_seconds: float | None,
+    max_memory_mb: float | None,
+    no_repair: bool,
 ) -> None:
-    """Import meshes: validate, convex-decompose (cached), report.
+    """Import meshes: repair, convex-decompose (cached), report.
 
     FILE is one OBJ, STL or PLY mesh; ``--objects PATH`` (repeatable) takes a mesh, a
     folder, a manifest .toml or an object URDF, as ``trigrasp evaluate --objects`` does.
-    Reports the pieces, the volume error of the decomposition against the mesh, the mass
-    from the material's density (or the URDF's or the given mass), and whether the hand can
-    grasp the object ("ungraspable: wider than the open hand", ...).
+    Reports every repair (welded vertices, dropped triangles, flipped triangles, holes), any
+    fallback the time or memory budget forced, the pieces, the volume error of the
+    decomposition against the mesh, the mass from the material's density (or the URDF's or
+    the given mass), and whether the hand can grasp the object ("ungraspable: wider than the
+    open hand", ...). Ctrl-C stops the decomposition.
     """
     from trigrasp.objects import import_mesh, import_objects
 
@@ -359,9 +382,21 @@ def objects_import(
         raise click.UsageError("give FILE or --objects, not both")
     if file is None and not object_values:
         raise click.UsageError("give a mesh FILE or --objects PATH")
+    budget: dict[str, Any] = {
+        "repair": not no_repair,
+        "max_seconds": max_seconds,
+        "max_memory_mb": max_memory_mb,
+    }
     if file is not None:
         report = import_mesh(
-            file, scale, material or "plastic", resolution, concavity, max_hulls, cache_dir
+            file,
+            scale,
+            material or "plastic",
+            resolution,
+            concavity,
+            max_hulls,
+            cache_dir,
+            **budget,
         )
         if as_json:
             click.echo(json.dumps(report, indent=2))
@@ -378,7 +413,7 @@ def objects_import(
         )
     if material is not None:
         entries = [{**e, "material": material} for e in entries if isinstance(e, dict)]
-    imported = import_objects(entries, resolution, concavity, max_hulls, cache_dir)
+    imported = import_objects(entries, resolution, concavity, max_hulls, cache_dir, **budget)
     if as_json:
         click.echo(json.dumps(imported, indent=2))
     else:

@@ -6,8 +6,9 @@ under a folder, or the tables of a manifest ``.toml``), ``{"urdf": PATH}``, with
 ``scale`` or ``fit_extent``, ``name``, ``mass`` or ``density``, ``material``, ``friction`` and
 ``up``. The native core resolves them (scans, hashes, checks names), loads and repairs the
 meshes and convex-decomposes them with V-HACD (cached by content and parameters); an import
-report gives the pieces, the volume error against the mesh, the mass, and whether the hand
-can grasp the object at all.
+report gives every repair, any fallback the decomposition's time or memory budget forced,
+the pieces, the volume error against the mesh, the mass, and whether the hand can grasp the
+object at all.
 """
 
 from __future__ import annotations
@@ -136,15 +137,32 @@ def import_mesh(
     concavity: float | None = None,
     max_convex_hulls: int | None = None,
     cache_dir: str | None = None,
+    repair: bool = True,
+    max_seconds: float | None = None,
+    max_memory_mb: float | None = None,
 ) -> dict[str, Any]:
     """Imports the mesh ``file`` and returns the import report (the module docs).
 
     ``scale`` multiplies the file's coordinates (0.001 for millimetres); ``material`` names
     a material preset; the V-HACD values left None keep the core's defaults; ``cache_dir``
     holds the decompositions (None: ``$TRIGRASP_CACHE_DIR`` or ``~/.cache/trigrasp``).
+    ``repair=False`` refuses a defective mesh instead of repairing it; ``max_seconds`` and
+    ``max_memory_mb`` bound the decomposition (None: the core's defaults). Ctrl-C stops the
+    decomposition and raises ``KeyboardInterrupt``.
     """
     params = vhacd_params(resolution, concavity, max_convex_hulls)
-    return dict(_native.objects_import(file, scale, material, params, cache_dir))
+    return dict(
+        _native.objects_import(
+            file,
+            scale,
+            material,
+            params,
+            cache_dir,
+            repair=repair,
+            max_seconds=max_seconds,
+            max_memory_mb=max_memory_mb,
+        )
+    )
 
 
 def import_objects(
@@ -153,14 +171,22 @@ def import_objects(
     concavity: float | None = None,
     max_convex_hulls: int | None = None,
     cache_dir: str | None = None,
+    repair: bool = True,
+    max_seconds: float | None = None,
+    max_memory_mb: float | None = None,
 ) -> list[dict[str, Any]]:
     """Imports every file object of ``entries`` (tables): one import report each, in order.
 
     The objects are loaded and decomposed in parallel through the cache, as a task loads
-    them; the V-HACD values and ``cache_dir`` as for :func:`import_mesh`.
+    them; the other arguments as for :func:`import_mesh`.
     """
     params = vhacd_params(resolution, concavity, max_convex_hulls)
-    return [
-        dict(r)
-        for r in _native.objects_import_sources(json.dumps(list(entries)), params, cache_dir)
-    ]
+    reports = _native.objects_import_sources(
+        json.dumps(list(entries)),
+        params,
+        cache_dir,
+        repair=repair,
+        max_seconds=max_seconds,
+        max_memory_mb=max_memory_mb,
+    )
+    return [dict(r) for r in reports]

@@ -6,12 +6,14 @@ use std::path::Path;
 use grasp_core::config_json;
 use grasp_core::objects::source::{check_split, resolve_entries};
 use grasp_core::objects::{
-    DecompositionCache, LoadOptions, Material, ObjectEntry, ResolvedEntry, VhacdParams,
+    DecompositionBudget, DecompositionCache, DecompositionError, LoadOptions, Material,
+    ObjectEntry, ResolvedEntry, VhacdParams,
 };
-use grasp_tools::import_report::{import_mesh, import_sources, list_builtin};
+use grasp_tools::import_report::{import_mesh_with, import_sources, list_builtin, ImportSettings};
 use pyo3::prelude::*;
 
 use crate::errors::{compute, invalid, object_err, source_err};
+use crate::interrupt::interruptible;
 use crate::to_python::to_python;
 
 /// The decomposition cache in `cache_dir`, or at its default location.
@@ -36,10 +38,13 @@ pub(crate) fn objects_list<'py>(
     to_python(py, &list)
 }
 
-/// Imports a mesh file (OBJ or STL): load, validate, decompose (cached) and summarise.
-/// `params_json` holds V-HACD parameters to override (unknown keys are refused).
+/// Imports a mesh file (OBJ, STL or PLY): load, repair (unless `repair` is false), decompose
+/// (cached) within the time and memory budget, and summarise. `params_json` holds V-HACD
+/// parameters to override (unknown keys are refused). The decomposition runs on a worker
+/// thread: Ctrl-C stops it.
 #[pyfunction]
-#[pyo3(signature = (path, unit_scale = 1.0, material = "plastic", params_json = None, cache_dir = None))]
+#[pyo3(signature = (path, unit_scale = 1.0, material = "plastic", params_json = None, cache_dir = None, repair = true, max_seconds = None, max_memory_mb = None))]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn objects_import<'py>(
     py: Python<'py>,
     path: &str,
@@ -47,6 +52,9 @@ pub(crate) fn objects_import<'py>(
     material: &str,
     params_json: Option<&str>,
     cache_dir: Option<&str>,
+    repair: bool,
+    max_seconds: Option<f64>,
+    max_memory_mb: Option<f64>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let material = Material::by_name(material).ok_or_else(|| {
         let names: Vec<String> = Material::presets().into_iter().map(|m| m.name).collect();
@@ -60,22 +68,48 @@ pub(crate) fn objects_import<'py>(
         Some(text) => parse_vhacd_params(text)?,
         None => VhacdParams::default(),
     };
+    let budget = decomposition_budget(max_seconds, max_memory_mb)?;
     let options = LoadOptions {
         unit_scale,
+        repair,
         ..LoadOptions::default()
     };
-    let report = compute(py, || {
+    let report = interruptible(py, None, |progress| {
         let cache = object_cache(cache_dir);
-        import_mesh(
+        import_mesh_with(
             std::path::Path::new(path),
             &options,
             material,
             params,
             Some(&cache),
+            &budget,
+            Some(progress),
         )
         .map_err(object_err)
     })?;
     to_python(py, &report)
+}
+
+/// The decomposition budget with the given limits over the defaults, validated (an error
+/// names the limit, its value and its range).
+fn decomposition_budget(
+    max_seconds: Option<f64>,
+    max_memory_mb: Option<f64>,
+) -> PyResult<DecompositionBudget> {
+    let defaults = DecompositionBudget::default();
+    let budget = DecompositionBudget {
+        max_seconds: max_seconds.unwrap_or(defaults.max_seconds),
+        max_memory_mb: max_memory_mb.unwrap_or(defaults.max_memory_mb),
+    };
+    budget.validate().map_err(|e| match e {
+        DecompositionError::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => invalid(name, value, reason),
+        other => invalid("decomposition budget", other, "a valid budget"),
+    })?;
+    Ok(budget)
 }
 
 /// V-HACD parameters from a JSON object of overrides, the defaults filling the rest; an
@@ -163,16 +197,21 @@ pub(crate) fn check_object_split(
     })
 }
 
-/// Imports every file object of a JSON list of source entries: resolve, load, decompose
-/// (cached, in parallel, in order) and summarise each. Name entries are refused.
+/// Imports every file object of a JSON list of source entries: resolve, load, repair (unless
+/// `repair` is false), decompose (cached, in parallel, in order, each within the time and
+/// memory budget) and summarise each. Name entries are refused. Ctrl-C stops it.
 #[pyfunction]
-#[pyo3(signature = (entries_json, params_json = None, cache_dir = None, base_dir = None))]
+#[pyo3(signature = (entries_json, params_json = None, cache_dir = None, base_dir = None, repair = true, max_seconds = None, max_memory_mb = None))]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn objects_import_sources<'py>(
     py: Python<'py>,
     entries_json: &str,
     params_json: Option<&str>,
     cache_dir: Option<&str>,
     base_dir: Option<&str>,
+    repair: bool,
+    max_seconds: Option<f64>,
+    max_memory_mb: Option<f64>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let entries = parse_entries(entries_json, "objects")?;
     if let Some((i, ObjectEntry::Name(n))) = entries
@@ -186,15 +225,26 @@ pub(crate) fn objects_import_sources<'py>(
             "a mesh file, a folder, a manifest or an object URDF (built-in objects are listed by `trigrasp objects list`)",
         ));
     }
-    let params: VhacdParams = match params_json {
-        Some(text) => parse_vhacd_params(text)?,
-        None => VhacdParams::default(),
+    let settings = ImportSettings {
+        params: match params_json {
+            Some(text) => parse_vhacd_params(text)?,
+            None => VhacdParams::default(),
+        },
+        budget: decomposition_budget(max_seconds, max_memory_mb)?,
+        repair,
     };
     let base = base_dir.unwrap_or("").to_string();
     let cache_dir = cache_dir.map(str::to_string);
-    let reports = compute(py, move || {
+    let reports = interruptible(py, None, move |progress| {
         let cache = object_cache(cache_dir.as_deref());
-        import_sources(&entries, Path::new(&base), &params, Some(&cache)).map_err(source_err)
+        import_sources(
+            &entries,
+            Path::new(&base),
+            &settings,
+            Some(&cache),
+            Some(progress),
+        )
+        .map_err(source_err)
     })?;
     to_python(py, &reports)
 }

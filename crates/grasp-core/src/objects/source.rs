@@ -47,6 +47,7 @@ use super::builtin::{Family, ObjectError, ObjectGeometry, ObjectSpec};
 use super::decompose::VhacdParams;
 use super::material::Material;
 use super::mesh::{LoadOptions, MeshError, TriangleMesh};
+use super::repair::RepairReport;
 use super::urdf_object::{parse_object_urdf, ObjectUrdf, ObjectUrdfError, MAX_FRICTION};
 use crate::arm::urdf::read_urdf_text;
 use crate::bounded_read::{self, ReadError};
@@ -1164,6 +1165,16 @@ impl SourceObject {
     /// the URDF's scale and origin, `up`, `scale` or `fit_extent`, and makes the object spec
     /// with its material and mass; `params` are the decomposition parameters of the build.
     pub fn spec(&self, params: &VhacdParams) -> Result<ObjectSpec, SourceError> {
+        Ok(self.spec_with_repairs(params, true)?.0)
+    }
+
+    /// [`spec`](Self::spec), with what the repair on load changed; `repair` false refuses a
+    /// defective mesh instead ([`LoadOptions::repair`]).
+    pub fn spec_with_repairs(
+        &self,
+        params: &VhacdParams,
+        repair: bool,
+    ) -> Result<(ObjectSpec, RepairReport), SourceError> {
         let wrap = |source: ObjectError| SourceError::Object {
             origin: self.origin.clone(),
             source: Box::new(source),
@@ -1176,7 +1187,7 @@ impl SourceObject {
         let factors: [f64; 3] = std::array::from_fn(|i| urdf_scale[i] * user_scale[i]);
         let uniform = factors[0] == factors[1] && factors[1] == factors[2];
         let defaults = LoadOptions {
-            drop_degenerate: true,
+            repair,
             ..LoadOptions::default()
         };
         // A uniform factor goes through the loader, so that a file imported with the same
@@ -1207,8 +1218,9 @@ impl SourceObject {
             })?,
             None => Material::plastic(),
         };
-        let mut spec = ObjectSpec::from_mesh_file(&self.mesh, &options, material, params.clone())
-            .map_err(wrap)?;
+        let (mut spec, repairs) =
+            ObjectSpec::from_mesh_file_with_repairs(&self.mesh, &options, material, params.clone())
+                .map_err(wrap)?;
         if let ObjectGeometry::Mesh { mesh, .. } = &mut spec.geometry {
             if !direct {
                 for v in &mut mesh.vertices {
@@ -1259,7 +1271,7 @@ impl SourceObject {
         if let Some(d) = o.density {
             spec.material = spec.material.with_density(d);
         }
-        Ok(spec)
+        Ok((spec, repairs))
     }
 }
 

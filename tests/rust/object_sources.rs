@@ -129,6 +129,20 @@ fn a_dataset_shaped_folder_gives_one_object_per_folder_in_sorted_order() {
 }
 
 #[test]
+fn a_collection_of_one_dataset_object_names_the_object_not_the_collection() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(
+        d,
+        "ycb/003_cracker_box/google_16k/textured.obj",
+        box_obj(0.05, 0.05, 0.05).as_bytes(),
+    );
+    let found = scan_folder(d, "test").unwrap();
+    let names: Vec<&str> = found.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(names, ["ycb/003_cracker_box"]);
+}
+
+#[test]
 fn y_up_files_are_turned_and_millimetre_files_fitted() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

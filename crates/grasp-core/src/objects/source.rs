@@ -943,6 +943,8 @@ struct Node {
     layout: Option<PathBuf>,
     /// Mesh files in the whole tree.
     total: usize,
+    /// A folder below this one holds a dataset layout.
+    layout_below: bool,
 }
 
 /// The objects of a folder as (name, mesh file), in sorted order (module docs).
@@ -1020,6 +1022,7 @@ fn walk(
         children: Vec::new(),
         layout: None,
         total: 0,
+        layout_below: false,
     };
     for (name, path, kind) in entries {
         // Symbolic links to files are followed; links to folders are not (no cycles).
@@ -1033,6 +1036,7 @@ fn walk(
             };
             let child = walk(&path, child_rel, depth + 1, visited, origin)?;
             node.total += child.total;
+            node.layout_below |= child.layout.is_some() || child.layout_below;
             node.children.push(child);
         } else if is_file && has_mesh_extension(&path) {
             node.meshes.push(path);
@@ -1052,7 +1056,8 @@ fn flatten(node: &Node, root: bool, out: &mut Vec<(String, PathBuf)>) {
             out.push((node.rel.clone(), layout.clone()));
             return;
         }
-        if node.total == 1 {
+        // A dataset folder holding one object is that object's collection, not the object.
+        if node.total == 1 && !node.layout_below {
             if let Some(file) = single_mesh(node) {
                 out.push((node.rel.clone(), file));
                 return;

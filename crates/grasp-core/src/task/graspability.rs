@@ -14,10 +14,14 @@
 //!   `m (g + a)`, `a` the lift's start: the hand reaches `grasp.lift_speed` at once, and the
 //!   object follows through the contacts within about one control period, so
 //!   `a = lift_speed / control_period`. A heavier object slips out;
-//! - **the gap between B and C**: finger A closes between fingers B and C, whose inner edges
-//!   are 40 mm apart ([`FINGER_BASES`] at z = +-36 mm, [`PHALANX_WIDTH`] 32 mm); an object
-//!   narrower than that along its longer horizontal extent too is pushed through the gap
-//!   rather than held.
+//! - **the smallest object**: finger A closes between fingers B and C, whose inner edges are
+//!   40 mm apart ([`FINGER_BASES`](crate::gripper::model::FINGER_BASES) at z = +-36 mm, [`PHALANX_WIDTH`] 32 mm). Closing, the
+//!   curled fingers catch objects somewhat narrower than that gap, but not those narrower than
+//!   one phalanx ([`smallest_graspable_extent`]): by the scripted planner, four episodes per
+//!   size, cubes and 60 mm tall square posts of 8, 12, 16, 20, 25, 30 and 31 mm across were
+//!   held in none, 32-34 mm in some (cubes 2-3 of 4, posts 0-1 of 4) and 35 mm in all. An
+//!   object whose longer horizontal extent is below one phalanx width is pushed through the
+//!   gap rather than held.
 //!
 //! An ungraspable object still runs (it was asked for); the verdict is shown beside it in
 //! import reports, listings and evaluation tables.
@@ -26,9 +30,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::TaskConfig;
 use crate::float_text::Compact;
-use crate::gripper::model::{
-    grip_force, FINGER_BASES, FINGER_BASE_A, FINGER_BASE_B, PHALANX_LENGTHS,
-};
+use crate::gripper::model::{grip_force, FINGER_BASE_A, PHALANX_LENGTHS};
 use crate::objects::ObjectModel;
 use crate::sim::gripper_body::{FINGER_SPLAY_DEG, PHALANX_THICKNESS, PHALANX_WIDTH};
 
@@ -40,10 +42,10 @@ pub fn open_hand_width() -> f64 {
     2.0 * inner
 }
 
-/// The gap between the inner edges of fingers B and C, m (module docs).
-pub fn finger_gap() -> f64 {
-    debug_assert_eq!(FINGER_BASES[1], FINGER_BASE_B);
-    2.0 * (FINGER_BASE_B[2] - 0.5 * PHALANX_WIDTH)
+/// The narrowest longer horizontal extent an object may have and still be caught between
+/// finger A and the B-C pair: one phalanx width, m (module docs, with the measurement).
+pub fn smallest_graspable_extent() -> f64 {
+    PHALANX_WIDTH
 }
 
 /// What the hand makes of an object (module docs): graspable or not, why, and the figures.
@@ -80,7 +82,7 @@ pub fn graspability(model: &ObjectModel, config: &TaskConfig) -> Graspability {
     let e = model.aabb.extents();
     let (narrow, wide) = (e.x.min(e.y), e.x.max(e.y));
     let open = open_hand_width();
-    let gap = finger_gap();
+    let smallest = smallest_graspable_extent();
     let force = grip_force(config.grasp.force) * config.gripper.torque_scale;
     let mu = 0.5 * (config.gripper.pad_friction + model.material.friction);
     let holds = 2.0 * mu * force;
@@ -108,12 +110,12 @@ pub fn graspability(model: &ObjectModel, config: &TaskConfig) -> Graspability {
             Compact((mu * 100.0).round() / 100.0)
         ));
     }
-    if wide < gap {
+    if wide < smallest {
         reasons.push(format!(
-            "too small for the fingers ({} at most across, under the {} gap between \
-             fingers B and C that finger A closes into)",
+            "too small for the fingers ({} at most across; objects under {} slip between \
+             fingers B and C)",
             mm(wide),
-            mm(gap)
+            mm(smallest)
         ));
     }
     Graspability {
@@ -152,7 +154,7 @@ mod tests {
             "{}",
             open_hand_width()
         );
-        assert!((finger_gap() - 0.040).abs() < 1e-12);
+        assert!((smallest_graspable_extent() - 0.032).abs() < 1e-12);
     }
 
     #[test]

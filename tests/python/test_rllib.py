@@ -51,6 +51,11 @@ def test_ppo_trains_on_the_task_on_a_local_ray():
     pytest.importorskip("torch")
     if importlib.util.find_spec("ray") is None:
         pytest.skip("needs the cluster extra")
+    try:
+        import ray.rllib.algorithms.ppo  # noqa: F401
+    except ImportError as e:
+        # RLlib's own dependencies (dm-tree, ...) come with the rllib extra, not the train one.
+        pytest.skip(f"needs the rllib extra (pip install '.[rllib]'): {e}")
     from trigrasp.cluster import ray_session
     from trigrasp.rllib import register
 

@@ -1372,27 +1372,6 @@ fn clean_meshes_come_out_bit_identical_so_their_cache_keys_do_not_change() {
 // ---------------------------------------------------------------------------------------------
 // Budget, fallbacks, cancellation
 
-/// Large triangles with random corners in a 0.1 m box (what makes exact hulls costly).
-fn triangle_soup(triangles: usize, seed: u64) -> TriangleMesh {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let vertices = (0..3 * triangles)
-        .map(|_| {
-            Point3::new(
-                rng.random::<f64>(),
-                rng.random::<f64>(),
-                rng.random::<f64>(),
-            ) * 0.1
-        })
-        .collect();
-    let triangles = (0..triangles as u32)
-        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-        .collect();
-    TriangleMesh {
-        vertices,
-        triangles,
-    }
-}
-
 /// Held by the tests whose plans depend on the memory that abandoned V-HACD runs still hold
 /// (a process-wide figure), so that one test's cancelled run does not shrink another's budget.
 static BUDGET_TESTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -1415,7 +1394,7 @@ fn a_soup_over_the_memory_budget_is_planned_cheaper_and_cached_under_what_was_us
     no_abandoned_runs();
     let dir = tempfile::tempdir().unwrap();
     let cache = DecompositionCache::new(dir.path().join("vhacd"));
-    let soup = triangle_soup(300, 1);
+    let soup = TriangleMesh::random_triangle_soup(300, 0.1, 1);
     let params = VhacdParams::default();
     let full = estimate_cost(&soup, &params);
     let budget = DecompositionBudget {
@@ -1451,7 +1430,7 @@ fn a_soup_over_the_memory_budget_is_planned_cheaper_and_cached_under_what_was_us
 #[test]
 fn a_cancelled_build_stops_within_a_poll_and_raises_nothing_else() {
     let _serial = BUDGET_TESTS.lock().unwrap_or_else(|e| e.into_inner());
-    let soup = triangle_soup(150, 2);
+    let soup = TriangleMesh::random_triangle_soup(150, 0.1, 2);
     let spec = ObjectSpec {
         name: "soup".into(),
         family: Family::Everyday,

@@ -18,7 +18,7 @@ use grasp_core::objects::{
     decompose_within, estimate_cost, DecompositionBudget, DecompositionCache, LoadOptions,
     Material, ObjectGeometry, ObjectSpec, RepairReport, TriangleMesh, VhacdParams,
 };
-use nalgebra::{Point3, Vector3};
+use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -156,23 +156,7 @@ fn folder(n: usize, dir: &Path) {
 }
 
 fn soup(n: usize, mode: &str) {
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let vertices = (0..3 * n)
-        .map(|_| {
-            Point3::new(
-                rng.random::<f64>(),
-                rng.random::<f64>(),
-                rng.random::<f64>(),
-            ) * 0.1
-        })
-        .collect();
-    let triangles = (0..n as u32)
-        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-        .collect();
-    let mesh = TriangleMesh {
-        vertices,
-        triangles,
-    };
+    let mesh = TriangleMesh::random_triangle_soup(n, 0.1, 1);
     let params = VhacdParams::default();
     let budget = match mode {
         "unbounded" => DecompositionBudget {

@@ -1320,29 +1320,6 @@ mod tests {
         let _ = m.signed_volume(); // must not panic
     }
 
-    /// Large triangles with random corners in a 0.1 m box: each crosses many voxels, which is
-    /// what makes exact hulls costly.
-    fn soup(triangles: usize, seed: u64) -> TriangleMesh {
-        use rand::{RngExt, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let vertices = (0..3 * triangles)
-            .map(|_| {
-                Point3::new(
-                    rng.random::<f64>(),
-                    rng.random::<f64>(),
-                    rng.random::<f64>(),
-                ) * 0.1
-            })
-            .collect();
-        let triangles = (0..triangles as u32)
-            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-            .collect();
-        TriangleMesh {
-            vertices,
-            triangles,
-        }
-    }
-
     #[test]
     fn budget_is_validated_and_serde_round_trips() {
         let b = DecompositionBudget::default();
@@ -1391,7 +1368,7 @@ mod tests {
     fn an_overrun_falls_back_to_one_hull_without_waiting_and_is_not_cached() {
         let dir = tempfile::tempdir().unwrap();
         let cache = DecompositionCache::new(dir.path());
-        let mesh = soup(150, 3);
+        let mesh = TriangleMesh::random_triangle_soup(150, 0.1, 3);
         let params = VhacdParams::default();
         let budget = DecompositionBudget {
             max_seconds: 0.05,
@@ -1444,7 +1421,7 @@ mod tests {
 
     #[test]
     fn a_cancel_request_stops_the_wait_at_once() {
-        let mesh = soup(150, 4);
+        let mesh = TriangleMesh::random_triangle_soup(150, 0.1, 4);
         let progress = Progress::new();
         let canceller = {
             let p = progress.clone();
@@ -1476,7 +1453,7 @@ mod tests {
     fn large_triangles_cost_voxels_not_triangle_count() {
         // The exact-hull map grows with the voxels each triangle crosses: 1,000 large triangles
         // cost more than a closed sphere of 60 times as many small ones.
-        let soup = soup(1000, 1);
+        let soup = TriangleMesh::random_triangle_soup(1000, 0.1, 1);
         let sphere = TriangleMesh::uv_sphere(0.05, 174, 174);
         assert!(sphere.triangles.len() > 60_000);
         let p = VhacdParams::default();

@@ -670,6 +670,30 @@ impl TriangleMesh {
         mesh
     }
 
+    /// `triangles` triangles with random corners in a cube of edge `size` (m), none sharing a
+    /// vertex, from `seed`: the worst input for V-HACD's exact hulls (each large triangle
+    /// crosses many voxels), for tests and benchmarks of the decomposition budget.
+    pub fn random_triangle_soup(triangles: usize, size: f64, seed: u64) -> Self {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let vertices = (0..3 * triangles)
+            .map(|_| {
+                Point3::new(
+                    rng.random::<f64>(),
+                    rng.random::<f64>(),
+                    rng.random::<f64>(),
+                ) * size
+            })
+            .collect();
+        let triangles = (0..triangles as u32)
+            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+            .collect();
+        Self {
+            vertices,
+            triangles,
+        }
+    }
+
     /// A UV sphere of `radius` centred on the origin (closed, for tests and examples).
     pub fn uv_sphere(radius: f64, segments: usize, rings: usize) -> Self {
         let rings = rings.max(2);

@@ -180,11 +180,12 @@ def _evaluate_bundle(
 
 
 #: Held-out sets beyond the configuration's evaluation set, each never trained on: the
-#: disjoint procedural family (as many episodes as the 24 built-ins get together) and the
-#: four OBJ meshes.
+#: disjoint procedural family (as many episodes as the 24 built-ins get together), the
+#: four OBJ meshes and the 24 generated irregular meshes of the held-out collection.
 HELD_OUT_SETS: dict[str, list[str]] = {
     "held-out procedural family": ["procedural_heldout"],
     "held-out meshes": ["mesh_vase", "mesh_pear", "mesh_star_prism", "mesh_crescent"],
+    "held-out irregular meshes": ["irregular_heldout"],
 }
 
 

@@ -1630,3 +1630,52 @@ fn processes_building_the_same_entry_at_once_all_get_the_same_valid_result() {
     assert_eq!(hull_text(&d), texts[0]);
     no_temporaries(&cache);
 }
+
+/// Both collections of generated irregular meshes decompose (V-HACD at their settings) into
+/// few hulls close to the mesh's volume, inside the gripper envelope and resting on z = 0.
+#[test]
+fn irregular_collections_decompose_inside_the_envelope() {
+    use grasp_core::objects::irregular::{spec, Collection, HAND_FIT};
+    use rayon::prelude::*;
+    let names_and_specs: Vec<(Collection, usize)> = Collection::ALL
+        .into_iter()
+        .flat_map(|c| (0..c.len()).map(move |i| (c, i)))
+        .collect();
+    let started = Instant::now();
+    let built: Vec<ObjectModel> = names_and_specs
+        .par_iter()
+        .map(|&(c, i)| spec(c, i).unwrap().build(None).unwrap())
+        .collect();
+    println!(
+        "{} irregular objects decomposed in {:.1} s",
+        built.len(),
+        started.elapsed().as_secs_f64()
+    );
+    for m in &built {
+        let d = m.decomposition.as_ref().unwrap();
+        assert!(
+            (2..=32).contains(&d.pieces),
+            "{}: {} pieces",
+            m.name,
+            d.pieces
+        );
+        assert!(
+            d.volume_error < 0.1,
+            "{}: volume error {}",
+            m.name,
+            d.volume_error
+        );
+        assert!(m.aabb.min.z.abs() < 1e-6, "{}: {:?}", m.name, m.aabb);
+        // The hulls may bulge a little past the mesh; the fit is the mesh's.
+        let e = m.aabb.extents();
+        assert!(
+            e.x.min(e.y) <= HAND_FIT.width[1] * 1.05,
+            "{}: {e:?}",
+            m.name
+        );
+        assert!(e.z >= HAND_FIT.height[0] * 0.95, "{}: {e:?}", m.name);
+        if m.mass_properties.mass <= MAX_MASS {
+            m.check_envelope().unwrap();
+        }
+    }
+}

@@ -235,6 +235,60 @@ fn scripted_planner_on_heldout_family_and_meshes() {
     );
 }
 
+/// The held-out collection of irregular meshes: one name stands for its 24 members, in order,
+/// each graspable by the hand's geometry, and the scripted planner lifts most of them.
+#[test]
+fn scripted_planner_on_the_irregular_heldout_collection() {
+    let config = config_with(&["irregular_heldout"]);
+    let models = TaskModels::load(&config).unwrap();
+    let members = grasp_core::objects::irregular::Collection::HeldOut.member_names();
+    assert_eq!(models.object_names(), members);
+    for (name, g) in members.iter().zip(&models.graspability) {
+        assert!(g.graspable, "{name}: {}", g.verdict());
+    }
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let records = grasp_core::task::evaluate(&config, 1, 900, &|c: &TaskConfig, o: &[f32]| {
+        planner.act(c, o)
+    })
+    .unwrap();
+    let successes = records.iter().filter(|r| r.success).count();
+    let failed: Vec<(&str, String)> = records
+        .iter()
+        .filter(|r| !r.success)
+        .map(|r| (r.object.as_str(), format!("{:?}", r.failure)))
+        .collect();
+    println!(
+        "irregular_heldout, scripted: {successes} / {} (failed: {failed:?})",
+        records.len()
+    );
+    assert_eq!(records.len(), members.len());
+    assert!(
+        successes * 10 >= records.len() * 6,
+        "{successes} of {}",
+        records.len()
+    );
+}
+
+/// A collection and one of its members together name that member twice; a member past the
+/// collection's end is not an object, and the error shows each collection's range.
+#[test]
+fn irregular_names_are_checked() {
+    let clash = TaskModels::load(&config_with(&["irregular_heldout", "irregular_heldout_03"]))
+        .unwrap_err()
+        .to_string();
+    assert!(clash.contains("irregular_heldout_03"), "{clash}");
+    let past = config_with(&["irregular_heldout_24"])
+        .validate()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        past.contains("objects[0]") && past.contains("irregular_heldout_00..irregular_heldout_23"),
+        "{past}"
+    );
+    let one = TaskModels::load(&config_with(&["irregular_07"])).unwrap();
+    assert_eq!(one.object_names(), vec!["irregular_07".to_string()]);
+}
+
 /// Same-step autoreset keeps the final observation, and environment i of a batch runs the
 /// same episodes whatever the batch size and thread count (env 0's steps compared bit for bit
 /// between a batch of 1 on 1 thread and a batch of 4 on 2 threads: 800 steps, or

@@ -250,7 +250,7 @@ pub fn random_heldout_object<R: rand::Rng + ?Sized>(
         mass: None,
         geometry: ObjectGeometry::Compound(Compound::new(pieces).map_err(geometry_err)?),
     };
-    build_light_enough(&spec)
+    build_light_enough(&spec, None)
 }
 
 #[cfg(test)]

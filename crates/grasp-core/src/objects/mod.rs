@@ -14,7 +14,8 @@
 //!   budget with fallbacks, cancellation and an on-disk cache;
 //! - [`builtin`]: the 24 built-in objects and the [`ObjectSpec`] -> [`ObjectModel`] build;
 //! - [`procedural`]: the random training family; [`heldout`]: the disjoint held-out family
-//!   and the held-out meshes (evaluation only);
+//!   and the held-out meshes (evaluation only); [`irregular`]: generated irregular meshes in
+//!   a training and a held-out collection;
 //! - [`source`]: a user's files as objects (a mesh, a folder or dataset, a manifest, an
 //!   object URDF read by [`urdf_object`]), resolved with content digests.
 
@@ -22,6 +23,7 @@ pub mod builtin;
 pub mod decompose;
 pub mod heldout;
 pub mod io;
+pub mod irregular;
 pub mod mass;
 pub mod material;
 pub mod mesh;

@@ -8,6 +8,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rand::RngExt;
 
 use super::builtin::{Family, ObjectError, ObjectGeometry, ObjectModel, ObjectSpec, MAX_MASS};
+use super::decompose::DecompositionCache;
 use super::material::Material;
 use super::shape::{Compound, ConvexShape, Piece, Primitive};
 
@@ -125,13 +126,17 @@ pub fn random_object<R: rand::Rng + ?Sized>(rng: &mut R) -> Result<ObjectModel, 
         mass: None,
         geometry: ObjectGeometry::Compound(Compound::new(pieces).map_err(geometry_err)?),
     };
-    build_light_enough(&spec)
+    build_light_enough(&spec, None)
 }
 
-/// Builds a random object, scaling its density down into the mass envelope where a dense
-/// material made it too heavy (solid metal blocks).
-pub(super) fn build_light_enough(spec: &ObjectSpec) -> Result<ObjectModel, ObjectError> {
-    let mut model = spec.build(None)?;
+/// Builds a random object (a mesh decomposed through `cache` where one is given), scaling
+/// its density down into the mass envelope where a dense material made it too heavy (solid
+/// metal blocks).
+pub(super) fn build_light_enough(
+    spec: &ObjectSpec,
+    cache: Option<&DecompositionCache>,
+) -> Result<ObjectModel, ObjectError> {
+    let mut model = spec.build(cache)?;
     if model.mass_properties.mass > MAX_MASS {
         let density = model.material.density * 0.9 * MAX_MASS / model.mass_properties.mass;
         model.mass_properties = model

@@ -684,7 +684,16 @@ pub fn resolve_entries(
     let mut out = Vec::new();
     for slot in slots {
         match slot {
-            Slot::Name(name, entry) => out.push(ResolvedEntry::Name { name, entry }),
+            // A collection of generated objects stands for its members.
+            Slot::Name(name, entry) => match super::irregular::Collection::from_name(&name) {
+                Some(collection) => out.extend(
+                    collection
+                        .member_names()
+                        .into_iter()
+                        .map(|name| ResolvedEntry::Name { name, entry }),
+                ),
+                None => out.push(ResolvedEntry::Name { name, entry }),
+            },
             Slot::Files(found) => {
                 let hashed: Result<Vec<SourceObject>, SourceError> =
                     found.into_par_iter().map(hash_candidate).collect();

@@ -286,7 +286,9 @@ pub struct TaskConfig {
     /// The objects to draw from, in order (object indices in infos refer to it): names of
     /// built-ins, held-out meshes (`mesh_vase`, ...), `"procedural"` (training) or
     /// `"procedural_heldout"` (evaluation) for a fresh random object of that family each
-    /// episode, and tables of files (`{"mesh": PATH}`, `{"dir": PATH, "fit_extent": 0.08}`,
+    /// episode, `"irregular"` (training) or `"irregular_heldout"` (evaluation) for every
+    /// member of that collection of generated meshes (or one member, `"irregular_07"`;
+    /// [`crate::objects::irregular`]), and tables of files (`{"mesh": PATH}`, `{"dir": PATH, "fit_extent": 0.08}`,
     /// `{"urdf": PATH}`; [`crate::objects::source`]). Empty: all 24 built-ins.
     pub objects: Vec<ObjectEntry>,
     /// Episode length limit in agent steps (truncation).
@@ -344,7 +346,26 @@ pub fn known_object_names() -> Vec<String> {
     );
     known.push(crate::objects::procedural::PROCEDURAL_NAME.into());
     known.push(crate::objects::heldout::PROCEDURAL_HELDOUT_NAME.into());
+    known.extend(crate::objects::irregular::known_names());
     known
+}
+
+/// The known names as an error message lists them: every name, except that each collection
+/// of generated objects shows its first and last member.
+fn known_names_listed() -> String {
+    use crate::objects::irregular::{member, Collection};
+    let mut listed: Vec<String> = known_object_names()
+        .into_iter()
+        .filter(|n| member(n).is_none())
+        .collect();
+    for c in Collection::ALL {
+        listed.push(format!(
+            "{}..{}",
+            c.member_name(0),
+            c.member_name(c.len() - 1)
+        ));
+    }
+    listed.join(", ")
 }
 
 fn in_range(field: &str, value: f64, lo: f64, hi: f64) -> Result<(), TaskError> {
@@ -499,8 +520,8 @@ impl TaskConfig {
                     format!("objects[{i}]"),
                     name,
                     format!(
-                        "a built-in or held-out mesh object, \"procedural\" or \"procedural_heldout\": {}, or a table of files{hint}",
-                        known.join(", ")
+                        "a built-in or held-out mesh object, \"procedural\" or \"procedural_heldout\", a collection of generated objects (\"irregular\", \"irregular_heldout\") or one of its members: {}, or a table of files{hint}",
+                        known_names_listed()
                     ),
                 ));
             }

@@ -10,6 +10,7 @@ use rayon::prelude::*;
 use crate::arm::ArmModel;
 use crate::objects::decompose::DecompositionError;
 use crate::objects::heldout::{heldout_mesh, random_heldout_object, PROCEDURAL_HELDOUT_NAME};
+use crate::objects::irregular::irregular_object;
 use crate::objects::procedural::{random_object, PROCEDURAL_NAME};
 use crate::objects::source::{resolve_entries, ObjectEntry, ResolvedEntry, SourceError};
 use crate::objects::{builtin_objects, DecompositionCache, ObjectError, ObjectModel, VhacdParams};
@@ -117,6 +118,8 @@ impl TaskModels {
                             Slot::Fixed(Arc::new(spec.build(None)?))
                         } else if let Some(mesh) = heldout_mesh(name) {
                             Slot::Fixed(Arc::new(mesh?))
+                        } else if let Some(generated) = irregular_object(name) {
+                            Slot::Fixed(Arc::new(generated?))
                         } else {
                             return Err(TaskError::invalid(
                                 "objects",

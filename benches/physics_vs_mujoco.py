@@ -244,82 +244,170 @@ def run_mujoco(home: list[float], steps: int, warmup: int) -> dict[str, Any]:
     }
 
 
+class _GraspScript:
+    """The gripper side of our grasp script replayed in MuJoCo's grasp scene.
+
+    The close of the state machine, per finger: each finger ramps towards its closing limit at
+    our measured closing rate until it touches the cube, then holds a squeeze just past the
+    contact.
+    """
+
+    def __init__(self, ours: dict[str, Any]) -> None:
+        self.model, self.fingers = build_grasp_scene(list(ours["finger_torques_n_m"]))
+        model = self.model
+        self.arm_q = [model.joint(name).qposadr[0] for name in JOINTS]
+        self.cube = model.body("cube").id
+        self.cube_geom = int(model.body_geomadr[self.cube])
+        # Gripper joint -> finger (0 A, 1 B, 2 C; scissors: -1) and finger of each geom.
+        self.finger_of_joint = np.array(
+            [-1 if "palm_finger" in n else "abc".index(n[len("g_finger_")]) for n in self.fingers]
+        )
+        self.finger_of_geom = np.full(model.ngeom, -1)
+        for g in range(model.ngeom):
+            name = model.body(int(model.geom_bodyid[g])).name
+            if name.startswith("g_finger_") and "_link_" in name:
+                self.finger_of_geom[g] = "abc".index(name[len("g_finger_")])
+        self.qadr = np.array([model.joint(n).qposadr[0] for n in self.fingers])
+        self.closing = np.array(
+            [
+                0.0 if f < 0 else float(model.joint(n).range[1])
+                for n, f in zip(self.fingers, self.finger_of_joint, strict=True)
+            ]
+        )
+
+    def run(
+        self, start: np.ndarray, arm_targets: np.ndarray, close_steps: int, lift_start: int
+    ) -> dict[str, Any]:
+        """Step the script once from a fresh state; time ``mj_step`` alone.
+
+        The arm follows ``arm_targets`` (one row per step), the fingers close from the first
+        step at the rate of ``close_steps``; the cube's rise is measured from ``lift_start``.
+        """
+        model = self.model
+        data = mujoco.MjData(model)
+        data.qpos[self.arm_q] = start
+        mujoco.mj_forward(model, data)
+        z0 = float(data.xpos[self.cube][2])
+        z_lift = z0
+        grip = np.zeros(len(self.fingers))
+        stopped = np.zeros(3, dtype=bool)
+        ctrl = data.ctrl
+        step = mujoco.mj_step
+        contacts = 0
+        elapsed = 0.0
+        finger_of_joint, finger_of_geom = self.finger_of_joint, self.finger_of_geom
+        closing, rate = self.closing, self.closing / max(close_steps, 1)
+        for i in range(len(arm_targets)):
+            if i == lift_start:
+                z_lift = float(data.xpos[self.cube][2])
+            moving = (finger_of_joint >= 0) & ~stopped[np.maximum(finger_of_joint, 0)]
+            grip[moving] = np.minimum(grip[moving] + rate[moving], closing[moving])
+            ctrl[:7] = arm_targets[i]
+            ctrl[7:] = grip
+            t0 = time.perf_counter()
+            step(model, data)
+            elapsed += time.perf_counter() - t0
+            contacts += data.ncon
+            for c in data.contact[: data.ncon]:
+                g1, g2 = int(c.geom1), int(c.geom2)
+                other = g2 if g1 == self.cube_geom else g1 if g2 == self.cube_geom else -1
+                if other >= 0 and finger_of_geom[other] >= 0 and not stopped[finger_of_geom[other]]:
+                    f = finger_of_geom[other]
+                    stopped[f] = True
+                    joints = finger_of_joint == f
+                    grip[joints] = data.qpos[self.qadr[joints]] + SQUEEZE_RAD
+        steps = len(arm_targets)
+        return {
+            "steps": steps,
+            "seconds": elapsed,
+            "us_per_step": elapsed / steps * 1e6,
+            "mean_contacts": contacts / steps,
+            "object_lift_m": float(data.xpos[self.cube][2]) - z_lift,
+            "squeezed_up_m": z_lift - z0,
+            "finite": bool(np.all(np.isfinite(data.qpos))),
+        }
+
+
 def run_mujoco_grasp(ours: dict[str, Any]) -> dict[str, Any]:
     """Time MuJoCo on the grasp scene, scripted as our run of it.
 
     ``ours`` is one entry of the report's ``grasp_scene``: same steps, closing time, lift, hold.
     """
-    model, fingers = build_grasp_scene(list(ours["finger_torques_n_m"]))
-    data = mujoco.MjData(model)
+    script = _GraspScript(ours)
     start = np.asarray(ours["start_joints"])
     top = np.asarray(ours["top_joints"])
-    arm_q = [model.joint(name).qposadr[0] for name in JOINTS]
-    data.qpos[arm_q] = start
-    mujoco.mj_forward(model, data)
-    cube = model.body("cube").id
-    cube_geom = int(model.body_geomadr[cube])
-    # Gripper joint -> finger (0 A, 1 B, 2 C; scissors: -1) and finger of each geom.
-    finger_of_joint = np.array(
-        [-1 if "palm_finger" in n else "abc".index(n[len("g_finger_")]) for n in fingers]
-    )
-    finger_of_geom = np.full(model.ngeom, -1)
-    for g in range(model.ngeom):
-        name = model.body(int(model.geom_bodyid[g])).name
-        if name.startswith("g_finger_") and "_link_" in name:
-            finger_of_geom[g] = "abc".index(name[len("g_finger_")])
-    qadr = np.array([model.joint(n).qposadr[0] for n in fingers])
-    closing = np.array(
-        [
-            0.0 if f < 0 else float(model.joint(n).range[1])
-            for n, f in zip(fingers, finger_of_joint, strict=True)
-        ]
-    )
     steps = int(ours["steps"])
     close_steps = max(int(ours["close_steps"]), 1)
     lift_start = close_steps + SQUEEZE_STEPS
     k = np.arange(steps)
     lift = np.clip((k + 1 - lift_start) / LIFT_STEPS, 0.0, 1.0)[:, None]
     arm_targets = start[None, :] + lift * (top - start)[None, :]
-    z0 = float(data.xpos[cube][2])
-    z_lift = z0
-    grip = np.zeros(len(fingers))
-    stopped = np.zeros(3, dtype=bool)
-    ctrl = data.ctrl
-    step = mujoco.mj_step
-    contacts = 0
-    elapsed = 0.0
-    for i in range(steps):
-        if i == lift_start:
-            z_lift = float(data.xpos[cube][2])
-        # The close of the state machine, per finger: ramp at our measured closing rate
-        # until the finger touches the cube, then hold a squeeze just past the contact.
-        moving = (finger_of_joint >= 0) & ~stopped[np.maximum(finger_of_joint, 0)]
-        grip[moving] = np.minimum(grip[moving] + closing[moving] / close_steps, closing[moving])
-        ctrl[:7] = arm_targets[i]
-        ctrl[7:] = grip
-        t0 = time.perf_counter()
-        step(model, data)
-        elapsed += time.perf_counter() - t0
-        contacts += data.ncon
-        for c in data.contact[: data.ncon]:
-            g1, g2 = int(c.geom1), int(c.geom2)
-            other = g2 if g1 == cube_geom else g1 if g2 == cube_geom else -1
-            if other >= 0 and finger_of_geom[other] >= 0 and not stopped[finger_of_geom[other]]:
-                f = finger_of_geom[other]
-                stopped[f] = True
-                joints = finger_of_joint == f
-                grip[joints] = data.qpos[qadr[joints]] + SQUEEZE_RAD
-    us = elapsed / steps * 1e6
+    r = script.run(start, arm_targets, close_steps, lift_start)
+    us = r["us_per_step"]
     return {
         "mode": "dynamic",
         "steps": steps,
         "us_per_step": us,
         "steps_per_second": 1e6 / us,
         "real_time_factor": TIMESTEP_S / (us * 1e-6),
-        "mean_contacts": contacts / steps,
-        "object_lift_m": float(data.xpos[cube][2]) - z_lift,
-        "squeezed_up_m": z_lift - z0,
-        "finite": bool(np.all(np.isfinite(data.qpos))),
+        "mean_contacts": r["mean_contacts"],
+        "object_lift_m": r["object_lift_m"],
+        "squeezed_up_m": r["squeezed_up_m"],
+        "finite": r["finite"],
+    }
+
+
+def attempt_arm_targets(attempt: dict[str, Any]) -> np.ndarray:
+    """Arm joints of every step of our grasp attempt's script, shape (steps, 7).
+
+    From the start to the start of the lift over the close (the hand follows the fingers down),
+    still through the squeeze, to the top over the lift in equal steps, still through the hold.
+    """
+    start = np.asarray(attempt["start_joints"])
+    lift0 = np.asarray(attempt["lift_joints"])
+    top = np.asarray(attempt["top_joints"])
+    close, squeeze = int(attempt["close_steps"]), int(attempt["squeeze_steps"])
+    lift, hold = int(attempt["lift_steps"]), int(attempt["hold_steps"])
+    rows = []
+    for i in range(close):
+        rows.append(start + (i + 1) / max(close, 1) * (lift0 - start))
+    rows.extend([lift0] * squeeze)
+    for i in range(lift):
+        rows.append(lift0 + (i + 1) / max(lift, 1) * (top - lift0))
+    rows.extend([top] * hold)
+    return np.asarray(rows)
+
+
+def run_mujoco_attempt(attempt: dict[str, Any], repeats: int) -> dict[str, Any]:
+    """Time MuJoCo on our grasp attempt's whole script, step by step.
+
+    ``repeats`` runs, each from a fresh state; the median time.
+    """
+    script = _GraspScript(attempt)
+    targets = attempt_arm_targets(attempt)
+    lift_start = int(attempt["close_steps"]) + int(attempt["squeeze_steps"])
+    runs = [
+        script.run(
+            np.asarray(attempt["start_joints"]),
+            targets,
+            max(int(attempt["close_steps"]), 1),
+            lift_start,
+        )
+        for _ in range(max(repeats, 1))
+    ]
+    times = sorted(r["seconds"] for r in runs)
+    last = runs[-1]
+    return {
+        "mode": "dynamic",
+        "attempts": len(runs),
+        "steps": last["steps"],
+        "seconds": times[len(times) // 2],
+        "seconds_range": [times[0], times[-1]],
+        "us_per_step": times[len(times) // 2] / last["steps"] * 1e6,
+        "mean_contacts": last["mean_contacts"],
+        "object_lift_m": last["object_lift_m"],
+        "squeezed_up_m": last["squeezed_up_m"],
+        "finite": all(r["finite"] for r in runs),
     }
 
 
@@ -331,6 +419,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--trigrasp-python", default=None, help="interpreter with trigrasp installed"
     )
+    parser.add_argument(
+        "--attempts", type=int, default=5, help="MuJoCo runs of the grasp attempt's script"
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     # Our side refuses the same range; saying so here names the flag instead of a traceback.
@@ -338,6 +429,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--steps {args.steps}: allowed 1 to 10000000")
     if not 0 <= args.warmup <= 10_000_000:
         parser.error(f"--warmup {args.warmup}: allowed 0 to 10000000")
+    if not 1 <= args.attempts <= 1000:
+        parser.error(f"--attempts {args.attempts}: allowed 1 to 1000")
 
     home, ours = run_ours(args.steps, args.trigrasp_python)
     theirs = run_mujoco(home, args.steps, args.warmup)
@@ -347,6 +440,11 @@ def main(argv: list[str] | None = None) -> int:
     grasp_theirs = run_mujoco_grasp(grasp_ours["kinematic"])
     grasp_ratios = {
         mode: g["us_per_step"] / grasp_theirs["us_per_step"] for mode, g in grasp_ours.items()
+    }
+    attempt_ours = {a["mode"]: a for a in ours.get("grasp_attempt", [])}
+    attempt_theirs = run_mujoco_attempt(attempt_ours["kinematic"], args.attempts)
+    attempt_ratios = {
+        mode: a["seconds"] / attempt_theirs["seconds"] for mode, a in attempt_ours.items()
     }
     result = {
         "scenes": "arm (iiwa 14 URDF) and grasp (arm + Robotiq 3F + table + 60 mm cube)",
@@ -365,6 +463,11 @@ def main(argv: list[str] | None = None) -> int:
         "ratio_ours_over_mujoco_dynamic": ratio,
         "mujoco_grasp_scene": grasp_theirs,
         "grasp_ratio_ours_over_mujoco": grasp_ratios,
+        "mujoco_grasp_attempt": attempt_theirs,
+        "grasp_attempt_ratios": attempt_ratios,
+        # The goal's figure: our seconds per grasp attempt (kinematic arm, as the task) over
+        # MuJoCo's for the whole script, same run.
+        "grasp_attempt_ratio": attempt_ratios["kinematic"],
     }
     if args.json:
         print(json.dumps(result, indent=2))
@@ -406,7 +509,28 @@ def main(argv: list[str] | None = None) -> int:
     )
     for mode, r in grasp_ratios.items():
         print(f"ratio ours ({mode} arm) / MuJoCo time per step: {r:.2f}")
-    if not (math.isfinite(theirs["final_tracking_error_rad"]) and grasp_theirs["finite"]):
+    t = attempt_theirs
+    print(
+        f"\nGrasp attempt (close, squeeze 0.2 s, 0.15 m lift at 0.2 m/s, 2 s hold):"
+        f" MuJoCo runs the whole script, {t['steps']} steps, median of {t['attempts']}"
+    )
+    print(f"{'engine / arm mode':<28}{'ms':>9}{'steps run':>11}{'lift m':>9}")
+    for mode, a in attempt_ours.items():
+        print(
+            f"{'trigrasp ' + mode:<28}{a['seconds'] * 1e3:>9.1f}{a['physics_steps']:>11}"
+            f"{a['lifted_m']:>9.3f}"
+        )
+    print(
+        f"{'mujoco dynamic':<28}{t['seconds'] * 1e3:>9.1f}{t['steps']:>11}"
+        f"{t['object_lift_m']:>9.3f}"
+    )
+    for mode, r in attempt_ratios.items():
+        print(f"grasp attempt ratio ours ({mode} arm) / MuJoCo: {r:.2f}")
+    if not (
+        math.isfinite(theirs["final_tracking_error_rad"])
+        and grasp_theirs["finite"]
+        and attempt_theirs["finite"]
+    ):
         print("warning: MuJoCo state is not finite", file=sys.stderr)
         return 1
     return 0

@@ -9,16 +9,23 @@
 //! 3. **Squeeze**: the hand stays where it is commanded while the contacts settle.
 //! 4. **Lift** and **hold**: the hand rises along a [`LiftProfile`] and holds still.
 //!
+//! Along the close and the squeeze the fingers the state machine has stopped are locked to
+//! the palm as the plan's [`FingerLock`] says ([`GripperBody::lock_finger`]): the real
+//! gripper's drives are not back-drivable, and a locked finger costs the physics nothing.
+//! The hold may end early once the object is at rest in the hand ([`SettledHold`], the
+//! watch's decision).
+//!
 //! How the hand is carried is the [`HandCarrier`]'s part (an arm tracks its targets by inverse
 //! kinematics at a limited descent speed; a floating palm's drive is set to each target at
 //! once), and what the caller measures along the way is its [`GraspWatch`]'s part (which may
 //! end the routine after the squeeze or during the lift, once the outcome is decided).
 
-use super::gripper_body::{FINGER_SPLAY_DEG, PHALANX_THICKNESS};
+use super::gripper_body::{FingerLock, FINGER_SPLAY_DEG, PHALANX_THICKNESS};
 use super::{GripperBody, SimError, World};
 use crate::gripper::model::{FINGER_BASE_A, PALM_TO_JOINT1, PHALANX_LENGTHS};
-use crate::gripper::{Gripper, GripperCommand, GripperOutputs, MotionStatus};
-use nalgebra::Vector3;
+use crate::gripper::{FingerState, Gripper, GripperCommand, GripperOutputs, MotionStatus};
+use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
 
 /// Palm y of the finger bases (the palm face, where the palm proximity sensor looks out), m.
 pub const PALM_FACE_Y: f64 = FINGER_BASE_A[1];
@@ -198,6 +205,11 @@ pub struct GraspPlan {
     pub squeeze_steps: usize,
     /// The lift and the hold.
     pub lift: LiftProfile,
+    /// When the stopped fingers are locked to the palm.
+    pub lock: FingerLock,
+    /// Physics steps a finger must have been stopped before [`FingerLock::WhenStopped`]
+    /// locks it.
+    pub lock_delay_steps: usize,
 }
 
 /// How the hand is carried through a grasp. Every step method runs one physics step (the
@@ -218,6 +230,9 @@ pub trait HandCarrier {
     fn begin_lift(&mut self);
     /// One physics step with the hand `rise` above the lift's base, rising at `speed`.
     fn lift(&mut self, rise: f64, speed: f64) -> Result<GripperOutputs, Self::Error>;
+    /// Locks finger `finger` (0 A, 1 B, 2 C) to the palm where it stands
+    /// ([`GripperBody::lock_finger`]).
+    fn lock_finger(&mut self, finger: usize) -> Result<(), Self::Error>;
 }
 
 /// What the caller of a grasp measures along the way.
@@ -241,6 +256,85 @@ pub struct GraspRun {
     pub lifted: bool,
     /// The controller's outputs of the last step of the lift or the hold.
     pub last_lift: Option<GripperOutputs>,
+    /// Physics steps run before each finger was locked (`None`: not locked).
+    pub locked_after: [Option<u64>; 3],
+}
+
+/// Whether a finger's state is one the state machine stopped it in after a close: on the
+/// object or at the requested position.
+fn stopped(state: FingerState) -> bool {
+    matches!(state, FingerState::Holding | FingerState::AtPosition)
+}
+
+/// Which fingers the grasp has locked, and how long each has been stopped.
+struct Locks {
+    policy: FingerLock,
+    delay: usize,
+    /// Consecutive steps each finger has been stopped.
+    stopped_for: [usize; 3],
+}
+
+impl Locks {
+    /// Counts the steps each finger has been stopped after a step with outputs `out`, and
+    /// locks those [`FingerLock::WhenStopped`] says.
+    fn after_step<H: HandCarrier>(
+        &mut self,
+        hand: &mut H,
+        out: &GripperOutputs,
+        run: &mut GraspRun,
+    ) -> Result<(), H::Error> {
+        for (f, finger) in out.fingers.iter().enumerate() {
+            self.stopped_for[f] = if stopped(finger.state) {
+                self.stopped_for[f] + 1
+            } else {
+                0
+            };
+        }
+        if self.policy == FingerLock::WhenStopped {
+            for f in 0..3 {
+                if run.locked_after[f].is_none() && self.stopped_for[f] > self.delay {
+                    hand.lock_finger(f)?;
+                    run.locked_after[f] = Some(run.physics_steps);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Locks every stopped finger at the end of the squeeze, as the policy says.
+    fn at_lift<H: HandCarrier>(&mut self, hand: &mut H, run: &mut GraspRun) -> Result<(), H::Error> {
+        if matches!(self.policy, FingerLock::Never | FingerLock::InLift) {
+            return Ok(());
+        }
+        self.lock_stopped(hand, run)
+    }
+
+    /// Locks every stopped finger `delay` steps into the lift, as the policy says.
+    fn in_lift<H: HandCarrier>(
+        &mut self,
+        hand: &mut H,
+        index: usize,
+        run: &mut GraspRun,
+    ) -> Result<(), H::Error> {
+        if self.policy != FingerLock::InLift || index != self.delay {
+            return Ok(());
+        }
+        self.lock_stopped(hand, run)
+    }
+
+    fn lock_stopped<H: HandCarrier>(
+        &mut self,
+        hand: &mut H,
+        run: &mut GraspRun,
+    ) -> Result<(), H::Error> {
+        for f in 0..3 {
+            if run.locked_after[f].is_none() && self.stopped_for[f] > 0 {
+                hand.lock_finger(f)?;
+                run.locked_after[f] = Some(run.physics_steps);
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Runs the grasp of `plan` with `hand` over an object at `heights` (module docs).
@@ -255,6 +349,12 @@ pub fn run_grasp<H: HandCarrier, W: GraspWatch<H>>(
         physics_steps: 0,
         lifted: false,
         last_lift: None,
+        locked_after: [None; 3],
+    };
+    let mut locks = Locks {
+        policy: plan.lock,
+        delay: plan.lock_delay_steps,
+        stopped_for: [0; 3],
     };
     hand.aim(heights.palm_open());
     for _ in 0..plan.settle_steps {
@@ -269,6 +369,7 @@ pub fn run_grasp<H: HandCarrier, W: GraspWatch<H>>(
     for i in 0..plan.close_steps {
         let out = hand.step()?;
         run.physics_steps += 1;
+        locks.after_step(hand, &out, &mut run)?;
         touched |= out
             .fingers
             .iter()
@@ -285,15 +386,18 @@ pub fn run_grasp<H: HandCarrier, W: GraspWatch<H>>(
     }
     hand.stop();
     for _ in 0..plan.squeeze_steps {
-        hand.step()?;
+        let out = hand.step()?;
         run.physics_steps += 1;
+        locks.after_step(hand, &out, &mut run)?;
     }
     if !watch.squeezed(hand)? {
         return Ok(run);
     }
+    locks.at_lift(hand, &mut run)?;
     run.lifted = true;
     hand.begin_lift();
     for i in 0..plan.lift.steps() {
+        locks.in_lift(hand, i, &mut run)?;
         let step = plan.lift.step(i);
         let out = hand.lift(step.rise, step.speed)?;
         run.physics_steps += 1;
@@ -368,5 +472,121 @@ impl HandCarrier for FloatingHand {
 
     fn lift(&mut self, rise: f64, speed: f64) -> Result<GripperOutputs, SimError> {
         self.step_at(self.lift_base + rise, speed)
+    }
+
+    fn lock_finger(&mut self, finger: usize) -> Result<(), SimError> {
+        self.body.lock_finger(&mut self.world, finger)
+    }
+}
+
+/// When a hold may end before its last step: once the object is at rest in the hand, the
+/// rest of the hold is its drift so far carried on. The object's centre of mass in the palm
+/// frame is sampled every step of the hold; over each window of `window_s` its largest
+/// distance from where the window began is its drift. The object is at rest once the drift
+/// of two windows in a row stays below `max_drift_m_s` times the window; the watch then
+/// extrapolates the faster of the two drift speeds, times `safety`, over the hold's remaining
+/// time, and ends the hold when even that drift leaves its verdict unchanged (the comparison
+/// against the full hold is `tests/rust/task.rs`'s and `tests/rust/sim_hold.rs`'s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SettledHold {
+    /// Whether the hold may end early (false: every hold step runs).
+    pub enabled: bool,
+    /// Length of a drift window, s.
+    pub window_s: f64,
+    /// Drift speed below which the object counts as at rest, m/s.
+    pub max_drift_m_s: f64,
+    /// Factor on the measured drift speed when it is extrapolated.
+    pub safety: f64,
+}
+
+impl Default for SettledHold {
+    fn default() -> Self {
+        SettledHold {
+            enabled: true,
+            window_s: 0.1,
+            max_drift_m_s: 0.002,
+            safety: 3.0,
+        }
+    }
+}
+
+impl SettledHold {
+    /// Checks every field; the error names the field, its value and the allowed range.
+    pub fn validate(&self, prefix: &str) -> Result<(), SimError> {
+        for (name, value, lo, hi) in [
+            ("window_s", self.window_s, 1e-3, 10.0),
+            ("max_drift_m_s", self.max_drift_m_s, 0.0, 1.0),
+            ("safety", self.safety, 1.0, 1e3),
+        ] {
+            if !(value.is_finite() && (lo..=hi).contains(&value)) {
+                return Err(SimError::invalid(
+                    format!("{prefix}.{name}"),
+                    value,
+                    format!("[{lo}, {hi}]"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The drift of the object in the hand through the hold (see [`SettledHold`]).
+#[derive(Debug, Clone)]
+pub struct HoldDrift {
+    settings: SettledHold,
+    window_steps: usize,
+    /// Length of a window, s (whole steps).
+    window: f64,
+    /// Where the current window began, and its step count so far.
+    start: Option<Point3<f64>>,
+    steps: usize,
+    /// Largest distance from `start` in the current window, m.
+    current: f64,
+    /// Drift of the last two complete windows, m (newest last).
+    last: [Option<f64>; 2],
+}
+
+impl HoldDrift {
+    /// A tracker for holds at timestep `dt`.
+    pub fn new(settings: SettledHold, dt: f64) -> Self {
+        let window_steps = ((settings.window_s / dt).round() as usize).max(1);
+        HoldDrift {
+            settings,
+            window_steps,
+            window: window_steps as f64 * dt,
+            start: None,
+            steps: 0,
+            current: 0.0,
+            last: [None; 2],
+        }
+    }
+
+    /// Adds a sample of the object's centre of mass in the palm frame (one per hold step).
+    pub fn sample(&mut self, in_palm: Point3<f64>) {
+        let start = *self.start.get_or_insert(in_palm);
+        self.current = self.current.max((in_palm - start).norm());
+        self.steps += 1;
+        if self.steps >= self.window_steps {
+            self.last = [self.last[1], Some(self.current)];
+            self.start = Some(in_palm);
+            self.steps = 0;
+            self.current = 0.0;
+        }
+    }
+
+    /// The drift expected over `remaining_s` more seconds of hold, m, once the object is at
+    /// rest (`None`: not at rest, or early ends switched off).
+    pub fn expected_drift(&self, remaining_s: f64) -> Option<f64> {
+        let s = &self.settings;
+        let (Some(a), Some(b)) = (self.last[0], self.last[1]) else {
+            return None;
+        };
+        let window = self.window;
+        let limit = s.max_drift_m_s * window;
+        if !s.enabled || a > limit || b > limit {
+            return None;
+        }
+        Some(a.max(b) / window * remaining_s.max(0.0) * s.safety)
     }
 }

@@ -33,4 +33,4 @@ pub use error::SimError;
 pub use gripper_body::{GripperBody, GripperBodyConfig, PhalanxContacts};
 pub use replay::SimulatedArmReplay;
 pub use scene::{SimObject, Table};
-pub use world::{groups, World};
+pub use world::{groups, StepPhase, World};

@@ -6,8 +6,16 @@
 //!   (basic mode, full speed, half force) until the fingers stop, squeeze, a 0.10 m lift along
 //!   IK solutions at 0.1 m/s, and a hold - every physics step timed, with the contacts counted.
 //!
+//! - the grasp attempt: the same scene through one attempt of the task's grasp routine
+//!   ([`run_grasp`]: close while the hand follows the fingers down, squeeze 0.2 s, lift
+//!   0.15 m at 0.2 m/s, hold 2 s, with the task's finger locks and settled hold), timed as a
+//!   whole;
+//! - the scripted planner's grasp attempts per second over the 24 built-in objects on one
+//!   thread (whole episodes: reset, approach, grasp).
+//!
 //! Shared by the criterion benchmark (`benches/physics.rs`) and `trigrasp bench physics`;
-//! `benches/physics_vs_mujoco.py` steps the same scenes in MuJoCo in the same run.
+//! `benches/physics_vs_mujoco.py` steps the same scenes and the attempt's script in MuJoCo in
+//! the same run.
 
 use std::time::Instant;
 
@@ -15,16 +23,22 @@ use nalgebra::{Isometry3, Point3};
 use serde::Serialize;
 
 use grasp_core::arm::{tool_down_pose, ArmModel, ConfigurationSet, Joints};
-use grasp_core::gripper::{GripMode, Gripper, GripperCommand, GripperModel, MotionStatus};
+use grasp_core::gripper::{
+    GripMode, Gripper, GripperCommand, GripperModel, GripperOutputs, MotionStatus,
+};
 use grasp_core::objects::builtin_objects;
 use grasp_core::progress::Progress;
-use grasp_core::sim::grasp::finger_depth;
+use grasp_core::sim::grasp::{
+    finger_depth, run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier, HoldDrift,
+    LiftProfile, LiftStep, SettledHold,
+};
 use grasp_core::sim::gripper_body::palm_in_mount;
 use grasp_core::sim::scene::resting_pose;
 use grasp_core::sim::{
-    ArmMode, GripperBody, GripperBodyConfig, PhysicsConfig, SimArm, SimError, SimObject, Table,
-    World,
+    ArmMode, GripperBody, GripperBodyConfig, PhysicsConfig, SimArm, SimError, SimObject, StepPhase,
+    Table, World,
 };
+use grasp_core::task::{Failure, ScriptedPlanner, TaskConfig};
 
 use crate::Stopped;
 
@@ -115,6 +129,15 @@ impl GraspScene {
     /// The iiwa (in `mode`) with the gripper on its flange, open fingertips 20 mm above the
     /// 60 mm cube, and the close commanded.
     pub fn new(config: &PhysicsConfig, mode: ArmMode) -> Result<Self, SimError> {
+        Self::with_gripper(config, &GripperBodyConfig::default(), mode)
+    }
+
+    /// [`GraspScene::new`] with the gripper parameters `gripper`.
+    pub fn with_gripper(
+        config: &PhysicsConfig,
+        gripper: &GripperBodyConfig,
+        mode: ArmMode,
+    ) -> Result<Self, SimError> {
         let model = ArmModel::iiwa14();
         let mut world = World::new(config)?;
         let at = GRASP_SCENE_OBJECT_XY;
@@ -130,12 +153,7 @@ impl GraspScene {
         let palm_z0 = table.top_z + FINGERTIP_CLEARANCE_M + finger_depth([0.0; 3]);
         let joints = Self::joints_at(&model, palm_z0)?;
         let arm = SimArm::build(&mut world, mode, &Isometry3::identity(), &joints)?;
-        let body = GripperBody::build_on_arm(
-            &mut world,
-            &arm,
-            &palm_in_mount(),
-            &GripperBodyConfig::default(),
-        )?;
+        let body = GripperBody::build_on_arm(&mut world, &arm, &palm_in_mount(), gripper)?;
         let mut gripper = Gripper::activated(GripperModel::default(), GripMode::Basic);
         gripper.command(&GripperCommand::go(
             GripMode::Basic,
@@ -217,6 +235,19 @@ impl GraspScene {
     /// Phalanges in contact after the last step.
     pub fn phalanx_contacts(&self) -> usize {
         self.body.sense(&self.world).count()
+    }
+
+    /// Height of the cube's top above the table top, m (its colliders' bounding box).
+    fn object_top(&self) -> Result<f64, SimError> {
+        let physics = self.world.physics();
+        let mut top = f64::NEG_INFINITY;
+        for h in &self.object.colliders {
+            let c = physics.colliders.get(*h).ok_or_else(|| SimError::UnknownHandle {
+                what: "cube collider".into(),
+            })?;
+            top = top.max(f64::from(c.compute_aabb().maxs.z));
+        }
+        Ok(top)
     }
 
     /// Height of the cube's frame above the table top, m.
@@ -343,6 +374,317 @@ pub fn time_grasp_scene_with_progress(
     })
 }
 
+/// The task's grasp: squeeze time, s.
+const ATTEMPT_SQUEEZE_S: f64 = 0.2;
+/// The task's grasp: lift travel, m, and speed, m/s.
+const ATTEMPT_LIFT_M: f64 = 0.15;
+const ATTEMPT_LIFT_SPEED: f64 = 0.2;
+/// The task's grasp: hold time, s, and the rise that counts as a lift, m.
+const ATTEMPT_HOLD_S: f64 = 2.0;
+const ATTEMPT_SUCCESS_M: f64 = 0.10;
+/// The task's grasp: longest close, s.
+const ATTEMPT_CLOSE_TIMEOUT_S: f64 = 3.0;
+
+/// The grasp scene's arm carrying the hand through [`run_grasp`]: the palm height commanded
+/// directly (no descent limit), each physics step's arm joints by IK.
+struct AttemptHand {
+    scene: GraspScene,
+    palm_z: f64,
+    lift_base: f64,
+    /// Palm heights at the first step, at the start of the lift and at its top, m.
+    heights: [f64; 3],
+}
+
+impl AttemptHand {
+    fn step_at(&mut self, palm_z: f64) -> Result<GripperOutputs, SimError> {
+        let s = &mut self.scene;
+        let q = GraspScene::joints_at(&s.model, palm_z)?;
+        s.arm.command(&mut s.world, &q, &[0.0; 7])?;
+        let (out, _) = s.body.control(&mut s.world, &mut s.gripper)?;
+        s.world.step()?;
+        s.joints = q;
+        Ok(out)
+    }
+}
+
+impl HandCarrier for AttemptHand {
+    type Error = SimError;
+
+    fn command(&mut self, command: &GripperCommand) {
+        self.scene.gripper.command(command);
+    }
+
+    fn aim(&mut self, palm_z: f64) {
+        self.palm_z = palm_z;
+    }
+
+    fn stop(&mut self) {}
+
+    fn step(&mut self) -> Result<GripperOutputs, SimError> {
+        self.step_at(self.palm_z)
+    }
+
+    fn begin_lift(&mut self) {
+        self.lift_base = self.palm_z;
+        self.heights[1] = self.palm_z;
+        self.heights[2] = self.palm_z + ATTEMPT_LIFT_M;
+    }
+
+    fn lift(&mut self, rise: f64, _speed: f64) -> Result<GripperOutputs, SimError> {
+        self.step_at(self.lift_base + rise)
+    }
+
+    fn lock_finger(&mut self, finger: usize) -> Result<(), SimError> {
+        let s = &mut self.scene;
+        s.body.lock_finger(&mut s.world, finger)
+    }
+}
+
+/// The task's verdict on the attempt: the cube's rise through the hold, the hold ended early
+/// once the cube is at rest in the hand as the task does.
+struct AttemptWatch {
+    com_start: f64,
+    risen_min: f64,
+    drift: HoldDrift,
+    profile_steps: usize,
+    dt: f64,
+    settled_at: Option<usize>,
+}
+
+impl GraspWatch<AttemptHand> for AttemptWatch {
+    fn squeezed(&mut self, hand: &mut AttemptHand) -> Result<bool, SimError> {
+        self.com_start = hand.scene.object_com()?.z;
+        Ok(true)
+    }
+
+    fn lifted(&mut self, hand: &mut AttemptHand, step: &LiftStep) -> Result<bool, SimError> {
+        if !step.holding {
+            return Ok(false);
+        }
+        let com = hand.scene.object_com()?;
+        self.risen_min = self.risen_min.min(com.z - self.com_start);
+        self.drift
+            .sample(hand.scene.palm_pose()?.inverse() * com);
+        let left = self.profile_steps.saturating_sub(step.index + 1);
+        if let Some(drift) = self.drift.expected_drift(left as f64 * self.dt) {
+            if left > 0 && self.risen_min - drift >= ATTEMPT_SUCCESS_M {
+                self.risen_min -= drift;
+                self.settled_at = Some(step.index + 1);
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+}
+
+/// One grasp attempt of the grasp scene in one arm mode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GraspAttemptTiming {
+    /// `dynamic` or `kinematic`.
+    pub mode: String,
+    /// Attempts timed (the scene rebuilt for each; the times are their median).
+    pub attempts: usize,
+    /// Wall-clock time of one attempt (the grasp routine in the built scene), s: the median.
+    pub seconds: f64,
+    /// The fastest and the slowest attempt, s.
+    pub seconds_range: [f64; 2],
+    /// Physics steps the attempt ran.
+    pub physics_steps: u64,
+    /// Physics steps of the whole script (close as run, squeeze, lift, the whole hold): what a
+    /// step-by-step replay of the attempt runs.
+    pub script_steps: u64,
+    /// Steps the fingers closed for before they stopped.
+    pub close_steps: u64,
+    /// Steps of the squeeze, of the lift and of the hold in the script.
+    pub squeeze_steps: u64,
+    /// Steps of the lift.
+    pub lift_steps: u64,
+    /// Steps of the hold.
+    pub hold_steps: u64,
+    /// Steps run with the free-air solver settings.
+    pub free_air_steps: u64,
+    /// Steps run with every finger locked.
+    pub locked_steps: u64,
+    /// Physics steps run before each finger (A, B, C) was locked (`None`: never).
+    pub locked_after: [Option<u64>; 3],
+    /// Hold steps left out because the cube was at rest in the hand.
+    pub hold_steps_skipped: u64,
+    /// Whether the cube stayed above the success height (0.10 m) through the hold.
+    pub success: bool,
+    /// Rise of the cube's centre of mass when the attempt ended, m.
+    pub lifted_m: f64,
+    /// Arm joints at the start, at the start of the lift and at its top, rad.
+    pub start_joints: [f64; 7],
+    /// Arm joints at the start of the lift.
+    pub lift_joints: [f64; 7],
+    /// Arm joints at the top of the lift.
+    pub top_joints: [f64; 7],
+    /// Torque limit of finger joints 1..3 at the scene's force setting, N m.
+    pub finger_torques_n_m: [f64; 3],
+}
+
+/// Runs one grasp attempt of the grasp scene in `mode` (the world built first), untimed.
+fn grasp_attempt(
+    config: &PhysicsConfig,
+    gripper: &GripperBodyConfig,
+    settled: &SettledHold,
+    mode: ArmMode,
+) -> Result<(GraspAttemptTiming, f64), SimError> {
+    let scene = GraspScene::with_gripper(config, gripper, mode)?;
+    // The attempt from the built scene, as MuJoCo's replay times its steps alone.
+    let started = Instant::now();
+    let dt = config.timestep_s;
+    let steps = |t: f64| (t / dt).round().max(0.0) as usize;
+    let palm_z0 = scene.palm_z0;
+    let object_top = scene.object_top()?;
+    let mut hand = AttemptHand {
+        scene,
+        palm_z: palm_z0,
+        lift_base: palm_z0,
+        heights: [palm_z0; 3],
+    };
+    let plan = GraspPlan {
+        close: GripperCommand::go(GripMode::Basic, 255, 255, GRASP_SCENE_FORCE),
+        settle_steps: 0,
+        close_steps: steps(ATTEMPT_CLOSE_TIMEOUT_S),
+        squeeze_steps: steps(ATTEMPT_SQUEEZE_S),
+        lift: LiftProfile::Stepped {
+            travel: ATTEMPT_LIFT_M,
+            speed: ATTEMPT_LIFT_SPEED,
+            lift_steps: steps(ATTEMPT_LIFT_M / ATTEMPT_LIFT_SPEED),
+            hold_steps: steps(ATTEMPT_HOLD_S),
+        },
+        lock: gripper.lock,
+        lock_delay_steps: steps(gripper.lock_delay_s),
+    };
+    let mut watch = AttemptWatch {
+        com_start: 0.0,
+        risen_min: f64::INFINITY,
+        drift: HoldDrift::new(*settled, dt),
+        profile_steps: plan.lift.steps(),
+        dt,
+        settled_at: None,
+    };
+    let heights = GraspHeights::over(0.0, object_top);
+    // The scene's close was commanded at build time; the routine commands it again.
+    let run = run_grasp(&mut hand, &plan, &heights, &mut watch)?;
+    let seconds = started.elapsed().as_secs_f64();
+    let close_steps = run.closing_steps.unwrap_or(plan.close_steps) as u64;
+    let (squeeze, lift_steps, hold_steps) = (
+        plan.squeeze_steps as u64,
+        steps(ATTEMPT_LIFT_M / ATTEMPT_LIFT_SPEED) as u64,
+        steps(ATTEMPT_HOLD_S) as u64,
+    );
+    let s = &hand.scene;
+    let lifted_m = s.object_com()?.z - watch.com_start;
+    let timing = GraspAttemptTiming {
+        mode: mode_name(mode).into(),
+        attempts: 1,
+        seconds,
+        seconds_range: [seconds; 2],
+        physics_steps: run.physics_steps,
+        script_steps: close_steps + squeeze + lift_steps + hold_steps,
+        close_steps,
+        squeeze_steps: squeeze,
+        lift_steps,
+        hold_steps,
+        free_air_steps: s.world.phase_steps()[StepPhase::FreeAir.index()],
+        locked_steps: s.world.phase_steps()[StepPhase::Locked.index()],
+        locked_after: run.locked_after,
+        hold_steps_skipped: watch
+            .settled_at
+            .map_or(0, |n| plan.lift.steps().saturating_sub(n) as u64),
+        success: run.lifted && watch.risen_min >= ATTEMPT_SUCCESS_M,
+        lifted_m,
+        start_joints: GraspScene::joints_at(&s.model, hand.heights[0])?,
+        lift_joints: GraspScene::joints_at(&s.model, hand.heights[1])?,
+        top_joints: GraspScene::joints_at(&s.model, hand.heights[2])?,
+        finger_torques_n_m: GripperModel::default().joint_torques(GRASP_SCENE_FORCE),
+    };
+    Ok((timing, seconds))
+}
+
+/// Times `attempts` grasp attempts of the grasp scene in `mode` (each in a fresh world) with
+/// the gripper parameters `gripper` and the hold ending as `settled` says; the figures of the
+/// median one. Every attempt is the same to the bit (the physics is deterministic), so only
+/// the time varies.
+pub fn time_grasp_attempt(
+    config: &PhysicsConfig,
+    gripper: &GripperBodyConfig,
+    settled: &SettledHold,
+    mode: ArmMode,
+    attempts: usize,
+) -> Result<GraspAttemptTiming, SimError> {
+    let mut runs = Vec::with_capacity(attempts.max(1));
+    for _ in 0..attempts.max(1) {
+        runs.push(grasp_attempt(config, gripper, settled, mode)?);
+    }
+    let mut times: Vec<f64> = runs.iter().map(|r| r.1).collect();
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    let mut timing = runs.swap_remove(0).0;
+    timing.attempts = times.len();
+    timing.seconds = median;
+    timing.seconds_range = [times[0], times[times.len() - 1]];
+    Ok(timing)
+}
+
+/// The scripted planner's episodes over the 24 built-in objects on one thread.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScriptedAttempts {
+    /// Episodes run (one per built-in object).
+    pub episodes: usize,
+    /// Episodes that ended in a grasp attempt (success, missed or slipped).
+    pub grasp_attempts: usize,
+    /// Of those, the successes.
+    pub successes: usize,
+    /// Wall-clock time of all episodes, s.
+    pub seconds: f64,
+    /// Physics steps run in all.
+    pub physics_steps: u64,
+    /// Grasp attempts per wall-clock second.
+    pub grasp_attempts_per_second: f64,
+}
+
+/// Runs the scripted planner for one episode of each built-in object (seed 0) on one thread,
+/// with the physics parameters `config`, and counts its grasp attempts per second.
+pub fn time_scripted_attempts(
+    config: &PhysicsConfig,
+    progress: &Progress,
+) -> Result<ScriptedAttempts, Stopped<SimError>> {
+    let task = TaskConfig {
+        physics: config.clone(),
+        ..TaskConfig::default()
+    };
+    let planner = ScriptedPlanner::default();
+    let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| Stopped::Failed(SimError::Model(format!("one-thread pool: {e}"))))?;
+    let started = Instant::now();
+    let records = pool
+        .install(|| grasp_core::task::evaluate_with_progress(&task, 1, 0, &act, progress))
+        .map_err(|e| match e {
+            grasp_core::task::TaskError::Cancelled(c) => Stopped::Cancelled(c),
+            e => Stopped::Failed(SimError::Model(format!("scripted episodes: {e}"))),
+        })?;
+    let seconds = started.elapsed().as_secs_f64().max(1e-12);
+    let attempted = |f: Failure| matches!(f, Failure::None | Failure::Missed | Failure::Slipped);
+    let grasp_attempts = records
+        .iter()
+        .filter(|r| r.success || attempted(r.failure))
+        .count();
+    Ok(ScriptedAttempts {
+        episodes: records.len(),
+        grasp_attempts,
+        successes: records.iter().filter(|r| r.success).count(),
+        seconds,
+        physics_steps: records.iter().map(|r| r.physics_steps).sum(),
+        grasp_attempts_per_second: grasp_attempts as f64 / seconds,
+    })
+}
+
 fn mode_name(mode: ArmMode) -> &'static str {
     match mode {
         ArmMode::Dynamic => "dynamic",
@@ -380,7 +722,16 @@ pub struct PhysicsBenchReport {
     pub modes: Vec<ModeTiming>,
     /// The grasp scene (arm, gripper, cube), one entry per arm mode.
     pub grasp_scene: Vec<GraspSceneTiming>,
+    /// One grasp attempt of the grasp scene, one entry per arm mode.
+    pub grasp_attempt: Vec<GraspAttemptTiming>,
+    /// The scripted planner over the built-in objects, one thread.
+    pub scripted: ScriptedAttempts,
+    /// The scripted planner's grasp attempts per second (from `scripted`).
+    pub grasp_attempts_per_second: f64,
 }
+
+/// Grasp attempts timed per arm mode by [`run_physics_benchmark`].
+pub const ATTEMPTS_TIMED: usize = 5;
 
 /// Times `steps` steps of the arm scene in each arm mode, and the grasp scene's script with
 /// a hold of `steps - 1000` steps (at least 100) in each arm mode.
@@ -437,6 +788,18 @@ pub fn run_physics_benchmark_with_progress(
         .into_iter()
         .map(|mode| time_grasp_scene_with_progress(config, mode, hold_steps, progress))
         .collect::<Result<Vec<_>, _>>()?;
+    let mut grasp_attempt = Vec::new();
+    for mode in [ArmMode::Kinematic, ArmMode::Dynamic] {
+        progress.check()?;
+        grasp_attempt.push(time_grasp_attempt(
+            config,
+            &GripperBodyConfig::default(),
+            &TaskConfig::default().grasp.settled_hold,
+            mode,
+            ATTEMPTS_TIMED,
+        )?);
+    }
+    let scripted = time_scripted_attempts(config, progress)?;
     Ok(PhysicsBenchReport {
         timestep_s: config.timestep_s,
         substeps: config.substeps,
@@ -445,5 +808,8 @@ pub fn run_physics_benchmark_with_progress(
         steps,
         modes,
         grasp_scene,
+        grasp_attempt,
+        grasp_attempts_per_second: scripted.grasp_attempts_per_second,
+        scripted,
     })
 }

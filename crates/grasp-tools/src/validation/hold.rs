@@ -20,7 +20,8 @@ use grasp_core::gripper::{FingerState, GripMode, Gripper, GripperCommand, Grippe
 use grasp_core::objects::{builtin_objects, ObjectModel};
 use grasp_core::progress::{Cancelled, Progress};
 use grasp_core::sim::grasp::{
-    run_grasp, FloatingHand, GraspHeights, GraspPlan, GraspWatch, LiftProfile, LiftStep,
+    run_grasp, FloatingHand, GraspHeights, GraspPlan, GraspWatch, HoldDrift, LiftProfile,
+    LiftStep, SettledHold,
 };
 use grasp_core::sim::gripper_body::top_down_rotation;
 use grasp_core::sim::scene::resting_pose;
@@ -57,6 +58,10 @@ pub struct HoldOptions {
     pub close_timeout: f64,
     /// Gripper physics parameters.
     pub gripper: GripperBodyConfig,
+    /// When the hold may end early, the object at rest in the hand. Off by default: the
+    /// report measures the whole hold (the settled hold's verdicts are compared with it by
+    /// `tests/rust/sim_hold.rs`).
+    pub settled_hold: SettledHold,
 }
 
 impl Default for HoldOptions {
@@ -72,6 +77,10 @@ impl Default for HoldOptions {
             squeeze_time: 0.3,
             close_timeout: 4.0,
             gripper: GripperBodyConfig::default(),
+            settled_hold: SettledHold {
+                enabled: false,
+                ..SettledHold::default()
+            },
         }
     }
 }
@@ -98,6 +107,12 @@ pub struct HoldRow {
     pub closing_time: f64,
     /// Why it did not hold (`None` when held).
     pub failure: Option<String>,
+    /// Physics steps run.
+    pub physics_steps: u64,
+    /// Time into the lift and hold at which the hold ended early, the object at rest in the
+    /// hand (`None`: the whole hold ran); `max_displacement` and `slip` then include the drift
+    /// extrapolated over the rest of the hold.
+    pub settled_at: Option<f64>,
 }
 
 /// The whole report.
@@ -156,6 +171,13 @@ struct HoldWatch<'a> {
     /// Height of the centre of mass at the end of the squeeze, m.
     com_start: f64,
     max_displacement: f64,
+    tolerance: f64,
+    drift: HoldDrift,
+    profile_steps: usize,
+    dt: f64,
+    /// The displacement expected at the end of the hold, once the hold ended early, m.
+    expected_slip: Option<f64>,
+    settled_at: Option<f64>,
 }
 
 impl HoldWatch<'_> {
@@ -173,9 +195,30 @@ impl GraspWatch<FloatingHand> for HoldWatch<'_> {
         Ok(true)
     }
 
-    fn lifted(&mut self, hand: &mut FloatingHand, _step: &LiftStep) -> Result<bool, SimError> {
-        let moved = (self.in_palm(hand)? - self.grasped).norm();
+    fn lifted(&mut self, hand: &mut FloatingHand, step: &LiftStep) -> Result<bool, SimError> {
+        let in_palm = self.in_palm(hand)?;
+        let moved = (in_palm - self.grasped).norm();
+        if std::env::var("HOLD_TRACE").is_ok() && step.index % std::env::var("HOLD_TRACE").ok().and_then(|v| v.parse::<usize>().ok()).unwrap_or(100) == 0 {
+            let palm = hand.body.palm_pose(&hand.world)?;
+            let obj = self.object.pose(&hand.world)? * self.com_local;
+            let f = hand.body.sense(&hand.world).forces;
+            eprintln!("{} palm z {:.4} obj z {:.4} moved {:.4} rise {:.4} locked {:?} forces {:.1?}", step.index, palm.translation.z, obj.z, moved, step.rise, hand.body.locked_fingers(), f);
+        }
         self.max_displacement = self.max_displacement.max(moved);
+        if step.holding {
+            self.drift.sample(in_palm);
+            let left = self.profile_steps.saturating_sub(step.index + 1);
+            if let Some(drift) = self.drift.expected_drift(left as f64 * self.dt) {
+                // The drift carried on over the rest of the hold keeps the object within the
+                // tolerance: the full hold's verdict is known.
+                if left > 0 && self.max_displacement.max(moved + drift) <= self.tolerance {
+                    self.max_displacement = self.max_displacement.max(moved + drift);
+                    self.expected_slip = Some(moved + drift);
+                    self.settled_at = Some((step.index + 1) as f64 * self.dt);
+                    return Ok(true);
+                }
+            }
+        }
         Ok(false)
     }
 }
@@ -214,6 +257,8 @@ pub fn run_hold(
             steps: steps(lift_time + options.hold_time),
             dt,
         },
+        lock: options.gripper.lock,
+        lock_delay_steps: steps(options.gripper.lock_delay_s),
     };
     let mut watch = HoldWatch {
         object: &object,
@@ -221,11 +266,20 @@ pub fn run_hold(
         grasped: Point3::origin(),
         com_start: 0.0,
         max_displacement: 0.0,
+        tolerance: options.tolerance,
+        drift: HoldDrift::new(options.settled_hold, dt),
+        profile_steps: plan.lift.steps(),
+        dt,
+        expected_slip: None,
+        settled_at: None,
     };
     let run = run_grasp(&mut hand, &plan, &heights, &mut watch)?;
     let closing_time = run.closing_steps.map_or(f64::NAN, |n| n as f64 * dt);
     let max_disp = watch.max_displacement;
-    let slip = (watch.in_palm(&hand)? - watch.grasped).norm();
+    let slip = match watch.expected_slip {
+        Some(s) => s,
+        None => (watch.in_palm(&hand)? - watch.grasped).norm(),
+    };
     let lifted = (object.pose(&hand.world)? * watch.com_local).z - watch.com_start;
     let contacts_at_end = hand.body.sense(&hand.world).count();
     let mut failure = None;
@@ -254,6 +308,8 @@ pub fn run_hold(
             contacts_at_end,
             closing_time,
             failure,
+            physics_steps: hand.world.steps(),
+            settled_at: watch.settled_at,
         },
         hand.world.steps(),
     ))
@@ -305,6 +361,8 @@ pub fn run_hold_validation_with_progress(
                 contacts_at_end: 0,
                 closing_time: f64::NAN,
                 failure: Some(reason),
+                physics_steps: 0,
+                settled_at: None,
             };
             let row = match spec.build(None) {
                 Ok(model) => match run_hold(config, options, &model) {

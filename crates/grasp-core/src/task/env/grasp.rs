@@ -16,7 +16,8 @@ use crate::arm::Joints;
 use crate::gripper::{GripMode, GripperCommand, GripperOutputs};
 use crate::sim::convert::{pose_from_rapier, vector_from_rapier};
 use crate::sim::grasp::{
-    run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier, LiftProfile, LiftStep, PALM_FACE_Y,
+    run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier, HoldDrift, LiftProfile, LiftStep,
+    PALM_FACE_Y,
 };
 use crate::sim::gripper_body::TOOL_POINT_IN_PALM;
 use crate::sim::{GripperBody, SimObject, World};
@@ -111,6 +112,11 @@ impl HandCarrier for ArmHand<'_> {
         self.z = self.lift_base + rise;
         self.step_at_z()
     }
+
+    fn lock_finger(&mut self, finger: usize) -> Result<(), TaskError> {
+        let e = &mut *self.episode;
+        Ok(e.body.lock_finger(&mut e.world, finger)?)
+    }
 }
 
 /// What the task reads from its grasp: the contacts and quality after the squeeze, the
@@ -125,6 +131,12 @@ struct TaskWatch<'i> {
     /// Lowest and highest rise during the hold, m.
     risen_min: f64,
     risen_max: f64,
+    /// The object's drift in the hand through the hold, and the steps of lift and hold.
+    drift: HoldDrift,
+    profile_steps: usize,
+    dt: f64,
+    /// Hold steps left out because the object was at rest.
+    skipped: usize,
 }
 
 impl GraspWatch<ArmHand<'_>> for TaskWatch<'_> {
@@ -144,10 +156,30 @@ impl GraspWatch<ArmHand<'_>> for TaskWatch<'_> {
 
     fn lifted(&mut self, hand: &mut ArmHand<'_>, step: &LiftStep) -> Result<bool, TaskError> {
         let e = &*hand.episode;
-        let rise = (e.object.pose(&e.world)? * self.com_local).z - self.com_start;
+        let com = e.object.pose(&e.world)? * self.com_local;
+        let rise = com.z - self.com_start;
+        if let Some(n) = std::env::var("TASK_TRACE").ok().and_then(|v| v.parse::<usize>().ok()) {
+            if step.index % n == 0 {
+                let palm = e.body.palm_pose(&e.world)?;
+                let f = e.body.sense(&e.world).forces;
+                let ph = |f: usize| e.world.physics().bodies.get(e.body.phalanges()[f][2]).map(|b| (palm.inverse() * crate::sim::convert::pose_from_rapier(b.position())).translation.vector);
+                eprintln!("{} rise {:.4} palm z {:.4} com z {:.4} locked {:?} forces {:.1?} tips {:.4?} {:.4?}", step.index, rise, palm.translation.z, com.z, e.body.locked_fingers(), f, ph(0), ph(1));
+            }
+        }
         if step.holding {
             self.risen_min = self.risen_min.min(rise);
             self.risen_max = self.risen_max.max(rise);
+            self.drift.sample(e.body.palm_pose(&e.world)?.inverse() * com);
+            // At rest in the hand: if even the drift carried on over the rest of the hold
+            // leaves the object above the success height, the full hold's verdict is known.
+            let left = self.profile_steps.saturating_sub(step.index + 1);
+            if let Some(drift) = self.drift.expected_drift(left as f64 * self.dt) {
+                if left > 0 && self.risen_min - drift >= self.success_height {
+                    self.risen_min -= drift;
+                    self.skipped = left;
+                    return Ok(true);
+                }
+            }
         }
         // The outcome is decided once the rising hand has left the object behind: from then
         // on the hand only rises (or holds still), so nothing can lift the object again.
@@ -193,7 +225,10 @@ impl Episode {
                 lift_steps: steps(cfg.lift_travel / cfg.lift_speed),
                 hold_steps: steps(cfg.hold_time),
             },
+            lock: setup.config.gripper.lock,
+            lock_delay_steps: steps(setup.config.gripper.lock_delay_s),
         };
+        let lift_steps = plan.lift.steps();
         let com_local = Point3::from(self.model.mass_properties.center_of_mass.coords);
         let [x, y, _, yaw] = self.target;
         let z = palm.translation.z - TOOL_IN_PALM_Y - top_z;
@@ -217,10 +252,16 @@ impl Episode {
             com_start: 0.0,
             risen_min: f64::INFINITY,
             risen_max: f64::NEG_INFINITY,
+            drift: HoldDrift::new(cfg.settled_hold, dt),
+            profile_steps: lift_steps,
+            dt,
+            skipped: 0,
         };
         let run = run_grasp(&mut hand, &plan, &heights, &mut watch)?;
         let (risen_min, risen_max) = (watch.risen_min, watch.risen_max);
         let com_start = watch.com_start;
+        // The episode's clock counts the whole hold, whether or not its last steps ran.
+        self.sim_time += watch.skipped as f64 * dt;
         let closed = run.closing_steps.is_some();
         info.physics_steps += run.physics_steps;
         if !run.lifted {

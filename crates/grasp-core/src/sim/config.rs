@@ -107,15 +107,6 @@ pub struct PhysicsConfig {
     /// Distance between the bounding boxes of a gripper collider and anything else below
     /// which a step runs with the full solver settings, m.
     pub free_air_margin_m: f64,
-    /// Substeps of a step in which every finger of the gripper is locked to the palm
-    /// ([`GripperBody::lock_finger`](super::GripperBody::lock_finger)); 0 runs those steps with
-    /// `substeps`.
-    pub locked_substeps: usize,
-    /// PGS iterations inside each locked substep.
-    pub locked_pgs_iterations: usize,
-    /// Natural frequency of the dynamic contacts (the hand's on the object) while every
-    /// finger is locked, Hz.
-    pub locked_contact_frequency_hz: f64,
     /// Gravity in the world frame, m/s^2.
     pub gravity: [f64; 3],
     /// Friction coefficient of the table ([`Table::add`](super::Table::add); Coulomb, combined
@@ -162,9 +153,6 @@ impl Default for PhysicsConfig {
             free_air_substeps: 1,
             free_air_pgs_iterations: 1,
             free_air_margin_m: 0.005,
-            locked_substeps: 3,
-            locked_pgs_iterations: 6,
-            locked_contact_frequency_hz: 60.0,
             gravity: [0.0, 0.0, -9.81],
             friction: 0.8,
             restitution: 0.0,
@@ -230,15 +218,6 @@ impl PhysicsConfig {
         count_in("free_air_substeps", self.free_air_substeps, 0, 64)?;
         count_in("free_air_pgs_iterations", self.free_air_pgs_iterations, 1, 64)?;
         in_range("free_air_margin_m", self.free_air_margin_m, 0.0, 1.0, "m")?;
-        count_in("locked_substeps", self.locked_substeps, 0, 64)?;
-        count_in("locked_pgs_iterations", self.locked_pgs_iterations, 1, 64)?;
-        in_range(
-            "locked_contact_frequency_hz",
-            self.locked_contact_frequency_hz,
-            1.0,
-            1.0e4,
-            "Hz",
-        )?;
         for (i, g) in self.gravity.iter().enumerate() {
             in_range(&format!("gravity[{i}]"), *g, -100.0, 100.0, "m/s^2")?;
         }

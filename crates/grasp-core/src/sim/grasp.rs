@@ -9,21 +9,20 @@
 //! 3. **Squeeze**: the hand stays where it is commanded while the contacts settle.
 //! 4. **Lift** and **hold**: the hand rises along a [`LiftProfile`] and holds still.
 //!
-//! Along the close and the squeeze the fingers the state machine has stopped are locked to
-//! the palm as the plan's [`FingerLock`] says ([`GripperBody::lock_finger`]): the real
-//! gripper's drives are not back-drivable, and a locked finger costs the physics nothing.
-//! The hold may end early once the object is at rest in the hand ([`SettledHold`], the
-//! watch's decision).
+//! Once the object is at rest in the hand ([`QuasiStatic`]), the squeeze ends, the middle of
+//! the lift is left out and the hold ends as soon as its verdict is known (the watch's
+//! decision): the physics would only carry a quasi-static state on.
 //!
 //! How the hand is carried is the [`HandCarrier`]'s part (an arm tracks its targets by inverse
 //! kinematics at a limited descent speed; a floating palm's drive is set to each target at
 //! once), and what the caller measures along the way is its [`GraspWatch`]'s part (which may
 //! end the routine after the squeeze or during the lift, once the outcome is decided).
 
-use super::gripper_body::{FingerLock, FINGER_SPLAY_DEG, PHALANX_THICKNESS};
-use super::{GripperBody, SimError, World};
+use super::gripper_body::{FINGER_SPLAY_DEG, PHALANX_THICKNESS};
+use super::{GripperBody, SimError, SimObject, World};
+use rapier3d::prelude::ColliderHandle;
 use crate::gripper::model::{FINGER_BASE_A, PALM_TO_JOINT1, PHALANX_LENGTHS};
-use crate::gripper::{FingerState, Gripper, GripperCommand, GripperOutputs, MotionStatus};
+use crate::gripper::{Gripper, GripperCommand, GripperOutputs, MotionStatus};
 use nalgebra::{Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -150,6 +149,16 @@ impl LiftProfile {
         }
     }
 
+    /// Physics steps of the lift alone (the first hold step's index).
+    pub fn lift_steps(&self) -> usize {
+        match *self {
+            LiftProfile::Stepped { lift_steps, .. } => lift_steps,
+            LiftProfile::Timed { steps, .. } => {
+                (0..steps).find(|&i| self.step(i).holding).unwrap_or(steps)
+            }
+        }
+    }
+
     /// Step `index` of the profile.
     pub fn step(&self, index: usize) -> LiftStep {
         match *self {
@@ -205,11 +214,11 @@ pub struct GraspPlan {
     pub squeeze_steps: usize,
     /// The lift and the hold.
     pub lift: LiftProfile,
-    /// When the stopped fingers are locked to the palm.
-    pub lock: FingerLock,
-    /// Physics steps a finger must have been stopped before [`FingerLock::WhenStopped`]
-    /// locks it.
-    pub lock_delay_steps: usize,
+    /// Physics timestep, s.
+    pub dt: f64,
+    /// When the squeeze and the lift may leave out steps, the object at rest in the hand
+    /// (the hold's early end is the watch's decision, with the same settings).
+    pub quasi_static: QuasiStatic,
 }
 
 /// How the hand is carried through a grasp. Every step method runs one physics step (the
@@ -230,9 +239,21 @@ pub trait HandCarrier {
     fn begin_lift(&mut self);
     /// One physics step with the hand `rise` above the lift's base, rising at `speed`.
     fn lift(&mut self, rise: f64, speed: f64) -> Result<GripperOutputs, Self::Error>;
-    /// Locks finger `finger` (0 A, 1 B, 2 C) to the palm where it stands
-    /// ([`GripperBody::lock_finger`]).
-    fn lock_finger(&mut self, finger: usize) -> Result<(), Self::Error>;
+    /// Moves the hand, and the object it holds, up without stepping the physics until the
+    /// hand stands `rise` above the lift's base, every velocity kept: what the constant-speed
+    /// lift would do to an object at rest in the hand that touches nothing else (the physics
+    /// does not change under a translation). Returns whether the carrier did it (a carrier
+    /// that cannot returns false and the lift runs every step).
+    fn skip_lift(&mut self, rise: f64) -> Result<bool, Self::Error>;
+}
+
+/// The object in the hand, as the watch sees it: what the routine's shortcuts look at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObjectInHand {
+    /// The object's centre of mass in the palm frame, m.
+    pub com_in_palm: Point3<f64>,
+    /// Whether the object touches nothing but the hand.
+    pub hand_only: bool,
 }
 
 /// What the caller of a grasp measures along the way.
@@ -242,6 +263,14 @@ pub trait GraspWatch<H: HandCarrier> {
     /// After each step of the lift or the hold: whether the outcome is decided (the routine
     /// ends there).
     fn lifted(&mut self, hand: &mut H, step: &LiftStep) -> Result<bool, H::Error>;
+    /// Where the object is in the hand after the last step (`None`: the watch does not say,
+    /// and the squeeze and the lift run every step).
+    fn object_in_hand(&mut self, hand: &mut H) -> Result<Option<ObjectInHand>, H::Error>;
+    /// The lift has left out steps over which the object could have drifted in the hand by
+    /// up to `drift` (m, the measured drift speed times the time left out, times the
+    /// settings' safety factor): a watch whose verdict depends on the object's place in the
+    /// hand counts it against the object.
+    fn lift_skipped(&mut self, drift: f64);
 }
 
 /// What a grasp did.
@@ -256,85 +285,35 @@ pub struct GraspRun {
     pub lifted: bool,
     /// The controller's outputs of the last step of the lift or the hold.
     pub last_lift: Option<GripperOutputs>,
-    /// Physics steps run before each finger was locked (`None`: not locked).
-    pub locked_after: [Option<u64>; 3],
+    /// Squeeze steps left out, the object at rest in the hand.
+    pub squeeze_skipped: usize,
+    /// Lift steps left out, the object riding at rest in the hand.
+    pub lift_skipped: usize,
 }
 
-/// Whether a finger's state is one the state machine stopped it in after a close: on the
-/// object or at the requested position.
-fn stopped(state: FingerState) -> bool {
-    matches!(state, FingerState::Holding | FingerState::AtPosition)
-}
-
-/// Which fingers the grasp has locked, and how long each has been stopped.
-struct Locks {
-    policy: FingerLock,
-    delay: usize,
-    /// Consecutive steps each finger has been stopped.
-    stopped_for: [usize; 3],
-}
-
-impl Locks {
-    /// Counts the steps each finger has been stopped after a step with outputs `out`, and
-    /// locks those [`FingerLock::WhenStopped`] says.
-    fn after_step<H: HandCarrier>(
-        &mut self,
-        hand: &mut H,
-        out: &GripperOutputs,
-        run: &mut GraspRun,
-    ) -> Result<(), H::Error> {
-        for (f, finger) in out.fingers.iter().enumerate() {
-            self.stopped_for[f] = if stopped(finger.state) {
-                self.stopped_for[f] + 1
+/// Whether `object` touches nothing but the hand of `body` and the hand nothing but the
+/// object (by the active contacts of the last step): the hand carries the object clear of
+/// everything else.
+pub fn held_clear(world: &World, body: &GripperBody, object: &SimObject) -> bool {
+    let physics = world.physics();
+    let active_with = |c: ColliderHandle, ok: &dyn Fn(ColliderHandle) -> bool| {
+        physics.narrow_phase.contact_pairs_with(c).all(|pair| {
+            let other = if pair.collider1 == c {
+                pair.collider2
             } else {
-                0
+                pair.collider1
             };
-        }
-        if self.policy == FingerLock::WhenStopped {
-            for f in 0..3 {
-                if run.locked_after[f].is_none() && self.stopped_for[f] > self.delay {
-                    hand.lock_finger(f)?;
-                    run.locked_after[f] = Some(run.physics_steps);
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// Locks every stopped finger at the end of the squeeze, as the policy says.
-    fn at_lift<H: HandCarrier>(&mut self, hand: &mut H, run: &mut GraspRun) -> Result<(), H::Error> {
-        if matches!(self.policy, FingerLock::Never | FingerLock::InLift) {
-            return Ok(());
-        }
-        self.lock_stopped(hand, run)
-    }
-
-    /// Locks every stopped finger `delay` steps into the lift, as the policy says.
-    fn in_lift<H: HandCarrier>(
-        &mut self,
-        hand: &mut H,
-        index: usize,
-        run: &mut GraspRun,
-    ) -> Result<(), H::Error> {
-        if self.policy != FingerLock::InLift || index != self.delay {
-            return Ok(());
-        }
-        self.lock_stopped(hand, run)
-    }
-
-    fn lock_stopped<H: HandCarrier>(
-        &mut self,
-        hand: &mut H,
-        run: &mut GraspRun,
-    ) -> Result<(), H::Error> {
-        for f in 0..3 {
-            if run.locked_after[f].is_none() && self.stopped_for[f] > 0 {
-                hand.lock_finger(f)?;
-                run.locked_after[f] = Some(run.physics_steps);
-            }
-        }
-        Ok(())
-    }
+            ok(other) || !pair.has_any_active_contact()
+        })
+    };
+    let object_ok = object
+        .colliders
+        .iter()
+        .all(|&c| active_with(c, &|o| body.is_own_collider(o)));
+    let hand_ok = std::iter::once(body.palm_collider())
+        .chain(body.phalanx_colliders().iter().flatten().copied())
+        .all(|c| active_with(c, &|o| object.colliders.contains(&o) || body.is_own_collider(o)));
+    object_ok && hand_ok
 }
 
 /// Runs the grasp of `plan` with `hand` over an object at `heights` (module docs).
@@ -349,13 +328,10 @@ pub fn run_grasp<H: HandCarrier, W: GraspWatch<H>>(
         physics_steps: 0,
         lifted: false,
         last_lift: None,
-        locked_after: [None; 3],
+        squeeze_skipped: 0,
+        lift_skipped: 0,
     };
-    let mut locks = Locks {
-        policy: plan.lock,
-        delay: plan.lock_delay_steps,
-        stopped_for: [0; 3],
-    };
+    let dt = plan.dt;
     hand.aim(heights.palm_open());
     for _ in 0..plan.settle_steps {
         hand.step()?;
@@ -369,7 +345,6 @@ pub fn run_grasp<H: HandCarrier, W: GraspWatch<H>>(
     for i in 0..plan.close_steps {
         let out = hand.step()?;
         run.physics_steps += 1;
-        locks.after_step(hand, &out, &mut run)?;
         touched |= out
             .fingers
             .iter()
@@ -385,25 +360,59 @@ pub fn run_grasp<H: HandCarrier, W: GraspWatch<H>>(
         was_moving |= moving;
     }
     hand.stop();
-    for _ in 0..plan.squeeze_steps {
+    // The squeeze is there for the contacts to settle: once the object has come to rest in
+    // the still hand and every finger has stopped, its remaining steps would change nothing.
+    let mut drift = HoldDrift::new(plan.quasi_static, dt);
+    for i in 0..plan.squeeze_steps {
         let out = hand.step()?;
         run.physics_steps += 1;
-        locks.after_step(hand, &out, &mut run)?;
+        if let Some(o) = watch.object_in_hand(hand)? {
+            drift.sample(o.com_in_palm);
+            if out.status.motion != MotionStatus::Moving && drift.at_rest() {
+                run.squeeze_skipped = plan.squeeze_steps - (i + 1);
+                break;
+            }
+        }
     }
     if !watch.squeezed(hand)? {
         return Ok(run);
     }
-    locks.at_lift(hand, &mut run)?;
     run.lifted = true;
     hand.begin_lift();
-    for i in 0..plan.lift.steps() {
-        locks.in_lift(hand, i, &mut run)?;
+    // While the hand rises at constant speed with the object at rest in it and touching
+    // nothing else, the physics is the same at every height: the middle of the lift is left
+    // out, its start (the object leaving the table) and its end (the hand stopping) run.
+    let mut drift = HoldDrift::new(plan.quasi_static, dt);
+    let last_lift_step = plan.lift.lift_steps();
+    let end_steps = ((plan.quasi_static.lift_end_s / dt).round() as usize).max(1);
+    let mut i = 0;
+    while i < plan.lift.steps() {
         let step = plan.lift.step(i);
         let out = hand.lift(step.rise, step.speed)?;
         run.physics_steps += 1;
         run.last_lift = Some(out);
         if watch.lifted(hand, &step)? {
             break;
+        }
+        i += 1;
+        if step.holding || i + end_steps >= last_lift_step {
+            continue;
+        }
+        if let Some(o) = watch.object_in_hand(hand)? {
+            if !o.hand_only {
+                drift = HoldDrift::new(plan.quasi_static, dt);
+                continue;
+            }
+            drift.sample(o.com_in_palm);
+            // Resume with the step that follows the last one left out.
+            let resume = last_lift_step - end_steps;
+            if let Some(drift) = drift.expected_drift((resume - i) as f64 * dt) {
+                if hand.skip_lift(plan.lift.step(resume - 1).rise)? {
+                    run.lift_skipped = resume - i;
+                    watch.lift_skipped(drift);
+                    i = resume;
+                }
+            }
         }
     }
     Ok(run)
@@ -474,23 +483,33 @@ impl HandCarrier for FloatingHand {
         self.step_at(self.lift_base + rise, speed)
     }
 
-    fn lock_finger(&mut self, finger: usize) -> Result<(), SimError> {
-        self.body.lock_finger(&mut self.world, finger)
+    fn skip_lift(&mut self, _rise: f64) -> Result<bool, SimError> {
+        // The palm rides on prismatic drives from a fixed anchor: no translation of the
+        // multibody keeps its drives' state, so every lift step runs.
+        Ok(false)
     }
 }
 
-/// When a hold may end before its last step: once the object is at rest in the hand, the
-/// rest of the hold is its drift so far carried on. The object's centre of mass in the palm
-/// frame is sampled every step of the hold; over each window of `window_s` its largest
-/// distance from where the window began is its drift. The object is at rest once the drift
-/// of two windows in a row stays below `max_drift_m_s` times the window; the watch then
-/// extrapolates the faster of the two drift speeds, times `safety`, over the hold's remaining
-/// time, and ends the hold when even that drift leaves its verdict unchanged (the comparison
-/// against the full hold is `tests/rust/task.rs`'s and `tests/rust/sim_hold.rs`'s).
+/// When the grasp leaves out steps because the object is at rest in the hand (a
+/// quasi-static state: the physics would only carry it on). The object's centre of mass in the
+/// palm frame is sampled every step; over each window of `window_s` its largest distance from
+/// where the window began is its drift, and the object is at rest once the drift of two
+/// windows in a row stays below `max_drift_m_s` times the window. Then:
+///
+/// - the **squeeze** ends (every finger stopped): the contacts have settled;
+/// - the **lift**, while the object touches nothing but the hand, jumps to `lift_end_s` before
+///   its end (a translation at constant speed changes nothing in the physics; the hand's stop
+///   is simulated), and the drift the object could have had over the steps left out (its
+///   drift speed times their time, times `safety`) is counted against it;
+/// - the **hold** ends once the faster of the two windows' drift speeds, times `safety`,
+///   carried on over the rest of the hold leaves the watch's verdict unchanged.
+///
+/// The comparison against the full simulation is in `tests/rust/task.rs` and
+/// `tests/rust/sim_hold.rs`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct SettledHold {
-    /// Whether the hold may end early (false: every hold step runs).
+pub struct QuasiStatic {
+    /// Whether steps may be left out (false: every step of the script runs).
     pub enabled: bool,
     /// Length of a drift window, s.
     pub window_s: f64,
@@ -498,26 +517,30 @@ pub struct SettledHold {
     pub max_drift_m_s: f64,
     /// Factor on the measured drift speed when it is extrapolated.
     pub safety: f64,
+    /// Time before the end of the lift from which every lift step runs, s.
+    pub lift_end_s: f64,
 }
 
-impl Default for SettledHold {
+impl Default for QuasiStatic {
     fn default() -> Self {
-        SettledHold {
+        QuasiStatic {
             enabled: true,
             window_s: 0.1,
             max_drift_m_s: 0.002,
             safety: 3.0,
+            lift_end_s: 0.05,
         }
     }
 }
 
-impl SettledHold {
+impl QuasiStatic {
     /// Checks every field; the error names the field, its value and the allowed range.
     pub fn validate(&self, prefix: &str) -> Result<(), SimError> {
         for (name, value, lo, hi) in [
             ("window_s", self.window_s, 1e-3, 10.0),
             ("max_drift_m_s", self.max_drift_m_s, 0.0, 1.0),
             ("safety", self.safety, 1.0, 1e3),
+            ("lift_end_s", self.lift_end_s, 0.0, 10.0),
         ] {
             if !(value.is_finite() && (lo..=hi).contains(&value)) {
                 return Err(SimError::invalid(
@@ -531,10 +554,10 @@ impl SettledHold {
     }
 }
 
-/// The drift of the object in the hand through the hold (see [`SettledHold`]).
+/// The drift of the object in the hand through the hold (see [`QuasiStatic`]).
 #[derive(Debug, Clone)]
 pub struct HoldDrift {
-    settings: SettledHold,
+    settings: QuasiStatic,
     window_steps: usize,
     /// Length of a window, s (whole steps).
     window: f64,
@@ -549,7 +572,7 @@ pub struct HoldDrift {
 
 impl HoldDrift {
     /// A tracker for holds at timestep `dt`.
-    pub fn new(settings: SettledHold, dt: f64) -> Self {
+    pub fn new(settings: QuasiStatic, dt: f64) -> Self {
         let window_steps = ((settings.window_s / dt).round() as usize).max(1);
         HoldDrift {
             settings,
@@ -575,18 +598,25 @@ impl HoldDrift {
         }
     }
 
-    /// The drift expected over `remaining_s` more seconds of hold, m, once the object is at
-    /// rest (`None`: not at rest, or early ends switched off).
-    pub fn expected_drift(&self, remaining_s: f64) -> Option<f64> {
-        let s = &self.settings;
+    /// Whether the object is at rest in the hand (and shortcuts are on).
+    pub fn at_rest(&self) -> bool {
+        self.drift_speed().is_some()
+    }
+
+    /// The faster of the last two windows' drift speeds, m/s, once the object is at rest
+    /// (`None`: not at rest, fewer than two windows yet, or shortcuts off).
+    pub fn drift_speed(&self) -> Option<f64> {
         let (Some(a), Some(b)) = (self.last[0], self.last[1]) else {
             return None;
         };
-        let window = self.window;
-        let limit = s.max_drift_m_s * window;
-        if !s.enabled || a > limit || b > limit {
-            return None;
-        }
-        Some(a.max(b) / window * remaining_s.max(0.0) * s.safety)
+        let bound = self.settings.max_drift_m_s * self.window;
+        (self.settings.enabled && a <= bound && b <= bound).then(|| a.max(b) / self.window)
+    }
+
+    /// The drift expected over `remaining_s` more seconds, m, once the object is at rest: the
+    /// drift speed carried on, times the settings' safety factor (`None`: not at rest).
+    pub fn expected_drift(&self, remaining_s: f64) -> Option<f64> {
+        self.drift_speed()
+            .map(|v| v * remaining_s.max(0.0) * self.settings.safety)
     }
 }

@@ -63,9 +63,9 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::{
-    ColliderBuilder, ColliderHandle, FixedJointBuilder, GenericJoint, GenericJointBuilder,
-    ImpulseJointHandle, JointAxesMask, JointAxis, MassProperties, MotorModel,
-    MultibodyJointHandle, Pose, RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
+    ColliderBuilder, ColliderHandle, GenericJoint, GenericJointBuilder, ImpulseJointHandle,
+    JointAxesMask, JointAxis, MassProperties, MotorModel, MultibodyJointHandle, Pose,
+    RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
 };
 use rapier3d::parry::bounding_volume::BoundingVolume;
 use serde::{Deserialize, Serialize};
@@ -161,29 +161,6 @@ pub struct GripperBodyConfig {
     pub scissor_stiffness: f64,
     /// Velocity gain of the scissor motors, N m s/rad.
     pub scissor_damping: f64,
-    /// When the scripted grasp ([`crate::sim::grasp::run_grasp`]) locks the fingers to the
-    /// palm ([`GripperBody::lock_finger`]).
-    pub lock: FingerLock,
-    /// How long a finger must have been stopped before [`FingerLock::WhenStopped`] locks it,
-    /// s: the time its motor needs to press the contacts to their holding force.
-    pub lock_delay_s: f64,
-}
-
-/// When the scripted grasp locks the fingers to the palm, as the real gripper's fingers stay
-/// where the state machine stopped them (their drives are not back-drivable).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FingerLock {
-    /// Never: every finger's joints stay in the physics through the lift and the hold.
-    Never,
-    /// Every stopped finger at the end of the squeeze.
-    AfterSqueeze,
-    /// Each finger once it has been stopped (holding the object, or at its position) for
-    /// [`GripperBodyConfig::lock_delay_s`], and every stopped finger at the end of the squeeze.
-    WhenStopped,
-    /// Every stopped finger [`GripperBodyConfig::lock_delay_s`] into the lift, once the
-    /// object hangs in the hand.
-    InLift,
 }
 
 impl Default for GripperBodyConfig {
@@ -199,8 +176,6 @@ impl Default for GripperBodyConfig {
             drive_max_force: 1.0e3,
             scissor_stiffness: 50.0,
             scissor_damping: 0.5,
-            lock: FingerLock::WhenStopped,
-            lock_delay_s: 0.05,
         }
     }
 }
@@ -219,7 +194,6 @@ impl GripperBodyConfig {
             ("drive_max_force", self.drive_max_force, 0.0, 1.0e6),
             ("scissor_stiffness", self.scissor_stiffness, 0.0, 1.0e6),
             ("scissor_damping", self.scissor_damping, 0.0, 1.0e4),
-            ("lock_delay_s", self.lock_delay_s, 0.0, 10.0),
         ];
         for (name, value, lo, hi) in fields {
             if !(value.is_finite() && (lo..=hi).contains(&value)) {
@@ -279,10 +253,6 @@ pub struct GripperBody {
     finger_joints: [[MultibodyJointHandle; 3]; 3],
     scissor_joints: [ImpulseJointHandle; 2],
     scissor_bases: [RigidBodyHandle; 2],
-    /// The joint angles each locked finger was locked at (`None`: the finger moves).
-    locked: [Option<[f64; 3]>; 3],
-    /// The scissor angles of B and C when they were locked.
-    locked_scissors: [Option<f64>; 2],
     dt: f64,
 }
 
@@ -650,8 +620,6 @@ impl GripperBody {
             finger_joints,
             scissor_joints: fingers.scissors,
             scissor_bases: fingers.scissor_bases,
-            locked: [None; 3],
-            locked_scissors: [None; 2],
             dt: world.config().timestep_s,
         })
     }
@@ -674,11 +642,6 @@ impl GripperBody {
     /// Phalanx bodies, fingers A, B, C by links 1..3.
     pub fn phalanges(&self) -> &[[RigidBodyHandle; 3]; 3] {
         &self.phalanges
-    }
-
-    /// Which fingers (A, B, C) are locked to the palm.
-    pub fn locked_fingers(&self) -> [bool; 3] {
-        self.locked.map(|l| l.is_some())
     }
 
     /// Phalanx colliders, fingers A, B, C by links 1..3.
@@ -709,133 +672,23 @@ impl GripperBody {
         )
     }
 
-    /// Simulated joint angles theta1..3 of fingers A, B, C, radians (a locked finger's are
-    /// the angles it was locked at).
+    /// Simulated joint angles theta1..3 of fingers A, B, C, radians.
     pub fn joint_angles(&self, world: &World) -> Result<[[f64; 3]; 3], SimError> {
         let mut out = [[0.0; 3]; 3];
-        for f in 0..3 {
-            out[f] = self.finger_angles(world, f)?;
+        for (f, joints) in self.finger_joints.iter().enumerate() {
+            for (k, h) in joints.iter().enumerate() {
+                out[f][k] = joint_coordinate(world, *h, 3)?;
+            }
         }
         Ok(out)
     }
 
-    fn finger_angles(&self, world: &World, f: usize) -> Result<[f64; 3], SimError> {
-        if let Some(angles) = self.locked[f] {
-            return Ok(angles);
-        }
-        let mut out = [0.0; 3];
-        for (k, h) in self.finger_joints[f].iter().enumerate() {
-            out[k] = joint_coordinate(world, *h, 3)?;
-        }
-        Ok(out)
-    }
-
-    /// Simulated scissor angles of B and C, radians (positive towards each other; a locked
-    /// finger's is the angle it was locked at).
+    /// Simulated scissor angles of B and C, radians (positive towards each other).
     pub fn scissor_angles(&self, world: &World) -> Result<[f64; 2], SimError> {
-        let angle = |i: usize| match self.locked_scissors[i] {
-            Some(a) => Ok(a),
-            None => revolute_angle(world, self.scissor_joints[i]),
-        };
-        Ok([angle(0)?, angle(1)?])
-    }
-
-    /// Locks finger `finger` (0 A, 1 B, 2 C) to the palm where it stands, as the real
-    /// gripper's fingers stay where its state machine stopped them (their drives are not
-    /// back-drivable): each of the finger's phalanges (and B's or C's scissor base) leaves the
-    /// finger's multibody and is held to the palm at its current pose by a fixed impulse joint.
-    /// The phalanges keep their own bodies and masses, so their contacts press on the object
-    /// as before (Rapier's contact force at a given penetration scales with the bodies'
-    /// effective mass, which a merge into the palm would multiply), and the physics no longer
-    /// solves the finger's multibody. Locking a locked finger does nothing; a locked finger
-    /// stays locked for the life of the world (joint commands for it are ignored,
-    /// [`GripperBody::joint_angles`] reports the angles it was locked at).
-    pub fn lock_finger(&mut self, world: &mut World, finger: usize) -> Result<(), SimError> {
-        if finger >= 3 {
-            return Err(SimError::invalid("finger", finger, "0 (A), 1 (B) or 2 (C)"));
-        }
-        if self.locked[finger].is_some() {
-            return Ok(());
-        }
-        let angles = self.finger_angles(world, finger)?;
-        let scissor = match finger {
-            0 => None,
-            f => Some(revolute_angle(world, self.scissor_joints[f - 1])?),
-        };
-        let palm = self.palm;
-        let joints = self.finger_joints[finger];
-        let mut bodies: Vec<RigidBodyHandle> = self.phalanges[finger].to_vec();
-        let scissor_joint = if finger > 0 {
-            bodies.push(self.scissor_bases[finger - 1]);
-            Some(self.scissor_joints[finger - 1])
-        } else {
-            None
-        };
-        let merge = std::env::var("LOCK_MERGE").is_ok();
-        let colliders = self.colliders[finger];
-        let ok = world.guarded("locking a finger", |physics| {
-            let Some(palm_pose) = physics.bodies.get(palm).map(|b| *b.position()) else {
-                return false;
-            };
-            if merge {
-                let to_palm = palm_pose.inverse();
-                for c in colliders {
-                    let Some(collider) = physics.colliders.get_mut(c) else {
-                        return false;
-                    };
-                    let in_palm = to_palm * *collider.position();
-                    collider.set_position_wrt_parent(in_palm);
-                    physics.colliders.set_parent(c, Some(palm), &mut physics.bodies);
-                }
-                let mut moved = MassProperties::default();
-                let mut all = bodies.clone();
-                all.reverse();
-                for b in all {
-                    let Some(body) = physics.bodies.get(b) else {
-                        return false;
-                    };
-                    moved += body
-                        .mass_properties()
-                        .local_mprops
-                        .transform_by(&(to_palm * *body.position()));
-                    physics.remove_body_with_colliders(b, false);
-                }
-                let Some(palm_body) = physics.bodies.get_mut(palm) else {
-                    return false;
-                };
-                let total = palm_body.mass_properties().local_mprops + moved;
-                palm_body.set_additional_mass_properties(total, true);
-                return true;
-            }
-            // Distal joints first, so that no removal leaves a chain to split again.
-            for h in joints.iter().rev() {
-                physics.multibody_joints.remove(*h, true);
-            }
-            if let Some(h) = scissor_joint {
-                physics.impulse_joints.remove(h, true);
-            }
-            let to_palm = palm_pose.inverse();
-            for b in bodies {
-                let Some(pose) = physics.bodies.get(b).map(|b| *b.position()) else {
-                    return false;
-                };
-                let weld = FixedJointBuilder::new()
-                    .local_frame1(to_palm * pose)
-                    .local_frame2(Pose::IDENTITY)
-                    .contacts_enabled(false)
-                    .build();
-                physics.impulse_joints.insert(palm, b, weld, true);
-            }
-            true
-        })?;
-        if !ok {
-            return Err(unknown("gripper body"));
-        }
-        self.locked[finger] = Some(angles);
-        if let Some(a) = scissor {
-            self.locked_scissors[finger - 1] = Some(a);
-        }
-        Ok(())
+        Ok([
+            revolute_angle(world, self.scissor_joints[0])?,
+            revolute_angle(world, self.scissor_joints[1])?,
+        ])
     }
 
     /// Whether any collider of the gripper comes within `margin` (m) of a collider that is not
@@ -916,20 +769,14 @@ impl GripperBody {
         check_pose(palm_pose)?;
         let pose = pose_to_rapier(palm_pose);
         let palm = self.palm;
-        // The bodies that keep their poses relative to the palm: the scissor bases (the roots
-        // of B's and C's chains) and every body of a locked finger.
-        let mut bases: Vec<RigidBodyHandle> = self.scissor_bases.to_vec();
-        for f in (0..3).filter(|&f| self.locked[f].is_some()) {
-            bases.extend(self.phalanges[f]);
-        }
-        let chains: Vec<MultibodyJointHandle> = (0..3)
-            .filter(|&f| self.locked[f].is_none())
-            .map(|f| self.finger_joints[f][0])
-            .collect();
+        let bases = self.scissor_bases;
+        let chains = self.finger_joints.map(|j| j[0]);
         let ok = world.guarded("placing the gripper", |physics| {
             let Some(old_palm) = physics.bodies.get(palm).map(|b| *b.position()) else {
                 return false;
             };
+            // The palm and the two scissor bases (the roots of the three finger chains) keep
+            // their poses relative to each other.
             let mut roots = vec![(palm, pose)];
             for base in bases {
                 let Some(b) = physics.bodies.get(base) else {
@@ -950,6 +797,55 @@ impl GripperBody {
                     return false;
                 };
                 mb.generalized_velocity_mut().fill(0.0);
+                mb.forward_kinematics(&physics.bodies, true);
+                mb.update_rigid_bodies(&mut physics.bodies, true);
+            }
+            true
+        })?;
+        if ok {
+            Ok(())
+        } else {
+            Err(unknown("gripper multibody"))
+        }
+    }
+
+    /// Moves the gripper of an arm mount by `delta` (world frame, m) without changing its
+    /// velocities or its joints: the palm and the scissor bases (the roots of the three finger
+    /// chains) are translated and the chains follow. Used with the arm moved by the same
+    /// translation to leave out steps of a constant-speed lift
+    /// ([`crate::sim::grasp::HandCarrier::skip_lift`]). Fails for a floating gripper.
+    pub fn translate(&self, world: &mut World, delta: &Vector3<f64>) -> Result<(), SimError> {
+        if !matches!(self.mount, Mount::Arm) {
+            return Err(SimError::invalid(
+                "gripper translation",
+                "a floating gripper",
+                "a gripper on the arm",
+            ));
+        }
+        if !delta.iter().all(|v| v.is_finite()) {
+            return Err(SimError::invalid(
+                "gripper translation",
+                format!("{delta:?}"),
+                "finite",
+            ));
+        }
+        let d = vector_to_rapier(delta);
+        let mut moved = vec![self.palm];
+        moved.extend(self.scissor_bases);
+        let chains = self.finger_joints.map(|j| j[0]);
+        let ok = world.guarded("moving the gripper", |physics| {
+            for h in moved {
+                let Some(body) = physics.bodies.get_mut(h) else {
+                    return false;
+                };
+                let mut p = *body.position();
+                p.translation += d;
+                body.set_position(p, false);
+            }
+            for chain in chains {
+                let Some((mb, _)) = physics.multibody_joints.get_mut(chain) else {
+                    return false;
+                };
                 mb.forward_kinematics(&physics.bodies, true);
                 mb.update_rigid_bodies(&mut physics.bodies, true);
             }
@@ -991,9 +887,6 @@ impl GripperBody {
         let cfg = &self.config;
         let mut commands = Vec::with_capacity(11);
         for (f, finger) in outputs.fingers.iter().enumerate() {
-            if self.locked[f].is_some() {
-                continue;
-            }
             for (k, j) in finger.joints.iter().enumerate() {
                 commands.push((
                     self.finger_joints[f][k],
@@ -1026,10 +919,7 @@ impl GripperBody {
                 "finite, torque >= 0",
             ));
         }
-        let scissors: Vec<ImpulseJointHandle> = (0..2)
-            .filter(|&i| self.locked[i + 1].is_none())
-            .map(|i| self.scissor_joints[i])
-            .collect();
+        let scissors = self.scissor_joints;
         world.guarded("commanding the gripper", |physics| {
             for (h, target, velocity, torque, k, d) in commands {
                 if let Some((mb, link)) = physics.multibody_joints.get_mut(h) {
@@ -1083,7 +973,7 @@ impl GripperBody {
     /// [`World::step`]. While no collider of the gripper comes within
     /// [`PhysicsConfig::free_air_margin_m`](super::PhysicsConfig::free_air_margin_m) of
     /// anything else, the next step runs with the world's free-air solver settings
-    /// ([`World::set_next_phase`]); once every finger is locked, with its locked settings.
+    /// ([`World::set_next_phase`]).
     pub fn control(
         &self,
         world: &mut World,
@@ -1092,9 +982,7 @@ impl GripperBody {
         let sensed = self.sense(world);
         let outputs = gripper.step(self.dt, &sensed.contacts);
         self.apply(world, &outputs)?;
-        if self.locked.iter().all(Option::is_some) {
-            world.set_next_phase(StepPhase::Locked);
-        } else if world.config().free_air_substeps > 0
+        if world.config().free_air_substeps > 0
             && !self.near_anything(world, world.config().free_air_margin_m)
         {
             world.set_next_phase(StepPhase::FreeAir);

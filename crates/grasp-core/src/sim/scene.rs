@@ -126,6 +126,35 @@ fn piece_collider(shape: &ConvexShape, pose: &Isometry3<f64>) -> Option<Collider
 }
 
 impl SimObject {
+    /// Moves the object by `delta` (world frame, m), its velocity kept.
+    pub fn translate(&self, world: &mut World, delta: &Vector3<f64>) -> Result<(), SimError> {
+        if !delta.iter().all(|v| v.is_finite()) {
+            return Err(SimError::invalid(
+                "object translation",
+                format!("{delta:?}"),
+                "finite",
+            ));
+        }
+        let d = vector_to_rapier(delta);
+        let body = self.body;
+        let found = world.guarded("moving the object", |physics| {
+            let Some(b) = physics.bodies.get_mut(body) else {
+                return false;
+            };
+            let mut p = *b.position();
+            p.translation += d;
+            b.set_position(p, false);
+            true
+        })?;
+        if found {
+            Ok(())
+        } else {
+            Err(SimError::UnknownHandle {
+                what: "object body".into(),
+            })
+        }
+    }
+
     /// Adds `model` as a dynamic body at `pose` (world frame of the object frame: z up, resting
     /// on its z = 0 plane). Mass, centre of mass and inertia are the model's; friction and
     /// restitution its material's.

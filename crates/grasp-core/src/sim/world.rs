@@ -82,7 +82,7 @@ pub struct World {
     /// The solver settings of the next step.
     next: StepPhase,
     /// Steps run in each phase ([`StepPhase::index`]).
-    phase_steps: [u64; 3],
+    phase_steps: [u64; 2],
 }
 
 /// Which solver settings of the [`PhysicsConfig`] a step runs with.
@@ -94,9 +94,6 @@ pub enum StepPhase {
     /// The gripper's fingers close in free air: `free_air_substeps` x
     /// `free_air_pgs_iterations`.
     FreeAir,
-    /// Every finger of the gripper is locked to its palm: `locked_substeps` x
-    /// `locked_pgs_iterations`, dynamic contacts at `locked_contact_frequency_hz`.
-    Locked,
 }
 
 impl StepPhase {
@@ -105,7 +102,6 @@ impl StepPhase {
         match self {
             StepPhase::Full => 0,
             StepPhase::FreeAir => 1,
-            StepPhase::Locked => 2,
         }
     }
 }
@@ -122,9 +118,6 @@ impl World {
         p.num_internal_pgs_iterations = config.pgs_iterations;
         p.num_internal_stabilization_iterations = config.stabilization_iterations;
         p.max_ccd_substeps = config.max_ccd_substeps;
-        if std::env::var("COULOMB").is_ok() {
-            p.friction_model = rapier3d::prelude::FrictionModel::Coulomb;
-        }
         p.contact_softness = SpringCoefficients::new(
             config.contact_frequency_hz as f32,
             config.contact_damping_ratio as f32,
@@ -139,7 +132,7 @@ impl World {
             steps: 0,
             fault: None,
             next: StepPhase::Full,
-            phase_steps: [0; 3],
+            phase_steps: [0; 2],
         })
     }
 
@@ -188,17 +181,17 @@ impl World {
     }
 
     /// Runs the next step with the solver settings of `phase` (every step after it with the
-    /// full settings unless set anew): for a step in which the bodies that need the full
-    /// settings are not in play, as the gripper decides for its fingers closing in free air or
-    /// locked to the palm ([`GripperBody::control`](super::GripperBody::control)). A phase
-    /// whose settings the configuration leaves at 0 runs with the full ones.
+    /// full settings unless set anew): for a step in which nothing needs the full settings, as
+    /// the gripper decides for its fingers closing in free air
+    /// ([`GripperBody::control`](super::GripperBody::control)). A phase whose settings the
+    /// configuration leaves at 0 runs with the full ones.
     pub fn set_next_phase(&mut self, phase: StepPhase) {
         self.next = phase;
     }
 
     /// Steps run with the settings of each phase since the world was built, by
-    /// [`StepPhase::index`] (full, free air, locked).
-    pub fn phase_steps(&self) -> [u64; 3] {
+    /// [`StepPhase::index`] (full, free air).
+    pub fn phase_steps(&self) -> [u64; 2] {
         self.phase_steps
     }
 
@@ -215,28 +208,16 @@ impl World {
         let c = &self.config;
         let phase = match std::mem::take(&mut self.next) {
             StepPhase::FreeAir if c.free_air_substeps > 0 => StepPhase::FreeAir,
-            StepPhase::Locked if c.locked_substeps > 0 => StepPhase::Locked,
             _ => StepPhase::Full,
         };
-        let (substeps, pgs, contact_hz) = match phase {
-            StepPhase::Full => (c.substeps, c.pgs_iterations, c.contact_frequency_hz),
-            StepPhase::FreeAir => (
-                c.free_air_substeps,
-                c.free_air_pgs_iterations,
-                c.contact_frequency_hz,
-            ),
-            StepPhase::Locked => (
-                c.locked_substeps,
-                c.locked_pgs_iterations,
-                c.locked_contact_frequency_hz,
-            ),
+        let (substeps, pgs) = match phase {
+            StepPhase::Full => (c.substeps, c.pgs_iterations),
+            StepPhase::FreeAir => (c.free_air_substeps, c.free_air_pgs_iterations),
         };
         let physics = &mut self.physics;
         let p = &mut physics.integration_parameters;
         p.num_solver_iterations = substeps;
         p.num_internal_pgs_iterations = pgs;
-        p.contact_softness =
-            SpringCoefficients::new(contact_hz as f32, c.contact_damping_ratio as f32);
         let result = catch_unwind(AssertUnwindSafe(|| physics.step()));
         self.steps += 1;
         self.phase_steps[phase.index()] += 1;

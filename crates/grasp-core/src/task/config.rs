@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use super::error::TaskError;
 use crate::config_json;
 use crate::gripper::GripMode;
-use crate::sim::grasp::SettledHold;
+use crate::sim::grasp::QuasiStatic;
 use crate::sim::{GripperBodyConfig, PhysicsConfig};
 
 /// A closed interval of a coordinate, m.
@@ -216,7 +216,7 @@ pub struct GraspConfig {
     /// When the hold ends before `hold_time` because the object is at rest in the hand (the
     /// verdict it gives is the full hold's: `tests/rust/task.rs`); `{"enabled": false}` runs
     /// every hold step.
-    pub settled_hold: SettledHold,
+    pub quasi_static: QuasiStatic,
 }
 
 impl Default for GraspConfig {
@@ -233,7 +233,7 @@ impl Default for GraspConfig {
             hold_time: 2.0,
             success_height: 0.10,
             success: SuccessCriterion::Lift,
-            settled_hold: SettledHold::default(),
+            quasi_static: QuasiStatic::default(),
         }
     }
 }
@@ -455,7 +455,7 @@ impl TaskConfig {
         in_range("grasp.lift_speed", g.lift_speed, 0.01, 2.0)?;
         in_range("grasp.hold_time", g.hold_time, 0.0, 60.0)?;
         in_range("grasp.success_height", g.success_height, 0.0, 0.5)?;
-        g.settled_hold.validate("grasp.settled_hold")?;
+        g.quasi_static.validate("grasp.quasi_static")?;
         if g.success == SuccessCriterion::Lift && g.success_height > g.lift_travel {
             return Err(TaskError::invalid(
                 "grasp.success_height",

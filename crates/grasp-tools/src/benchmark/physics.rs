@@ -30,7 +30,7 @@ use grasp_core::objects::builtin_objects;
 use grasp_core::progress::Progress;
 use grasp_core::sim::grasp::{
     finger_depth, run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier, HoldDrift,
-    LiftProfile, LiftStep, SettledHold,
+    held_clear, LiftProfile, LiftStep, ObjectInHand, QuasiStatic,
 };
 use grasp_core::sim::gripper_body::palm_in_mount;
 use grasp_core::sim::scene::resting_pose;
@@ -431,12 +431,26 @@ impl HandCarrier for AttemptHand {
     }
 
     fn lift(&mut self, rise: f64, _speed: f64) -> Result<GripperOutputs, SimError> {
-        self.step_at(self.lift_base + rise)
+        self.palm_z = self.lift_base + rise;
+        self.step_at(self.palm_z)
     }
 
-    fn lock_finger(&mut self, finger: usize) -> Result<(), SimError> {
+    fn skip_lift(&mut self, rise: f64) -> Result<bool, SimError> {
         let s = &mut self.scene;
-        s.body.lock_finger(&mut s.world, finger)
+        // A dynamic arm's joints carry velocities a reset would zero: only the kinematic arm
+        // is moved by a translation.
+        if s.arm.mode() != ArmMode::Kinematic {
+            return Ok(false);
+        }
+        let z = self.lift_base + rise;
+        let q = GraspScene::joints_at(&s.model, z)?;
+        let delta = nalgebra::Vector3::new(0.0, 0.0, z - self.palm_z);
+        s.arm.reset(&mut s.world, &q)?;
+        s.body.translate(&mut s.world, &delta)?;
+        s.object.translate(&mut s.world, &delta)?;
+        s.joints = q;
+        self.palm_z = z;
+        Ok(true)
     }
 }
 
@@ -444,6 +458,7 @@ impl HandCarrier for AttemptHand {
 /// once the cube is at rest in the hand as the task does.
 struct AttemptWatch {
     com_start: f64,
+    unsimulated: f64,
     risen_min: f64,
     drift: HoldDrift,
     profile_steps: usize,
@@ -452,6 +467,18 @@ struct AttemptWatch {
 }
 
 impl GraspWatch<AttemptHand> for AttemptWatch {
+    fn lift_skipped(&mut self, drift: f64) {
+        self.unsimulated += drift;
+    }
+
+    fn object_in_hand(&mut self, hand: &mut AttemptHand) -> Result<Option<ObjectInHand>, SimError> {
+        let s = &hand.scene;
+        Ok(Some(ObjectInHand {
+            com_in_palm: s.palm_pose()?.inverse() * s.object_com()?,
+            hand_only: held_clear(&s.world, &s.body, &s.object),
+        }))
+    }
+
     fn squeezed(&mut self, hand: &mut AttemptHand) -> Result<bool, SimError> {
         self.com_start = hand.scene.object_com()?.z;
         Ok(true)
@@ -462,7 +489,9 @@ impl GraspWatch<AttemptHand> for AttemptWatch {
             return Ok(false);
         }
         let com = hand.scene.object_com()?;
-        self.risen_min = self.risen_min.min(com.z - self.com_start);
+        self.risen_min = self
+            .risen_min
+            .min(com.z - self.com_start - self.unsimulated);
         self.drift
             .sample(hand.scene.palm_pose()?.inverse() * com);
         let left = self.profile_steps.saturating_sub(step.index + 1);
@@ -503,12 +532,12 @@ pub struct GraspAttemptTiming {
     pub hold_steps: u64,
     /// Steps run with the free-air solver settings.
     pub free_air_steps: u64,
-    /// Steps run with every finger locked.
-    pub locked_steps: u64,
-    /// Physics steps run before each finger (A, B, C) was locked (`None`: never).
-    pub locked_after: [Option<u64>; 3],
     /// Hold steps left out because the cube was at rest in the hand.
     pub hold_steps_skipped: u64,
+    /// Squeeze steps left out because the cube was at rest in the hand.
+    pub squeeze_steps_skipped: u64,
+    /// Lift steps left out because the cube rode at rest in the hand.
+    pub lift_steps_skipped: u64,
     /// Whether the cube stayed above the success height (0.10 m) through the hold.
     pub success: bool,
     /// Rise of the cube's centre of mass when the attempt ended, m.
@@ -527,7 +556,7 @@ pub struct GraspAttemptTiming {
 fn grasp_attempt(
     config: &PhysicsConfig,
     gripper: &GripperBodyConfig,
-    settled: &SettledHold,
+    settled: &QuasiStatic,
     mode: ArmMode,
 ) -> Result<(GraspAttemptTiming, f64), SimError> {
     let scene = GraspScene::with_gripper(config, gripper, mode)?;
@@ -554,11 +583,12 @@ fn grasp_attempt(
             lift_steps: steps(ATTEMPT_LIFT_M / ATTEMPT_LIFT_SPEED),
             hold_steps: steps(ATTEMPT_HOLD_S),
         },
-        lock: gripper.lock,
-        lock_delay_steps: steps(gripper.lock_delay_s),
+        dt,
+        quasi_static: *settled,
     };
     let mut watch = AttemptWatch {
         com_start: 0.0,
+        unsimulated: 0.0,
         risen_min: f64::INFINITY,
         drift: HoldDrift::new(*settled, dt),
         profile_steps: plan.lift.steps(),
@@ -589,11 +619,11 @@ fn grasp_attempt(
         lift_steps,
         hold_steps,
         free_air_steps: s.world.phase_steps()[StepPhase::FreeAir.index()],
-        locked_steps: s.world.phase_steps()[StepPhase::Locked.index()],
-        locked_after: run.locked_after,
         hold_steps_skipped: watch
             .settled_at
             .map_or(0, |n| plan.lift.steps().saturating_sub(n) as u64),
+        squeeze_steps_skipped: run.squeeze_skipped as u64,
+        lift_steps_skipped: run.lift_skipped as u64,
         success: run.lifted && watch.risen_min >= ATTEMPT_SUCCESS_M,
         lifted_m,
         start_joints: GraspScene::joints_at(&s.model, hand.heights[0])?,
@@ -611,7 +641,7 @@ fn grasp_attempt(
 pub fn time_grasp_attempt(
     config: &PhysicsConfig,
     gripper: &GripperBodyConfig,
-    settled: &SettledHold,
+    settled: &QuasiStatic,
     mode: ArmMode,
     attempts: usize,
 ) -> Result<GraspAttemptTiming, SimError> {
@@ -794,7 +824,7 @@ pub fn run_physics_benchmark_with_progress(
         grasp_attempt.push(time_grasp_attempt(
             config,
             &GripperBodyConfig::default(),
-            &TaskConfig::default().grasp.settled_hold,
+            &TaskConfig::default().grasp.quasi_static,
             mode,
             ATTEMPTS_TIMED,
         )?);

@@ -20,8 +20,8 @@ use grasp_core::gripper::{FingerState, GripMode, Gripper, GripperCommand, Grippe
 use grasp_core::objects::{builtin_objects, ObjectModel};
 use grasp_core::progress::{Cancelled, Progress};
 use grasp_core::sim::grasp::{
-    run_grasp, FloatingHand, GraspHeights, GraspPlan, GraspWatch, HoldDrift, LiftProfile,
-    LiftStep, SettledHold,
+    held_clear, run_grasp, FloatingHand, GraspHeights, GraspPlan, GraspWatch, HoldDrift,
+    LiftProfile, LiftStep, ObjectInHand, QuasiStatic,
 };
 use grasp_core::sim::gripper_body::top_down_rotation;
 use grasp_core::sim::scene::resting_pose;
@@ -61,7 +61,7 @@ pub struct HoldOptions {
     /// When the hold may end early, the object at rest in the hand. Off by default: the
     /// report measures the whole hold (the settled hold's verdicts are compared with it by
     /// `tests/rust/sim_hold.rs`).
-    pub settled_hold: SettledHold,
+    pub quasi_static: QuasiStatic,
 }
 
 impl Default for HoldOptions {
@@ -77,9 +77,9 @@ impl Default for HoldOptions {
             squeeze_time: 0.3,
             close_timeout: 4.0,
             gripper: GripperBodyConfig::default(),
-            settled_hold: SettledHold {
+            quasi_static: QuasiStatic {
                 enabled: false,
-                ..SettledHold::default()
+                ..QuasiStatic::default()
             },
         }
     }
@@ -189,6 +189,17 @@ impl HoldWatch<'_> {
 }
 
 impl GraspWatch<FloatingHand> for HoldWatch<'_> {
+    fn lift_skipped(&mut self, drift: f64) {
+        self.max_displacement += drift;
+    }
+
+    fn object_in_hand(&mut self, hand: &mut FloatingHand) -> Result<Option<ObjectInHand>, SimError> {
+        Ok(Some(ObjectInHand {
+            com_in_palm: self.in_palm(hand)?,
+            hand_only: held_clear(&hand.world, &hand.body, self.object),
+        }))
+    }
+
     fn squeezed(&mut self, hand: &mut FloatingHand) -> Result<bool, SimError> {
         self.grasped = self.in_palm(hand)?;
         self.com_start = (self.object.pose(&hand.world)? * self.com_local).z;
@@ -198,12 +209,6 @@ impl GraspWatch<FloatingHand> for HoldWatch<'_> {
     fn lifted(&mut self, hand: &mut FloatingHand, step: &LiftStep) -> Result<bool, SimError> {
         let in_palm = self.in_palm(hand)?;
         let moved = (in_palm - self.grasped).norm();
-        if std::env::var("HOLD_TRACE").is_ok() && step.index % std::env::var("HOLD_TRACE").ok().and_then(|v| v.parse::<usize>().ok()).unwrap_or(100) == 0 {
-            let palm = hand.body.palm_pose(&hand.world)?;
-            let obj = self.object.pose(&hand.world)? * self.com_local;
-            let f = hand.body.sense(&hand.world).forces;
-            eprintln!("{} palm z {:.4} obj z {:.4} moved {:.4} rise {:.4} locked {:?} forces {:.1?}", step.index, palm.translation.z, obj.z, moved, step.rise, hand.body.locked_fingers(), f);
-        }
         self.max_displacement = self.max_displacement.max(moved);
         if step.holding {
             self.drift.sample(in_palm);
@@ -257,8 +262,8 @@ pub fn run_hold(
             steps: steps(lift_time + options.hold_time),
             dt,
         },
-        lock: options.gripper.lock,
-        lock_delay_steps: steps(options.gripper.lock_delay_s),
+        dt,
+        quasi_static: options.quasi_static,
     };
     let mut watch = HoldWatch {
         object: &object,
@@ -267,7 +272,7 @@ pub fn run_hold(
         com_start: 0.0,
         max_displacement: 0.0,
         tolerance: options.tolerance,
-        drift: HoldDrift::new(options.settled_hold, dt),
+        drift: HoldDrift::new(options.quasi_static, dt),
         profile_steps: plan.lift.steps(),
         dt,
         expected_slip: None,

@@ -7,7 +7,7 @@
 //! untouched, the whole hand above it) ends the routine there: nothing can lift the object any
 //! more, so the rest of the lift and the hold would only confirm the failure.
 
-use nalgebra::Point3;
+use nalgebra::{Point3, Vector3};
 
 use super::episode::Episode;
 use super::info::{Failure, StepInfo, StepOutcome};
@@ -17,7 +17,7 @@ use crate::gripper::{GripMode, GripperCommand, GripperOutputs};
 use crate::sim::convert::{pose_from_rapier, vector_from_rapier};
 use crate::sim::grasp::{
     run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier, HoldDrift, LiftProfile, LiftStep,
-    PALM_FACE_Y,
+    held_clear, ObjectInHand, PALM_FACE_Y,
 };
 use crate::sim::gripper_body::TOOL_POINT_IN_PALM;
 use crate::sim::{GripperBody, SimObject, World};
@@ -113,9 +113,28 @@ impl HandCarrier for ArmHand<'_> {
         self.step_at_z()
     }
 
-    fn lock_finger(&mut self, finger: usize) -> Result<(), TaskError> {
+    fn skip_lift(&mut self, rise: f64) -> Result<bool, TaskError> {
+        let z = self.lift_base + rise;
+        let target = [self.x, self.y, z, self.yaw];
+        // The arm's joints at the new height: the nearest feasible solution, however far
+        // (the per-step tracking refuses jumps).
+        let Ok(solved) = self
+            .setup
+            .models
+            .arm
+            .solve(&self.setup.tool_pose(&target), &self.q, &self.setup.track)
+        else {
+            return Ok(false);
+        };
+        let delta = Vector3::new(0.0, 0.0, z - self.z);
         let e = &mut *self.episode;
-        Ok(e.body.lock_finger(&mut e.world, finger)?)
+        e.arm.reset(&mut e.world, &solved.joints)?;
+        e.body.translate(&mut e.world, &delta)?;
+        e.object.translate(&mut e.world, &delta)?;
+        e.q = solved.joints;
+        self.q = solved.joints;
+        self.z = z;
+        Ok(true)
     }
 }
 
@@ -137,9 +156,25 @@ struct TaskWatch<'i> {
     dt: f64,
     /// Hold steps left out because the object was at rest.
     skipped: usize,
+    /// How far the object could have drifted over lift steps left out, m: counted as a loss
+    /// of rise.
+    unsimulated: f64,
 }
 
 impl GraspWatch<ArmHand<'_>> for TaskWatch<'_> {
+    fn lift_skipped(&mut self, drift: f64) {
+        self.unsimulated += drift;
+    }
+
+    fn object_in_hand(&mut self, hand: &mut ArmHand<'_>) -> Result<Option<ObjectInHand>, TaskError> {
+        let e = &*hand.episode;
+        let com = e.object.pose(&e.world)? * self.com_local;
+        Ok(Some(ObjectInHand {
+            com_in_palm: e.body.palm_pose(&e.world)?.inverse() * com,
+            hand_only: held_clear(&e.world, &e.body, &e.object),
+        }))
+    }
+
     fn squeezed(&mut self, hand: &mut ArmHand<'_>) -> Result<bool, TaskError> {
         let (setup, e) = (hand.setup, &mut *hand.episode);
         e.read_object(setup)?;
@@ -157,15 +192,7 @@ impl GraspWatch<ArmHand<'_>> for TaskWatch<'_> {
     fn lifted(&mut self, hand: &mut ArmHand<'_>, step: &LiftStep) -> Result<bool, TaskError> {
         let e = &*hand.episode;
         let com = e.object.pose(&e.world)? * self.com_local;
-        let rise = com.z - self.com_start;
-        if let Some(n) = std::env::var("TASK_TRACE").ok().and_then(|v| v.parse::<usize>().ok()) {
-            if step.index % n == 0 {
-                let palm = e.body.palm_pose(&e.world)?;
-                let f = e.body.sense(&e.world).forces;
-                let ph = |f: usize| e.world.physics().bodies.get(e.body.phalanges()[f][2]).map(|b| (palm.inverse() * crate::sim::convert::pose_from_rapier(b.position())).translation.vector);
-                eprintln!("{} rise {:.4} palm z {:.4} com z {:.4} locked {:?} forces {:.1?} tips {:.4?} {:.4?}", step.index, rise, palm.translation.z, com.z, e.body.locked_fingers(), f, ph(0), ph(1));
-            }
-        }
+        let rise = com.z - self.com_start - self.unsimulated;
         if step.holding {
             self.risen_min = self.risen_min.min(rise);
             self.risen_max = self.risen_max.max(rise);
@@ -225,8 +252,8 @@ impl Episode {
                 lift_steps: steps(cfg.lift_travel / cfg.lift_speed),
                 hold_steps: steps(cfg.hold_time),
             },
-            lock: setup.config.gripper.lock,
-            lock_delay_steps: steps(setup.config.gripper.lock_delay_s),
+            dt,
+            quasi_static: cfg.quasi_static,
         };
         let lift_steps = plan.lift.steps();
         let com_local = Point3::from(self.model.mass_properties.center_of_mass.coords);
@@ -252,16 +279,18 @@ impl Episode {
             com_start: 0.0,
             risen_min: f64::INFINITY,
             risen_max: f64::NEG_INFINITY,
-            drift: HoldDrift::new(cfg.settled_hold, dt),
+            drift: HoldDrift::new(cfg.quasi_static, dt),
             profile_steps: lift_steps,
             dt,
             skipped: 0,
+            unsimulated: 0.0,
         };
         let run = run_grasp(&mut hand, &plan, &heights, &mut watch)?;
         let (risen_min, risen_max) = (watch.risen_min, watch.risen_max);
         let com_start = watch.com_start;
-        // The episode's clock counts the whole hold, whether or not its last steps ran.
-        self.sim_time += watch.skipped as f64 * dt;
+        // The episode's clock counts the whole script, whether or not all its steps ran.
+        let skipped = watch.skipped + run.squeeze_skipped + run.lift_skipped;
+        self.sim_time += skipped as f64 * dt;
         let closed = run.closing_steps.is_some();
         info.physics_steps += run.physics_steps;
         if !run.lifted {

@@ -160,6 +160,10 @@ class HoldRow(TypedDict):
     contacts_at_end: int
     closing_time: float | None
     failure: str | None
+    physics_steps: int
+    settled_at: float | None
+    """Time into the lift and hold at which the hold ended early, the object at rest in the
+    hand (``None``: the whole hold ran)."""
 
 class HoldReport(TypedDict):
     rows: list[HoldRow]
@@ -261,6 +265,42 @@ class GraspSceneTiming(TypedDict):
     top_joints: list[float]
     finger_torques_n_m: list[float]
 
+class GraspAttemptTiming(TypedDict):
+    """One grasp attempt of the grasp scene (the task's close, squeeze, lift and hold)."""
+
+    mode: Literal["dynamic", "kinematic"]
+    attempts: int
+    seconds: float
+    """Wall-clock time of one attempt in the built scene, s (the median of ``attempts``)."""
+    seconds_range: list[float]
+    physics_steps: int
+    script_steps: int
+    """Physics steps of the whole script, what a step-by-step replay runs."""
+    close_steps: int
+    squeeze_steps: int
+    lift_steps: int
+    hold_steps: int
+    free_air_steps: int
+    hold_steps_skipped: int
+    squeeze_steps_skipped: int
+    lift_steps_skipped: int
+    success: bool
+    lifted_m: float
+    start_joints: list[float]
+    lift_joints: list[float]
+    top_joints: list[float]
+    finger_torques_n_m: list[float]
+
+class ScriptedAttempts(TypedDict):
+    """The scripted planner over the built-in objects, one episode each, one thread."""
+
+    episodes: int
+    grasp_attempts: int
+    successes: int
+    seconds: float
+    physics_steps: int
+    grasp_attempts_per_second: float
+
 class PhysicsBenchReport(TypedDict):
     timestep_s: float
     substeps: int
@@ -269,6 +309,9 @@ class PhysicsBenchReport(TypedDict):
     steps: int
     modes: list[ModeTiming]
     grasp_scene: list[GraspSceneTiming]
+    grasp_attempt: list[GraspAttemptTiming]
+    scripted: ScriptedAttempts
+    grasp_attempts_per_second: float
 
 class CameraBenchReport(TypedDict):
     width: int

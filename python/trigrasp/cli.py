@@ -307,7 +307,11 @@ def objects_import(
 )
 @physics_option
 def bench_physics(as_json: bool, steps: int, physics: str | None) -> None:
-    """Time the arm scene and the grasp scene per physics step, both arm modes, one thread."""
+    """Time the physics on one thread: per step, per grasp attempt, attempts per second.
+
+    The arm and grasp scenes per physics step and one grasp attempt of the grasp scene in
+    both arm modes, and the scripted planner's grasp attempts per second over the built-ins.
+    """
     from trigrasp import _native
 
     with TerminalProgress(not as_json).stage("timing physics steps", "step") as progress:

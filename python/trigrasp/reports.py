@@ -148,6 +148,25 @@ def render_physics_bench(report: Mapping[str, Any]) -> str:
             f" {g['final_phalanx_contacts']} phalanges in contact, cube lifted"
             f" {g['object_lift_m']:.3f} m"
         )
+    attempts = report.get("grasp_attempt", [])
+    if attempts:
+        lines.append(
+            "Grasp attempt: the task's close, squeeze, 0.15 m lift and 2 s hold on the cube"
+        )
+    for a in attempts:
+        lines.append(
+            f"  {a['mode']:<10} {a['seconds'] * 1e3:8.1f} ms per attempt (median of"
+            f" {a['attempts']}), {a['physics_steps']} of {a['script_steps']} script steps run"
+            f" ({a['free_air_steps']} in free air), lifted {a['lifted_m']:.3f} m"
+        )
+    scripted = report.get("scripted")
+    if scripted:
+        lines.append(
+            f"Scripted planner, {scripted['episodes']} built-ins, one thread:"
+            f" {scripted['grasp_attempts_per_second']:.1f} grasp attempts per second"
+            f" ({scripted['grasp_attempts']} attempts, {scripted['successes']} lifted,"
+            f" {scripted['seconds']:.1f} s)"
+        )
     return "\n".join(lines)
 
 

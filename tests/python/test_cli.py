@@ -134,6 +134,14 @@ def test_bench_physics_reports_both_arm_modes():
     report = json.loads(result.output)
     assert [m["mode"] for m in report["modes"]] == ["dynamic", "kinematic"]
     assert all(m["us_per_step"] > 0 and m["real_time_factor"] > 0 for m in report["modes"])
+    attempts = {a["mode"]: a for a in report["grasp_attempt"]}
+    assert set(attempts) == {"dynamic", "kinematic"}
+    kinematic = attempts["kinematic"]
+    assert kinematic["success"] and kinematic["seconds"] > 0
+    assert kinematic["physics_steps"] < kinematic["script_steps"]
+    assert report["scripted"]["episodes"] == 24
+    assert report["grasp_attempts_per_second"] == report["scripted"]["grasp_attempts_per_second"]
+    assert report["grasp_attempts_per_second"] > 0
 
 
 def test_physics_overrides_are_used_and_bad_ones_named():

@@ -168,6 +168,7 @@ def test_reports_have_the_shapes_of_their_typed_dicts(tmp_path):
     assert reruns[0]["record"] == records[0]
     check(_native.mcap_summary(str(log)), returns("mcap_summary"), "mcap_summary")
     check(_native.replay(log), returns("replay"), "replay")
+    check(_native.bench_physics(100), returns("bench_physics"), "bench_physics")
 
 
 @pytest.mark.parametrize("config", ["{}", '{"objects": ["mug"], "max_steps": 7}'])

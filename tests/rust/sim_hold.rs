@@ -4,8 +4,11 @@
 //! --nocapture`).
 
 use grasp_core::objects::builtin_objects;
+use grasp_core::sim::grasp::QuasiStatic;
 use grasp_core::sim::{ArmMode, GripperBodyConfig, PhysicsConfig};
-use grasp_tools::benchmark::physics::{time_grasp_scene, GraspPhase, GraspScene};
+use grasp_tools::benchmark::physics::{
+    time_grasp_attempt, time_grasp_scene, GraspPhase, GraspScene,
+};
 use grasp_tools::validation::gripper::{closing_cases, run_closing, run_empty_close};
 use grasp_tools::validation::hold::{
     run_hold_validation, run_hold_validation_with_progress, HoldOptions,
@@ -25,6 +28,36 @@ fn hold_report_holds_at_least_22_of_24() {
         report.held,
         report.table()
     );
+}
+
+/// With the quasi-static shortcuts (the squeeze ended once the object is at rest, the hold
+/// once its verdict is known; the floating hand runs every lift step) the hold report gives
+/// every object the verdict of the full hold, in fewer physics steps.
+#[test]
+fn hold_report_shortcuts_keep_every_verdict() {
+    let full = run_hold_validation(&PhysicsConfig::default(), &HoldOptions::default());
+    let options = HoldOptions {
+        quasi_static: QuasiStatic::default(),
+        ..HoldOptions::default()
+    };
+    let short = run_hold_validation(&PhysicsConfig::default(), &options);
+    let steps = |r: &grasp_tools::validation::hold::HoldReport| {
+        r.rows.iter().map(|row| row.physics_steps).sum::<u64>()
+    };
+    println!(
+        "hold report: {} / {} held, {} / {} physics steps (shortcuts / full), {} holds ended early",
+        short.held,
+        full.held,
+        steps(&short),
+        steps(&full),
+        short.rows.iter().filter(|r| r.settled_at.is_some()).count()
+    );
+    for (s, f) in short.rows.iter().zip(&full.rows) {
+        assert_eq!(s.name, f.name);
+        assert_eq!(s.held, f.held, "{}: {s:?} vs {f:?}", s.name);
+        assert!(f.settled_at.is_none());
+    }
+    assert!(steps(&short) < steps(&full));
 }
 
 /// Cancelled before it starts, the report runs no object and says how far it got.
@@ -202,4 +235,41 @@ fn benchmark_grasp_scene_lifts_the_cube_in_both_arm_modes() {
             t.object_lift_m
         );
     }
+}
+
+/// The physics benchmark's grasp attempt: the task's script on the 60 mm cube with the
+/// kinematic arm lifts it, with fewer physics steps than its script when the quasi-static
+/// shortcuts are on (the closing fingers in free air on the cheap solver settings), and every
+/// step of the script, to the same verdict, when they are off.
+#[test]
+fn the_grasp_attempt_lifts_the_cube_with_and_without_shortcuts() {
+    let config = PhysicsConfig::default();
+    let gripper = GripperBodyConfig::default();
+    let short = time_grasp_attempt(
+        &config,
+        &gripper,
+        &QuasiStatic::default(),
+        ArmMode::Kinematic,
+        1,
+    )
+    .unwrap();
+    let off = QuasiStatic {
+        enabled: false,
+        ..QuasiStatic::default()
+    };
+    let full = time_grasp_attempt(&config, &gripper, &off, ArmMode::Kinematic, 1).unwrap();
+    println!(
+        "grasp attempt: {} / {} physics steps (shortcuts / full, script {}), {} free-air, lift {:.3} / {:.3} m",
+        short.physics_steps,
+        full.physics_steps,
+        full.script_steps,
+        short.free_air_steps,
+        short.lifted_m,
+        full.lifted_m
+    );
+    assert!(short.success && full.success);
+    assert_eq!(full.physics_steps, full.script_steps);
+    assert_eq!(short.script_steps, full.script_steps);
+    assert!(short.physics_steps < full.physics_steps);
+    assert!(short.hold_steps_skipped > 0 && short.free_air_steps > 0);
 }

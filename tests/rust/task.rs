@@ -80,6 +80,8 @@ fn scripted_grasp_lifts_a_cube() {
 fn an_empty_lift_ends_the_grasp_routine_early() {
     let mut config = config_with(&["cube_60"]);
     config.action.grasp_now = true;
+    // Every step of a real grasp runs (without the quasi-static shortcuts).
+    config.grasp.quasi_static.enabled = false;
     let config = Arc::new(config);
     let models = Arc::new(TaskModels::load(&config).unwrap());
     let mut env = GraspEnv::new(config.clone(), models, 3);
@@ -233,6 +235,129 @@ fn scripted_planner_on_heldout_family_and_meshes() {
         "{successes} of {}",
         records.len()
     );
+}
+
+/// The scripted planner's episodes of `config` (`episodes` per object from `seed`) with the
+/// grasp's quasi-static shortcuts on and off: the two record lists.
+fn with_and_without_shortcuts(
+    config: &TaskConfig,
+    episodes: usize,
+    seed: u64,
+) -> (
+    Vec<grasp_core::task::EpisodeRecord>,
+    Vec<grasp_core::task::EpisodeRecord>,
+) {
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+    let mut full = config.clone();
+    full.grasp.quasi_static.enabled = false;
+    assert!(config.grasp.quasi_static.enabled);
+    let short = grasp_core::task::evaluate(config, episodes, seed, &act).unwrap();
+    let long = grasp_core::task::evaluate(&full, episodes, seed, &act).unwrap();
+    (short, long)
+}
+
+/// Asserts that every episode ended with the same verdict with and without the shortcuts, the
+/// same simulated time, and fewer physics steps in all with them; prints the figures.
+fn assert_same_verdicts(
+    what: &str,
+    short: &[grasp_core::task::EpisodeRecord],
+    long: &[grasp_core::task::EpisodeRecord],
+) {
+    assert_eq!(short.len(), long.len());
+    let mut differ = Vec::new();
+    for (s, l) in short.iter().zip(long) {
+        assert_eq!((&s.object, s.seed), (&l.object, l.seed));
+        if (s.success, s.failure) != (l.success, l.failure) {
+            differ.push(format!(
+                "{} seed {}: {:?}/{:?} with shortcuts, {:?}/{:?} without",
+                s.object, s.seed, s.success, s.failure, l.success, l.failure
+            ));
+        }
+        // The episode's clock counts the steps left out.
+        assert!(
+            (s.sim_time - l.sim_time).abs() < 1e-6,
+            "{} {} {}",
+            s.object,
+            s.sim_time,
+            l.sim_time
+        );
+    }
+    let steps =
+        |r: &[grasp_core::task::EpisodeRecord]| r.iter().map(|e| e.physics_steps).sum::<u64>();
+    let successes = |r: &[grasp_core::task::EpisodeRecord]| r.iter().filter(|e| e.success).count();
+    println!(
+        "{what}: {} episodes, successes {} / {} (shortcuts / full), physics steps {} / {}",
+        short.len(),
+        successes(short),
+        successes(long),
+        steps(short),
+        steps(long)
+    );
+    assert!(differ.is_empty(), "{what}: {differ:#?}");
+    assert!(steps(short) < steps(long));
+}
+
+/// The quasi-static shortcuts of the grasp (the squeeze ended once the object is at rest, the
+/// middle of the lift left out, the hold ended once its verdict is known) give every episode
+/// the verdict of the full script: eight built-ins of different shapes, one episode each.
+/// The full comparison (all built-ins and both procedural families) is
+/// `quasi_static_shortcuts_keep_every_verdict_of_the_full_script`.
+#[test]
+fn quasi_static_shortcuts_keep_the_full_scripts_verdicts() {
+    let config = config_with(&[
+        "cube_60",
+        "sphere",
+        "bottle",
+        "flat_plate",
+        "mug",
+        "banana",
+        "remote_control",
+        "bowl",
+    ]);
+    let (short, long) = with_and_without_shortcuts(&config, 1, 100);
+    assert_same_verdicts("eight built-ins", &short, &long);
+}
+
+/// The full comparison behind `quasi_static_shortcuts_keep_the_full_scripts_verdicts`: the 24
+/// built-ins twice, and 24 episodes of each procedural family (several minutes on 2 cores;
+/// `cargo test --release -p grasp-core --test task -- --ignored --nocapture`).
+#[test]
+#[ignore = "slow: the full verdict comparison, run by hand"]
+fn quasi_static_shortcuts_keep_every_verdict_of_the_full_script() {
+    let (short, long) = with_and_without_shortcuts(&TaskConfig::default(), 2, 100);
+    assert_same_verdicts("built-ins", &short, &long);
+    for (family, seed) in [("procedural", 500), ("procedural_heldout", 700)] {
+        let (short, long) = with_and_without_shortcuts(&config_with(&[family]), 24, seed);
+        assert_same_verdicts(family, &short, &long);
+    }
+}
+
+/// An episode whose grasp takes the shortcuts runs the same way every time, to the bit.
+#[test]
+fn shortcut_grasps_are_deterministic() {
+    let config = Arc::new(config_with(&["cube_60", "bottle"]));
+    let models = Arc::new(TaskModels::load(&config).unwrap());
+    let run = |seed| {
+        let mut env = GraspEnv::new(config.clone(), models.clone(), 5);
+        run_episode(&mut env, seed)
+    };
+    let g = &config.grasp;
+    let dt = config.physics.timestep_s;
+    let lift_and_hold = ((g.lift_travel / g.lift_speed + g.hold_time) / dt).round() as u64;
+    let mut fewest = u64::MAX;
+    for seed in [3, 4, 5] {
+        let (infos, trace, total) = run(seed);
+        let last = infos.last().unwrap();
+        assert!(last.grasp_attempted);
+        fewest = fewest.min(last.physics_steps);
+        let (infos2, trace2, total2) = run(seed);
+        assert_eq!(infos, infos2);
+        assert_eq!(trace, trace2);
+        assert_eq!(total.to_bits(), total2.to_bits());
+    }
+    // The shortcuts ran: some grasp took fewer steps than its lift and hold alone.
+    assert!(fewest < lift_and_hold, "{fewest}");
 }
 
 /// Same-step autoreset keeps the final observation, and environment i of a batch runs the

@@ -216,7 +216,12 @@ impl PhysicsConfig {
             64,
         )?;
         count_in("free_air_substeps", self.free_air_substeps, 0, 64)?;
-        count_in("free_air_pgs_iterations", self.free_air_pgs_iterations, 1, 64)?;
+        count_in(
+            "free_air_pgs_iterations",
+            self.free_air_pgs_iterations,
+            1,
+            64,
+        )?;
         in_range("free_air_margin_m", self.free_air_margin_m, 0.0, 1.0, "m")?;
         for (i, g) in self.gravity.iter().enumerate() {
             in_range(&format!("gravity[{i}]"), *g, -100.0, 100.0, "m/s^2")?;
@@ -294,6 +299,14 @@ mod tests {
         for (text, named) in [
             (r#"{"substep": 4}"#, "substep"),
             (r#"{"substeps": 0}"#, "substeps"),
+            (
+                r#"{"free_air_pgs_iterations": 0}"#,
+                "free_air_pgs_iterations",
+            ),
+            (
+                r#"{"free_air_margin_m": -1}"#,
+                "free_air_margin_m = -1; allowed: [0, 1] m",
+            ),
             ("substeps=4", "physics"),
             (
                 r#"{"friction": NaN}"#,

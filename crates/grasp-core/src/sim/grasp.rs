@@ -20,10 +20,10 @@
 
 use super::gripper_body::{FINGER_SPLAY_DEG, PHALANX_THICKNESS};
 use super::{GripperBody, SimError, SimObject, World};
-use rapier3d::prelude::ColliderHandle;
 use crate::gripper::model::{FINGER_BASE_A, PALM_TO_JOINT1, PHALANX_LENGTHS};
 use crate::gripper::{Gripper, GripperCommand, GripperOutputs, MotionStatus};
 use nalgebra::{Point3, Vector3};
+use rapier3d::prelude::ColliderHandle;
 use serde::{Deserialize, Serialize};
 
 /// Palm y of the finger bases (the palm face, where the palm proximity sensor looks out), m.
@@ -312,7 +312,11 @@ pub fn held_clear(world: &World, body: &GripperBody, object: &SimObject) -> bool
         .all(|&c| active_with(c, &|o| body.is_own_collider(o)));
     let hand_ok = std::iter::once(body.palm_collider())
         .chain(body.phalanx_colliders().iter().flatten().copied())
-        .all(|c| active_with(c, &|o| object.colliders.contains(&o) || body.is_own_collider(o)));
+        .all(|c| {
+            active_with(c, &|o| {
+                object.colliders.contains(&o) || body.is_own_collider(o)
+            })
+        });
     object_ok && hand_ok
 }
 
@@ -618,5 +622,104 @@ impl HoldDrift {
     pub fn expected_drift(&self, remaining_s: f64) -> Option<f64> {
         self.drift_speed()
             .map(|v| v * remaining_s.max(0.0) * self.settings.safety)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DT: f64 = 0.002;
+
+    /// A tracker fed `steps` samples moving at `speed` (m/s) along x.
+    fn fed(settings: QuasiStatic, speed: f64, steps: usize) -> HoldDrift {
+        let mut d = HoldDrift::new(settings, DT);
+        for i in 0..steps {
+            d.sample(Point3::new(speed * i as f64 * DT, 0.1, 0.0));
+        }
+        d
+    }
+
+    #[test]
+    fn an_object_at_rest_for_two_windows_is_at_rest_and_its_drift_extrapolated() {
+        let s = QuasiStatic::default();
+        let window = (s.window_s / DT).round() as usize;
+        // One window is not enough to judge.
+        assert!(!fed(s, 0.0, window).at_rest());
+        let still = fed(s, 0.0, 2 * window);
+        assert!(still.at_rest());
+        assert_eq!(still.expected_drift(1.0), Some(0.0));
+        // Creeping below the limit: at rest, its creep carried on with the safety factor.
+        let creep = fed(s, 0.5 * s.max_drift_m_s, 2 * window);
+        let expected = creep.expected_drift(2.0).unwrap();
+        let carried = 0.5 * s.max_drift_m_s * 2.0 * s.safety;
+        assert!((expected - carried).abs() < 1e-9, "{expected} vs {carried}");
+        // Faster than the limit: not at rest; nor with the shortcuts off.
+        assert!(!fed(s, 2.0 * s.max_drift_m_s, 4 * window).at_rest());
+        let off = QuasiStatic {
+            enabled: false,
+            ..s
+        };
+        assert!(fed(off, 0.0, 4 * window).expected_drift(1.0).is_none());
+    }
+
+    #[test]
+    fn a_jump_inside_a_window_counts_as_drift() {
+        let s = QuasiStatic::default();
+        let window = (s.window_s / DT).round() as usize;
+        let mut d = HoldDrift::new(s, DT);
+        for i in 0..2 * window {
+            // Away and back within the second window: the ends agree, the drift does not.
+            let x = if i == window + window / 2 { 0.01 } else { 0.0 };
+            d.sample(Point3::new(x, 0.0, 0.0));
+        }
+        assert!(!d.at_rest());
+    }
+
+    #[test]
+    fn quasi_static_settings_name_the_bad_field() {
+        let bad = QuasiStatic {
+            window_s: 0.0,
+            ..QuasiStatic::default()
+        };
+        let e = bad.validate("grasp.quasi_static").unwrap_err().to_string();
+        assert!(
+            e.contains("grasp.quasi_static.window_s") && e.contains("0"),
+            "{e}"
+        );
+        let bad = QuasiStatic {
+            safety: f64::NAN,
+            ..QuasiStatic::default()
+        };
+        assert!(bad
+            .validate("q")
+            .unwrap_err()
+            .to_string()
+            .contains("q.safety"));
+        QuasiStatic::default().validate("q").unwrap();
+    }
+
+    #[test]
+    fn lift_steps_are_where_the_hold_begins() {
+        let stepped = LiftProfile::Stepped {
+            travel: 0.15,
+            speed: 0.2,
+            lift_steps: 375,
+            hold_steps: 1000,
+        };
+        assert_eq!(stepped.lift_steps(), 375);
+        assert!(!stepped.step(374).holding && stepped.step(375).holding);
+        let timed = LiftProfile::Timed {
+            height: 0.2,
+            speed: 0.1,
+            steps: 2000,
+            dt: DT,
+        };
+        let first_hold = timed.lift_steps();
+        assert!(!timed.step(first_hold - 1).holding && timed.step(first_hold).holding);
+        assert!(
+            (first_hold as f64 * DT - 2.0).abs() < 2.0 * DT,
+            "{first_hold}"
+        );
     }
 }

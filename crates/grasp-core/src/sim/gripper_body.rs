@@ -62,12 +62,12 @@
 //! them apart either).
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::parry::bounding_volume::BoundingVolume;
 use rapier3d::prelude::{
     ColliderBuilder, ColliderHandle, GenericJoint, GenericJointBuilder, ImpulseJointHandle,
     JointAxesMask, JointAxis, MassProperties, MotorModel, MultibodyJointHandle, Pose,
     RigidBodyBuilder, RigidBodyHandle, Rotation, Vector,
 };
-use rapier3d::parry::bounding_volume::BoundingVolume;
 use serde::{Deserialize, Serialize};
 
 use super::arm::SimArm;

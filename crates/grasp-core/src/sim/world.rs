@@ -361,6 +361,25 @@ mod tests {
     }
 
     #[test]
+    fn a_free_air_step_runs_once_and_only_when_configured() {
+        let mut world = World::new(&PhysicsConfig::default()).unwrap();
+        world.set_next_phase(StepPhase::FreeAir);
+        world.step().unwrap();
+        world.step().unwrap();
+        assert_eq!(world.phase_steps(), [1, 1]);
+        let p = &world.physics().integration_parameters;
+        assert_eq!(p.num_solver_iterations, PhysicsConfig::default().substeps);
+        let off = PhysicsConfig {
+            free_air_substeps: 0,
+            ..PhysicsConfig::default()
+        };
+        let mut world = World::new(&off).unwrap();
+        world.set_next_phase(StepPhase::FreeAir);
+        world.step().unwrap();
+        assert_eq!(world.phase_steps(), [1, 0]);
+    }
+
+    #[test]
     fn an_explosion_is_a_fault_and_stops_the_world() {
         let mut world = World::new(&PhysicsConfig::default()).unwrap();
         let physics = world.physics_mut();

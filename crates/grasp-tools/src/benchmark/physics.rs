@@ -29,8 +29,8 @@ use grasp_core::gripper::{
 use grasp_core::objects::builtin_objects;
 use grasp_core::progress::Progress;
 use grasp_core::sim::grasp::{
-    finger_depth, run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier, HoldDrift,
-    held_clear, LiftProfile, LiftStep, ObjectInHand, QuasiStatic,
+    finger_depth, held_clear, run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier,
+    HoldDrift, LiftProfile, LiftStep, ObjectInHand, QuasiStatic,
 };
 use grasp_core::sim::gripper_body::palm_in_mount;
 use grasp_core::sim::scene::resting_pose;
@@ -242,9 +242,12 @@ impl GraspScene {
         let physics = self.world.physics();
         let mut top = f64::NEG_INFINITY;
         for h in &self.object.colliders {
-            let c = physics.colliders.get(*h).ok_or_else(|| SimError::UnknownHandle {
-                what: "cube collider".into(),
-            })?;
+            let c = physics
+                .colliders
+                .get(*h)
+                .ok_or_else(|| SimError::UnknownHandle {
+                    what: "cube collider".into(),
+                })?;
             top = top.max(f64::from(c.compute_aabb().maxs.z));
         }
         Ok(top)
@@ -492,8 +495,7 @@ impl GraspWatch<AttemptHand> for AttemptWatch {
         self.risen_min = self
             .risen_min
             .min(com.z - self.com_start - self.unsimulated);
-        self.drift
-            .sample(hand.scene.palm_pose()?.inverse() * com);
+        self.drift.sample(hand.scene.palm_pose()?.inverse() * com);
         let left = self.profile_steps.saturating_sub(step.index + 1);
         if let Some(drift) = self.drift.expected_drift(left as f64 * self.dt) {
             if left > 0 && self.risen_min - drift >= ATTEMPT_SUCCESS_M {

@@ -193,7 +193,10 @@ impl GraspWatch<FloatingHand> for HoldWatch<'_> {
         self.max_displacement += drift;
     }
 
-    fn object_in_hand(&mut self, hand: &mut FloatingHand) -> Result<Option<ObjectInHand>, SimError> {
+    fn object_in_hand(
+        &mut self,
+        hand: &mut FloatingHand,
+    ) -> Result<Option<ObjectInHand>, SimError> {
         Ok(Some(ObjectInHand {
             com_in_palm: self.in_palm(hand)?,
             hand_only: held_clear(&hand.world, &hand.body, self.object),
@@ -234,6 +237,7 @@ pub fn run_hold(
     options: &HoldOptions,
     model: &ObjectModel,
 ) -> Result<(HoldRow, u64), SimError> {
+    options.quasi_static.validate("quasi_static")?;
     let mut world = World::new(config)?;
     let table = Table::add(&mut world, [0.0, 0.0], [1.0, 1.0, 0.05], 0.0)?;
     let object = SimObject::add(

@@ -16,8 +16,8 @@ use crate::arm::Joints;
 use crate::gripper::{GripMode, GripperCommand, GripperOutputs};
 use crate::sim::convert::{pose_from_rapier, vector_from_rapier};
 use crate::sim::grasp::{
-    run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier, HoldDrift, LiftProfile, LiftStep,
-    held_clear, ObjectInHand, PALM_FACE_Y,
+    held_clear, run_grasp, GraspHeights, GraspPlan, GraspWatch, HandCarrier, HoldDrift,
+    LiftProfile, LiftStep, ObjectInHand, PALM_FACE_Y,
 };
 use crate::sim::gripper_body::TOOL_POINT_IN_PALM;
 use crate::sim::{GripperBody, SimObject, World};
@@ -118,11 +118,11 @@ impl HandCarrier for ArmHand<'_> {
         let target = [self.x, self.y, z, self.yaw];
         // The arm's joints at the new height: the nearest feasible solution, however far
         // (the per-step tracking refuses jumps).
-        let Ok(solved) = self
-            .setup
-            .models
-            .arm
-            .solve(&self.setup.tool_pose(&target), &self.q, &self.setup.track)
+        let Ok(solved) =
+            self.setup
+                .models
+                .arm
+                .solve(&self.setup.tool_pose(&target), &self.q, &self.setup.track)
         else {
             return Ok(false);
         };
@@ -166,7 +166,10 @@ impl GraspWatch<ArmHand<'_>> for TaskWatch<'_> {
         self.unsimulated += drift;
     }
 
-    fn object_in_hand(&mut self, hand: &mut ArmHand<'_>) -> Result<Option<ObjectInHand>, TaskError> {
+    fn object_in_hand(
+        &mut self,
+        hand: &mut ArmHand<'_>,
+    ) -> Result<Option<ObjectInHand>, TaskError> {
         let e = &*hand.episode;
         let com = e.object.pose(&e.world)? * self.com_local;
         Ok(Some(ObjectInHand {
@@ -196,7 +199,8 @@ impl GraspWatch<ArmHand<'_>> for TaskWatch<'_> {
         if step.holding {
             self.risen_min = self.risen_min.min(rise);
             self.risen_max = self.risen_max.max(rise);
-            self.drift.sample(e.body.palm_pose(&e.world)?.inverse() * com);
+            self.drift
+                .sample(e.body.palm_pose(&e.world)?.inverse() * com);
             // At rest in the hand: if even the drift carried on over the rest of the hold
             // leaves the object above the success height, the full hold's verdict is known.
             let left = self.profile_steps.saturating_sub(step.index + 1);

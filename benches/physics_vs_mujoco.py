@@ -1,6 +1,6 @@
 """Physics cost: TriGrasp (Rapier) side by side with MuJoCo, one thread, same run.
 
-The physics' peer benchmark (docs/benchmarks.md), two scenes at a 2 ms step:
+The physics' peer benchmark (docs/benchmarks.md), at a 2 ms step:
 
 - the arm scene: the iiwa 14 multibody from ``assets/iiwa14/iiwa14.urdf``, every joint driven
   to ``home_i + 0.3 sin((0.5 + 0.1 i) t)``;
@@ -14,7 +14,16 @@ The physics' peer benchmark (docs/benchmarks.md), two scenes at a 2 ms step:
   measured closing time with position actuators at our finger gains and half-force torque
   limits, each finger held 0.05 rad past its first touch of the cube, the scissor held. Both
   run the same number of steps; MuJoCo's time is that of ``mj_step`` alone (the script's Python
-  is not counted).
+  is not counted);
+- the grasp attempt (the goal's unit, ``grasp_attempt_ratio``): the same scene through the
+  task's grasp, close while the hand follows the fingers down, squeeze 0.2 s, lift 0.15 m at
+  0.2 m/s, hold 2 s (``grasp_tools::benchmark::physics::time_grasp_attempt``, median of 5).
+  Ours reaches the verdict with less work (free-air steps on cheap solver settings, the hold
+  ended once the cube is at rest in the hand: ``sim::grasp::QuasiStatic``); MuJoCo steps the
+  whole script: the arm from our start joints to our lift's start over our closing steps,
+  still through the squeeze, to the top in equal steps over the lift, still through the hold,
+  the fingers as above; the median of ``--attempts`` runs of ``mj_step`` time. The ratio is our
+  seconds per attempt (kinematic arm, as the task) over MuJoCo's.
 
 Set-up (MuJoCo lives in its own venv; our side is the installed ``trigrasp`` package)::
 

@@ -20,8 +20,10 @@
 //! more than any other setting swept, and one substep holds at most 20 whatever the
 //! iterations (the fingers' contacts are too soft at a 2 ms step). Stiffer contacts (60 Hz
 //! rather than Rapier's 30) recovered objects that slipped; continuous collision detection on
-//! the objects changed nothing. Every setting swept, with its failures and its step cost, is
-//! in `docs/physics-tuning.md`.
+//! the objects changed nothing. While the fingers close in free air only their motors act on
+//! them, and one substep of one iteration tracks the state machine's angles as well (the empty
+//! close), for less than half the cost of a full step. Every setting swept, with its failures
+//! and its step cost, is in `docs/physics-tuning.md`.
 
 use serde::{Deserialize, Serialize};
 
@@ -98,14 +100,17 @@ pub struct PhysicsConfig {
     /// Substeps of a step in which the gripper's fingers close in free air (nothing within
     /// `free_air_margin_m` of any gripper collider, see
     /// [`World::set_next_phase`](super::World::set_next_phase)); 0 runs every step
-    /// with `substeps`. Only the motors then act on the fingers, and they track the state
-    /// machine's joint angles at one substep about as well as at three (the empty close
-    /// against eq. 4.4.4, `docs/physics-tuning.md`).
+    /// with `substeps`. 1, measured by the `gripper` report and the grasp attempt of the
+    /// `physics` benchmark (`docs/physics-tuning.md`): only the motors act on the fingers
+    /// then, and the empty close against eq. 4.4.4 stays at RMSE 0.31 / 0.23 / 0.11 deg
+    /// (0.27 / 0.29 / 0.14 at 3 x 6); 166 of the cube's 201 closing steps run at this cost.
     pub free_air_substeps: usize,
-    /// PGS iterations inside each free-air substep.
+    /// PGS iterations inside each free-air substep. 1: 2 held one object fewer in the `hold`
+    /// report (21 of 24), for more work.
     pub free_air_pgs_iterations: usize,
     /// Distance between the bounding boxes of a gripper collider and anything else below
-    /// which a step runs with the full solver settings, m.
+    /// which a step runs with the full solver settings, m. 5 mm: 10 and 20 mm held 21 and 22
+    /// of 24 in the `hold` report, as 5 mm does 22, for fewer free-air steps.
     pub free_air_margin_m: f64,
     /// Gravity in the world frame, m/s^2.
     pub gravity: [f64; 3],

@@ -558,7 +558,7 @@ impl QuasiStatic {
     }
 }
 
-/// The drift of the object in the hand through the hold (see [`QuasiStatic`]).
+/// The drift of the object in the hand, window by window (see [`QuasiStatic`]).
 #[derive(Debug, Clone)]
 pub struct HoldDrift {
     settings: QuasiStatic,
@@ -589,7 +589,7 @@ impl HoldDrift {
         }
     }
 
-    /// Adds a sample of the object's centre of mass in the palm frame (one per hold step).
+    /// Adds a sample of the object's centre of mass in the palm frame (one per step).
     pub fn sample(&mut self, in_palm: Point3<f64>) {
         let start = *self.start.get_or_insert(in_palm);
         self.current = self.current.max((in_palm - start).norm());

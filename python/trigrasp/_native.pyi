@@ -8,7 +8,7 @@ overrides, so callers treat them as open mappings.
 """
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, Literal, TypedDict
 
 import numpy as np
@@ -31,6 +31,7 @@ class ObjectError(TriGraspError): ...
 class SimulationError(TriGraspError): ...
 class LogError(TriGraspError): ...
 class PolicyFileError(TriGraspError): ...
+class GripperServerError(TriGraspError): ...
 class InternalError(RuntimeError): ...
 
 # --- The arm ---
@@ -342,6 +343,14 @@ def bench_camera(frames: int = ..., progress: _Progress = ...) -> CameraBenchRep
 
 # --- Objects ---
 
+class Graspability(TypedDict):
+    graspable: bool
+    reasons: list[str]
+    grasp_width_m: float
+    open_hand_m: float
+    grip_holds_n: float
+    lift_needs_n: float
+
 class ObjectSummary(TypedDict):
     name: str
     family: str
@@ -354,6 +363,7 @@ class ObjectSummary(TypedDict):
     volume_m3: float
     material: str
     friction: float
+    graspability: Graspability
 
 class VhacdParams(TypedDict):
     resolution: int
@@ -367,17 +377,52 @@ class VhacdParams(TypedDict):
     fill: Literal["flood_fill", "flood_fill_with_cavities", "surface_only"]
     exact_hulls: bool
 
+class ImportSource(TypedDict):
+    origin: str
+    digest: str
+
+class RepairReport(TypedDict):
+    repaired: bool
+    welded_vertices: int
+    unused_vertices: int
+    dropped_degenerate: int
+    dropped_duplicate: int
+    flipped: int
+    orientation_conflicts: int
+    holes: int
+    filled_holes: int
+    added_triangles: int
+    boundary_edges: int
+    non_manifold_edges: int
+    parts: int
+    closed_parts: int
+    watertight: bool
+
+class DecompositionBudget(TypedDict):
+    max_seconds: float
+    max_memory_mb: float
+
+class Fallback(TypedDict):
+    kind: Literal["voxel_hulls", "coarser_voxels", "convex_hull"]
+    planned: bool
+    note: str
+
 class ImportReport(TypedDict):
     file: str
+    source: ImportSource | None
     object: ObjectSummary
     vertices: int
     triangles: int
     watertight: bool
+    repair: RepairReport
+    repairs: list[str]
     mesh_volume_m3: float
     volume_error: float
     cache: str
     build_seconds: float
     params: VhacdParams
+    budget: DecompositionBudget
+    fallback: Fallback | None
     envelope_problem: str | None
     warnings: list[str]
 
@@ -388,8 +433,24 @@ def objects_import(
     material: str = ...,
     params_json: str | None = ...,
     cache_dir: str | None = ...,
+    repair: bool = ...,
+    max_seconds: float | None = ...,
+    max_memory_mb: float | None = ...,
 ) -> ImportReport: ...
 def vhacd_params(overrides: str) -> VhacdParams: ...
+def resolve_objects(
+    entries_json: str, base_dir: str | None = ..., field: str = ...
+) -> list[Any]: ...
+def check_object_split(train_json: str, eval_json: str, base_dir: str | None = ...) -> None: ...
+def objects_import_sources(
+    entries_json: str,
+    params_json: str | None = ...,
+    cache_dir: str | None = ...,
+    base_dir: str | None = ...,
+    repair: bool = ...,
+    max_seconds: float | None = ...,
+    max_memory_mb: float | None = ...,
+) -> list[ImportReport]: ...
 
 # --- Episode logs ---
 
@@ -473,6 +534,7 @@ class EpisodeRecord(TypedDict):
     contacts: int
     sim_time: float
     physics_steps: int
+    ungraspable: list[str]
 
 class RerunReport(TypedDict):
     record: EpisodeRecord
@@ -506,7 +568,11 @@ class NativePolicy:
 
 def task_config(config_json: str = ...) -> dict[str, Any]: ...
 def evaluate_scripted(
-    config_json: str = ..., episodes: int = ..., seed: int = ..., progress: _Progress = ...
+    config_json: str = ...,
+    episodes: int = ...,
+    seed: int = ...,
+    progress: _Progress = ...,
+    indices: Sequence[int] | None = ...,
 ) -> list[EpisodeRecord]: ...
 def evaluate_policy(
     config_json: str,
@@ -514,6 +580,7 @@ def evaluate_policy(
     episodes: int = ...,
     seed: int = ...,
     progress: _Progress = ...,
+    indices: Sequence[int] | None = ...,
 ) -> list[EpisodeRecord]: ...
 def replay(path: str | os.PathLike[str]) -> ReplayReport: ...
 def scripted_actions(config_json: str, obs: NDArray[np.float32]) -> NDArray[np.float32]: ...
@@ -586,3 +653,45 @@ class GraspPool(TaskEnvironments):
     def close(self) -> None: ...
     @property
     def closed(self) -> bool: ...
+
+# The simulated gripper on Modbus TCP.
+
+class GripperServerStats(TypedDict):
+    connections_open: int
+    connections_accepted: int
+    connections_refused: int
+    requests: int
+    exceptions: int
+    answered_by_guard: int
+    closed_malformed: int
+    closed_timed_out: int
+    steps: int
+    sim_time_s: float
+    wall_time_s: float
+    realtime_factor: float | None
+    step_work_s: float | None
+    max_lag_s: float
+    clock_resets: int
+    record_dropped: int
+
+class GripperServer:
+    def __init__(
+        self,
+        host: str = ...,
+        port: int = ...,
+        object: str | None = ...,
+        object_mesh: str | None = ...,
+        mode: str = ...,
+        interval: float = ...,
+        record: str | None = ...,
+        max_connections: int = ...,
+        idle_timeout: float = ...,
+        activation_time: float | None = ...,
+    ) -> None: ...
+    @property
+    def address(self) -> tuple[str, int]: ...
+    @property
+    def closed(self) -> bool: ...
+    def stats(self) -> GripperServerStats: ...
+    def fault(self) -> str | None: ...
+    def close(self) -> GripperServerStats | None: ...

@@ -8,15 +8,18 @@ stop within about a second on Ctrl-C or SIGTERM, with a one-line message and the
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import sys
-from collections.abc import Mapping
+import time
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 import click
 
 from trigrasp import TriGraspError, __version__, reports
-from trigrasp._interrupt import Stopped, handle_sigterm, noting
+from trigrasp._interrupt import Stopped, handle_sigterm, noting, signal_of, signals_deferred
 from trigrasp._progress import TerminalProgress
 from trigrasp.config import ConfigError, parse_object
 
@@ -257,43 +260,164 @@ def objects_list(as_json: bool, cache_dir: str | None) -> None:
         click.echo(reports.render_object_list(listing))
 
 
+def objects_options(default_help: str) -> Any:
+    """The ``--objects`` / ``--object-scale`` / ``--object-fit`` options of a command.
+
+    ``--objects`` takes names and paths (a mesh, a folder, a manifest .toml, an object URDF),
+    mixed; ``default_help`` ends its help text.
+    """
+
+    def apply(f: Any) -> Any:
+        for option in reversed(
+            [
+                click.option(
+                    "--objects",
+                    "object_values",
+                    multiple=True,
+                    metavar="NAME|PATH",
+                    help="An object name, or a mesh file (.obj, .stl, .ply), a folder of them"
+                    " (recursively; dataset layouts with one folder per object are"
+                    f" recognised), a manifest .toml or an object URDF; repeatable. {default_help}",
+                ),
+                click.option(
+                    "--object-scale",
+                    type=click.FloatRange(min=0.0, min_open=True),
+                    default=None,
+                    help="Scale of the files of --objects (0.001 for millimetres).",
+                ),
+                click.option(
+                    "--object-fit",
+                    type=click.FloatRange(min=0.0, min_open=True),
+                    default=None,
+                    metavar="M",
+                    help="Scale each file of --objects so that its largest extent is M metres.",
+                ),
+            ]
+        ):
+            f = option(f)
+        return f
+
+    return apply
+
+
+def _object_entries(
+    values: tuple[str, ...], scale: float | None, fit: float | None
+) -> list[str | dict[str, Any]]:
+    """``--objects`` values as task ``objects`` entries (names stay names)."""
+    from trigrasp.objects import object_entries
+
+    if scale is not None and fit is not None:
+        raise click.UsageError("give --object-scale or --object-fit, not both")
+    entries = object_entries(values, scale, fit)
+    if (scale is not None or fit is not None) and all(isinstance(e, str) for e in entries):
+        raise click.UsageError(
+            "--object-scale and --object-fit apply to files given with --objects; none given"
+        )
+    return entries
+
+
 @objects.command("import")
-@click.argument("file", type=click.Path(exists=True, dir_okay=False))
+@click.argument("file", type=click.Path(exists=True, dir_okay=False), required=False)
 @json_option
+@objects_options("")
 @click.option(
     "--scale",
     type=click.FloatRange(min=0.0, min_open=True),
     default=1.0,
     show_default=True,
-    help="Unit scale applied to the file's coordinates (0.001 for millimetres).",
+    help="Unit scale applied to FILE's coordinates (0.001 for millimetres).",
 )
-@click.option("--material", default="plastic", show_default=True, help="Material preset.")
+@click.option("--material", default=None, help="Material preset (default: plastic).")
 @click.option("--resolution", type=click.IntRange(1, 1024), help="V-HACD voxel resolution.")
 @click.option("--concavity", type=click.FloatRange(min=0.0), help="V-HACD concavity.")
 @click.option("--max-hulls", type=click.IntRange(1, 1024), help="Most convex pieces.")
 @click.option("--cache-dir", type=click.Path(file_okay=False), default=None, help="Cache dir.")
+@click.option(
+    "--max-seconds",
+    type=click.FloatRange(min=0.0, max=86400.0, min_open=True),
+    default=None,
+    help="Time budget of the decomposition (default 120 s); past it a coarser one, then a hull.",
+)
+@click.option(
+    "--max-memory-mb",
+    type=click.FloatRange(min=16.0, max=1048576.0),
+    default=None,
+    help="Memory budget of the decomposition, estimated before it runs (default 1024 MB).",
+)
+@click.option(
+    "--no-repair",
+    "no_repair",
+    is_flag=True,
+    help="Refuse a defective mesh instead of repairing it (welding, winding, holes).",
+)
 def objects_import(
-    file: str,
+    file: str | None,
     as_json: bool,
+    object_values: tuple[str, ...],
+    object_scale: float | None,
+    object_fit: float | None,
     scale: float,
-    material: str,
+    material: str | None,
     resolution: int | None,
     concavity: float | None,
     max_hulls: int | None,
     cache_dir: str | None,
+    max_seconds: float | None,
+    max_memory_mb: float | None,
+    no_repair: bool,
 ) -> None:
-    """Import an OBJ or STL mesh: validate, convex-decompose (cached), report.
+    """Import meshes: repair, convex-decompose (cached), report.
 
-    Reports the pieces, the volume error of the decomposition against the mesh, the mass
-    from the material's density, and whether the object fits the gripper.
+    FILE is one OBJ, STL or PLY mesh; ``--objects PATH`` (repeatable) takes a mesh, a
+    folder, a manifest .toml or an object URDF, as ``trigrasp evaluate --objects`` does.
+    Reports every repair (welded vertices, dropped triangles, flipped triangles, holes), any
+    fallback the time or memory budget forced, the pieces, the volume error of the
+    decomposition against the mesh, the mass from the material's density (or the URDF's or
+    the given mass), and whether the hand can grasp the object ("ungraspable: wider than the
+    open hand", ...). Ctrl-C stops the decomposition.
     """
-    from trigrasp.objects import import_mesh
+    from trigrasp.objects import import_mesh, import_objects
 
-    report = import_mesh(file, scale, material, resolution, concavity, max_hulls, cache_dir)
+    if file is not None and object_values:
+        raise click.UsageError("give FILE or --objects, not both")
+    if file is None and not object_values:
+        raise click.UsageError("give a mesh FILE or --objects PATH")
+    budget: dict[str, Any] = {
+        "repair": not no_repair,
+        "max_seconds": max_seconds,
+        "max_memory_mb": max_memory_mb,
+    }
+    if file is not None:
+        report = import_mesh(
+            file,
+            scale,
+            material or "plastic",
+            resolution,
+            concavity,
+            max_hulls,
+            cache_dir,
+            **budget,
+        )
+        if as_json:
+            click.echo(json.dumps(report, indent=2))
+        else:
+            click.echo(reports.render_object_import(report))
+        return
+    entries = _object_entries(object_values, object_scale, object_fit)
+    names = [e for e in entries if isinstance(e, str)]
+    if names:
+        raise click.BadParameter(
+            f"{names[0]!r} is not a file or folder (built-in objects are listed by"
+            " `trigrasp objects list`)",
+            param_hint="'--objects'",
+        )
+    if material is not None:
+        entries = [{**e, "material": material} for e in entries if isinstance(e, dict)]
+    imported = import_objects(entries, resolution, concavity, max_hulls, cache_dir, **budget)
     if as_json:
-        click.echo(json.dumps(report, indent=2))
+        click.echo(json.dumps(imported, indent=2))
     else:
-        click.echo(reports.render_object_import(report))
+        click.echo(reports.render_object_imports(imported))
 
 
 @bench.command("physics")
@@ -390,15 +514,33 @@ def bench_env(
     _emit(result, as_json, reports.render_env_bench)
 
 
+@contextlib.contextmanager
+def _episode_runner(workers: int | None, address: str | None) -> Iterator[Any]:
+    """The runner of ``evaluate``'s episodes: None (here), or Ray workers for the command."""
+    if workers is None:
+        yield None
+        return
+    from trigrasp.cluster import ClusterExtraMissing, evaluate_on_workers, ray_session, require_ray
+
+    what = "trigrasp evaluate --workers"
+    try:
+        require_ray(what)
+    except ClusterExtraMissing as e:
+        raise InputError(str(e)) from None
+    with ray_session(address, workers, what) as ray:
+
+        def runner(
+            policy: str, config: Any, episodes: int, seed: int, progress: Any
+        ) -> list[dict[str, Any]]:
+            return evaluate_on_workers(policy, config, episodes, seed, progress, workers, ray)
+
+        yield runner
+
+
 @main.command("evaluate")
 @click.argument("policy", default="scripted")
 @json_option
-@click.option(
-    "--objects",
-    "object_names",
-    multiple=True,
-    help="Objects to evaluate (repeatable; default: the 24 built-ins).",
-)
+@objects_options("Default: the 24 built-ins.")
 @click.option("--episodes", type=click.IntRange(1, 100_000), default=5, show_default=True)
 @click.option("--seed", type=click.IntRange(0, 2**63 - 1), default=0, show_default=True)
 @click.option(
@@ -430,17 +572,36 @@ def bench_env(
     help="With --out: re-run the first N successful and N failed episodes with a shaded"
     " picture and an MCAP log each (in episodes/, shown in report.html).",
 )
+@click.option(
+    "--workers",
+    type=click.IntRange(1, 4096),
+    default=None,
+    help="Share the episodes out to this many Ray workers (the cluster extra); the records"
+    " equal those of a local run bit for bit. Without --address (or RAY_ADDRESS) Ray starts"
+    " on this machine for the command.",
+)
+@click.option(
+    "--address",
+    default=None,
+    metavar="ADDR",
+    help="With --workers: the Ray cluster to join (HOST:PORT of its head; default:"
+    " $RAY_ADDRESS, else a local Ray).",
+)
 @show_config_option
 def evaluate(
     policy: str,
     as_json: bool,
-    object_names: tuple[str, ...],
+    object_values: tuple[str, ...],
+    object_scale: float | None,
+    object_fit: float | None,
     episodes: int,
     seed: int,
     config_json: str,
     out: str | None,
     baseline: bool,
     examples: int,
+    workers: int | None,
+    address: str | None,
     show_config: bool,
 ) -> None:
     """Evaluate POLICY on every object for the same number of lift-verified episodes.
@@ -452,6 +613,15 @@ def evaluate(
     key by key. The resolved task configuration is in the result (``config``) and in
     ``summary.json``. With ``--out`` the first successful and failed episodes are
     re-simulated exactly, pictured and logged to MCAP for the report.
+
+    ``--objects`` takes names and files alike: ``--objects path/to/my_objects --object-fit
+    0.08`` evaluates every mesh in the folder, each scaled to an 8 cm largest extent. The
+    files are hashed first, so the re-runs of the report refuse a file that changed meanwhile.
+    An object the hand cannot grasp (wider than the open hand, too heavy for the grip, too
+    small for the fingers) still runs, flagged in the tables.
+
+    ``--workers N`` runs the episodes (and the baseline's) as Ray tasks of one CPU each, N
+    at a time, each with the seeds of the whole evaluation: the records are a local run's.
 
     Ctrl-C (or SIGTERM) stops the evaluation within about a second and writes nothing: no
     partial result, and a report already in the ``--out`` folder stays as it was.
@@ -472,7 +642,11 @@ def evaluate(
         raise click.BadParameter(
             f"{policy!r} is neither 'scripted' nor a policy file", param_hint="POLICY"
         )
-    config = policy_config(policy, overrides, object_names)
+    if address is not None and workers is None:
+        raise click.UsageError("--address needs --workers (how many Ray workers to use)")
+    config = policy_config(
+        policy, overrides, _object_entries(object_values, object_scale, object_fit)
+    )
     if show_config:
         _show_config(resolved_config(config))
         return
@@ -482,18 +656,27 @@ def evaluate(
     name = "scripted planner" if policy == SCRIPTED else Path(policy).name
     try:
         with noting(f"nothing written to {folder}" if folder else "no result printed"):
-            with display.stage(f"evaluating {name}") as progress:
-                result = evaluate(policy, config, episodes, seed, progress)
-            if folder is not None:
-                try:
-                    shown = write_report(
-                        result, config, episodes, seed, folder, baseline, examples, display
-                    )
-                except OSError as e:
-                    raise OutputError(
-                        f"could not write the report into {folder}: {e.strerror or e}"
-                        " (no file there is left half-written)"
-                    ) from e
+            with _episode_runner(workers, address) as runner:
+                with display.stage(f"evaluating {name}") as progress:
+                    result = evaluate(policy, config, episodes, seed, progress, runner)
+                if folder is not None:
+                    try:
+                        shown = write_report(
+                            result,
+                            config,
+                            episodes,
+                            seed,
+                            folder,
+                            baseline,
+                            examples,
+                            display,
+                            runner,
+                        )
+                    except OSError as e:
+                        raise OutputError(
+                            f"could not write the report into {folder}: {e.strerror or e}"
+                            " (no file there is left half-written)"
+                        ) from e
     except BaseException:
         if created and folder is not None:
             remove_if_empty(folder)
@@ -568,6 +751,108 @@ def train(
         ) from e
     state = run_training(config, Path(resume) if resume else None, log=click.echo)
     click.echo(reports.render_training(state))
+
+
+@main.command("sweep")
+@click.argument("config_file", type=click.Path(exists=True, dir_okay=False))
+@click.option(
+    "--space",
+    "space_file",
+    required=True,
+    type=click.Path(exists=True, dir_okay=False),
+    help="The search space (TOML): configuration keys as --set names them, each with one"
+    " distribution: uniform, loguniform, int (both ends included) or choice.",
+)
+@click.option(
+    "--trials", type=click.IntRange(1, 100_000), default=8, show_default=True, help="Trials."
+)
+@click.option(
+    "--address",
+    default=None,
+    metavar="ADDR",
+    help="The Ray cluster to join (HOST:PORT of its head; default: $RAY_ADDRESS, else a Ray"
+    " started on this machine for the sweep).",
+)
+@click.option(
+    "--cpus-per-trial",
+    type=click.IntRange(1, 1024),
+    default=1,
+    show_default=True,
+    help="Ray CPUs of each trial (its native threads and torch's).",
+)
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default="runs/sweep",
+    show_default=True,
+    help="The sweep's folder: Tune's state, each trial's run, the results. The same command"
+    " with the same folder resumes an interrupted sweep.",
+)
+@click.option(
+    "--scheduler",
+    type=click.Choice(["asha", "median", "none"]),
+    default="asha",
+    show_default=True,
+    help="Early stopping of poor trials: ASHA, the median stopping rule, or none.",
+)
+@click.option(
+    "--seed", type=click.IntRange(0, 2**31 - 1), default=0, show_default=True, help="Search seed."
+)
+def sweep_cmd(
+    config_file: str,
+    space_file: str,
+    trials: int,
+    address: str | None,
+    cpus_per_trial: int,
+    out: str,
+    scheduler: str,
+    seed: int,
+) -> None:
+    """Sweep training configurations: Ray Tune trials of ``trigrasp train`` over CONFIG_FILE.
+
+    Each trial trains with the values an Optuna search picked from the --space file and
+    reports its held-out success at every evaluation; poor trials are stopped early. A line
+    per trial event shows the trials running, finished and stopped, and the best so far. The
+    --out folder gets results.csv and results.json (a row per trial), best.toml (the best
+    trial's configuration) and plots/ (held-out success against each searched parameter and
+    against trial time). A bad space is refused, naming the key, before anything starts.
+    Ctrl-C or SIGTERM stops the sweep once Tune has saved it; the same command resumes it.
+    Needs the cluster and train extras (pip install 'trigrasp[train,cluster]').
+    """
+    from pathlib import Path
+
+    from trigrasp.cluster import ClusterExtraMissing, ray_session, require_cluster_extra
+
+    try:
+        require_cluster_extra("trigrasp sweep")
+    except ClusterExtraMissing as e:
+        raise InputError(str(e)) from None
+    from trigrasp.sweep import prepare, run_sweep
+
+    plan = prepare(config_file, space_file, trials, out, cpus_per_trial, scheduler, seed)
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError as e:
+        raise InputError(
+            f"the trials of trigrasp sweep train, which needs the train extra ({e}):"
+            " pip install 'trigrasp[train,cluster]'"
+        ) from None
+    saved = f"the sweep in {out} is saved; the same command resumes it"
+    with noting(saved), ray_session(address, os.cpu_count() or 1, "trigrasp sweep") as ray:
+        result = run_sweep(plan, ray, log=click.echo)
+    click.echo(reports.render_sweep(result.rows, result.best, [p.key for p in plan.params]))
+    for path in result.files:
+        click.echo(f"wrote {path}")
+    if not result.complete:
+        interrupt = KeyboardInterrupt()
+        interrupt.add_note(saved)
+        raise Stopped(interrupt)
+    failed = [r for r in result.rows if r["status"] == "failed"]
+    if failed and result.best is None:
+        raise click.ClickException(
+            f"every trial failed; the first one's error is in {Path(failed[0]['run_dir']).parent}"
+        )
 
 
 @main.command("report")
@@ -690,6 +975,108 @@ def bench_camera(as_json: bool, frames: int) -> None:
     with TerminalProgress(not as_json).stage("timing frames", "frame") as progress:
         report = _native.bench_camera(frames, progress)
     _emit(report, as_json, reports.render_camera_bench)
+
+
+@main.group()
+def gripper() -> None:
+    """The simulated Robotiq 3F gripper as a device that Modbus clients drive."""
+
+
+@gripper.command("serve")
+@click.option("--host", default="127.0.0.1", show_default=True, help="Address to listen on.")
+@click.option(
+    "--port",
+    type=click.IntRange(0, 65535),
+    default=5020,
+    show_default=True,
+    help="TCP port (0: a free one, printed).",
+)
+@click.option(
+    "--object",
+    "object_name",
+    default=None,
+    metavar="NAME",
+    help="A built-in object under the palm (trigrasp objects list).",
+)
+@click.option(
+    "--object-mesh",
+    type=click.Path(exists=True, dir_okay=False),
+    default=None,
+    help="An OBJ or STL file under the palm instead.",
+)
+@click.option(
+    "--mode",
+    type=click.Choice(["realtime", "stepped"]),
+    default="realtime",
+    show_default=True,
+    help="realtime: the simulation keeps the wall clock; stepped: a fixed simulated interval"
+    " per request (deterministic).",
+)
+@click.option(
+    "--interval",
+    type=float,
+    default=0.01,
+    show_default=True,
+    help="Simulated seconds per request in stepped mode (a multiple of the 2 ms timestep).",
+)
+@click.option(
+    "--record",
+    type=click.Path(dir_okay=False),
+    default=None,
+    metavar="FILE.mcap",
+    help="Record the session (commands, status, joint states) to MCAP for Foxglove.",
+)
+def gripper_serve(
+    host: str,
+    port: int,
+    object_name: str | None,
+    object_mesh: str | None,
+    mode: str,
+    interval: float,
+    record: str | None,
+) -> None:
+    """Serve the simulated 3F over Modbus TCP until Ctrl-C or SIGTERM.
+
+    Commands: FC16 at 0 or 0x03E8; status: FC03/FC04 at 0 or 0x07D0; any unit id. The hand
+    hangs on a fixed mount above the table, with the object (if any) under it; the device
+    starts in reset, so a client activates it first (rACT, then gIMC = 3). Ctrl-C or SIGTERM
+    is how a server ends: it closes the connections, finishes the recording and exits 0.
+    """
+    from trigrasp.gripper import GripperServer
+
+    if object_name is not None and object_mesh is not None:
+        raise click.UsageError("--object and --object-mesh exclude each other")
+    server = GripperServer(
+        host,
+        port,
+        object=object_name,
+        object_mesh=object_mesh,
+        mode="stepped" if mode == "stepped" else "realtime",
+        interval=interval,
+        record=record,
+    )
+    bound = server.address
+    what = object_name or object_mesh or "no object"
+    click.echo(
+        f"serving the simulated Robotiq 3F on {bound.host}:{bound.port} ({mode}, {what});"
+        " Ctrl-C stops"
+    )
+    how = "closed"
+    try:
+        while True:
+            time.sleep(0.25)
+    except KeyboardInterrupt as interrupt:
+        how = f"stopped by {signal_of(interrupt).name}"
+    finally:
+        # The recording is finished whole even if a second signal comes.
+        with signals_deferred():
+            stats = server.close()
+    if stats is not None:
+        click.echo(
+            f"{how}: {stats['requests']} requests from {stats['connections_accepted']}"
+            f" connections, {stats['sim_time_s']:.2f} s simulated in"
+            f" {stats['wall_time_s']:.2f} s" + (f"; recorded to {record}" if record else "")
+        )
 
 
 @main.command("replay")

@@ -22,7 +22,7 @@ import os
 import re
 import shutil
 from collections import Counter, defaultdict
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,11 +31,19 @@ from trigrasp._interrupt import signals_deferred
 from trigrasp._io import atomic_write_text, fsync_folder
 from trigrasp._progress import ProgressCallback, StageProgress, stages
 from trigrasp.config import merge, to_json
+from trigrasp.objects import pin_objects
 from trigrasp.reports import render_evaluation_html
 from trigrasp.training.config import eval_env, load_config
 
 #: The policy name of the native scripted planner.
 SCRIPTED = "scripted"
+
+#: What runs the episodes of an evaluation: ``(policy, config, episodes, seed, progress)`` to
+#: the episode records in the native order (episode k of object j at ``episodes * j + k``).
+#: :func:`run_episodes` runs them in this process; ``trigrasp.cluster`` on Ray workers.
+EpisodeRunner = Callable[
+    [str, "dict[str, Any] | None", int, int, "ProgressCallback | None"], list[dict[str, Any]]
+]
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -58,7 +66,12 @@ def _stats(values: list[float]) -> dict[str, float]:
 
 
 def summarize(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Summary of episode records (the native ``EpisodeRecord`` fields)."""
+    """Summary of episode records (the native ``EpisodeRecord`` fields).
+
+    Each object's row says why the hand cannot grasp it (``ungraspable``: the reasons of its
+    episodes, empty when it can; ``ungraspable_episodes``: how many of them), so that an
+    object that fails for that reason is not mistaken for a policy's failure.
+    """
     n = len(records)
     wins = sum(1 for r in records if r["success"])
     per_object: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
@@ -78,6 +91,8 @@ def summarize(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
                 "mean_return": _stats([r["episode_return"] for r in rows])["mean"],
                 "mean_length": _stats([float(r["length"]) for r in rows])["mean"],
                 "failures": dict(Counter(r["failure"] for r in rows if not r["success"])),
+                "ungraspable": sorted({why for r in rows for why in r.get("ungraspable", [])}),
+                "ungraspable_episodes": sum(1 for r in rows if r.get("ungraspable")),
             }
         )
     grasped = [r for r in records if r["contacts"] > 0]
@@ -126,16 +141,30 @@ def evaluate_native(
     return {"policy": str(policy_path), "summary": summarize(records), "records": records}
 
 
+def run_episodes(
+    policy: str,
+    config: dict[str, Any] | None = None,
+    episodes: int = 5,
+    seed: int = 0,
+    progress: ProgressCallback | None = None,
+) -> list[dict[str, Any]]:
+    """The episode records of ``policy`` (``"scripted"`` or a policy file), run natively here."""
+    if policy == SCRIPTED:
+        return evaluate_scripted(config, episodes, seed, progress)["records"]
+    return evaluate_native(policy, config, episodes, seed, progress)["records"]
+
+
 def policy_config(
-    policy: str, overrides: Mapping[str, Any], objects: Sequence[str] = ()
+    policy: str, overrides: Mapping[str, Any], objects: Sequence[Any] = ()
 ) -> dict[str, Any]:
     """The task configuration to evaluate ``policy`` under: its layers, deep-merged.
 
     A policy file's neighbour ``config.toml`` (the training configuration bundled with it)
     supplies its ``[env]`` task settings, without its object set; ``overrides`` (keys of the
     native ``TaskConfig``) are merged over them key by key (:func:`trigrasp.config.merge`),
-    and ``objects``, when given, are the objects evaluated. The native defaults fill in the
-    rest (:func:`resolved_config` shows them).
+    and ``objects``, when given, are the objects evaluated (names and tables of files,
+    :mod:`trigrasp.objects`). The native defaults fill in the rest (:func:`resolved_config`
+    shows them).
     """
     base: dict[str, Any] = {}
     if policy != SCRIPTED:
@@ -164,19 +193,32 @@ def evaluate(
     episodes: int = 5,
     seed: int = 0,
     progress: ProgressCallback | None = None,
+    runner: EpisodeRunner | None = None,
 ) -> dict[str, Any]:
     """Runs ``policy`` (``"scripted"`` or a native policy file) on every object of ``config``.
 
-    Returns the policy name, the resolved task configuration (:func:`resolved_config`), the
-    :func:`summarize` summary and the episode records. ``progress`` as for
-    :func:`evaluate_scripted`.
+    Returns the policy name, the resolved task configuration with its file objects pinned
+    (:func:`pinned_config`; the runs use it), the :func:`summarize` summary and the episode
+    records. ``progress`` as for :func:`evaluate_scripted`; ``runner`` runs the episodes
+    (:func:`run_episodes`, here, by default).
+    """
+    resolved = pinned_config(config)
+    records = (runner or run_episodes)(policy, resolved, episodes, seed, progress)
+    name = SCRIPTED if policy == SCRIPTED else str(policy)
+    return {"policy": name, "config": resolved, "summary": summarize(records), "records": records}
+
+
+def pinned_config(config: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """:func:`resolved_config` with its file objects pinned (:func:`trigrasp.objects.pin_objects`).
+
+    Each file object becomes a table with its absolute path, name and content digest: an
+    evaluation runs on exactly these files, and the re-runs of its report (or any later run
+    of the same configuration) refuse a file that changed since, naming it.
     """
     resolved = resolved_config(config)
-    if policy == SCRIPTED:
-        result = evaluate_scripted(config, episodes, seed, progress)
-    else:
-        result = evaluate_native(policy, config, episodes, seed, progress)
-    return {"policy": result.pop("policy"), "config": resolved, **result}
+    if any(not isinstance(e, str) for e in resolved.get("objects", [])):
+        resolved["objects"] = pin_objects(resolved["objects"])
+    return resolved
 
 
 def write_report(
@@ -188,6 +230,7 @@ def write_report(
     baseline: bool = True,
     examples: int = 3,
     progress: StageProgress | None = None,
+    runner: EpisodeRunner | None = None,
 ) -> list[dict[str, Any]]:
     """Writes an evaluation's ``summary.json`` and ``report.html`` into ``folder``.
 
@@ -200,15 +243,25 @@ def write_report(
     Nothing is written until everything is computed and written to a staging folder beside
     the files: an exception (a full disk) or Ctrl-C before then leaves ``folder`` as it was.
     The files are then renamed into place together. ``progress`` shows the baseline and the
-    re-runs as stages.
+    re-runs as stages; ``runner`` runs the baseline's episodes (as for :func:`evaluate`).
     """
     policy = result["policy"]
+    # The configuration the evaluation ran on (its files pinned): the baseline and the
+    # re-runs use the same files, or refuse one that changed.
+    config = result.get("config", config)
     show = stages(progress)
     folder.mkdir(parents=True, exist_ok=True)
     base_result = None
     if baseline and policy != SCRIPTED:
         with show.stage("scripted baseline") as progress_of_baseline:
-            base_result = evaluate_scripted(config, episodes, seed, progress_of_baseline)
+            base_records = (runner or run_episodes)(
+                SCRIPTED, config, episodes, seed, progress_of_baseline
+            )
+            base_result = {
+                "policy": SCRIPTED,
+                "summary": summarize(base_records),
+                "records": base_records,
+            }
     with _staged_examples(folder) as staging:
         with show.stage("re-running examples") as progress_of_reruns:
             shown, files = _rerun_examples(
@@ -243,6 +296,16 @@ def write_report(
         with signals_deferred():
             _move_into_place(files)
     return shown
+
+
+def file_stem(name: str, limit: int = 80) -> str:
+    """An object name as part of a file name.
+
+    Only ``A-Za-z0-9_.-`` (the ``/`` of a folder's object name becomes ``_``), no leading
+    dot, at most ``limit`` characters.
+    """
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "object"
+    return safe[:limit]
 
 
 def select_examples(records: list[dict[str, Any]], per_kind: int = 3) -> list[int]:
@@ -322,7 +385,7 @@ def _rerun_examples(
     for n, i in enumerate(chosen):
         r = records[i]
         kind = "success" if r["success"] else "failure"
-        stem = f"{n:02d}_{kind}_{re.sub(r'[^A-Za-z0-9_.-]', '_', r['object'])}_seed{r['seed']}"
+        stem = f"{n:02d}_{kind}_{file_stem(r['object'])}_seed{r['seed']}"
         entries.append(
             {
                 "kind": kind,

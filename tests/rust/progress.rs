@@ -20,12 +20,16 @@ fn alone() -> MutexGuard<'static, ()> {
 }
 
 fn config(hold_time: f64) -> TaskConfig {
+    // Every step of the hold runs: a long hold must stay long for the cancel to land in it
+    // (the quasi-static shortcuts would end a settled hold early).
+    let mut grasp = GraspConfig {
+        hold_time,
+        ..GraspConfig::default()
+    };
+    grasp.quasi_static.enabled = false;
     TaskConfig {
         objects: vec!["mug".into(), "cube_40".into()],
-        grasp: GraspConfig {
-            hold_time,
-            ..GraspConfig::default()
-        },
+        grasp,
         ..TaskConfig::default()
     }
 }

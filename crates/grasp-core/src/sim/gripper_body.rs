@@ -62,6 +62,7 @@
 //! them apart either).
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rapier3d::parry::bounding_volume::BoundingVolume;
 use rapier3d::prelude::{
     ColliderBuilder, ColliderHandle, GenericJoint, GenericJointBuilder, ImpulseJointHandle,
     JointAxesMask, JointAxis, MassProperties, MotorModel, MultibodyJointHandle, Pose,
@@ -72,7 +73,7 @@ use serde::{Deserialize, Serialize};
 use super::arm::SimArm;
 use super::convert::{pose_from_rapier, pose_to_rapier, rotation_from_rapier, vector_to_rapier};
 use super::error::SimError;
-use super::world::{groups, World};
+use super::world::{groups, StepPhase, World};
 use crate::gripper::model::{
     FINGER_BASES, JOINT_RANGES, PALM_MASS, PALM_TO_JOINT1, PHALANX_LENGTHS, PHALANX_MASSES,
     SCISSOR_PINCH_DEG, SCISSOR_WIDE_DEG,
@@ -702,6 +703,34 @@ impl GripperBody {
         ])
     }
 
+    /// Whether any collider of the gripper comes within `margin` (m) of a collider that is not
+    /// the gripper's, by their bounding boxes (the narrow phase's candidate pairs of the last
+    /// step). While nothing is near, the fingers move in free air.
+    pub fn near_anything(&self, world: &World, margin: f64) -> bool {
+        let physics = world.physics();
+        let margin = margin as f32;
+        std::iter::once(self.palm_collider)
+            .chain(self.colliders.iter().flatten().copied())
+            .any(|h| {
+                let Some(own) = physics.colliders.get(h) else {
+                    return false;
+                };
+                let own_box = own.compute_aabb().loosened(margin);
+                physics.narrow_phase.contact_pairs_with(h).any(|pair| {
+                    let other = if pair.collider1 == h {
+                        pair.collider2
+                    } else {
+                        pair.collider1
+                    };
+                    !self.is_own_collider(other)
+                        && physics
+                            .colliders
+                            .get(other)
+                            .is_some_and(|o| own_box.intersects(&o.compute_aabb()))
+                })
+            })
+    }
+
     /// Commands the floating palm: its position (world frame, m) and velocity (m/s) for the
     /// next step. Fails for a gripper mounted on the arm (move the arm instead).
     pub fn set_palm_target(
@@ -780,6 +809,55 @@ impl GripperBody {
                     return false;
                 };
                 mb.generalized_velocity_mut().fill(0.0);
+                mb.forward_kinematics(&physics.bodies, true);
+                mb.update_rigid_bodies(&mut physics.bodies, true);
+            }
+            true
+        })?;
+        if ok {
+            Ok(())
+        } else {
+            Err(unknown("gripper multibody"))
+        }
+    }
+
+    /// Moves the gripper of an arm mount by `delta` (world frame, m) without changing its
+    /// velocities or its joints: the palm and the scissor bases (the roots of the three finger
+    /// chains) are translated and the chains follow. Used with the arm moved by the same
+    /// translation to leave out steps of a constant-speed lift
+    /// ([`crate::sim::grasp::HandCarrier::skip_lift`]). Fails for a floating gripper.
+    pub fn translate(&self, world: &mut World, delta: &Vector3<f64>) -> Result<(), SimError> {
+        if !matches!(self.mount, Mount::Arm) {
+            return Err(SimError::invalid(
+                "gripper translation",
+                "a floating gripper",
+                "a gripper on the arm",
+            ));
+        }
+        if !delta.iter().all(|v| v.is_finite()) {
+            return Err(SimError::invalid(
+                "gripper translation",
+                format!("{delta:?}"),
+                "finite",
+            ));
+        }
+        let d = vector_to_rapier(delta);
+        let mut moved = vec![self.palm];
+        moved.extend(self.scissor_bases);
+        let chains = self.finger_joints.map(|j| j[0]);
+        let ok = world.guarded("moving the gripper", |physics| {
+            for h in moved {
+                let Some(body) = physics.bodies.get_mut(h) else {
+                    return false;
+                };
+                let mut p = *body.position();
+                p.translation += d;
+                body.set_position(p, false);
+            }
+            for chain in chains {
+                let Some((mb, _)) = physics.multibody_joints.get_mut(chain) else {
+                    return false;
+                };
                 mb.forward_kinematics(&physics.bodies, true);
                 mb.update_rigid_bodies(&mut physics.bodies, true);
             }
@@ -905,7 +983,10 @@ impl GripperBody {
     /// One control step of the gripper: contact forces of the last physics step in (for an
     /// opening finger against [`GripperBodyConfig::opening_contact_threshold_n`]), the
     /// controller stepped by the world's timestep, its joint commands applied. Call before
-    /// [`World::step`].
+    /// [`World::step`]. While no collider of the gripper comes within
+    /// [`PhysicsConfig::free_air_margin_m`](super::PhysicsConfig::free_air_margin_m) of
+    /// anything else, the next step runs with the world's free-air solver settings
+    /// ([`World::set_next_phase`]).
     pub fn control(
         &self,
         world: &mut World,
@@ -923,6 +1004,11 @@ impl GripperBody {
         }
         let outputs = gripper.step(self.dt, &sensed.contacts);
         self.apply(world, &outputs)?;
+        if world.config().free_air_substeps > 0
+            && !self.near_anything(world, world.config().free_air_margin_m)
+        {
+            world.set_next_phase(StepPhase::FreeAir);
+        }
         Ok((outputs, sensed))
     }
 }

@@ -35,4 +35,4 @@ pub use gripper_body::{GripperBody, GripperBodyConfig, PhalanxContacts};
 pub use replay::SimulatedArmReplay;
 pub use rig::{GripperRig, RigConfig};
 pub use scene::{SimObject, Table};
-pub use world::{groups, World};
+pub use world::{groups, StepPhase, World};

@@ -79,6 +79,31 @@ pub struct World {
     physics: PhysicsWorld,
     steps: u64,
     fault: Option<SimError>,
+    /// The solver settings of the next step.
+    next: StepPhase,
+    /// Steps run in each phase ([`StepPhase::index`]).
+    phase_steps: [u64; 2],
+}
+
+/// Which solver settings of the [`PhysicsConfig`] a step runs with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StepPhase {
+    /// `substeps` x `pgs_iterations`.
+    #[default]
+    Full,
+    /// The gripper's fingers close in free air: `free_air_substeps` x
+    /// `free_air_pgs_iterations`.
+    FreeAir,
+}
+
+impl StepPhase {
+    /// Position of the phase in [`World::phase_steps`].
+    pub fn index(self) -> usize {
+        match self {
+            StepPhase::Full => 0,
+            StepPhase::FreeAir => 1,
+        }
+    }
 }
 
 impl World {
@@ -106,6 +131,8 @@ impl World {
             physics,
             steps: 0,
             fault: None,
+            next: StepPhase::Full,
+            phase_steps: [0; 2],
         })
     }
 
@@ -153,6 +180,21 @@ impl World {
         self.steps
     }
 
+    /// Runs the next step with the solver settings of `phase` (every step after it with the
+    /// full settings unless set anew): for a step in which nothing needs the full settings, as
+    /// the gripper decides for its fingers closing in free air
+    /// ([`GripperBody::control`](super::GripperBody::control)). A phase whose settings the
+    /// configuration leaves at 0 runs with the full ones.
+    pub fn set_next_phase(&mut self, phase: StepPhase) {
+        self.next = phase;
+    }
+
+    /// Steps run with the settings of each phase since the world was built, by
+    /// [`StepPhase::index`] (full, free air).
+    pub fn phase_steps(&self) -> [u64; 2] {
+        self.phase_steps
+    }
+
     /// The fault that stopped this world, if any.
     pub fn fault(&self) -> Option<&SimError> {
         self.fault.as_ref()
@@ -163,9 +205,22 @@ impl World {
         if let Some(fault) = &self.fault {
             return Err(fault.clone());
         }
+        let c = &self.config;
+        let phase = match std::mem::take(&mut self.next) {
+            StepPhase::FreeAir if c.free_air_substeps > 0 => StepPhase::FreeAir,
+            _ => StepPhase::Full,
+        };
+        let (substeps, pgs) = match phase {
+            StepPhase::Full => (c.substeps, c.pgs_iterations),
+            StepPhase::FreeAir => (c.free_air_substeps, c.free_air_pgs_iterations),
+        };
         let physics = &mut self.physics;
+        let p = &mut physics.integration_parameters;
+        p.num_solver_iterations = substeps;
+        p.num_internal_pgs_iterations = pgs;
         let result = catch_unwind(AssertUnwindSafe(|| physics.step()));
         self.steps += 1;
+        self.phase_steps[phase.index()] += 1;
         if let Err(payload) = result {
             return Err(self.record_fault(format!("Rapier panicked: {}", panic_text(&payload))));
         }
@@ -303,6 +358,25 @@ mod tests {
         assert!(ROBOT.test(OBJECT) && ROBOT.test(TABLE));
         assert!(GRIPPER.test(OBJECT) && GRIPPER.test(TABLE) && !GRIPPER.test(GRIPPER));
         assert!(OBJECT.test(OBJECT) && !TABLE.test(TABLE));
+    }
+
+    #[test]
+    fn a_free_air_step_runs_once_and_only_when_configured() {
+        let mut world = World::new(&PhysicsConfig::default()).unwrap();
+        world.set_next_phase(StepPhase::FreeAir);
+        world.step().unwrap();
+        world.step().unwrap();
+        assert_eq!(world.phase_steps(), [1, 1]);
+        let p = &world.physics().integration_parameters;
+        assert_eq!(p.num_solver_iterations, PhysicsConfig::default().substeps);
+        let off = PhysicsConfig {
+            free_air_substeps: 0,
+            ..PhysicsConfig::default()
+        };
+        let mut world = World::new(&off).unwrap();
+        world.set_next_phase(StepPhase::FreeAir);
+        world.step().unwrap();
+        assert_eq!(world.phase_steps(), [1, 0]);
     }
 
     #[test]

@@ -10,6 +10,7 @@ use super::error::TaskError;
 use crate::config_json;
 use crate::gripper::GripMode;
 use crate::objects::source::ObjectEntry;
+use crate::sim::grasp::QuasiStatic;
 use crate::sim::{GripperBodyConfig, PhysicsConfig};
 
 /// A closed interval of a coordinate, m.
@@ -213,6 +214,10 @@ pub struct GraspConfig {
     pub success_height: f64,
     /// Success criterion.
     pub success: SuccessCriterion,
+    /// When the hold ends before `hold_time` because the object is at rest in the hand (the
+    /// verdict it gives is the full hold's: `tests/rust/task.rs`); `{"enabled": false}` runs
+    /// every hold step.
+    pub quasi_static: QuasiStatic,
 }
 
 impl Default for GraspConfig {
@@ -229,6 +234,7 @@ impl Default for GraspConfig {
             hold_time: 2.0,
             success_height: 0.10,
             success: SuccessCriterion::Lift,
+            quasi_static: QuasiStatic::default(),
         }
     }
 }
@@ -490,6 +496,7 @@ impl TaskConfig {
         in_range("grasp.lift_speed", g.lift_speed, 0.01, 2.0)?;
         in_range("grasp.hold_time", g.hold_time, 0.0, 60.0)?;
         in_range("grasp.success_height", g.success_height, 0.0, 0.5)?;
+        g.quasi_static.validate("grasp.quasi_static")?;
         if g.success == SuccessCriterion::Lift && g.success_height > g.lift_travel {
             return Err(TaskError::invalid(
                 "grasp.success_height",

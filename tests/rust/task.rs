@@ -289,6 +289,8 @@ fn irregular_names_are_checked() {
     );
     let one = TaskModels::load(&config_with(&["irregular_07"])).unwrap();
     assert_eq!(one.object_names(), vec!["irregular_07".to_string()]);
+}
+
 /// The scripted planner's episodes of `config` (`episodes` per object from `seed`) with the
 /// grasp's quasi-static shortcuts on and off: the two record lists.
 fn with_and_without_shortcuts(

@@ -109,6 +109,17 @@ def test_bad_configuration_names_the_key():
     assert default_config()["reward"]["distance_weight"] == 7.5
 
 
+def test_domain_randomisation_is_configured_off_and_checked_by_field():
+    assert default_config()["randomization"]["move_error_m"] == 0.0
+    with pytest.raises(trigrasp.InvalidInputError, match=r"randomization\.pad_friction_scale"):
+        GraspEnv(config={"randomization": {"pad_friction_scale": [2.0, 0.5]}})
+    env = GraspEnv(config={**SMALL, "randomization": {"move_error_m": 0.005}})
+    obs, _ = env.reset(seed=4)
+    moved, *_ = env.step(np.zeros(4, np.float32))
+    # A zero action still moves the tool: the move's error.
+    assert np.abs(moved[:3] - obs[:3]).max() > 1e-4
+
+
 def test_scripted_descent_grasps_and_reports_quality():
     env = GraspEnv(config={"objects": ["cube_60"]})
     obs, _ = env.reset(seed=2)

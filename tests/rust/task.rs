@@ -4,7 +4,8 @@
 //! prints the figures.
 
 use grasp_core::task::{
-    AutoresetMode, Failure, GraspBatch, GraspEnv, StepInfo, TaskConfig, TaskModels,
+    AutoresetMode, Failure, GraspBatch, GraspEnv, RandomizationConfig, StepInfo, TaskConfig,
+    TaskModels,
 };
 use std::sync::Arc;
 
@@ -414,6 +415,90 @@ fn shortcut_grasps_are_deterministic() {
     assert!(fewest < lift_and_hold, "{fewest}");
 }
 
+/// Domain randomisation reaches the physics and the motions, is the same on every run, and
+/// leaves the episode's other draws alone: a heavy, slippery object slips out of grasps the
+/// nominal world holds; the per-move error moves the tool on a zero action; two runs of a
+/// randomised evaluation give the same records; objects and poses are those of the nominal
+/// episodes.
+#[test]
+fn domain_randomisation_changes_the_world_reproducibly() {
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+    let nominal = config_with(&["cube_60", "can", "tennis_ball"]);
+    let slippery = TaskConfig {
+        randomization: RandomizationConfig {
+            object_mass_scale: [8.0, 10.0],
+            object_friction_scale: [0.1, 0.15],
+            pad_friction_scale: [0.1, 0.15],
+            ..RandomizationConfig::default()
+        },
+        ..nominal.clone()
+    };
+    let held = |c: &TaskConfig| {
+        let r = grasp_core::task::evaluate(c, 2, 40, &act).unwrap();
+        (r.iter().filter(|r| r.success).count(), r)
+    };
+    let (nominal_held, nominal_records) = held(&nominal);
+    let (slippery_held, slippery_records) = held(&slippery);
+    println!(
+        "scripted, 6 episodes: nominal {nominal_held} held, heavy and slippery {slippery_held}"
+    );
+    assert!(
+        nominal_held >= 5 && slippery_held <= 2,
+        "{nominal_held} vs {slippery_held}"
+    );
+    let objects = |r: &[grasp_core::task::EpisodeRecord]| -> Vec<(String, u64)> {
+        r.iter().map(|r| (r.object.clone(), r.seed)).collect()
+    };
+    assert_eq!(objects(&nominal_records), objects(&slippery_records));
+    assert_eq!(held(&slippery).1, slippery_records);
+
+    // A zero action moves the tool only with a move error configured.
+    let tool_after_zero_moves = |c: TaskConfig| -> Vec<f32> {
+        let models = Arc::new(TaskModels::load(&c).unwrap());
+        let mut env = GraspEnv::new(Arc::new(c), models, 0);
+        let mut obs = vec![0.0f32; env.config().observation_dim()];
+        env.reset(Some(3), &mut obs).unwrap();
+        let before = obs.clone();
+        for _ in 0..3 {
+            env.step(&[0.0; 4], 0, &mut obs).unwrap();
+        }
+        before.iter().zip(&obs).map(|(a, b)| b - a).collect()
+    };
+    let still = tool_after_zero_moves(nominal.clone());
+    let shaken = tool_after_zero_moves(TaskConfig {
+        randomization: RandomizationConfig {
+            move_error_m: 0.005,
+            ..RandomizationConfig::default()
+        },
+        ..nominal.clone()
+    });
+    assert!(still[..3].iter().all(|d| *d == 0.0), "{still:?}");
+    assert!(shaken[..3].iter().any(|d| d.abs() > 1e-4), "{shaken:?}");
+
+    let bad = TaskConfig {
+        randomization: RandomizationConfig {
+            object_mass_scale: [2.0, 1.0],
+            ..RandomizationConfig::default()
+        },
+        ..nominal.clone()
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("randomization.object_mass_scale"), "{e}");
+    let bad = TaskConfig {
+        randomization: RandomizationConfig {
+            move_error_m: 0.5,
+            ..RandomizationConfig::default()
+        },
+        ..nominal
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("randomization.move_error_m") && e.contains("0.02"),
+        "{e}"
+    );
+}
+
 /// Same-step autoreset keeps the final observation, and environment i of a batch runs the
 /// same episodes whatever the batch size and thread count (env 0's steps compared bit for bit
 /// between a batch of 1 on 1 thread and a batch of 4 on 2 threads: 800 steps, or
@@ -533,8 +618,16 @@ fn recorded_episodes_replay_bit_identically() {
 /// snapshots are refused with the reason.
 #[test]
 fn batch_snapshot_restores_episodes_in_flight_exactly() {
+    // With domain randomisation on: its draws and per-move errors are restored too.
     let config = TaskConfig {
         max_steps: 12,
+        randomization: RandomizationConfig {
+            object_mass_scale: [0.7, 1.5],
+            object_friction_scale: [0.8, 1.2],
+            pad_friction_scale: [0.8, 1.2],
+            move_error_m: 0.002,
+            move_error_yaw_deg: 1.0,
+        },
         ..config_with(&["cube_60", "can", "procedural"])
     };
     let planner = grasp_core::task::ScriptedPlanner::default();

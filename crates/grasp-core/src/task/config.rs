@@ -285,6 +285,78 @@ impl Default for SceneConfig {
     }
 }
 
+/// Domain randomisation: what changes from episode to episode beyond the object and its
+/// pose, for training policies that hold up when the world is not the model (all off by
+/// default, so evaluation sees the nominal world unless asked). Each episode draws its
+/// values from its own stream, keyed by the episode seed apart from the scene's draws:
+/// turning randomisation on changes nothing else in an episode, and an episode is the same
+/// on every run (snapshots, replays).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RandomizationConfig {
+    /// Range of the factor on the object's mass (and inertia), drawn per episode.
+    pub object_mass_scale: Range,
+    /// Range of the factor on the object's friction coefficient.
+    pub object_friction_scale: Range,
+    /// Range of the factor on the finger pads' friction coefficient.
+    pub pad_friction_scale: Range,
+    /// Standard deviation of the error with which each move reaches its tool target, per
+    /// horizontal axis and in height, m (actuation noise: the arm goes a little elsewhere
+    /// than asked, as a real controller's tracking and calibration do).
+    pub move_error_m: f64,
+    /// Standard deviation of the error of each move's yaw, deg.
+    pub move_error_yaw_deg: f64,
+}
+
+impl Default for RandomizationConfig {
+    fn default() -> Self {
+        RandomizationConfig {
+            object_mass_scale: [1.0, 1.0],
+            object_friction_scale: [1.0, 1.0],
+            pad_friction_scale: [1.0, 1.0],
+            move_error_m: 0.0,
+            move_error_yaw_deg: 0.0,
+        }
+    }
+}
+
+impl RandomizationConfig {
+    /// Whether anything is randomised.
+    pub fn is_active(&self) -> bool {
+        *self != Self::default()
+    }
+
+    /// Checks every field; the error names it (under `randomization.`), its value and the
+    /// allowed range.
+    pub fn validate(&self) -> Result<(), TaskError> {
+        range_in(
+            "randomization.object_mass_scale",
+            self.object_mass_scale,
+            0.1,
+            10.0,
+        )?;
+        range_in(
+            "randomization.object_friction_scale",
+            self.object_friction_scale,
+            0.1,
+            5.0,
+        )?;
+        range_in(
+            "randomization.pad_friction_scale",
+            self.pad_friction_scale,
+            0.1,
+            5.0,
+        )?;
+        in_range("randomization.move_error_m", self.move_error_m, 0.0, 0.02)?;
+        in_range(
+            "randomization.move_error_yaw_deg",
+            self.move_error_yaw_deg,
+            0.0,
+            10.0,
+        )
+    }
+}
+
 /// The whole task configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -316,6 +388,8 @@ pub struct TaskConfig {
     pub grasp: GraspConfig,
     /// Physics parameters.
     pub physics: PhysicsConfig,
+    /// Domain randomisation (off by default).
+    pub randomization: RandomizationConfig,
     /// Gripper physics parameters.
     pub gripper: GripperBodyConfig,
 }
@@ -334,6 +408,7 @@ impl Default for TaskConfig {
             grasp: GraspConfig::default(),
             physics: PhysicsConfig::default(),
             gripper: GripperBodyConfig::default(),
+            randomization: RandomizationConfig::default(),
         }
     }
 }
@@ -419,6 +494,7 @@ impl TaskConfig {
     pub fn validate(&self) -> Result<(), TaskError> {
         self.physics.validate()?;
         self.gripper.validate()?;
+        self.randomization.validate()?;
         if !(1..=100_000).contains(&self.max_steps) {
             return Err(TaskError::invalid(
                 "max_steps",

@@ -35,7 +35,8 @@ pub mod snapshot;
 pub use batch::{AutoresetMode, BatchStep, GraspBatch};
 pub use config::{
     ActionConfig, ActionKind, DistanceKernel, GraspConfig, ObjectSource, ObservationConfig,
-    QualityMeasure, RewardConfig, SceneConfig, SuccessCriterion, TaskConfig, VisionRefresh,
+    QualityMeasure, RandomizationConfig, RewardConfig, SceneConfig, SuccessCriterion, TaskConfig,
+    VisionRefresh,
 };
 pub use env::{
     EpisodeScene, Failure, GraspEnv, RandomFamily, RewardTerms, StepInfo, StepOutcome, TaskModels,

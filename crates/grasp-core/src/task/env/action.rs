@@ -95,7 +95,7 @@ impl Setup {
         let s = &self.config.scene;
         let act = &self.config.action;
         let lerp = |r: [f64; 2], v: f64| r[0] + 0.5 * (v + 1.0) * (r[1] - r[0]);
-        let mut t = match act.kind {
+        let t = match act.kind {
             ActionKind::Translational => [
                 target[0] + a[0] * act.translation_step,
                 target[1] + a[1] * act.translation_step,
@@ -109,6 +109,12 @@ impl Setup {
                 lerp(s.yaw_range_deg, a[3]).to_radians(),
             ],
         };
+        self.clamp_target(t)
+    }
+
+    /// `t` (x, y, height above the table, yaw) moved into the workspace.
+    pub(super) fn clamp_target(&self, mut t: [f64; 4]) -> [f64; 4] {
+        let s = &self.config.scene;
         t[0] = t[0].clamp(s.workspace_x[0], s.workspace_x[1]);
         t[1] = t[1].clamp(s.workspace_y[0], s.workspace_y[1]);
         t[2] = t[2].clamp(s.workspace_z[0], s.workspace_z[1]);

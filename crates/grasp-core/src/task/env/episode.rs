@@ -17,7 +17,10 @@ use crate::arm::{ArmModel, Joints};
 use crate::gripper::{Gripper, GripperCommand, GripperModel, GripperOutputs};
 use crate::objects::ObjectModel;
 use crate::sim::gripper_body::palm_in_mount;
-use crate::sim::{ArmMode, GripperBody, SimArm, SimError, SimObject, Table, World};
+use crate::sim::{
+    ArmMode, GripperBody, GripperBodyConfig, SimArm, SimError, SimObject, Table, World,
+};
+use crate::task::config::RandomizationConfig;
 use crate::task::error::TaskError;
 use crate::task::observation::ObjectEstimate;
 use crate::task::snapshot::EpisodeSnapshot;
@@ -61,6 +64,86 @@ pub(super) struct Episode {
     /// (see [`GraspEnv::snapshot`](super::GraspEnv::snapshot)).
     pub(super) object_request: Option<usize>,
     pub(super) actions: Vec<f32>,
+    /// This episode's draws of the domain randomisation.
+    pub(super) randomized: Randomized,
+}
+
+/// Key of the randomisation stream: the episode seed's bits flipped by it, so the stream is
+/// apart from the scene's (which the seed itself starts).
+const RANDOMIZATION_STREAM: u64 = 0x5eed_d0a1_2a11_0b15;
+
+/// What the domain randomisation ([`RandomizationConfig`]) drew for one episode, and the
+/// stream its per-move errors come from.
+pub(super) struct Randomized {
+    /// Factors on the object's mass and friction.
+    object_mass_scale: f64,
+    object_friction_scale: f64,
+    /// The pads' friction coefficient in this episode.
+    pub(super) pad_friction: f64,
+    move_error_m: f64,
+    move_error_yaw: f64,
+    rng: ChaCha8Rng,
+}
+
+impl Randomized {
+    /// The draws of `config` for the episode of `episode_seed`, the pads' nominal friction
+    /// `pad_friction`.
+    fn draw(config: &RandomizationConfig, episode_seed: u64, pad_friction: f64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(episode_seed ^ RANDOMIZATION_STREAM);
+        let mut factor = |r: [f64; 2]| {
+            if r[1] > r[0] {
+                rng.random_range(r[0]..=r[1])
+            } else {
+                r[0]
+            }
+        };
+        let object_mass_scale = factor(config.object_mass_scale);
+        let object_friction_scale = factor(config.object_friction_scale);
+        let pad_friction_scale = factor(config.pad_friction_scale);
+        Randomized {
+            object_mass_scale,
+            object_friction_scale,
+            pad_friction: pad_friction * pad_friction_scale,
+            move_error_m: config.move_error_m,
+            move_error_yaw: config.move_error_yaw_deg.to_radians(),
+            rng,
+        }
+    }
+
+    /// `model` with this episode's mass and friction (the shared model itself when both
+    /// factors are 1).
+    fn object(&self, model: Arc<ObjectModel>) -> Arc<ObjectModel> {
+        if self.object_mass_scale == 1.0 && self.object_friction_scale == 1.0 {
+            return model;
+        }
+        let mut m = (*model).clone();
+        m.mass_properties = m.mass_properties.scaled(self.object_mass_scale);
+        m.material.friction *= self.object_friction_scale;
+        m.material.density *= self.object_mass_scale;
+        Arc::new(m)
+    }
+
+    /// Where a move to `target` (x, y, height, yaw) ends: the target with this move's error
+    /// (Gaussian, one draw per move; the target itself without errors configured).
+    pub(super) fn reached(&mut self, target: [f64; 4]) -> [f64; 4] {
+        if self.move_error_m == 0.0 && self.move_error_yaw == 0.0 {
+            return target;
+        }
+        let mut gauss = |sigma: f64| -> f64 {
+            // Box-Muller: two uniforms, one normal draw (the pair's second is not kept, so
+            // each move draws the same number of values).
+            let u1: f64 = self.rng.random_range(f64::EPSILON..1.0);
+            let u2: f64 = self.rng.random_range(0.0..1.0);
+            sigma * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        };
+        let (m, y) = (self.move_error_m, self.move_error_yaw);
+        [
+            target[0] + gauss(m),
+            target[1] + gauss(m),
+            target[2] + gauss(m),
+            target[3] + gauss(y),
+        ]
+    }
 }
 
 impl Episode {
@@ -88,6 +171,9 @@ impl Episode {
         let object_request = object;
         let object_index = object.unwrap_or(drawn);
         let (model, surface) = setup.models.model(object_index, &mut rng)?;
+        let randomized =
+            Randomized::draw(&cfg.randomization, episode_seed, cfg.gripper.pad_friction);
+        let model = randomized.object(model);
         let (ox, oy) = (uniform(&mut rng, s.object_x), uniform(&mut rng, s.object_y));
         let oyaw = uniform(&mut rng, s.object_yaw_deg).to_radians();
         let jitter = [-s.home_jitter, s.home_jitter];
@@ -114,7 +200,11 @@ impl Episode {
         let table = Table::add(&mut world, [0.6, 0.0], [1.2, 1.2, 0.05], s.table_top_z)?;
         let object = SimObject::add(&mut world, &model, &rest)?;
         let arm = SimArm::build(&mut world, ArmMode::Kinematic, &Isometry3::identity(), &q)?;
-        let body = GripperBody::build_on_arm(&mut world, &arm, &palm_in_mount(), &cfg.gripper)?;
+        let pads = GripperBodyConfig {
+            pad_friction: randomized.pad_friction,
+            ..cfg.gripper.clone()
+        };
+        let body = GripperBody::build_on_arm(&mut world, &arm, &palm_in_mount(), &pads)?;
         let hand = body.colliders_in_palm(&world)?;
         let object_shapes = object_colliders(&world, &object)?;
         let mut gripper = Gripper::activated(GripperModel::default(), cfg.grasp.mode);
@@ -145,6 +235,7 @@ impl Episode {
             done: false,
             object_request,
             actions: Vec::new(),
+            randomized,
         };
         Ok((episode, table.collider))
     }

@@ -185,7 +185,7 @@ impl GraspWatch<ArmHand<'_>> for TaskWatch<'_> {
         let com = e.object_pose * self.com_local;
         self.info.contacts = touching_phalanges(&e.world, &e.body, &e.object);
         self.info.quality = centroid_score(&contacts, &com.coords, e.estimate.height.max(1e-6));
-        let friction = 0.5 * (setup.config.gripper.pad_friction + e.model.material.friction);
+        let friction = 0.5 * (e.randomized.pad_friction + e.model.material.friction);
         let radius = e.model.aabb.extents().norm() / 2.0;
         self.info.epsilon = ferrari_canny_l1(&contacts, &com.coords, friction, radius.max(1e-3));
         self.com_start = com.z;

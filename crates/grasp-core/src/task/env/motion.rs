@@ -55,7 +55,12 @@ impl Episode {
 
     fn act(&mut self, setup: &Setup, a: &Decoded) -> Result<StepOutcome, TaskError> {
         let mut info = StepInfo::default();
-        let target = setup.next_target(&self.target, &a.motion);
+        // The move reaches its target with this episode's actuation error, inside the
+        // workspace as the target is.
+        let target = setup.clamp_target(
+            self.randomized
+                .reached(setup.next_target(&self.target, &a.motion)),
+        );
         let solved = setup
             .models
             .arm

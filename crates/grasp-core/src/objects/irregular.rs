@@ -19,9 +19,10 @@
 //! phalanges can hold (see [`HAND_FIT`]). Materials and masses come from the same presets as
 //! the procedural families.
 //!
-//! Two fixed collections are drawn from disjoint random streams, so no object is in both:
-//! [`IRREGULAR_NAME`] (`irregular_00` ..) for training and [`IRREGULAR_HELDOUT_NAME`]
-//! (`irregular_heldout_00` ..) for evaluation only. An object is the same on every machine
+//! Three fixed collections are drawn from disjoint random streams, so no object is in two:
+//! [`IRREGULAR_NAME`] (`irregular_00` ..) for training, [`IRREGULAR_VALIDATION_NAME`]
+//! (`irregular_validation_00` ..) for choosing checkpoints and settings, and
+//! [`IRREGULAR_HELDOUT_NAME`] (`irregular_heldout_00` ..) for reported evaluations only. An object is the same on every machine
 //! (the generator is seeded by its collection and index, and ChaCha8 and the arithmetic are
 //! deterministic), so its decomposition is cached like a file's.
 
@@ -38,6 +39,8 @@ use super::procedural::build_light_enough;
 
 /// The training collection's name in object lists (it expands to its members).
 pub const IRREGULAR_NAME: &str = "irregular";
+/// The validation collection's name in object lists (it expands to its members).
+pub const IRREGULAR_VALIDATION_NAME: &str = "irregular_validation";
 /// The held-out collection's name in object lists (it expands to its members).
 pub const IRREGULAR_HELDOUT_NAME: &str = "irregular_heldout";
 
@@ -46,28 +49,36 @@ pub const IRREGULAR_HELDOUT_NAME: &str = "irregular_heldout";
 pub enum Collection {
     /// For training: [`IRREGULAR_NAME`].
     Training,
+    /// For choosing checkpoints and settings, never a reported test set:
+    /// [`IRREGULAR_VALIDATION_NAME`].
+    Validation,
     /// For evaluation only: [`IRREGULAR_HELDOUT_NAME`].
     HeldOut,
 }
 
 impl Collection {
-    /// Both collections.
-    pub const ALL: [Collection; 2] = [Collection::Training, Collection::HeldOut];
+    /// Every collection.
+    pub const ALL: [Collection; 3] = [
+        Collection::Training,
+        Collection::Validation,
+        Collection::HeldOut,
+    ];
 
     /// The collection's name in object lists.
     pub fn name(self) -> &'static str {
         match self {
             Collection::Training => IRREGULAR_NAME,
+            Collection::Validation => IRREGULAR_VALIDATION_NAME,
             Collection::HeldOut => IRREGULAR_HELDOUT_NAME,
         }
     }
 
-    /// Objects in the collection: 64 to train on, 24 held out (as many as the built-ins, so
-    /// that 4 episodes per object make 96 episodes).
+    /// Objects in the collection: 64 to train on, 24 to validate on and 24 held out (as many
+    /// as the built-ins, so that 4 episodes per object make 96 episodes).
     pub fn len(self) -> usize {
         match self {
             Collection::Training => 64,
-            Collection::HeldOut => 24,
+            Collection::Validation | Collection::HeldOut => 24,
         }
     }
 
@@ -97,6 +108,7 @@ impl Collection {
         let key: u64 = match self {
             Collection::Training => 0x1a2b_0001,
             Collection::HeldOut => 0x1a2b_0002,
+            Collection::Validation => 0x1a2b_0003,
         };
         (key << 32) | index as u64
     }
@@ -104,20 +116,24 @@ impl Collection {
 
 /// The member `name` refers to (`irregular_07`, `irregular_heldout_12`), if it is one.
 pub fn member(name: &str) -> Option<(Collection, usize)> {
-    // The held-out prefix extends the training one: try it first.
-    [Collection::HeldOut, Collection::Training]
-        .into_iter()
-        .find_map(|c| {
-            let digits = name.strip_prefix(c.name())?.strip_prefix('_')?;
-            if digits.len() != 2 || !digits.bytes().all(|b| b.is_ascii_digit()) {
-                return None;
-            }
-            let index: usize = digits.parse().ok()?;
-            (index < c.len()).then_some((c, index))
-        })
+    // The other prefixes extend the training one: try them first.
+    [
+        Collection::HeldOut,
+        Collection::Validation,
+        Collection::Training,
+    ]
+    .into_iter()
+    .find_map(|c| {
+        let digits = name.strip_prefix(c.name())?.strip_prefix('_')?;
+        if digits.len() != 2 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
+        }
+        let index: usize = digits.parse().ok()?;
+        (index < c.len()).then_some((c, index))
+    })
 }
 
-/// Every name this module knows: both collections and all their members.
+/// Every name this module knows: the collections and all their members.
 pub fn known_names() -> Vec<String> {
     let mut names = Vec::new();
     for c in Collection::ALL {
@@ -604,10 +620,13 @@ mod tests {
                 })
                 .collect()
         };
-        let (train, held) = (meshes(Collection::Training), meshes(Collection::HeldOut));
-        for h in &held {
-            assert!(!train.contains(h));
+        let all: Vec<Vec<Vec<Point3<f64>>>> = Collection::ALL.into_iter().map(meshes).collect();
+        for (i, a) in all.iter().enumerate() {
+            for b in &all[i + 1..] {
+                assert!(a.iter().all(|m| !b.contains(m)));
+            }
         }
-        assert_eq!(held, meshes(Collection::HeldOut));
+        let held = &all[2];
+        assert_eq!(*held, meshes(Collection::HeldOut));
     }
 }

@@ -364,8 +364,9 @@ pub struct TaskConfig {
     /// The objects to draw from, in order (object indices in infos refer to it): names of
     /// built-ins, held-out meshes (`mesh_vase`, ...), `"procedural"` (training) or
     /// `"procedural_heldout"` (evaluation) for a fresh random object of that family each
-    /// episode, `"irregular"` (training) or `"irregular_heldout"` (evaluation) for every
-    /// member of that collection of generated meshes (or one member, `"irregular_07"`;
+    /// episode, `"irregular"` (training), `"irregular_validation"` (choosing checkpoints) or
+    /// `"irregular_heldout"` (evaluation) for every member of that collection of generated
+    /// meshes (or one member, `"irregular_07"`;
     /// [`crate::objects::irregular`]), and tables of files (`{"mesh": PATH}`, `{"dir": PATH, "fit_extent": 0.08}`,
     /// `{"urdf": PATH}`; [`crate::objects::source`]). Empty: all 24 built-ins.
     pub objects: Vec<ObjectEntry>,
@@ -603,7 +604,7 @@ impl TaskConfig {
                     format!("objects[{i}]"),
                     name,
                     format!(
-                        "a built-in or held-out mesh object, \"procedural\" or \"procedural_heldout\", a collection of generated objects (\"irregular\", \"irregular_heldout\") or one of its members: {}, or a table of files{hint}",
+                        "a built-in or held-out mesh object, \"procedural\" or \"procedural_heldout\", a collection of generated objects (\"irregular\", \"irregular_validation\", \"irregular_heldout\") or one of its members: {}, or a table of files{hint}",
                         known_names_listed()
                     ),
                 ));

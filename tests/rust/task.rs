@@ -476,6 +476,32 @@ fn domain_randomisation_changes_the_world_reproducibly() {
     assert!(still[..3].iter().all(|d| *d == 0.0), "{still:?}");
     assert!(shaken[..3].iter().any(|d| d.abs() > 1e-4), "{shaken:?}");
 
+    // Lost pictures: the reset's estimate is empty and says so.
+    let dropouts = |p: f64| -> usize {
+        let c = TaskConfig {
+            randomization: RandomizationConfig {
+                perception_dropout: p,
+                ..RandomizationConfig::default()
+            },
+            ..nominal.clone()
+        };
+        let models = Arc::new(TaskModels::load(&c).unwrap());
+        let mut env = GraspEnv::new(Arc::new(c), models, 0);
+        let mut obs = vec![0.0f32; env.config().observation_dim()];
+        (0..8)
+            .filter(|&seed| {
+                let info = env.reset(Some(seed), &mut obs).unwrap();
+                let lost = info.perception == "dropout";
+                // The object's height (observation 13) is unknown after a lost first picture.
+                assert!(!lost || obs[13] == 0.0, "{obs:?}");
+                lost
+            })
+            .count()
+    };
+    let (none, most) = (dropouts(0.0), dropouts(0.9));
+    println!("lost first pictures of 8: {none} without dropouts, {most} at 0.9");
+    assert!(none == 0 && most >= 4, "{none}, {most}");
+
     let bad = TaskConfig {
         randomization: RandomizationConfig {
             object_mass_scale: [2.0, 1.0],
@@ -627,6 +653,7 @@ fn batch_snapshot_restores_episodes_in_flight_exactly() {
             pad_friction_scale: [0.8, 1.2],
             move_error_m: 0.002,
             move_error_yaw_deg: 1.0,
+            perception_dropout: 0.2,
         },
         ..config_with(&["cube_60", "can", "procedural"])
     };

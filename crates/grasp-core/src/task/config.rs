@@ -306,6 +306,10 @@ pub struct RandomizationConfig {
     pub move_error_m: f64,
     /// Standard deviation of the error of each move's yaw, deg.
     pub move_error_yaw_deg: f64,
+    /// Probability that a picture is lost (a dropped frame, a reflective or dark object):
+    /// the observation keeps the last estimate, or at the episode's start has none, as for
+    /// a degenerate scene; `info.perception` reads `dropout`. Perception observations only.
+    pub perception_dropout: f64,
 }
 
 impl Default for RandomizationConfig {
@@ -316,6 +320,7 @@ impl Default for RandomizationConfig {
             pad_friction_scale: [1.0, 1.0],
             move_error_m: 0.0,
             move_error_yaw_deg: 0.0,
+            perception_dropout: 0.0,
         }
     }
 }
@@ -353,6 +358,12 @@ impl RandomizationConfig {
             self.move_error_yaw_deg,
             0.0,
             10.0,
+        )?;
+        in_range(
+            "randomization.perception_dropout",
+            self.perception_dropout,
+            0.0,
+            0.9,
         )
     }
 }

@@ -82,6 +82,7 @@ pub(super) struct Randomized {
     pub(super) pad_friction: f64,
     move_error_m: f64,
     move_error_yaw: f64,
+    perception_dropout: f64,
     rng: ChaCha8Rng,
 }
 
@@ -106,6 +107,7 @@ impl Randomized {
             pad_friction: pad_friction * pad_friction_scale,
             move_error_m: config.move_error_m,
             move_error_yaw: config.move_error_yaw_deg.to_radians(),
+            perception_dropout: config.perception_dropout,
             rng,
         }
     }
@@ -121,6 +123,12 @@ impl Randomized {
         m.material.friction *= self.object_friction_scale;
         m.material.density *= self.object_mass_scale;
         Arc::new(m)
+    }
+
+    /// Whether the picture about to be taken is lost (one draw per picture; never without a
+    /// dropout probability configured).
+    pub(super) fn picture_lost(&mut self) -> bool {
+        self.perception_dropout > 0.0 && self.rng.random_bool(self.perception_dropout)
     }
 
     /// Where a move to `target` (x, y, height, yaw) ends: the target with this move's error

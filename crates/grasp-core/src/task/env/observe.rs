@@ -100,6 +100,14 @@ impl Episode {
         if !episode_start && setup.config.observation.refresh == VisionRefresh::PerEpisode {
             return Ok(());
         }
+        let top = setup.config.scene.table_top_z;
+        if self.randomized.picture_lost() {
+            self.perception = "dropout";
+            if episode_start {
+                self.forget_estimate(top);
+            }
+            return Ok(());
+        }
         let camera = if episode_start {
             &mut rig.parked
         } else {
@@ -112,7 +120,6 @@ impl Episode {
         camera.add_noise(&mut image, camera.frames());
         let result = perceive(camera, &image, &rig.perception)
             .map_err(|err| TaskError::Config(err.to_string()))?;
-        let top = setup.config.scene.table_top_z;
         match &result {
             Perception::Object(p) => {
                 self.perception = "ok";
@@ -139,18 +146,22 @@ impl Episode {
             Perception::Degenerate { reason, .. } => {
                 self.perception = reason.tag();
                 if episode_start {
-                    // Nothing clean to keep: fall back to an empty estimate at the table
-                    // centre rather than the simulator's truth.
-                    self.estimate = ObjectEstimate {
-                        position: Vector3::new(0.6, 0.0, top),
-                        height: 0.0,
-                        outline: Vec::new(),
-                    };
-                    self.perceived = None;
+                    self.forget_estimate(top);
                 }
             }
         }
         Ok(())
+    }
+
+    /// Nothing clean to keep at the episode's start: an empty estimate at the table centre
+    /// rather than the simulator's truth.
+    fn forget_estimate(&mut self, top: f64) {
+        self.estimate = ObjectEstimate {
+            position: Vector3::new(0.6, 0.0, top),
+            height: 0.0,
+            outline: Vec::new(),
+        };
+        self.perceived = None;
     }
 
     /// The ground-truth estimate from the simulator (no-op under perception).

@@ -804,15 +804,7 @@ impl GripperBody {
                 body.set_linvel(Vector::ZERO, true);
                 body.set_angvel(Vector::ZERO, true);
             }
-            for chain in chains {
-                let Some((mb, _)) = physics.multibody_joints.get_mut(chain) else {
-                    return false;
-                };
-                mb.generalized_velocity_mut().fill(0.0);
-                mb.forward_kinematics(&physics.bodies, true);
-                mb.update_rigid_bodies(&mut physics.bodies, true);
-            }
-            true
+            follow_roots(physics, chains, true)
         })?;
         if ok {
             Ok(())
@@ -854,14 +846,7 @@ impl GripperBody {
                 p.translation += d;
                 body.set_position(p, false);
             }
-            for chain in chains {
-                let Some((mb, _)) = physics.multibody_joints.get_mut(chain) else {
-                    return false;
-                };
-                mb.forward_kinematics(&physics.bodies, true);
-                mb.update_rigid_bodies(&mut physics.bodies, true);
-            }
-            true
+            follow_roots(physics, chains, false)
         })?;
         if ok {
             Ok(())
@@ -1014,6 +999,27 @@ impl GripperBody {
 }
 
 /// Coordinate `index` of the multibody joint `h` (0..3 linear, 3..6 angular).
+/// Makes the finger chains `chains` follow their roots after the roots were moved: forward
+/// kinematics from the roots' poses, written to the link bodies; `at_rest` also zeroes the
+/// chains' joint velocities. False when a chain is missing.
+fn follow_roots(
+    physics: &mut rapier3d::prelude::PhysicsWorld,
+    chains: [MultibodyJointHandle; 3],
+    at_rest: bool,
+) -> bool {
+    for chain in chains {
+        let Some((mb, _)) = physics.multibody_joints.get_mut(chain) else {
+            return false;
+        };
+        if at_rest {
+            mb.generalized_velocity_mut().fill(0.0);
+        }
+        mb.forward_kinematics(&physics.bodies, true);
+        mb.update_rigid_bodies(&mut physics.bodies, true);
+    }
+    true
+}
+
 fn joint_coordinate(world: &World, h: MultibodyJointHandle, index: usize) -> Result<f64, SimError> {
     let (mb, link) = world
         .physics()

@@ -319,3 +319,13 @@ def test_bundle_show_config_prints_the_run_s_evaluation_task(tmp_path):
     (run / "state.json").write_text("[]")
     one_line_error(cli("bundle", str(run), str(out)), "state.json", "num_timesteps")
     assert not out.exists()
+
+
+def test_training_refuses_an_action_space_of_its_own():
+    """The actor trained under [train_env] is evaluated and exported under [env]: an action
+    table in [train_env] is refused, naming it."""
+    with pytest.raises(ConfigError, match=r"train_env\.action"):
+        load_config(None, ["train_env.action.residual_scale=0.5"], task=False)
+    assert load_config(None, ["env.action.residual_scale=0.5"])["env"]["action"] == {
+        "residual_scale": 0.5
+    }

@@ -253,3 +253,26 @@ def test_sigkill_resume_continues_exactly(tmp_path):
     ref_state = json.loads((reference / "state.json").read_text())
     res_state = json.loads((killed / "state.json").read_text())
     assert ref_state["num_timesteps"] == res_state["num_timesteps"]
+
+
+@pytest.mark.parametrize("algo", ["td3", "sac"])
+def test_a_residual_run_starts_at_the_scripted_planner(tmp_path, algo):
+    """Under residual actions the fresh actor outputs zeros: exported and evaluated natively,
+    it gives the scripted planner's episodes exactly."""
+    from trigrasp.evaluation import evaluate_native, evaluate_scripted
+    from trigrasp.training import export_actor, make_model
+    from trigrasp.training.algorithms import zero_actor_output
+
+    task = {"objects": ["cube_40", "can"], "action": {"residual_scale": 0.5, "grasp_now": True}}
+    cfg = load_config(None, [f"algorithm.name={algo}", "algorithm.net_arch=[32, 32]"])
+    env = GraspSB3VecEnv(2, task, threads=1)
+    model = make_model(cfg, env, None)
+    zero_actor_output(model)
+    native = _native.NativePolicy(str(export_actor(model, tmp_path / "a.npz")))
+    obs = env.reset()
+    assert np.all(native.act(obs) == 0.0)
+    policy = evaluate_native(str(tmp_path / "a.npz"), task, episodes=2, seed=4)["records"]
+    planner = evaluate_scripted(task, episodes=2, seed=4)["records"]
+    keys = ("object", "seed", "success", "failure", "length", "episode_return", "lifted")
+    assert [{k: r[k] for k in keys} for r in policy] == [{k: r[k] for k in keys} for r in planner]
+    assert sum(r["success"] for r in planner) >= 3

@@ -914,3 +914,72 @@ fn a_step_refused_for_its_observation_buffer_keeps_the_episode() {
         assert_eq!(obs, obs_ref, "step {k}");
     }
 }
+
+/// Residual actions: an agent that outputs zeros is the scripted planner, episode for episode
+/// (with the agent's own grasp trigger and grip mode in the action, whose zero residual keeps
+/// the planner's: no trigger, basic mode); a residual moves the hand and its trigger grasps at
+/// once; the planner's own residual is zeros; the scale is checked.
+#[test]
+fn residual_actions_start_at_the_planner() {
+    use grasp_core::task::ActionConfig;
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+    let plain = config_with(&["cube_60", "can", "banana"]);
+    let residual = TaskConfig {
+        action: ActionConfig {
+            residual_scale: 0.5,
+            grasp_now: true,
+            grip_mode_choice: true,
+            ..ActionConfig::default()
+        },
+        ..plain.clone()
+    };
+    let zeros = |c: &TaskConfig, _: &[f32]| vec![0.0f32; c.action_dim()];
+    let planned = grasp_core::task::evaluate(&plain, 2, 60, &act).unwrap();
+    let zero_residual = grasp_core::task::evaluate(&residual, 2, 60, &zeros).unwrap();
+    assert_eq!(planned, zero_residual);
+    assert!(planned.iter().filter(|r| r.success).count() >= 4);
+    assert_eq!(
+        planner.act(&residual, &vec![0.0; residual.observation_dim()]),
+        vec![0.0f32; 6]
+    );
+
+    let models = Arc::new(TaskModels::load(&residual).unwrap());
+    let step_once = |a: &[f32]| {
+        let mut env = GraspEnv::new(Arc::new(residual.clone()), models.clone(), 0);
+        let mut obs = vec![0.0f32; env.config().observation_dim()];
+        env.reset(Some(5), &mut obs).unwrap();
+        let before = obs.clone();
+        let o = env.step(a, 0, &mut obs).unwrap();
+        (before, obs, o)
+    };
+    let (before, zero_obs, _) = step_once(&[0.0; 6]);
+    // A full residual along x moves the tool by up to half a translation step (25 mm) from
+    // the planner's move, less where the planner's own value leaves less room before the
+    // clip: in one of the two directions at least half of that.
+    let moved = [1.0f32, -1.0].map(|x| {
+        let (_, pushed_obs, _) = step_once(&[x, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        f64::from(pushed_obs[0] - zero_obs[0]) * f64::from(x)
+    });
+    assert!(
+        moved.iter().all(|&d| d > -1e-6) && moved.iter().any(|&d| d > 0.012),
+        "residual x moved the tool {moved:?} m beyond the planner's"
+    );
+    assert!(zero_obs != before);
+    let (_, _, grasped) = step_once(&[0.0, 0.0, 0.0, 0.0, 1.0, 0.0]);
+    assert!(
+        grasped.terminated && grasped.info.physics_steps > 0,
+        "the residual trigger grasps at once: {:?}",
+        grasped.info
+    );
+
+    let too_big = TaskConfig {
+        action: ActionConfig {
+            residual_scale: 2.5,
+            ..ActionConfig::default()
+        },
+        ..plain
+    };
+    let e = too_big.validate().unwrap_err().to_string();
+    assert!(e.contains("action.residual_scale") && e.contains("2.5"), "{e}");
+}

@@ -111,6 +111,25 @@ def make_model(
     return cls("MlpPolicy", env, **kwargs)
 
 
+def zero_actor_output(model: OffPolicyAlgorithm) -> None:
+    """Zeroes the actor's output layer (and its target's): the actor then outputs zeros.
+
+    Under residual actions (``action.residual_scale``) zeros are the scripted planner, so a
+    run starts at the planner without behaviour cloning; the hidden layers keep their random
+    initialisation, and the first updates of the output layer open the gradient to them.
+    """
+    import torch  # the train extra; imported here like the rest of SB3's torch use
+
+    for name in ("actor", "actor_target"):
+        actor = getattr(model, name, None)
+        if actor is None:
+            continue
+        heads = [m for m in actor.mu.modules() if isinstance(m, torch.nn.Linear)]
+        with torch.no_grad():
+            heads[-1].weight.zero_()
+            heads[-1].bias.zero_()
+
+
 def set_actor_learning_rate(model: OffPolicyAlgorithm, lr: float) -> None:
     """A separate actor learning rate (0: the shared ``learning_rate``)."""
     model.actor_learning_rate = lr  # type: ignore[attr-defined, unused-ignore]

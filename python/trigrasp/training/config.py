@@ -272,6 +272,11 @@ def validate(config: dict[str, Any], *, task: bool = True) -> None:
             return set(builtin_names())
         return {e for e in entries if isinstance(e, str)}
 
+    if "action" in config["train_env"]:
+        # The actor trained in [train_env] is the one evaluated and exported under [env].
+        raise ConfigError(
+            "train_env.action: the policy acts in one action space; set action in [env]"
+        )
     mixed = sorted(names(objs["train"]) & names(objs["eval"]))
     if mixed:
         raise ConfigError(f"objects: {', '.join(mixed)} in both the training and the held-out set")

@@ -23,7 +23,7 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from trigrasp._io import atomic_write_text
 from trigrasp.plots import keep_progress_log, plot_curve, plot_training
 from trigrasp.sb3 import GraspSB3VecEnv
-from trigrasp.training.algorithms import make_model, set_actor_learning_rate
+from trigrasp.training.algorithms import make_model, set_actor_learning_rate, zero_actor_output
 from trigrasp.training.callbacks import HeldOutEval
 from trigrasp.training.checkpoints import latest_checkpoint, restore_checkpoint
 from trigrasp.training.config import train_env
@@ -97,6 +97,9 @@ def start_run(
     if demos is not None and config["demos"]["normalize_observations"]:
         norm = observation_normalization(demos)
     model = make_model(config, env, norm)
+    if float(train_env(config).get("action", {}).get("residual_scale", 0.0)) > 0.0:
+        zero_actor_output(model)
+        log("residual actions: the actor starts at zero residual (the scripted planner)")
     if demos is not None:
         warm_start(model, demos, config, log)
     state["setup_s"] = round(time.monotonic() - started, 2)

@@ -43,6 +43,13 @@ pub struct ActionConfig {
     /// Adds a last action choosing the grip mode: [-1, 1] split into basic, pinch, wide,
     /// scissor.
     pub grip_mode_choice: bool,
+    /// Residual actions on top of the scripted planner (0: off, the agent's action is the
+    /// action). Above 0, each step executes the planner's action for the current observation
+    /// plus the agent's: `residual_scale` times the agent's motion values, and twice its
+    /// decision values (`grasp_now`, `grip_mode_choice`, whose planner value is -1: no trigger,
+    /// basic mode), so that the agent's full range spans each decision. Clipped to [-1, 1]. An
+    /// agent that outputs zeros is the planner; what it learns is what it does better.
+    pub residual_scale: f64,
 }
 
 impl Default for ActionConfig {
@@ -53,6 +60,7 @@ impl Default for ActionConfig {
             rotation_step_deg: 15.0,
             grasp_now: false,
             grip_mode_choice: false,
+            residual_scale: 0.0,
         }
     }
 }
@@ -548,6 +556,7 @@ impl TaskConfig {
         let a = &self.action;
         in_range("action.translation_step", a.translation_step, 0.0, 0.5)?;
         in_range("action.rotation_step_deg", a.rotation_step_deg, 0.0, 180.0)?;
+        in_range("action.residual_scale", a.residual_scale, 0.0, 2.0)?;
         if self.observation.object_source == ObjectSource::Perception
             && !(3..=1024).contains(&self.observation.perimeter_points)
         {

@@ -69,9 +69,20 @@ fn wrap_half_turn(a: f64) -> f64 {
 }
 
 impl ScriptedPlanner {
-    /// The action for observation `obs` under `config` (translational actions; for
-    /// positional ones the target itself).
+    /// The action for observation `obs` under `config`, in the agent's action space: under
+    /// residual actions (`action.residual_scale` above 0) the planner's own residual, zeros
+    /// (the environment adds the planner's action itself); otherwise
+    /// [`ScriptedPlanner::absolute_action`].
     pub fn act(&self, config: &TaskConfig, obs: &[f32]) -> Vec<f32> {
+        if config.action.residual_scale > 0.0 {
+            return vec![0.0; config.action_dim()];
+        }
+        self.absolute_action(config, obs)
+    }
+
+    /// The planner's action itself for observation `obs` under `config` (translational
+    /// actions; for positional ones the target itself), whatever the residual setting.
+    pub fn absolute_action(&self, config: &TaskConfig, obs: &[f32]) -> Vec<f32> {
         let o = |i: usize| f64::from(obs.get(i).copied().unwrap_or(0.0));
         let (tx, ty, tz, yaw) = (o(0), o(1), o(2), o(3));
         let (dx, dy) = (o(7), o(8));

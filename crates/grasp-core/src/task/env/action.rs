@@ -8,6 +8,11 @@ use crate::arm::{tool_down_pose, Joints};
 use crate::gripper::GripMode;
 use crate::task::config::ActionKind;
 use crate::task::error::TaskError;
+use crate::task::ScriptedPlanner;
+
+/// Scale of the agent's residual on the decision values (grasp now, grip mode): their planner
+/// value is -1, so twice the agent's [-1, 1] spans every decision.
+const RESIDUAL_DECISION_SCALE: f64 = 2.0;
 
 /// A decoded action.
 pub(super) struct Decoded {
@@ -69,6 +74,26 @@ impl Setup {
             grasp_now,
             mode,
         })
+    }
+
+    /// The action executed for the agent's residual `agent` (checked, of `action_dim`
+    /// values) on the observation `seen`: the scripted planner's action plus the scaled
+    /// residual, clipped (see [`ActionConfig::residual_scale`](crate::task::config::ActionConfig::residual_scale)).
+    pub(super) fn residual_action(&self, seen: &[f32], agent: &[f32]) -> Vec<f32> {
+        let base = ScriptedPlanner::default().absolute_action(&self.config, seen);
+        let motion_scale = self.config.action.residual_scale;
+        base.iter()
+            .zip(agent)
+            .enumerate()
+            .map(|(j, (&b, &a))| {
+                let scale = if j < 4 {
+                    motion_scale
+                } else {
+                    RESIDUAL_DECISION_SCALE
+                };
+                (f64::from(b) + scale * f64::from(a)).clamp(-1.0, 1.0) as f32
+            })
+            .collect()
     }
 
     /// Refuses an observation buffer that is not exactly one observation long, before

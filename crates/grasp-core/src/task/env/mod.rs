@@ -234,7 +234,8 @@ impl GraspEnv {
     }
 
     /// One agent step. `env` names this environment in error messages. A finished episode
-    /// must be reset first. A refused call (a malformed action, an observation buffer of the
+    /// must be reset first. With `action.residual_scale` above 0, `action` is the residual
+    /// added to the scripted planner's (episode logs and snapshots keep the agent's). A refused call (a malformed action, an observation buffer of the
     /// wrong length) changes nothing; after any other error the episode stays where the
     /// error left it.
     pub fn step(
@@ -244,9 +245,15 @@ impl GraspEnv {
         obs: &mut [f32],
     ) -> Result<StepOutcome, TaskError> {
         let setup = &self.setup;
-        let decoded = setup.decode_action(action, env)?;
+        let mut decoded = setup.decode_action(action, env)?;
         setup.check_observation_buffer(obs, || format!("env[{env}].obs"))?;
         let episode = in_flight(&mut self.episode, env)?;
+        if setup.config.action.residual_scale > 0.0 {
+            // The planner acts on what the agent saw: the observation of the state as it is.
+            let mut seen = vec![0.0f32; obs.len()];
+            episode.write_observation(setup, &mut seen)?;
+            decoded = setup.decode_action(&setup.residual_action(&seen, action), env)?;
+        }
         let mut outcome = episode.advance(setup, &decoded)?;
         episode.book_step(setup, action, &mut outcome);
         episode.score(setup, &mut outcome);

@@ -856,33 +856,63 @@ def sweep_cmd(
 
 
 @main.command("report")
-@click.argument("run_dir", type=click.Path(exists=True, file_okay=False))
-def report(run_dir: str) -> None:
-    """Regenerate RUN_DIR's training plots from its logs (needs matplotlib, not torch).
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(exists=True, file_okay=False))
+@click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="With several RUN_DIRS (one configuration, different seeds): write the pooled"
+    " learning curve (seed_curves.png, seed_curves.json) into this folder.",
+)
+def report(run_dirs: tuple[str, ...], out: str | None) -> None:
+    """Regenerate each RUN_DIR's training plots from its logs (needs matplotlib, not torch).
 
     Like the thesis's Figures 5.14 to 5.16: actor and critic loss, rollout reward and episode
     length (SB3's tb/progress.csv), held-out evaluation reward and length (curve.json), each
     against environment steps and wall-clock time, as training_*.png in RUN_DIR; the learning
     curve (held-out success against wall-clock) as curve.png. ``trigrasp train`` writes
-    the same plots when it ends.
+    the same plots when it ends. With ``--out``, the runs' held-out curves pooled over their
+    seeds (mean, spread, the first step above the start) go to seed_curves.png and
+    seed_curves.json there.
     """
+    import json
     from pathlib import Path
 
-    from trigrasp._io import prepare_output_dir
-    from trigrasp.plots import is_run_folder, plot_run
+    from trigrasp._io import atomic_write_text, prepare_output_dir
+    from trigrasp.plots import is_run_folder, plot_run, plot_seed_curves, seed_curves
 
-    folder = Path(run_dir)
-    if not is_run_folder(folder):
-        raise click.UsageError(
-            f"{folder}: no tb/progress.csv and no curve.json (not a run folder?)"
-        )
+    folders = [Path(d) for d in run_dirs]
+    for folder in folders:
+        if not is_run_folder(folder):
+            raise click.UsageError(
+                f"{folder}: no tb/progress.csv and no curve.json (not a run folder?)"
+            )
+    if len(folders) > 1 and out is None:
+        raise click.UsageError("several RUN_DIRS: name --out for their pooled curve")
     try:
         import matplotlib  # noqa: F401
     except ImportError as e:
         raise click.UsageError(f"report needs matplotlib (pip install matplotlib): {e}") from e
-    prepare_output_dir(folder)
-    for path in plot_run(folder):
-        click.echo(f"wrote {path}")
+    summary = None
+    if out is not None:
+        try:
+            summary = seed_curves(folders)
+        except ValueError as e:
+            raise click.UsageError(str(e)) from e
+    for folder in folders:
+        prepare_output_dir(folder)
+        for path in plot_run(folder):
+            click.echo(f"wrote {path}")
+    if summary is not None and out is not None:
+        target = Path(out)
+        prepare_output_dir(target)
+        atomic_write_text(target / "seed_curves.json", json.dumps(summary, indent=1))
+        click.echo(f"wrote {plot_seed_curves(summary, target / 'seed_curves.png')}")
+        beat = summary["beats_start"]
+        click.echo(
+            "mean held-out success first above the start at "
+            + (f"step {beat['timesteps']} ({beat['wall_s'] / 60:.1f} min)" if beat else "no step")
+        )
 
 
 @main.command("export")

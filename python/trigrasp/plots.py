@@ -15,6 +15,9 @@ minutes since the run started (right):
 
 A resumed run keeps the interrupted run's log as ``progress.1.csv`` (and so on); the rows it
 logged past its last checkpoint are left out, since the resumed run repeats those steps.
+The learning curve over training seeds (:func:`seed_curves`, :func:`plot_seed_curves`,
+``trigrasp report RUN_DIR... --out DIR``) is the held-out success of several runs of one
+configuration, mean and spread at each evaluated step, against steps and wall-clock.
 The plots of a sweep (:func:`plot_sweep`, ``trigrasp sweep``) are each trial's best held-out
 success against each searched parameter, and every trial's held-out success against its
 time.
@@ -271,6 +274,97 @@ def plot_curve(curve: list[dict[str, Any]], out: Path) -> None:
     with atomic_path(out) as temporary:
         fig.savefig(temporary, dpi=120, format="png")
     plt.close(fig)
+
+
+def seed_curves(run_dirs: Sequence[Path]) -> dict[str, Any]:
+    """The held-out curves of several runs of one configuration (training seeds), pooled.
+
+    At each step that every run evaluated: the runs' success rates, their mean, standard
+    deviation, minimum and maximum, and the mean wall-clock. ``start`` is the step-0 point
+    (the warm start, or under residual actions the scripted planner); ``beats_start`` is the
+    first later step whose mean success is above the start's mean, with its mean wall-clock
+    (None when none is). Raises ``ValueError`` for a run without a curve or for runs that
+    evaluated on different episodes (a different count per evaluation).
+    """
+    curves = {str(d): read_curve(Path(d)) for d in run_dirs}
+    empty = [d for d, c in curves.items() if not c]
+    if empty:
+        raise ValueError(f"no curve.json (or an empty one) in {', '.join(empty)}")
+    counts = {p["episodes"] for c in curves.values() for p in c}
+    if len(counts) != 1:
+        raise ValueError(f"the runs evaluated different numbers of episodes: {sorted(counts)}")
+    by_step = [{p["timesteps"]: p for p in c} for c in curves.values()]
+    common = sorted(set.intersection(*(set(b) for b in by_step)))
+    points = []
+    for step in common:
+        rates = [b[step]["success_rate"] for b in by_step]
+        walls = [b[step]["wall_s"] for b in by_step]
+        mean = sum(rates) / len(rates)
+        std = math.sqrt(sum((r - mean) ** 2 for r in rates) / len(rates))
+        points.append(
+            {
+                "timesteps": step,
+                "wall_s": sum(walls) / len(walls),
+                "success_rates": rates,
+                "mean": mean,
+                "std": std,
+                "min": min(rates),
+                "max": max(rates),
+            }
+        )
+    start = points[0] if points and points[0]["timesteps"] == 0 else None
+    beats = None
+    if start is not None:
+        beats = next((p for p in points[1:] if p["mean"] > start["mean"]), None)
+    return {
+        "runs": list(curves),
+        "episodes_per_evaluation": counts.pop(),
+        "points": points,
+        "start": start,
+        "beats_start": None
+        if beats is None
+        else {"timesteps": beats["timesteps"], "wall_s": beats["wall_s"]},
+    }
+
+
+def plot_seed_curves(summary: Mapping[str, Any], out: Path) -> Path:
+    """The pooled curve of :func:`seed_curves` (mean, +- 1 std band, min-max band and each
+    run) against environment steps and against wall-clock minutes, to ``out``."""
+    plt = _pyplot()
+    pts = summary["points"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), squeeze=False)
+    for ax, key, scale, label in (
+        (axes[0][0], "timesteps", 1.0, "environment steps"),
+        (axes[0][1], "wall_s", 1 / 60, "wall-clock since run start, min (mean of runs)"),
+    ):
+        x = [p[key] * scale for p in pts]
+        mean = [100 * p["mean"] for p in pts]
+        ax.fill_between(
+            x, [100 * p["min"] for p in pts], [100 * p["max"] for p in pts], alpha=0.12,
+            label="min-max",
+        )
+        ax.fill_between(
+            x,
+            [100 * (p["mean"] - p["std"]) for p in pts],
+            [100 * (p["mean"] + p["std"]) for p in pts],
+            alpha=0.25,
+            label="+- 1 std",
+        )
+        for i in range(len(summary["runs"])):
+            ax.plot(x, [100 * p["success_rates"][i] for p in pts], lw=0.6, alpha=0.5)
+        ax.plot(x, mean, marker="o", ms=3, lw=1.6, c="k", label=f"mean of {len(summary['runs'])}")
+        if summary["start"] is not None:
+            ax.axhline(100 * summary["start"]["mean"], ls="--", c="grey", lw=0.8, label="start")
+        ax.set_xlabel(label)
+        ax.set_ylabel("held-out success, %")
+        ax.set_ylim(0, 100)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="lower left", fontsize=7)
+    fig.tight_layout()
+    with atomic_path(out) as temporary:
+        fig.savefig(temporary, dpi=110, format="png")
+    plt.close(fig)
+    return out
 
 
 def is_run_folder(run_dir: Path) -> bool:

@@ -233,3 +233,56 @@ def test_report_writes_the_training_plots(tmp_path):
     empty.mkdir()
     r = CliRunner().invoke(main, ["report", str(empty)])
     assert r.exit_code != 0 and "no tb/progress.csv" in r.output
+
+
+def _write_curve(run: Path, rates: list[float], episodes: int = 48) -> None:
+    run.mkdir(parents=True)
+    curve = [
+        {
+            "timesteps": 1000 * i,
+            "wall_s": 60.0 * (i + 1),
+            "episodes": episodes,
+            "successes": round(r * episodes),
+            "success_rate": r,
+        }
+        for i, r in enumerate(rates)
+    ]
+    (run / "curve.json").write_text(json.dumps(curve))
+
+
+def test_report_pools_the_curves_of_several_seeds(tmp_path):
+    pytest.importorskip("matplotlib")
+    from trigrasp.plots import seed_curves
+
+    runs = [tmp_path / f"seed{i}" for i in range(3)]
+    _write_curve(runs[0], [0.75, 0.70, 0.80, 0.85])
+    _write_curve(runs[1], [0.75, 0.75, 0.85, 0.90])
+    _write_curve(runs[2], [0.75, 0.65, 0.75])
+    s = seed_curves(runs)
+    # Only the steps every run evaluated are pooled.
+    assert [p["timesteps"] for p in s["points"]] == [0, 1000, 2000]
+    second = s["points"][1]
+    assert second["success_rates"] == [0.70, 0.75, 0.65]
+    assert second["mean"] == pytest.approx(0.70)
+    assert second["std"] == pytest.approx((2 * 0.05**2 / 3) ** 0.5)
+    assert (second["min"], second["max"]) == (0.65, 0.75)
+    assert s["start"]["mean"] == pytest.approx(0.75)
+    # The first mean above the start: step 2000 (0.8), not step 1000 (0.7).
+    assert s["beats_start"] == {"timesteps": 2000, "wall_s": 180.0}
+
+    out = tmp_path / "pooled"
+    r = CliRunner().invoke(main, ["report", *map(str, runs), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "first above the start at step 2000 (3.0 min)" in r.output
+    assert json.loads((out / "seed_curves.json").read_text())["points"][1]["mean"] == (
+        pytest.approx(0.70)
+    )
+    width, _, colours = png_colours(out / "seed_curves.png")
+    assert width > 500 and colours > 5
+
+    r = CliRunner().invoke(main, ["report", *map(str, runs)])
+    assert r.exit_code != 0 and "--out" in r.output
+    odd = tmp_path / "odd"
+    _write_curve(odd, [0.5, 0.6], episodes=24)
+    r = CliRunner().invoke(main, ["report", str(runs[0]), str(odd), "--out", str(out)])
+    assert r.exit_code != 0 and "different numbers of episodes" in r.output

@@ -328,8 +328,11 @@ def seed_curves(run_dirs: Sequence[Path]) -> dict[str, Any]:
 
 
 def plot_seed_curves(summary: Mapping[str, Any], out: Path) -> Path:
-    """The pooled curve of :func:`seed_curves` (mean, +- 1 std band, min-max band and each
-    run) against environment steps and against wall-clock minutes, to ``out``."""
+    """Plots the pooled curve of :func:`seed_curves` to ``out``.
+
+    Mean, +- 1 std band, min-max band and each run, against environment steps and against
+    wall-clock minutes.
+    """
     plt = _pyplot()
     pts = summary["points"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), squeeze=False)
@@ -340,7 +343,10 @@ def plot_seed_curves(summary: Mapping[str, Any], out: Path) -> Path:
         x = [p[key] * scale for p in pts]
         mean = [100 * p["mean"] for p in pts]
         ax.fill_between(
-            x, [100 * p["min"] for p in pts], [100 * p["max"] for p in pts], alpha=0.12,
+            x,
+            [100 * p["min"] for p in pts],
+            [100 * p["max"] for p in pts],
+            alpha=0.12,
             label="min-max",
         )
         ax.fill_between(

@@ -981,5 +981,8 @@ fn residual_actions_start_at_the_planner() {
         ..plain
     };
     let e = too_big.validate().unwrap_err().to_string();
-    assert!(e.contains("action.residual_scale") && e.contains("2.5"), "{e}");
+    assert!(
+        e.contains("action.residual_scale") && e.contains("2.5"),
+        "{e}"
+    );
 }

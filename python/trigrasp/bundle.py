@@ -27,7 +27,7 @@ from trigrasp.evaluation import (
     wilson_interval,
 )
 from trigrasp.plots import plot_curve
-from trigrasp.training.config import eval_env, load_config, load_run_config
+from trigrasp.training.config import builtin_names, eval_env, load_config, load_run_config
 
 #: What a training run folder holds that a bundle needs.
 RUN_FILES = ("config.json", "state.json", "best/actor.npz")
@@ -126,7 +126,9 @@ def _evaluate_bundle(
     # Evaluated from the run's file, reported as the bundled copy (the same bytes).
     source = str(run_dir / "best" / "actor.npz")
     actor = out_dir / "actor.npz"
-    task = eval_env(config)
+    # The test sets are the 24 built-ins and HELD_OUT_SETS, whatever the run chose its best
+    # actor on ([objects] eval, its selection set).
+    task = merge(eval_env(config), {"objects": []})
     t = time.monotonic()
     with show.stage("evaluating the actor") as progress:
         policy = evaluate_native(source, task, episodes, seed, progress)
@@ -134,6 +136,9 @@ def _evaluate_bundle(
     with show.stage("scripted baseline") as progress:
         scripted = evaluate_scripted(task, episodes, seed, progress)
     extra = _extra_heldout_sets(config, source, task, episodes, seed, show)
+    trained = {e for e in config["objects"]["train"] if isinstance(e, str)}
+    seen = sorted(trained & set(builtin_names()))
+    selection = config["objects"]["eval"]
     curve = [dict(p) for p in state["curve"]]
     if not state.get("curve_includes_setup"):
         # This run's curve was timed from the end of its set-up: add the set-up, so that
@@ -144,7 +149,11 @@ def _evaluate_bundle(
     time_to_80 = next((p["wall_s"] for p in curve if p["success_rate"] >= 0.8), None)
     report = {
         "policy": str(actor),
-        "held_out": "the 24 built-in objects (training saw only the procedural training family)",
+        "held_out": "the 24 built-in objects"
+        + (f" ({', '.join(seen)} seen in training)" if seen else " (none seen in training)"),
+        "selected_on": ", ".join(e if isinstance(e, str) else json.dumps(e) for e in selection)
+        if selection
+        else "the 24 built-in objects",
         "criterion": "lift-verified: object raised >= grasp.success_height, held grasp.hold_time",
         "episodes_per_object": episodes,
         "seed": seed,
@@ -234,7 +243,8 @@ def _markdown(r: dict[str, Any]) -> str:
         "",
         f"Held-out objects: {r['held_out']}. Criterion: {r['criterion']}.",
         f"{r['episodes_per_object']} episodes per object, seed {r['seed']} (the run picked its"
-        f" best actor with seed {r['selection_seed']}).",
+        f" best actor on {r.get('selected_on', 'the 24 built-in objects')}, with seed"
+        f" {r['selection_seed']}).",
         "",
         "| policy | successes | success | 95 % Wilson interval |",
         "| --- | --- | --- | --- |",

@@ -963,12 +963,14 @@ def bundle_cmd(
     from pathlib import Path
 
     from trigrasp.bundle import bundle, check_run_folder
+    from trigrasp.config import merge
     from trigrasp.evaluation import resolved_config
     from trigrasp.training.config import eval_env
 
     run_config, _ = check_run_folder(Path(run_dir))
     if show_config:
-        _show_config(resolved_config(eval_env(run_config)))
+        # The task of the bundle's first test set, the 24 built-ins.
+        _show_config(resolved_config(merge(eval_env(run_config), {"objects": []})))
         return
 
     command = " ".join(["trigrasp", "bundle", *sys.argv[2:]])

@@ -32,7 +32,14 @@ def _training_run(folder: Path) -> Path:
     (folder / "best").mkdir(parents=True)
     shutil.copyfile(bundled / "actor.npz", folder / "best" / "actor.npz")
     (folder / "config.json").write_text(json.dumps(load_config(bundled / "config.toml")))
-    point = {"timesteps": 1, "wall_s": 1.0, "success_rate": 0.5, "successes": 1, "episodes": 2}
+    point = {
+        "timesteps": 1,
+        "wall_s": 1.0,
+        "success_rate": 0.5,
+        "successes": 1,
+        "episodes": 2,
+        "wilson_95": [0.09, 0.91],
+    }
     state = {"num_timesteps": 1, "wall_s": 1.0, "curve": [point], "best": point}
     (folder / "state.json").write_text(json.dumps(state))
     return folder

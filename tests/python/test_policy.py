@@ -176,3 +176,22 @@ def test_evaluate_bundled_policy_writes_report(tmp_path):
     assert "<table>" in (tmp_path / "report.html").read_text()
     # The bundled policy grasps (checked on objects it got right in its report).
     assert summary["summary"]["successes"] >= 1
+
+
+def test_bundle_reports_the_test_sets_not_the_selection_set(tmp_path, training_run):
+    """A run that chose its best actor on a validation set is bundled with the 24 built-ins
+    and the other held-out sets as its test sets; the report names the selection set."""
+    run = training_run(tmp_path / "run")
+    config = load_config(BUNDLED / "config.toml", ['objects.eval=["irregular_validation"]'])
+    (run / "config.json").write_text(json.dumps(config))
+    out = tmp_path / "bundle"
+    r = CliRunner().invoke(main, ["bundle", str(run), str(out), "--episodes", "1"])
+    assert r.exit_code == 0, r.output
+    report = json.loads((out / "report.json").read_text())
+    assert report["held_out"] == "the 24 built-in objects (none seen in training)"
+    assert report["selected_on"] == "irregular_validation"
+    assert report["episodes"] == 24 and len(report["per_object"]) == 24
+    sets = {e["set"]: e for e in report["other_held_out_sets"]}
+    assert sets["held-out irregular meshes"]["episodes"] == 24
+    assert sets["held-out procedural family"]["episodes"] == 24
+    assert "picked its best actor on irregular_validation" in (out / "report.md").read_text()

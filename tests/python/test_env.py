@@ -114,10 +114,18 @@ def test_domain_randomisation_is_configured_off_and_checked_by_field():
     with pytest.raises(trigrasp.InvalidInputError, match=r"randomization\.pad_friction_scale"):
         GraspEnv(config={"randomization": {"pad_friction_scale": [2.0, 0.5]}})
     env = GraspEnv(config={**SMALL, "randomization": {"move_error_m": 0.005}})
-    obs, _ = env.reset(seed=4)
+    obs, info = env.reset(seed=4)
+    assert info["object_mass_scale"] == info["pad_friction_scale"] == 1.0
     moved, *_ = env.step(np.zeros(4, np.float32))
     # A zero action still moves the tool: the move's error.
     assert np.abs(moved[:3] - obs[:3]).max() > 1e-4
+    # The factors drawn are reported by every step of the episode.
+    heavy = GraspEnv(config={**SMALL, "randomization": {"object_mass_scale": [1.5, 2.0]}})
+    _, info = heavy.reset(seed=4)
+    drawn = info["object_mass_scale"]
+    assert 1.5 <= drawn <= 2.0 and info["object_friction_scale"] == 1.0
+    *_, info = heavy.step(np.zeros(4, np.float32))
+    assert info["object_mass_scale"] == drawn
 
 
 def test_scripted_descent_grasps_and_reports_quality():

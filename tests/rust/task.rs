@@ -438,6 +438,30 @@ fn domain_randomisation_changes_the_world_reproducibly() {
         let r = grasp_core::task::evaluate(c, 2, 40, &act).unwrap();
         (r.iter().filter(|r| r.success).count(), r)
     };
+    // The draws are reported from the reset on; without randomisation they are all 1.
+    let drawn_at_reset = |c: &TaskConfig| {
+        let models = Arc::new(TaskModels::load(c).unwrap());
+        let mut env = GraspEnv::new(Arc::new(c.clone()), models, 0);
+        let mut obs = vec![0.0f32; env.config().observation_dim()];
+        let reset = env.reset(Some(3), &mut obs).unwrap().drawn;
+        let stepped = env.step(&[0.0; 4], 0, &mut obs).unwrap().info.drawn;
+        assert_eq!(reset, stepped);
+        reset
+    };
+    assert_eq!(
+        drawn_at_reset(&nominal),
+        grasp_core::task::DrawnWorld::default()
+    );
+    let drawn = drawn_at_reset(&slippery);
+    assert!((8.0..=10.0).contains(&drawn.object_mass_scale), "{drawn:?}");
+    assert!(
+        (0.1..=0.15).contains(&drawn.object_friction_scale),
+        "{drawn:?}"
+    );
+    assert!(
+        (0.1..=0.15).contains(&drawn.pad_friction_scale),
+        "{drawn:?}"
+    );
     let (nominal_held, nominal_records) = held(&nominal);
     let (slippery_held, slippery_records) = held(&slippery);
     println!(

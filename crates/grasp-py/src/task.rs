@@ -175,6 +175,18 @@ pub(crate) fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<B
     d.set_item("fault", faults)?;
     let perception: Vec<&str> = infos.iter().map(|i| i.perception).collect();
     d.set_item("perception", perception)?;
+    d.set_item(
+        "object_mass_scale",
+        col_f(&|i| i.drawn.object_mass_scale).into_pyarray(py),
+    )?;
+    d.set_item(
+        "object_friction_scale",
+        col_f(&|i| i.drawn.object_friction_scale).into_pyarray(py),
+    )?;
+    d.set_item(
+        "pad_friction_scale",
+        col_f(&|i| i.drawn.pad_friction_scale).into_pyarray(py),
+    )?;
     Ok(d)
 }
 

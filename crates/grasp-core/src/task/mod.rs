@@ -39,7 +39,8 @@ pub use config::{
     VisionRefresh,
 };
 pub use env::{
-    EpisodeScene, Failure, GraspEnv, RandomFamily, RewardTerms, StepInfo, StepOutcome, TaskModels,
+    DrawnWorld, EpisodeScene, Failure, GraspEnv, RandomFamily, RewardTerms, StepInfo, StepOutcome,
+    TaskModels,
 };
 pub use error::TaskError;
 pub use evaluate::{

@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::parry::shape::SharedShape;
 use rapier3d::prelude::{ColliderHandle, Pose};
 
-use super::info::{Failure, StepOutcome};
+use super::info::{DrawnWorld, Failure, StepOutcome};
 use super::models::SurfacePoints;
 use super::record::{write_poses, Recording};
 use super::Setup;
@@ -80,6 +80,7 @@ pub(super) struct Randomized {
     object_friction_scale: f64,
     /// The pads' friction coefficient in this episode.
     pub(super) pad_friction: f64,
+    pad_friction_scale: f64,
     move_error_m: f64,
     move_error_yaw: f64,
     perception_dropout: f64,
@@ -105,10 +106,20 @@ impl Randomized {
             object_mass_scale,
             object_friction_scale,
             pad_friction: pad_friction * pad_friction_scale,
+            pad_friction_scale,
             move_error_m: config.move_error_m,
             move_error_yaw: config.move_error_yaw_deg.to_radians(),
             perception_dropout: config.perception_dropout,
             rng,
+        }
+    }
+
+    /// The factors drawn, as a step reports them.
+    pub(super) fn drawn(&self) -> DrawnWorld {
+        DrawnWorld {
+            object_mass_scale: self.object_mass_scale,
+            object_friction_scale: self.object_friction_scale,
+            pad_friction_scale: self.pad_friction_scale,
         }
     }
 
@@ -267,6 +278,7 @@ impl Episode {
         let info = &mut outcome.info;
         info.object = self.object_index as u32;
         info.episode_seed = self.episode_seed;
+        info.drawn = self.randomized.drawn();
         info.steps = self.steps;
         info.sim_time = self.sim_time;
         if !outcome.ended() && self.steps >= setup.config.max_steps {

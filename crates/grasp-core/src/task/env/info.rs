@@ -73,6 +73,28 @@ pub struct RewardTerms {
     pub total: f64,
 }
 
+/// The factors domain randomisation drew for an episode (`TaskConfig::randomization`); all 1
+/// when it is off.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DrawnWorld {
+    /// Factor on the object's mass (and density).
+    pub object_mass_scale: f64,
+    /// Factor on the object's friction coefficient.
+    pub object_friction_scale: f64,
+    /// Factor on the pads' friction coefficient.
+    pub pad_friction_scale: f64,
+}
+
+impl Default for DrawnWorld {
+    fn default() -> Self {
+        DrawnWorld {
+            object_mass_scale: 1.0,
+            object_friction_scale: 1.0,
+            pad_friction_scale: 1.0,
+        }
+    }
+}
+
 /// What one step reports besides the observation.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct StepInfo {
@@ -112,6 +134,8 @@ pub struct StepInfo {
     /// could not be trusted (`nothing_in_view`, `cut_by_border`, `touching_gripper_shadow`,
     /// `multiple_objects`, `objects_touching`; the last clean estimate is then kept).
     pub perception: &'static str,
+    /// The episode's domain-randomisation draws.
+    pub drawn: DrawnWorld,
 }
 
 /// Result of one step.

@@ -54,7 +54,7 @@ use crate::sim::gripper_body::palm_in_mount;
 use crate::task::config::{ObjectSource, TaskConfig};
 use crate::task::error::TaskError;
 use episode::Episode;
-pub use info::{Failure, RewardTerms, StepInfo, StepOutcome};
+pub use info::{DrawnWorld, Failure, RewardTerms, StepInfo, StepOutcome};
 pub use models::{RandomFamily, TaskModels};
 pub(super) use observe::VisionRig;
 use record::RecordSettings;
@@ -208,6 +208,7 @@ impl GraspEnv {
             object: episode.object_index as u32,
             episode_seed,
             perception: episode.perception,
+            drawn: episode.randomized.drawn(),
             ..StepInfo::default()
         };
         episode.write_observation(setup, obs)?;

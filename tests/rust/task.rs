@@ -1006,7 +1006,7 @@ fn residual_actions_start_at_the_planner() {
     };
     let e = too_big.validate().unwrap_err().to_string();
     assert!(
-        e.contains("action.residual_scale") && e.contains("2.5"),
+        e.contains("action.residual_scale") && e.contains("2.5") && e.contains("[0, 2]"),
         "{e}"
     );
 }

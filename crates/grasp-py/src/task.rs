@@ -121,6 +121,9 @@ pub(crate) fn check_record_dir(dir: Option<&std::path::Path>) -> PyResult<()> {
     }
 }
 
+/// One f64 field of a step's info.
+type FloatColumn = fn(&StepInfo) -> f64;
+
 /// The infos of a step or reset as a dict of arrays (Gymnasium's vector info layout).
 pub(crate) fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -151,23 +154,20 @@ pub(crate) fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<B
         "physics_steps",
         col_i(&|i| i.physics_steps as i64).into_pyarray(py),
     )?;
-    d.set_item(
-        "reward_distance",
-        col_f(&|i| i.reward.distance).into_pyarray(py),
-    )?;
-    d.set_item("reward_time", col_f(&|i| i.reward.time).into_pyarray(py))?;
-    d.set_item(
-        "reward_collision",
-        col_f(&|i| i.reward.collision).into_pyarray(py),
-    )?;
-    d.set_item(
-        "reward_success",
-        col_f(&|i| i.reward.success).into_pyarray(py),
-    )?;
-    d.set_item(
-        "reward_quality",
-        col_f(&|i| i.reward.quality).into_pyarray(py),
-    )?;
+    // The reward by term and the episode's domain-randomisation draws, one f64 column each.
+    let float_columns: [(&str, FloatColumn); 8] = [
+        ("reward_distance", |i| i.reward.distance),
+        ("reward_time", |i| i.reward.time),
+        ("reward_collision", |i| i.reward.collision),
+        ("reward_success", |i| i.reward.success),
+        ("reward_quality", |i| i.reward.quality),
+        ("object_mass_scale", |i| i.drawn.object_mass_scale),
+        ("object_friction_scale", |i| i.drawn.object_friction_scale),
+        ("pad_friction_scale", |i| i.drawn.pad_friction_scale),
+    ];
+    for (key, column) in float_columns {
+        d.set_item(key, col_f(&column).into_pyarray(py))?;
+    }
     let faults: Vec<String> = infos
         .iter()
         .map(|i| i.fault.clone().unwrap_or_default())
@@ -175,18 +175,6 @@ pub(crate) fn infos_dict<'py>(py: Python<'py>, infos: &[StepInfo]) -> PyResult<B
     d.set_item("fault", faults)?;
     let perception: Vec<&str> = infos.iter().map(|i| i.perception).collect();
     d.set_item("perception", perception)?;
-    d.set_item(
-        "object_mass_scale",
-        col_f(&|i| i.drawn.object_mass_scale).into_pyarray(py),
-    )?;
-    d.set_item(
-        "object_friction_scale",
-        col_f(&|i| i.drawn.object_friction_scale).into_pyarray(py),
-    )?;
-    d.set_item(
-        "pad_friction_scale",
-        col_f(&|i| i.drawn.pad_friction_scale).into_pyarray(py),
-    )?;
     Ok(d)
 }
 

@@ -72,6 +72,10 @@ class TerminalProgress:
                 bar.refresh()
             if done > bar.n:
                 bar.update(done - bar.n)
+                # tqdm skips a redraw within `mininterval` of the last; the finished
+                # count is always drawn, so a short stage never ends on a stale figure.
+                if bar.total and bar.n >= bar.total:
+                    bar.refresh()
 
         try:
             yield update

@@ -6,6 +6,7 @@ commands started without one).
 """
 
 import fcntl
+import io
 import json
 import os
 import pty
@@ -209,3 +210,21 @@ def test_no_progress_when_stderr_is_not_a_terminal(tmp_path):
     done = subprocess.run([TRIGRASP, *args], cwd=tmp_path, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert done.stderr == "", done.stderr
+
+
+class _FakeTerminal(io.StringIO):
+    """A stream that says it is a terminal, so the bars draw into memory."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_finished_stage_draws_its_final_count_however_fast_it_ran():
+    from trigrasp._progress import TerminalProgress
+
+    stream = _FakeTerminal()
+    with TerminalProgress(stream=stream).stage("evaluating") as update:
+        assert update is not None
+        for done in range(1, 4):
+            update(done, 3)  # within tqdm's redraw interval of each other
+    assert "3/3" in stream.getvalue(), stream.getvalue()

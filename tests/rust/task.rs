@@ -238,6 +238,49 @@ fn scripted_planner_on_heldout_family_and_meshes() {
     );
 }
 
+/// The planner with a grasp trigger of its own grasps over the object's observed top where
+/// the palm sensor's ray, through the gap of a lying horseshoe (`irregular_validation_05`),
+/// sees only the table: the sensor-only planner goes on down into the object.
+#[test]
+fn the_planners_own_trigger_grasps_over_a_gap() {
+    use grasp_core::task::ActionConfig;
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+    use grasp_core::objects::irregular::{spec, Collection};
+    let horseshoe = spec(Collection::Validation, 5).unwrap();
+    assert!(
+        horseshoe.description.contains("horseshoe"),
+        "{}",
+        horseshoe.description
+    );
+    let sensor_only = config_with(&["irregular_validation_05"]);
+    let own_trigger = TaskConfig {
+        action: ActionConfig {
+            grasp_now: true,
+            ..ActionConfig::default()
+        },
+        ..sensor_only.clone()
+    };
+    let collided = |records: &[grasp_core::task::EpisodeRecord]| {
+        records
+            .iter()
+            .filter(|r| r.failure == Failure::Collision)
+            .count()
+    };
+    let sensed = grasp_core::task::evaluate(&sensor_only, 3, 0, &act).unwrap();
+    let own = grasp_core::task::evaluate(&own_trigger, 3, 0, &act).unwrap();
+    println!(
+        "horseshoe, sensor only: {} lifted, {} collisions; own trigger: {} lifted, {} collisions",
+        sensed.iter().filter(|r| r.success).count(),
+        collided(&sensed),
+        own.iter().filter(|r| r.success).count(),
+        collided(&own)
+    );
+    assert_eq!(collided(&sensed), 3);
+    assert_eq!(collided(&own), 0);
+    assert!(own.iter().filter(|r| r.success).count() >= 2);
+}
+
 /// The held-out collection of irregular meshes: one name stands for its 24 members, in order,
 /// each graspable by the hand's geometry, and the scripted planner lifts most of them.
 #[test]
@@ -941,20 +984,25 @@ fn a_step_refused_for_its_observation_buffer_keeps_the_episode() {
 
 /// Residual actions: an agent that outputs zeros is the scripted planner, episode for episode
 /// (with the agent's own grasp trigger and grip mode in the action, whose zero residual keeps
-/// the planner's: no trigger, basic mode); a residual moves the hand and its trigger grasps at
-/// once; the planner's own residual is zeros; the scale is checked.
+/// the planner's: its own trigger, basic mode); a residual moves the hand and its trigger
+/// grasps at once; the planner's own residual is zeros; the scale is checked.
 #[test]
 fn residual_actions_start_at_the_planner() {
     use grasp_core::task::ActionConfig;
     let planner = grasp_core::task::ScriptedPlanner::default();
     let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
-    let plain = config_with(&["cube_60", "can", "banana"]);
-    let residual = TaskConfig {
+    let plain = TaskConfig {
         action: ActionConfig {
-            residual_scale: 0.5,
             grasp_now: true,
             grip_mode_choice: true,
             ..ActionConfig::default()
+        },
+        ..config_with(&["cube_60", "can", "banana"])
+    };
+    let residual = TaskConfig {
+        action: ActionConfig {
+            residual_scale: 0.5,
+            ..plain.action.clone()
         },
         ..plain.clone()
     };

@@ -1,12 +1,20 @@
 //! A scripted top-down grasp planner that acts on the observation alone (the same vector
 //! an agent sees): centre the tool point over the object, turn the hand so that it closes
 //! across the outline's narrow axis, then go down until the palm sensor starts the grasp.
-//! It is the baseline beside trained agents and a source of demonstrations.
+//! With a grasp trigger of its own (`action.grasp_now`) it also grasps where the sensor would
+//! fire over the object's top by the observed height: the sensor's ray through a gap or an
+//! opening (a horseshoe's, a mug's) sees the table or nothing, and the hand would go on down
+//! onto the object. It is the baseline beside trained agents and a source of demonstrations.
 
 use serde::{Deserialize, Serialize};
 
 use super::config::{ActionKind, TaskConfig};
 use super::observation::PRIMARY_LEN;
+use crate::sim::grasp::PALM_FACE_Y;
+use crate::sim::gripper_body::TOOL_POINT_IN_PALM;
+
+/// Height of the palm face above the tool point of a top-down hand, m.
+const PALM_FACE_ABOVE_TOOL: f64 = TOOL_POINT_IN_PALM[1] - PALM_FACE_Y;
 
 /// Tolerances of the planner.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -86,6 +94,7 @@ impl ScriptedPlanner {
         let o = |i: usize| f64::from(obs.get(i).copied().unwrap_or(0.0));
         let (tx, ty, tz, yaw) = (o(0), o(1), o(2), o(3));
         let (dx, dy) = (o(7), o(8));
+        let object_height = o(13);
         let points: Vec<[f64; 2]> = obs
             .get(PRIMARY_LEN..)
             .unwrap_or(&[])
@@ -101,14 +110,27 @@ impl ScriptedPlanner {
         let aligned = dx.hypot(dy) < self.position_tolerance
             && yaw_err.abs() < self.yaw_tolerance_deg.to_radians();
         let act = &config.action;
+        // The tool height at which the palm sensor fires over the object's observed top.
+        let trigger_z = object_height + config.grasp.trigger_distance - PALM_FACE_ABOVE_TOOL;
+        let mut trigger = false;
         let mut a = match act.kind {
             ActionKind::Translational => {
                 let step = act.translation_step.max(1e-9);
                 let rot = act.rotation_step_deg.to_radians().max(1e-9);
+                let down = if !aligned {
+                    0.0
+                } else if act.grasp_now {
+                    // The last step down ends at the trigger height, and the grasp follows.
+                    let above = (tz - trigger_z).max(0.0);
+                    trigger = above <= step;
+                    -(above / step).min(1.0)
+                } else {
+                    -1.0
+                };
                 vec![
                     (dx / step).clamp(-1.0, 1.0),
                     (dy / step).clamp(-1.0, 1.0),
-                    if aligned { -1.0 } else { 0.0 },
+                    down,
                     (yaw_err / rot).clamp(-1.0, 1.0),
                 ]
             }
@@ -121,7 +143,14 @@ impl ScriptedPlanner {
                         0.0
                     }
                 };
-                let z = if aligned { tz - 0.05 } else { tz };
+                let z = if !aligned {
+                    tz
+                } else if act.grasp_now {
+                    trigger = tz - 0.05 <= trigger_z;
+                    (tz - 0.05).max(trigger_z)
+                } else {
+                    tz - 0.05
+                };
                 vec![
                     to_unit(s.workspace_x, tx + dx),
                     to_unit(s.workspace_y, ty + dy),
@@ -131,7 +160,7 @@ impl ScriptedPlanner {
             }
         };
         if act.grasp_now {
-            a.push(-1.0);
+            a.push(if trigger { 1.0 } else { -1.0 });
         }
         if act.grip_mode_choice {
             a.push(-1.0);

@@ -282,6 +282,7 @@ class GraspAttemptTiming(TypedDict):
     lift_steps: int
     hold_steps: int
     free_air_steps: int
+    held_steps: int
     hold_steps_skipped: int
     squeeze_steps_skipped: int
     lift_steps_skipped: int

@@ -191,7 +191,8 @@ def render_physics_bench(report: Mapping[str, Any]) -> str:
         lines.append(
             f"  {a['mode']:<10} {a['seconds'] * 1e3:8.1f} ms per attempt (median of"
             f" {a['attempts']}), {a['physics_steps']} of {a['script_steps']} script steps run"
-            f" ({a['free_air_steps']} in free air), lifted {a['lifted_m']:.3f} m"
+            f" ({a['free_air_steps']} in free air, {a['held_steps']} lifting or holding),"
+            f" lifted {a['lifted_m']:.3f} m"
         )
     scripted = report.get("scripted")
     if scripted:

@@ -112,6 +112,15 @@ pub struct PhysicsConfig {
     /// which a step runs with the full solver settings, m. 5 mm: 10 and 20 mm held 21 and 22
     /// of 24 in the `hold` report, as 5 mm does 22, for fewer free-air steps.
     pub free_air_margin_m: f64,
+    /// Substeps of a step of the grasp's lift and hold (the hand carries the object;
+    /// [`StepPhase::Held`](super::StepPhase::Held)); 0 (the default) runs them with
+    /// `substeps`. Off, measured (`docs/physics-tuning.md`): at 2 x 6 the grasp attempt costs
+    /// about 10 % less time and the `hold` report still holds 22 of 24, but the quasi-static
+    /// shortcuts then miss a slip the full script sees (1 of 96 scripted verdicts); at 2 x 10
+    /// every verdict stays, 20 of 24 hold and the attempt costs more (its hold ends later).
+    pub held_substeps: usize,
+    /// PGS iterations inside each substep of the lift and the hold (with `held_substeps`).
+    pub held_pgs_iterations: usize,
     /// Gravity in the world frame, m/s^2.
     pub gravity: [f64; 3],
     /// Friction coefficient of the table ([`Table::add`](super::Table::add); Coulomb, combined
@@ -158,6 +167,8 @@ impl Default for PhysicsConfig {
             free_air_substeps: 1,
             free_air_pgs_iterations: 1,
             free_air_margin_m: 0.005,
+            held_substeps: 0,
+            held_pgs_iterations: 6,
             gravity: [0.0, 0.0, -9.81],
             friction: 0.8,
             restitution: 0.0,
@@ -228,6 +239,8 @@ impl PhysicsConfig {
             64,
         )?;
         in_range("free_air_margin_m", self.free_air_margin_m, 0.0, 1.0, "m")?;
+        count_in("held_substeps", self.held_substeps, 0, 64)?;
+        count_in("held_pgs_iterations", self.held_pgs_iterations, 1, 64)?;
         for (i, g) in self.gravity.iter().enumerate() {
             in_range(&format!("gravity[{i}]"), *g, -100.0, 100.0, "m/s^2")?;
         }
@@ -308,6 +321,11 @@ mod tests {
                 r#"{"free_air_pgs_iterations": 0}"#,
                 "free_air_pgs_iterations",
             ),
+            (
+                r#"{"held_substeps": 65}"#,
+                "held_substeps = 65; allowed: an integer in [0, 64]",
+            ),
+            (r#"{"held_pgs_iterations": 0}"#, "held_pgs_iterations"),
             (
                 r#"{"free_air_margin_m": -1}"#,
                 "free_air_margin_m = -1; allowed: [0, 1] m",

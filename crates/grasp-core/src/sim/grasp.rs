@@ -19,7 +19,7 @@
 //! end the routine after the squeeze or during the lift, once the outcome is decided).
 
 use super::gripper_body::{FINGER_SPLAY_DEG, PHALANX_THICKNESS};
-use super::{GripperBody, SimError, SimObject, World};
+use super::{GripperBody, SimError, SimObject, StepPhase, World};
 use crate::gripper::model::{FINGER_BASE_A, PALM_TO_JOINT1, PHALANX_LENGTHS};
 use crate::gripper::{Gripper, GripperCommand, GripperOutputs, MotionStatus};
 use nalgebra::{Point3, Vector3};
@@ -237,7 +237,9 @@ pub trait HandCarrier {
     fn step(&mut self) -> Result<GripperOutputs, Self::Error>;
     /// Marks the commanded height as the base of the lift.
     fn begin_lift(&mut self);
-    /// One physics step with the hand `rise` above the lift's base, rising at `speed`.
+    /// One physics step with the hand `rise` above the lift's base, rising at `speed`, with
+    /// the world's solver settings of the lift and the hold ([`StepPhase::Held`]; the
+    /// gripper's free-air settings where nothing is near it).
     fn lift(&mut self, rise: f64, speed: f64) -> Result<GripperOutputs, Self::Error>;
     /// Moves the hand, and the object it holds, up without stepping the physics until the
     /// hand stands `rise` above the lift's base, every velocity kept: what the constant-speed
@@ -484,6 +486,7 @@ impl HandCarrier for FloatingHand {
     }
 
     fn lift(&mut self, rise: f64, speed: f64) -> Result<GripperOutputs, SimError> {
+        self.world.set_next_phase(StepPhase::Held);
         self.step_at(self.lift_base + rise, speed)
     }
 

@@ -82,7 +82,7 @@ pub struct World {
     /// The solver settings of the next step.
     next: StepPhase,
     /// Steps run in each phase ([`StepPhase::index`]).
-    phase_steps: [u64; 2],
+    phase_steps: [u64; StepPhase::COUNT],
 }
 
 /// Which solver settings of the [`PhysicsConfig`] a step runs with.
@@ -94,14 +94,21 @@ pub enum StepPhase {
     /// The gripper's fingers close in free air: `free_air_substeps` x
     /// `free_air_pgs_iterations`.
     FreeAir,
+    /// The grasp's lift and hold, the fingers stopped on the object: `held_substeps` x
+    /// `held_pgs_iterations`.
+    Held,
 }
 
 impl StepPhase {
+    /// Number of phases.
+    pub const COUNT: usize = 3;
+
     /// Position of the phase in [`World::phase_steps`].
     pub fn index(self) -> usize {
         match self {
             StepPhase::Full => 0,
             StepPhase::FreeAir => 1,
+            StepPhase::Held => 2,
         }
     }
 }
@@ -132,7 +139,7 @@ impl World {
             steps: 0,
             fault: None,
             next: StepPhase::Full,
-            phase_steps: [0; 2],
+            phase_steps: [0; StepPhase::COUNT],
         })
     }
 
@@ -183,15 +190,16 @@ impl World {
     /// Runs the next step with the solver settings of `phase` (every step after it with the
     /// full settings unless set anew): for a step in which nothing needs the full settings, as
     /// the gripper decides for its fingers closing in free air
-    /// ([`GripperBody::control`](super::GripperBody::control)). A phase whose settings the
-    /// configuration leaves at 0 runs with the full ones.
+    /// ([`GripperBody::control`](super::GripperBody::control)) and the grasp routine's hand
+    /// carriers for the lift and the hold ([`HandCarrier::lift`](super::grasp::HandCarrier::lift)).
+    /// A phase whose settings the configuration leaves at 0 runs with the full ones.
     pub fn set_next_phase(&mut self, phase: StepPhase) {
         self.next = phase;
     }
 
     /// Steps run with the settings of each phase since the world was built, by
-    /// [`StepPhase::index`] (full, free air).
-    pub fn phase_steps(&self) -> [u64; 2] {
+    /// [`StepPhase::index`] (full, free air, held).
+    pub fn phase_steps(&self) -> [u64; StepPhase::COUNT] {
         self.phase_steps
     }
 
@@ -208,11 +216,13 @@ impl World {
         let c = &self.config;
         let phase = match std::mem::take(&mut self.next) {
             StepPhase::FreeAir if c.free_air_substeps > 0 => StepPhase::FreeAir,
+            StepPhase::Held if c.held_substeps > 0 => StepPhase::Held,
             _ => StepPhase::Full,
         };
         let (substeps, pgs) = match phase {
             StepPhase::Full => (c.substeps, c.pgs_iterations),
             StepPhase::FreeAir => (c.free_air_substeps, c.free_air_pgs_iterations),
+            StepPhase::Held => (c.held_substeps, c.held_pgs_iterations),
         };
         let physics = &mut self.physics;
         let p = &mut physics.integration_parameters;
@@ -361,22 +371,41 @@ mod tests {
     }
 
     #[test]
-    fn a_free_air_step_runs_once_and_only_when_configured() {
-        let mut world = World::new(&PhysicsConfig::default()).unwrap();
+    fn a_phase_step_runs_once_and_only_when_configured() {
+        let defaults = PhysicsConfig {
+            held_substeps: 2,
+            held_pgs_iterations: 4,
+            ..PhysicsConfig::default()
+        };
+        let mut world = World::new(&defaults).unwrap();
         world.set_next_phase(StepPhase::FreeAir);
         world.step().unwrap();
+        assert_eq!(
+            world.physics().integration_parameters.num_solver_iterations,
+            defaults.free_air_substeps
+        );
+        world.set_next_phase(StepPhase::Held);
         world.step().unwrap();
-        assert_eq!(world.phase_steps(), [1, 1]);
         let p = &world.physics().integration_parameters;
-        assert_eq!(p.num_solver_iterations, PhysicsConfig::default().substeps);
+        assert_eq!(
+            (p.num_solver_iterations, p.num_internal_pgs_iterations),
+            (defaults.held_substeps, defaults.held_pgs_iterations)
+        );
+        world.step().unwrap();
+        assert_eq!(world.phase_steps(), [1, 1, 1]);
+        let p = &world.physics().integration_parameters;
+        assert_eq!(p.num_solver_iterations, defaults.substeps);
         let off = PhysicsConfig {
             free_air_substeps: 0,
+            held_substeps: 0,
             ..PhysicsConfig::default()
         };
         let mut world = World::new(&off).unwrap();
         world.set_next_phase(StepPhase::FreeAir);
         world.step().unwrap();
-        assert_eq!(world.phase_steps(), [1, 0]);
+        world.set_next_phase(StepPhase::Held);
+        world.step().unwrap();
+        assert_eq!(world.phase_steps(), [2, 0, 0]);
     }
 
     #[test]

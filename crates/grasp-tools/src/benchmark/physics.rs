@@ -435,6 +435,7 @@ impl HandCarrier for AttemptHand {
 
     fn lift(&mut self, rise: f64, _speed: f64) -> Result<GripperOutputs, SimError> {
         self.palm_z = self.lift_base + rise;
+        self.scene.world.set_next_phase(StepPhase::Held);
         self.step_at(self.palm_z)
     }
 
@@ -534,6 +535,8 @@ pub struct GraspAttemptTiming {
     pub hold_steps: u64,
     /// Steps run with the free-air solver settings.
     pub free_air_steps: u64,
+    /// Steps run with the lift and hold's solver settings.
+    pub held_steps: u64,
     /// Hold steps left out because the cube was at rest in the hand.
     pub hold_steps_skipped: u64,
     /// Squeeze steps left out because the cube was at rest in the hand.
@@ -621,6 +624,7 @@ fn grasp_attempt(
         lift_steps,
         hold_steps,
         free_air_steps: s.world.phase_steps()[StepPhase::FreeAir.index()],
+        held_steps: s.world.phase_steps()[StepPhase::Held.index()],
         hold_steps_skipped: watch
             .settled_at
             .map_or(0, |n| plan.lift.steps().saturating_sub(n) as u64),

@@ -20,7 +20,7 @@ use crate::sim::grasp::{
     LiftProfile, LiftStep, ObjectInHand, PALM_FACE_Y,
 };
 use crate::sim::gripper_body::TOOL_POINT_IN_PALM;
-use crate::sim::{GripperBody, SimObject, World};
+use crate::sim::{GripperBody, SimObject, StepPhase, World};
 use crate::task::config::SuccessCriterion;
 use crate::task::error::TaskError;
 use crate::task::quality::{centroid_score, ferrari_canny_l1, GraspContact};
@@ -110,6 +110,7 @@ impl HandCarrier for ArmHand<'_> {
     fn lift(&mut self, rise: f64, _speed: f64) -> Result<GripperOutputs, TaskError> {
         // The lift keeps its own speed, not the descent limit.
         self.z = self.lift_base + rise;
+        self.episode.world.set_next_phase(StepPhase::Held);
         self.step_at_z()
     }
 

@@ -39,6 +39,15 @@ class RunFolderError(ConfigError):
     """A folder is not a complete training run: the message names what is missing or bad."""
 
 
+def builtin_test_task(config: dict[str, Any]) -> dict[str, Any]:
+    """The task of the bundle's first test set, the 24 built-ins.
+
+    The run's evaluation task with its objects reset to the built-ins, whatever the run chose
+    its best actor on (``[objects] eval``, its selection set).
+    """
+    return merge(eval_env(config), {"objects": []})
+
+
 def check_run_folder(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """The resolved configuration and the state of the training run in ``run_dir``.
 
@@ -126,9 +135,8 @@ def _evaluate_bundle(
     # Evaluated from the run's file, reported as the bundled copy (the same bytes).
     source = str(run_dir / "best" / "actor.npz")
     actor = out_dir / "actor.npz"
-    # The test sets are the 24 built-ins and HELD_OUT_SETS, whatever the run chose its best
-    # actor on ([objects] eval, its selection set).
-    task = merge(eval_env(config), {"objects": []})
+    # The test sets are the 24 built-ins and HELD_OUT_SETS.
+    task = builtin_test_task(config)
     t = time.monotonic()
     with show.stage("evaluating the actor") as progress:
         policy = evaluate_native(source, task, episodes, seed, progress)

@@ -962,15 +962,12 @@ def bundle_cmd(
     """
     from pathlib import Path
 
-    from trigrasp.bundle import bundle, check_run_folder
-    from trigrasp.config import merge
+    from trigrasp.bundle import builtin_test_task, bundle, check_run_folder
     from trigrasp.evaluation import resolved_config
-    from trigrasp.training.config import eval_env
 
     run_config, _ = check_run_folder(Path(run_dir))
     if show_config:
-        # The task of the bundle's first test set, the 24 built-ins.
-        _show_config(resolved_config(merge(eval_env(run_config), {"objects": []})))
+        _show_config(resolved_config(builtin_test_task(run_config)))
         return
 
     command = " ".join(["trigrasp", "bundle", *sys.argv[2:]])

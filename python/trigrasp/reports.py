@@ -188,11 +188,12 @@ def render_physics_bench(report: Mapping[str, Any]) -> str:
             "Grasp attempt: the task's close, squeeze, 0.15 m lift and 2 s hold on the cube"
         )
     for a in attempts:
+        # Lift and hold steps run on settings of their own only where the physics sets them.
+        held = f", {a['held_steps']} on the lift and hold settings" if a["held_steps"] else ""
         lines.append(
             f"  {a['mode']:<10} {a['seconds'] * 1e3:8.1f} ms per attempt (median of"
             f" {a['attempts']}), {a['physics_steps']} of {a['script_steps']} script steps run"
-            f" ({a['free_air_steps']} in free air, {a['held_steps']} lifting or holding),"
-            f" lifted {a['lifted_m']:.3f} m"
+            f" ({a['free_air_steps']} in free air{held}), lifted {a['lifted_m']:.3f} m"
         )
     scripted = report.get("scripted")
     if scripted:

@@ -233,3 +233,18 @@ def test_recorded_episode_replays_from_the_cli(tmp_path):
     bad.write_bytes(files[0].read_bytes()[:200])
     out = subprocess.run([*cli, "replay", str(bad)], capture_output=True, text=True)
     assert out.returncode == 2 and "bad.mcap" in out.stderr
+
+
+def test_the_grasp_choice_is_one_action_per_episode():
+    """Under ``action.kind = "grasp"`` the action is the grasp (four values) and one step runs
+    the planner's grasp to the episode's end; zeros are the planner's own grasp."""
+    env = gym.make("trigrasp/Grasp-v0", config={**SMALL, "action": {"kind": "grasp"}})
+    assert env.action_space.shape == (4,)
+    for seed in (1, 2):
+        env.reset(seed=seed)
+        _, reward, terminated, truncated, info = env.step(np.zeros(4, dtype=np.float32))
+        assert terminated or truncated
+        assert info["steps"] > 1
+    with pytest.raises(ValueError, match="action.grasp_now"):
+        bad = {**SMALL, "action": {"kind": "grasp", "grasp_now": True}}
+        gym.make("trigrasp/Grasp-v0", config=bad)

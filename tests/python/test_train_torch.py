@@ -255,15 +255,25 @@ def test_sigkill_resume_continues_exactly(tmp_path):
     assert ref_state["num_timesteps"] == res_state["num_timesteps"]
 
 
-@pytest.mark.parametrize("algo", ["td3", "sac"])
-def test_a_residual_run_starts_at_the_scripted_planner(tmp_path, algo):
-    """Under residual actions the fresh actor outputs zeros: exported and evaluated natively,
-    it gives the scripted planner's episodes exactly."""
+@pytest.mark.parametrize(
+    ("algo", "action"),
+    [
+        ("td3", {"residual_scale": 0.5, "grasp_now": True}),
+        ("sac", {"residual_scale": 0.5, "grasp_now": True}),
+        ("td3", {"kind": "grasp"}),
+    ],
+    ids=["residual-td3", "residual-sac", "grasp-choice-td3"],
+)
+def test_a_run_whose_zero_action_is_the_planner_starts_at_the_planner(tmp_path, algo, action):
+    """Under residual actions and the grasp choice the fresh actor outputs zeros: exported
+    and evaluated natively, it gives the scripted planner's episodes exactly."""
     from trigrasp.evaluation import evaluate_native, evaluate_scripted
     from trigrasp.training import export_actor, make_model
     from trigrasp.training.algorithms import zero_actor_output
+    from trigrasp.training.config import zero_action_is_planner
 
-    task = {"objects": ["cube_40", "can"], "action": {"residual_scale": 0.5, "grasp_now": True}}
+    task = {"objects": ["cube_40", "can"], "action": action}
+    assert zero_action_is_planner(task)
     cfg = load_config(None, [f"algorithm.name={algo}", "algorithm.net_arch=[32, 32]"])
     env = GraspSB3VecEnv(2, task, threads=1)
     model = make_model(cfg, env, None)

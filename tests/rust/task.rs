@@ -1058,3 +1058,134 @@ fn residual_actions_start_at_the_planner() {
         "{e}"
     );
 }
+
+/// The grasp choice (`action.kind = "grasp"`): one agent step runs the whole episode; the
+/// zero choice is the planner with its own trigger, record for record; a turn of the choice
+/// turns the hand; the episode's log replays bit for bit and a snapshot of it restores; the
+/// settings that cannot go with it are refused by name.
+#[test]
+fn grasp_choice_runs_the_planners_grasp_in_one_step() {
+    use grasp_core::task::{ActionConfig, ActionKind};
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+    let own_trigger = TaskConfig {
+        action: ActionConfig {
+            grasp_now: true,
+            grip_mode_choice: true,
+            ..ActionConfig::default()
+        },
+        ..config_with(&["cube_60", "can", "banana"])
+    };
+    let choice = TaskConfig {
+        action: ActionConfig {
+            kind: ActionKind::Grasp,
+            grasp_now: false,
+            ..own_trigger.action.clone()
+        },
+        ..own_trigger.clone()
+    };
+    choice.validate().unwrap();
+    assert_eq!(choice.action_dim(), 5);
+    assert_eq!(
+        planner.act(&choice, &vec![0.0; choice.observation_dim()]),
+        vec![0.0f32; 5]
+    );
+    let zeros = |c: &TaskConfig, _: &[f32]| vec![0.0f32; c.action_dim()];
+    let planned = grasp_core::task::evaluate(&own_trigger, 2, 70, &act).unwrap();
+    let chosen = grasp_core::task::evaluate(&choice, 2, 70, &zeros).unwrap();
+    assert_eq!(planned, chosen);
+    assert!(
+        chosen.iter().filter(|r| r.success).count() >= 4,
+        "{chosen:?}"
+    );
+
+    let models = Arc::new(TaskModels::load(&choice).unwrap());
+    let one_step = |a: &[f32]| {
+        let mut env = GraspEnv::new(Arc::new(choice.clone()), models.clone(), 0);
+        let mut obs = vec![0.0f32; env.config().observation_dim()];
+        env.reset_with(Some(3), Some(0), &mut obs).unwrap();
+        let o = env.step(a, 0, &mut obs).unwrap();
+        assert!(
+            o.terminated || o.truncated,
+            "one step ends the episode: {:?}",
+            o.info
+        );
+        assert!(
+            env.step(a, 0, &mut obs).is_err(),
+            "a finished episode refuses a step"
+        );
+        (obs, o)
+    };
+    let (straight, o) = one_step(&[0.0; 5]);
+    assert!(o.info.steps > 1 && o.info.physics_steps > 0, "{:?}", o.info);
+    let (turned, _) = one_step(&[0.0, 0.0, 1.0, 0.0, 0.0]);
+    let turn = (f64::from(turned[3] - straight[3]).abs()) % std::f64::consts::PI;
+    assert!(
+        (turn - std::f64::consts::FRAC_PI_2).abs() < 5f64.to_radians(),
+        "a full yaw choice turns the hand by 90 degrees: {} degrees",
+        turn.to_degrees()
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    let mut batch = GraspBatch::new(choice.clone(), 2, 43, AutoresetMode::NextStep, 1).unwrap();
+    batch.record_episodes(Some(dir.path().to_path_buf()), 1);
+    batch.reset(Some(43)).unwrap();
+    let out = batch
+        .step(&[0.3, -0.2, 0.4, -0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        .unwrap();
+    assert!(out
+        .terminated
+        .iter()
+        .zip(&out.truncated)
+        .all(|(t, u)| *t || *u));
+    let snapshot = batch.snapshot().unwrap();
+    let mut restored = GraspBatch::new(choice.clone(), 2, 0, AutoresetMode::NextStep, 1).unwrap();
+    restored.restore(&snapshot).unwrap();
+    let files: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    assert_eq!(files.len(), 2, "{files:?}");
+    for f in &files {
+        let report = grasp_core::task::replay(f).unwrap();
+        assert!(report.identical, "{:?}", report.first_mismatch);
+        assert_eq!((report.steps, report.observations_compared), (1, 2));
+        assert!(
+            report.summary.messages > 20,
+            "every motion's poses: {:?}",
+            report.summary
+        );
+    }
+
+    for (action, field) in [
+        (
+            ActionConfig {
+                grasp_now: true,
+                ..choice.action.clone()
+            },
+            "action.grasp_now",
+        ),
+        (
+            ActionConfig {
+                residual_scale: 0.5,
+                ..choice.action.clone()
+            },
+            "action.residual_scale",
+        ),
+        (
+            ActionConfig {
+                choice_yaw_deg: 120.0,
+                ..choice.action.clone()
+            },
+            "action.choice_yaw_deg",
+        ),
+    ] {
+        let bad = TaskConfig {
+            action,
+            ..choice.clone()
+        };
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains(field), "{e}");
+    }
+}

@@ -114,7 +114,7 @@ def make_model(
 def zero_actor_output(model: OffPolicyAlgorithm) -> None:
     """Zeroes the actor's output layer (and its target's): the actor then outputs zeros.
 
-    Under residual actions (``action.residual_scale``) zeros are the scripted planner, so a
+    Under residual actions and the grasp choice zeros are the scripted planner, so a
     run starts at the planner without behaviour cloning; the hidden layers keep their random
     initialisation, and the first updates of the output layer open the gradient to them.
     """

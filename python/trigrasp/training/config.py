@@ -305,6 +305,16 @@ def eval_env(config: Mapping[str, Any]) -> dict[str, Any]:
     return merge(config["env"], {"objects": list(config["objects"]["eval"])})
 
 
+def zero_action_is_planner(task: Mapping[str, Any]) -> bool:
+    """Whether zeros are the scripted planner's action in the task configuration ``task``.
+
+    True under residual actions (``action.residual_scale`` above 0) and under the grasp
+    choice (``action.kind = "grasp"``), as the native ``TaskConfig::zero_action_is_planner``.
+    """
+    action = task.get("action", {})
+    return float(action.get("residual_scale", 0.0)) > 0.0 or action.get("kind") == "grasp"
+
+
 def train_env(config: Mapping[str, Any]) -> dict[str, Any]:
     """The task configuration of training: ``[env]``, then ``[train_env]``, training objects."""
     return merge(config["env"], config["train_env"], {"objects": list(config["objects"]["train"])})

@@ -26,7 +26,7 @@ from trigrasp.sb3 import GraspSB3VecEnv
 from trigrasp.training.algorithms import make_model, set_actor_learning_rate, zero_actor_output
 from trigrasp.training.callbacks import HeldOutEval
 from trigrasp.training.checkpoints import latest_checkpoint, restore_checkpoint
-from trigrasp.training.config import train_env
+from trigrasp.training.config import train_env, zero_action_is_planner
 from trigrasp.training.demos import Log, collect_demos, warm_start
 from trigrasp.training.export import export_actor
 from trigrasp.training.features import observation_normalization
@@ -97,9 +97,9 @@ def start_run(
     if demos is not None and config["demos"]["normalize_observations"]:
         norm = observation_normalization(demos)
     model = make_model(config, env, norm)
-    if float(train_env(config).get("action", {}).get("residual_scale", 0.0)) > 0.0:
+    if zero_action_is_planner(train_env(config)):
         zero_actor_output(model)
-        log("residual actions: the actor starts at zero residual (the scripted planner)")
+        log("the actor starts at zero output, which is the scripted planner")
     if demos is not None:
         warm_start(model, demos, config, log)
     state["setup_s"] = round(time.monotonic() - started, 2)

@@ -25,6 +25,12 @@ pub enum ActionKind {
     Translational,
     /// Type 2: px, py, pz, yaw in [-1, 1], mapped onto the workspace box and the yaw range.
     Positional,
+    /// One action per episode, the grasp: offsets of the scripted planner's grasp across and
+    /// along the object's outline, a turn of the hand and a trigger height, each in [-1, 1]
+    /// and scaled by `action.choice_offset`, `choice_yaw_deg` and `choice_height`. The
+    /// planner then moves there and grasps with its own trigger, all in that one agent step;
+    /// zeros are the planner's own grasp. What an agent learns here is which grasp to take.
+    Grasp,
 }
 
 /// Action settings.
@@ -50,6 +56,14 @@ pub struct ActionConfig {
     /// basic mode), so that the agent's full range spans each decision. Clipped to [-1, 1]. An
     /// agent that outputs zeros is the planner; what it learns is what it does better.
     pub residual_scale: f64,
+    /// Under `kind = "grasp"`: the largest offset of the grasp point across and along the
+    /// outline's axes, m.
+    pub choice_offset: f64,
+    /// Under `kind = "grasp"`: the largest turn of the hand from the outline's narrow axis,
+    /// degrees.
+    pub choice_yaw_deg: f64,
+    /// Under `kind = "grasp"`: the largest change of the trigger height, up or down, m.
+    pub choice_height: f64,
 }
 
 impl Default for ActionConfig {
@@ -61,6 +75,9 @@ impl Default for ActionConfig {
             grasp_now: false,
             grip_mode_choice: false,
             residual_scale: 0.0,
+            choice_offset: 0.02,
+            choice_yaw_deg: 90.0,
+            choice_height: 0.03,
         }
     }
 }
@@ -505,6 +522,12 @@ impl TaskConfig {
         4 + usize::from(self.action.grasp_now) + usize::from(self.action.grip_mode_choice)
     }
 
+    /// Whether a policy that outputs zeros is the scripted planner (residual actions, or the
+    /// grasp choice).
+    pub fn zero_action_is_planner(&self) -> bool {
+        self.action.residual_scale > 0.0 || self.action.kind == ActionKind::Grasp
+    }
+
     /// Number of observation values: the 14 of the primary vector, then 2 per outline point.
     pub fn observation_dim(&self) -> usize {
         super::observation::PRIMARY_LEN + 2 * self.observation.perimeter_points
@@ -557,6 +580,26 @@ impl TaskConfig {
         in_range("action.translation_step", a.translation_step, 0.0, 0.5)?;
         in_range("action.rotation_step_deg", a.rotation_step_deg, 0.0, 180.0)?;
         in_range("action.residual_scale", a.residual_scale, 0.0, 2.0)?;
+        in_range("action.choice_offset", a.choice_offset, 0.0, 0.1)?;
+        in_range("action.choice_yaw_deg", a.choice_yaw_deg, 0.0, 90.0)?;
+        in_range("action.choice_height", a.choice_height, 0.0, 0.1)?;
+        if a.kind == ActionKind::Grasp {
+            // The planner executes the chosen grasp with its own trigger.
+            if a.grasp_now {
+                return Err(TaskError::invalid(
+                    "action.grasp_now",
+                    true,
+                    "false under action.kind = \"grasp\" (the planner triggers the chosen grasp)",
+                ));
+            }
+            if a.residual_scale > 0.0 {
+                return Err(TaskError::invalid(
+                    "action.residual_scale",
+                    a.residual_scale,
+                    "0 under action.kind = \"grasp\" (the action is the grasp, not a residual)",
+                ));
+            }
+        }
         if self.observation.object_source == ObjectSource::Perception
             && !(3..=1024).contains(&self.observation.perimeter_points)
         {

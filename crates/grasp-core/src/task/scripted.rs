@@ -26,6 +26,16 @@ pub struct ScriptedPlanner {
     pub yaw_tolerance_deg: f64,
     /// Turn the hand to the outline's narrow axis (false: keep yaw 0).
     pub align_yaw: bool,
+    /// Offset of the grasp point along the hand's closing axis (across the outline's narrow
+    /// axis), m; 0: the outline's centroid.
+    pub offset_across: f64,
+    /// Offset of the grasp point along the outline's long axis, m.
+    pub offset_along: f64,
+    /// Turn of the hand from the outline's narrow axis, degrees.
+    pub yaw_offset_deg: f64,
+    /// Height of the grasp trigger above the one where the palm sensor would fire over the
+    /// object's observed top (with `action.grasp_now`), m; below 0 the hand goes lower.
+    pub height_offset: f64,
 }
 
 impl Default for ScriptedPlanner {
@@ -34,6 +44,10 @@ impl Default for ScriptedPlanner {
             position_tolerance: 0.005,
             yaw_tolerance_deg: 3.0,
             align_yaw: true,
+            offset_across: 0.0,
+            offset_along: 0.0,
+            yaw_offset_deg: 0.0,
+            height_offset: 0.0,
         }
     }
 }
@@ -77,23 +91,71 @@ fn wrap_half_turn(a: f64) -> f64 {
 }
 
 impl ScriptedPlanner {
-    /// The action for observation `obs` under `config`, in the agent's action space: under
-    /// residual actions (`action.residual_scale` above 0) the planner's own residual, zeros
-    /// (the environment adds the planner's action itself); otherwise
-    /// [`ScriptedPlanner::absolute_action`].
+    /// The action for observation `obs` under `config`, in the agent's action space: where
+    /// zeros are the planner ([`TaskConfig::zero_action_is_planner`]: residual actions, the
+    /// grasp choice) zeros; otherwise [`ScriptedPlanner::absolute_action`].
     pub fn act(&self, config: &TaskConfig, obs: &[f32]) -> Vec<f32> {
-        if config.action.residual_scale > 0.0 {
+        if config.zero_action_is_planner() {
             return vec![0.0; config.action_dim()];
         }
         self.absolute_action(config, obs)
     }
 
     /// The planner's action itself for observation `obs` under `config` (translational
-    /// actions; for positional ones the target itself), whatever the residual setting.
+    /// actions; for positional ones the target itself), whatever the residual setting. Under
+    /// the grasp choice (`action.kind = "grasp"`), the step it executes: see
+    /// [`ScriptedPlanner::grasp_step`].
     pub fn absolute_action(&self, config: &TaskConfig, obs: &[f32]) -> Vec<f32> {
+        let act = &config.action;
+        let (motion, trigger) = self.plan(config, obs, act.kind, act.grasp_now);
+        let mut a = motion.to_vec();
+        if act.grasp_now {
+            a.push(if trigger { 1.0 } else { -1.0 });
+        }
+        if act.grip_mode_choice {
+            a.push(-1.0);
+        }
+        a.into_iter().map(|v| v as f32).collect()
+    }
+
+    /// The translational motion (four values in [-1, 1]) and whether to trigger the grasp
+    /// now, for observation `obs` under `config`, with the planner's own trigger: one step
+    /// of a grasp choice (`action.kind = "grasp"`).
+    pub fn grasp_step(&self, config: &TaskConfig, obs: &[f32]) -> ([f64; 4], bool) {
+        self.plan(config, obs, ActionKind::Translational, true)
+    }
+
+    /// The planner for the grasp choice `choice` (the agent's four values: across, along,
+    /// yaw, height, each clipped to [-1, 1]) scaled by `config.action`'s ranges.
+    pub fn with_choice(&self, config: &TaskConfig, choice: [f64; 4]) -> ScriptedPlanner {
+        let a = &config.action;
+        let c = choice.map(|v| {
+            if v.is_finite() {
+                v.clamp(-1.0, 1.0)
+            } else {
+                0.0
+            }
+        });
+        ScriptedPlanner {
+            offset_across: self.offset_across + c[0] * a.choice_offset,
+            offset_along: self.offset_along + c[1] * a.choice_offset,
+            yaw_offset_deg: self.yaw_offset_deg + c[2] * a.choice_yaw_deg,
+            height_offset: self.height_offset + c[3] * a.choice_height,
+            ..*self
+        }
+    }
+
+    /// The motion values of `kind` and the trigger (when `own_trigger`) for `obs`.
+    fn plan(
+        &self,
+        config: &TaskConfig,
+        obs: &[f32],
+        kind: ActionKind,
+        own_trigger: bool,
+    ) -> ([f64; 4], bool) {
         let o = |i: usize| f64::from(obs.get(i).copied().unwrap_or(0.0));
         let (tx, ty, tz, yaw) = (o(0), o(1), o(2), o(3));
-        let (dx, dy) = (o(7), o(8));
+        let (centre_dx, centre_dy) = (o(7), o(8));
         let object_height = o(13);
         let points: Vec<[f64; 2]> = obs
             .get(PRIMARY_LEN..)
@@ -102,24 +164,31 @@ impl ScriptedPlanner {
             .map(|p| [f64::from(p[0]), f64::from(p[1])])
             .collect();
         // The hand closes across its x axis: put that on the outline's minor axis.
-        let yaw_goal = match (self.align_yaw, major_axis(&points)) {
+        let axis_yaw = match (self.align_yaw, major_axis(&points)) {
             (true, Some(major)) => wrap_half_turn(major + std::f64::consts::FRAC_PI_2),
             _ => 0.0,
         };
+        // The grasp point, offset in the frame of the outline's axes: across is the closing
+        // axis of the hand turned onto the narrow axis.
+        let (sin_a, cos_a) = axis_yaw.sin_cos();
+        let dx = centre_dx + self.offset_across * cos_a - self.offset_along * sin_a;
+        let dy = centre_dy + self.offset_across * sin_a + self.offset_along * cos_a;
+        let yaw_goal = wrap_half_turn(axis_yaw + self.yaw_offset_deg.to_radians());
         let yaw_err = wrap_half_turn(yaw_goal - yaw);
         let aligned = dx.hypot(dy) < self.position_tolerance
             && yaw_err.abs() < self.yaw_tolerance_deg.to_radians();
         let act = &config.action;
         // The tool height at which the palm sensor fires over the object's observed top.
-        let trigger_z = object_height + config.grasp.trigger_distance - PALM_FACE_ABOVE_TOOL;
+        let trigger_z = object_height + config.grasp.trigger_distance - PALM_FACE_ABOVE_TOOL
+            + self.height_offset;
         let mut trigger = false;
-        let mut a = match act.kind {
-            ActionKind::Translational => {
+        let motion = match kind {
+            ActionKind::Translational | ActionKind::Grasp => {
                 let step = act.translation_step.max(1e-9);
                 let rot = act.rotation_step_deg.to_radians().max(1e-9);
                 let down = if !aligned {
                     0.0
-                } else if act.grasp_now {
+                } else if own_trigger {
                     // The last step down ends at the trigger height, and the grasp follows.
                     let above = (tz - trigger_z).max(0.0);
                     trigger = above <= step;
@@ -127,7 +196,7 @@ impl ScriptedPlanner {
                 } else {
                     -1.0
                 };
-                vec![
+                [
                     (dx / step).clamp(-1.0, 1.0),
                     (dy / step).clamp(-1.0, 1.0),
                     down,
@@ -145,13 +214,13 @@ impl ScriptedPlanner {
                 };
                 let z = if !aligned {
                     tz
-                } else if act.grasp_now {
+                } else if own_trigger {
                     trigger = tz - 0.05 <= trigger_z;
                     (tz - 0.05).max(trigger_z)
                 } else {
                     tz - 0.05
                 };
-                vec![
+                [
                     to_unit(s.workspace_x, tx + dx),
                     to_unit(s.workspace_y, ty + dy),
                     to_unit(s.workspace_z, z),
@@ -159,13 +228,7 @@ impl ScriptedPlanner {
                 ]
             }
         };
-        if act.grasp_now {
-            a.push(if trigger { 1.0 } else { -1.0 });
-        }
-        if act.grip_mode_choice {
-            a.push(-1.0);
-        }
-        a.into_iter().map(|v| v as f32).collect()
+        (motion, trigger)
     }
 }
 

@@ -16,7 +16,8 @@ const RESIDUAL_DECISION_SCALE: f64 = 2.0;
 
 /// A decoded action.
 pub(super) struct Decoded {
-    /// The motion's four values (x, y, height, yaw), each in [-1, 1].
+    /// The motion's four values (x, y, height, yaw), each in [-1, 1]; under the grasp choice
+    /// (`action.kind = "grasp"`) the choice's four (across, along, yaw, height).
     pub(super) motion: [f64; 4],
     /// The agent triggers the grasp in this step.
     pub(super) grasp_now: bool,
@@ -56,7 +57,12 @@ impl Setup {
             false
         };
         let mode = if self.config.action.grip_mode_choice {
-            let x = a[k];
+            let x = if self.config.action.kind == ActionKind::Grasp {
+                // As a residual decision: the agent's 0 is the planner's basic mode.
+                (-1.0 + RESIDUAL_DECISION_SCALE * a[k]).clamp(-1.0, 1.0)
+            } else {
+                a[k]
+            };
             Some(if x < -0.5 {
                 GripMode::Basic
             } else if x < 0.0 {
@@ -121,7 +127,7 @@ impl Setup {
         let act = &self.config.action;
         let lerp = |r: [f64; 2], v: f64| r[0] + 0.5 * (v + 1.0) * (r[1] - r[0]);
         let t = match act.kind {
-            ActionKind::Translational => [
+            ActionKind::Translational | ActionKind::Grasp => [
                 target[0] + a[0] * act.translation_step,
                 target[1] + a[1] * act.translation_step,
                 target[2] + a[2] * act.translation_step,

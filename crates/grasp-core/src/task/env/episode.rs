@@ -272,9 +272,16 @@ impl Episode {
 
     /// Books a step that has run: its action, the step count, the episode's identity and
     /// time in the info, the step limit; the episode is done when the step ended it.
-    pub(super) fn book_step(&mut self, setup: &Setup, action: &[f32], outcome: &mut StepOutcome) {
+    pub(super) fn book_step(
+        &mut self,
+        setup: &Setup,
+        action: Option<&[f32]>,
+        outcome: &mut StepOutcome,
+    ) {
         self.steps += 1;
-        self.actions.extend_from_slice(action);
+        if let Some(action) = action {
+            self.actions.extend_from_slice(action);
+        }
         let info = &mut outcome.info;
         info.object = self.object_index as u32;
         info.episode_seed = self.episode_seed;

@@ -73,6 +73,19 @@ pub struct RewardTerms {
     pub total: f64,
 }
 
+impl RewardTerms {
+    /// Adds `other`'s terms to these (the rewards of several physics-level steps that one
+    /// agent step ran).
+    pub fn accumulate(&mut self, other: &RewardTerms) {
+        self.distance += other.distance;
+        self.time += other.time;
+        self.collision += other.collision;
+        self.success += other.success;
+        self.quality += other.quality;
+        self.total += other.total;
+    }
+}
+
 /// The factors domain randomisation drew for an episode (`TaskConfig::randomization`); all 1
 /// when it is off.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

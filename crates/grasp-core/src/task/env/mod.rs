@@ -51,7 +51,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::arm::{Joints, PsiPolicy, SolveOptions, TrajectoryLimits};
 use crate::progress::Progress;
 use crate::sim::gripper_body::palm_in_mount;
-use crate::task::config::{ObjectSource, TaskConfig};
+use crate::task::config::{ActionKind, ObjectSource, TaskConfig};
 use crate::task::error::TaskError;
 use episode::Episode;
 pub use info::{DrawnWorld, Failure, RewardTerms, StepInfo, StepOutcome};
@@ -249,6 +249,9 @@ impl GraspEnv {
         let mut decoded = setup.decode_action(action, env)?;
         setup.check_observation_buffer(obs, || format!("env[{env}].obs"))?;
         let episode = in_flight(&mut self.episode, env)?;
+        if setup.config.action.kind == ActionKind::Grasp {
+            return grasp_choice_step(setup, episode, self.vision.as_mut(), &decoded, action, obs);
+        }
         if setup.config.action.residual_scale > 0.0 {
             // The planner acts on what the agent saw: the observation of the state as it is.
             let mut seen = vec![0.0f32; obs.len()];
@@ -256,7 +259,7 @@ impl GraspEnv {
             decoded = setup.decode_action(&setup.residual_action(&seen, action), env)?;
         }
         let mut outcome = episode.advance(setup, &decoded)?;
-        episode.book_step(setup, action, &mut outcome);
+        episode.book_step(setup, Some(action), &mut outcome);
         episode.score(setup, &mut outcome);
         episode.observe(setup, self.vision.as_mut(), &mut outcome.info, obs)?;
         episode.record_step(setup, Some(action), obs, Some(&outcome.info))?;
@@ -264,6 +267,51 @@ impl GraspEnv {
             episode.finish_recording()?;
         }
         Ok(outcome)
+    }
+}
+
+/// One agent step under the grasp choice (`action.kind = "grasp"`): the scripted planner,
+/// offset by the agent's choice `decoded`, steps until the episode ends, on the observation
+/// of each step. The outcome's reward and reward terms are those of all its steps together;
+/// the episode's log holds the agent's `action` once, with every motion's poses.
+fn grasp_choice_step(
+    setup: &Setup,
+    episode: &mut Episode,
+    mut vision: Option<&mut VisionRig>,
+    decoded: &action::Decoded,
+    action: &[f32],
+    obs: &mut [f32],
+) -> Result<StepOutcome, TaskError> {
+    let planner =
+        crate::task::ScriptedPlanner::default().with_choice(&setup.config, decoded.motion);
+    let mut terms = RewardTerms::default();
+    episode.write_observation(setup, obs)?;
+    let mut first = true;
+    loop {
+        let (motion, grasp_now) = planner.grasp_step(&setup.config, obs);
+        let step = action::Decoded {
+            // Rounded as an agent's action is, so that the zero choice runs exactly the
+            // steps the planner runs through the translational action with its own trigger.
+            motion: motion.map(|v| f64::from(v as f32)),
+            grasp_now,
+            mode: decoded.mode,
+        };
+        let mut outcome = episode.advance(setup, &step)?;
+        // The agent acted once: its action is the episode's only one (snapshots re-run it).
+        episode.book_step(setup, first.then_some(action), &mut outcome);
+        first = false;
+        episode.score(setup, &mut outcome);
+        terms.accumulate(&outcome.info.reward);
+        episode.observe(setup, vision.as_deref_mut(), &mut outcome.info, obs)?;
+        if !episode.done {
+            episode.record_frame(setup)?;
+            continue;
+        }
+        outcome.info.reward = terms;
+        outcome.reward = terms.total;
+        episode.record_step(setup, Some(action), obs, Some(&outcome.info))?;
+        episode.finish_recording()?;
+        return Ok(outcome);
     }
 }
 

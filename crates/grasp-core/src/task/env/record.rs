@@ -305,34 +305,17 @@ impl Episode {
         obs: &[f32],
         info: Option<&StepInfo>,
     ) -> Result<(), TaskError> {
-        let poses = self.current_poses(setup)?;
+        self.record_frame(setup)?;
         let Some(rec) = self.recording.as_mut() else {
             return Ok(());
         };
         let t = self.sim_time;
-        let geometry = rec.geometry(&self.world);
-        rec.recorder.scene(t, &geometry)?;
-        write_poses(&mut rec.recorder, t, &poses)?;
         if let Some(a) = action {
             let values: Vec<f64> = a.iter().map(|v| f64::from(*v)).collect();
             rec.recorder.action(t, &values)?;
         }
         let values: Vec<f64> = obs.iter().map(|v| f64::from(*v)).collect();
         rec.recorder.observation(t, &values)?;
-        rec.recorder.message(
-            crate::log::TOPIC_JOINTS,
-            t,
-            &JointState {
-                names: (1..=7).map(|i| format!("iiwa_joint_{i}")).collect(),
-                position: self.q.to_vec(),
-                velocity: vec![0.0; 7],
-            },
-        )?;
-        rec.recorder.message(
-            crate::log::TOPIC_GRIPPER,
-            t,
-            &GripperStatusMsg::new(&self.gripper.status(), Vec::new()),
-        )?;
         if let Some(info) = info {
             let r = &info.reward;
             rec.recorder.message(
@@ -350,6 +333,35 @@ impl Episode {
                 },
             )?;
         }
+        Ok(())
+    }
+
+    /// Writes the scene, the poses, the joints and the gripper's status now: a step's
+    /// picture without its action, observation and reward (those of the grasp choice's
+    /// motions between the agent's action and the episode's end).
+    pub(super) fn record_frame(&mut self, setup: &Setup) -> Result<(), TaskError> {
+        let poses = self.current_poses(setup)?;
+        let Some(rec) = self.recording.as_mut() else {
+            return Ok(());
+        };
+        let t = self.sim_time;
+        let geometry = rec.geometry(&self.world);
+        rec.recorder.scene(t, &geometry)?;
+        write_poses(&mut rec.recorder, t, &poses)?;
+        rec.recorder.message(
+            crate::log::TOPIC_JOINTS,
+            t,
+            &JointState {
+                names: (1..=7).map(|i| format!("iiwa_joint_{i}")).collect(),
+                position: self.q.to_vec(),
+                velocity: vec![0.0; 7],
+            },
+        )?;
+        rec.recorder.message(
+            crate::log::TOPIC_GRIPPER,
+            t,
+            &GripperStatusMsg::new(&self.gripper.status(), Vec::new()),
+        )?;
         Ok(())
     }
 

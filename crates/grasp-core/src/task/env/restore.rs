@@ -5,6 +5,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::GraspEnv;
+use crate::task::config::ActionKind;
 use crate::task::error::TaskError;
 use crate::task::snapshot::{EnvSnapshot, EpisodeSnapshot};
 
@@ -73,7 +74,13 @@ impl GraspEnv {
     ) -> Result<(), TaskError> {
         let dim = self.setup.config.action_dim();
         let rows = episode.actions.len() / dim.max(1);
-        if episode.actions.len() != rows * dim || rows != episode.steps as usize {
+        // Under the grasp choice one action runs every step of the episode.
+        let expected_rows = if self.setup.config.action.kind == ActionKind::Grasp {
+            usize::from(episode.steps > 0)
+        } else {
+            episode.steps as usize
+        };
+        if episode.actions.len() != rows * dim || rows != expected_rows {
             return Err(TaskError::invalid(
                 format!("envs[{env}].episode.actions"),
                 format!(
@@ -81,7 +88,7 @@ impl GraspEnv {
                     episode.actions.len(),
                     episode.steps
                 ),
-                format!("steps x action_dim = {} x {dim} values", episode.steps),
+                format!("{expected_rows} actions x action_dim = {expected_rows} x {dim} values"),
             ));
         }
         self.start_episode(episode.episode_seed, episode.object, obs)?;

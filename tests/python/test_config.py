@@ -329,3 +329,13 @@ def test_training_refuses_an_action_space_of_its_own():
     assert load_config(None, ["env.action.residual_scale=0.5"])["env"]["action"] == {
         "residual_scale": 0.5
     }
+
+
+def test_the_planner_prior_is_checked():
+    """``algorithm.planner_prior`` is a TD3 setting in [0, 100]: out of range or on another
+    algorithm it is refused, naming the key and the value."""
+    assert load_config(None, ["algorithm.planner_prior=0.25"])["algorithm"]["planner_prior"] == 0.25
+    with pytest.raises(ConfigError, match=r"algorithm\.planner_prior = -1\.0"):
+        load_config(None, ["algorithm.planner_prior=-1.0"], task=False)
+    with pytest.raises(ConfigError, match=r"planner_prior = 0\.5 with algorithm\.name = 'sac'"):
+        load_config(None, ["algorithm.planner_prior=0.5", "algorithm.name=sac"], task=False)

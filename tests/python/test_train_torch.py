@@ -286,3 +286,36 @@ def test_a_run_whose_zero_action_is_the_planner_starts_at_the_planner(tmp_path, 
     keys = ("object", "seed", "success", "failure", "length", "episode_return", "lifted")
     assert [{k: r[k] for k in keys} for r in policy] == [{k: r[k] for k in keys} for r in planner]
     assert sum(r["success"] for r in planner) >= 3
+
+
+def test_the_planner_prior_keeps_the_actor_near_the_planner():
+    """On the same transitions, whose reward grows with one action value, TD3's actor goes
+    there without the planner prior and stays near zero (the planner) with a strong one."""
+    import torch
+    from stable_baselines3.common.logger import configure
+
+    from trigrasp.training import make_model
+    from trigrasp.training.algorithms import set_planner_prior, zero_actor_output
+
+    task = {"objects": ["cube_40"], "action": {"kind": "grasp"}}
+    env = GraspSB3VecEnv(1, task, threads=1)
+    dim = env.observation_space.shape[0]
+    rng = np.random.default_rng(0)
+    observations = rng.normal(0.0, 0.1, size=(256, 1, dim)).astype(np.float32)
+    actions = rng.uniform(-1.0, 1.0, size=(256, 1, 4)).astype(np.float32)
+    probe = torch.as_tensor(observations[:32, 0])
+    reach = {}
+    for prior in (0.0, 50.0):
+        cfg = load_config(None, ["algorithm.net_arch=[32, 32]", f"algorithm.planner_prior={prior}"])
+        model = make_model(cfg, env, None)
+        zero_actor_output(model)
+        set_planner_prior(model, prior)
+        model.set_logger(configure(None, []))
+        for o, a in zip(observations, actions, strict=True):
+            reward = 5.0 * a[:, 2]
+            model.replay_buffer.add(o, o, a, reward, np.array([True]), [{}])
+        model.train(gradient_steps=300, batch_size=64)
+        with torch.no_grad():
+            reach[prior] = float(model.actor(probe)[:, 2].mean())
+    assert reach[0.0] > 0.5, reach
+    assert abs(reach[50.0]) < 0.35 * reach[0.0], reach

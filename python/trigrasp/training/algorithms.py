@@ -46,7 +46,69 @@ class _ActorLR:
 
 
 class TD3Run(_ActorLR, TD3):
-    """TD3 with a separate actor learning rate."""
+    """TD3 with a separate actor learning rate and an optional pull towards the planner.
+
+    ``planner_prior`` (``algorithm.planner_prior``, 0: off) is for actions whose zeros are
+    the scripted planner (residual actions, the grasp choice): the actor's loss becomes
+    ``-Q / mean|Q| + planner_prior * mean(a^2)``, TD3+BC's normalised critic term with the
+    planner (zero) as the behaviour, so the actor leaves the planner only where its critic
+    sees a gain worth the distance, not where the critic is merely unsure.
+    """
+
+    planner_prior: float = 0.0
+
+    def train(self, gradient_steps: int, batch_size: int = 100) -> None:
+        """SB3's TD3 update, with the planner prior in the actor's loss when it is set."""
+        prior = float(getattr(self, "planner_prior", 0.0))
+        if prior <= 0.0:
+            super().train(gradient_steps, batch_size)
+            return
+        import torch  # the train extra; imported here like the rest of SB3's torch use
+        import torch.nn.functional as F
+        from stable_baselines3.common.utils import polyak_update
+
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([self.actor.optimizer, self.critic.optimizer])
+        actor_losses, critic_losses = [], []
+        for _ in range(gradient_steps):
+            self._n_updates += 1
+            batch = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            with torch.no_grad():
+                smoothing = torch.randn_like(batch.actions) * self.target_policy_noise
+                smoothing = smoothing.clamp(-self.target_noise_clip, self.target_noise_clip)
+                next_actions = (self.actor_target(batch.next_observations) + smoothing).clamp(-1, 1)
+                next_q = torch.cat(self.critic_target(batch.next_observations, next_actions), dim=1)
+                next_q = next_q.min(dim=1, keepdim=True).values
+                discounts = getattr(batch, "discounts", None)
+                gamma = self.gamma if discounts is None else discounts
+                target = batch.rewards + (1 - batch.dones) * gamma * next_q
+            critic_loss = sum(
+                (F.mse_loss(q, target) for q in self.critic(batch.observations, batch.actions)),
+                torch.zeros(()),
+            )
+            critic_losses.append(float(critic_loss.item()))
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            if self._n_updates % self.policy_delay == 0:
+                actions = self.actor(batch.observations)
+                q = self.critic.q1_forward(batch.observations, actions)
+                scale = q.abs().mean().detach().clamp(min=1e-6)
+                actor_loss = -(q / scale).mean() + prior * actions.pow(2).mean()
+                actor_losses.append(float(actor_loss.item()))
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+                polyak_update(self.actor.parameters(), self.actor_target.parameters(), self.tau)
+                polyak_update(
+                    self.critic_batch_norm_stats, self.critic_batch_norm_stats_target, 1.0
+                )
+                polyak_update(self.actor_batch_norm_stats, self.actor_batch_norm_stats_target, 1.0)
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        if actor_losses:
+            self.logger.record("train/actor_loss", float(np.mean(actor_losses)))
+        self.logger.record("train/critic_loss", float(np.mean(critic_losses)))
 
 
 class SACRun(_ActorLR, SAC):
@@ -133,6 +195,11 @@ def zero_actor_output(model: OffPolicyAlgorithm) -> None:
 def set_actor_learning_rate(model: OffPolicyAlgorithm, lr: float) -> None:
     """A separate actor learning rate (0: the shared ``learning_rate``)."""
     model.actor_learning_rate = lr  # type: ignore[attr-defined, unused-ignore]
+
+
+def set_planner_prior(model: OffPolicyAlgorithm, weight: float) -> None:
+    """The planner prior of a TD3 run (:class:`TD3Run`; 0: off)."""
+    model.planner_prior = weight  # type: ignore[attr-defined, unused-ignore]
 
 
 def load_model(path: str | Path, device: str = "cpu") -> OffPolicyAlgorithm:

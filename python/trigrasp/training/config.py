@@ -49,6 +49,7 @@ DEFAULTS: dict[str, Any] = {
         "train_freq": 1,
         "gradient_steps": 1,
         "policy_delay": 2,
+        "planner_prior": 0.0,
         "device": "cpu",
     },
     "demos": {
@@ -250,6 +251,14 @@ def validate(config: dict[str, Any], *, task: bool = True) -> None:
     for key in ("learning_rate", "batch_size", "gamma", "tau"):
         if not alg[key] > 0:
             raise ConfigError(f"algorithm.{key} = {alg[key]!r}; expected > 0")
+    prior = alg["planner_prior"]
+    if not 0.0 <= prior <= 100.0:
+        raise ConfigError(f"algorithm.planner_prior = {prior!r}; expected a number in [0, 100]")
+    if prior > 0 and alg["name"] != "td3":
+        raise ConfigError(
+            f"algorithm.planner_prior = {prior!r} with algorithm.name = {alg['name']!r};"
+            " the planner prior is TD3's (expected 0 for sac and ddpg)"
+        )
     run = config["run"]
     for key in ("num_envs", "total_timesteps", "eval_every", "eval_episodes", "checkpoint_every"):
         if run[key] < 1:

@@ -23,7 +23,12 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from trigrasp._io import atomic_write_text
 from trigrasp.plots import keep_progress_log, plot_curve, plot_training
 from trigrasp.sb3 import GraspSB3VecEnv
-from trigrasp.training.algorithms import make_model, set_actor_learning_rate, zero_actor_output
+from trigrasp.training.algorithms import (
+    make_model,
+    set_actor_learning_rate,
+    set_planner_prior,
+    zero_actor_output,
+)
 from trigrasp.training.callbacks import HeldOutEval
 from trigrasp.training.checkpoints import latest_checkpoint, restore_checkpoint
 from trigrasp.training.config import train_env, zero_action_is_planner
@@ -62,6 +67,7 @@ def train(
             log(f"no complete checkpoint in {run_dir}; starting fresh")
         model, state = start_run(config, env, run_dir, started, log)
     set_actor_learning_rate(model, config["algorithm"]["actor_learning_rate"])
+    set_planner_prior(model, config["algorithm"]["planner_prior"])
     open_logs(model, run_dir, resumed=checkpoint is not None)
     callback = HeldOutEval(run_dir, config, state, on_eval)
     if checkpoint is None:

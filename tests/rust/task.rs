@@ -1189,3 +1189,25 @@ fn grasp_choice_runs_the_planners_grasp_in_one_step() {
         assert!(e.contains(field), "{e}");
     }
 }
+
+/// Shape features (`observation.shape_features`) follow the outline in the observation, and
+/// the scripted planner reads the outline alone: its episodes are the same with them.
+#[test]
+fn shape_features_leave_the_planner_as_it_is() {
+    use grasp_core::task::ObservationConfig;
+    let planner = grasp_core::task::ScriptedPlanner::default();
+    let act = |c: &TaskConfig, o: &[f32]| planner.act(c, o);
+    let plain = config_with(&["cube_60", "banana"]);
+    let shaped = TaskConfig {
+        observation: ObservationConfig {
+            shape_features: true,
+            ..ObservationConfig::default()
+        },
+        ..plain.clone()
+    };
+    assert_eq!(shaped.observation_dim(), plain.observation_dim() + 64);
+    let a = grasp_core::task::evaluate(&plain, 2, 80, &act).unwrap();
+    let b = grasp_core::task::evaluate(&shaped, 2, 80, &act).unwrap();
+    assert_eq!(a, b);
+    assert!(a.iter().filter(|r| r.success).count() >= 3, "{a:?}");
+}

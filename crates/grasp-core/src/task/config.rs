@@ -119,6 +119,9 @@ pub struct ObservationConfig {
     /// Seed of Kinect-like depth noise (Gaussian, missing pixels, quantisation); `None`: an
     /// ideal sensor. Each environment's noise stream is this seed plus its reset seed.
     pub camera_noise_seed: Option<u64>,
+    /// Appends the outline again, centred on its centroid and turned into its principal axes
+    /// (2 values per outline point): the object's shape without its pose.
+    pub shape_features: bool,
 }
 
 impl Default for ObservationConfig {
@@ -128,6 +131,7 @@ impl Default for ObservationConfig {
             perimeter_points: 32,
             refresh: VisionRefresh::PerEpisode,
             camera_noise_seed: None,
+            shape_features: false,
         }
     }
 }
@@ -528,9 +532,12 @@ impl TaskConfig {
         self.action.residual_scale > 0.0 || self.action.kind == ActionKind::Grasp
     }
 
-    /// Number of observation values: the 14 of the primary vector, then 2 per outline point.
+    /// Number of observation values: the 14 of the primary vector, then 2 per outline point
+    /// (twice that with `observation.shape_features`).
     pub fn observation_dim(&self) -> usize {
-        super::observation::PRIMARY_LEN + 2 * self.observation.perimeter_points
+        let o = &self.observation;
+        super::observation::PRIMARY_LEN
+            + 2 * o.perimeter_points * (1 + usize::from(o.shape_features))
     }
 
     /// Checks every field; the error names the field, the value and the allowed range.

@@ -10,6 +10,7 @@
 //! | 10-12 | vector from the hand's nearest point to the object's nearest point (0 in contact) | m | +-4 |
 //! | 13 | object height above the table | m | 0..2 |
 //! | 14.. | outline points x0, y0, x1, y1, ... in table (base) coordinates, counter-clockwise | m | +-2 |
+//! | after them | with `observation.shape_features`: the same points centred on their centroid and turned into their principal axes (major axis along x) | m | +-2 |
 
 use nalgebra::{Point2, Vector3};
 
@@ -44,6 +45,32 @@ pub const PRIMARY_NAMES: [&str; PRIMARY_LEN] = [
     "closest_z",
     "object_height",
 ];
+
+/// Writes the shape features of `outline` into `out` (two values per point, zeros past the
+/// last): the points relative to their centroid, turned so that their major axis lies along
+/// x (no turn for a round outline). The object's shape without its pose: what a grasp
+/// choice relative to the outline's axes can be learned from.
+pub fn write_shape_features(out: &mut [f32], outline: &[Point2<f64>]) {
+    let points: Vec<[f64; 2]> = outline.iter().map(|p| [p.x, p.y]).collect();
+    let n = points.len().max(1) as f64;
+    let (cx, cy) = points
+        .iter()
+        .fold((0.0, 0.0), |(x, y), p| (x + p[0] / n, y + p[1] / n));
+    let angle = super::scripted::major_axis(&points).unwrap_or(0.0);
+    let (sin, cos) = angle.sin_cos();
+    for (i, v) in out.iter_mut().enumerate() {
+        let value = points.get(i / 2).map_or(0.0, |p| {
+            let (dx, dy) = (p[0] - cx, p[1] - cy);
+            if i % 2 == 0 {
+                cos * dx + sin * dy
+            } else {
+                -sin * dx + cos * dy
+            }
+        });
+        let value = if value.is_finite() { value as f32 } else { 0.0 };
+        *v = value.clamp(-2.0, 2.0);
+    }
+}
 
 /// Lower and upper bounds of an observation of `dim` values (see the module table).
 pub fn observation_bounds(dim: usize) -> (Vec<f32>, Vec<f32>) {
@@ -105,5 +132,48 @@ pub fn write_observation(
         let value = if value.is_finite() { value as f32 } else { 0.0 };
         let (lo, hi) = bound(i);
         *v = value.clamp(lo, hi);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 100 x 20 mm rectangle's outline, turned and moved on the table, gives its own shape
+    /// back: centred, the long side along x; the values past the last point are zeros.
+    #[test]
+    fn shape_features_drop_the_pose() {
+        let corners = [(-0.05, -0.01), (0.05, -0.01), (0.05, 0.01), (-0.05, 0.01)];
+        let mut sides = Vec::new();
+        for k in 0..4 {
+            let (a, b) = (corners[k], corners[(k + 1) % 4]);
+            for j in 0..5 {
+                let t = f64::from(j) / 5.0;
+                sides.push((a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1)));
+            }
+        }
+        let (turn, shift): (f64, (f64, f64)) = (0.7, (0.5, 0.2));
+        let (s, c) = turn.sin_cos();
+        let outline: Vec<Point2<f64>> = sides
+            .iter()
+            .map(|&(x, y)| Point2::new(shift.0 + c * x - s * y, shift.1 + s * x + c * y))
+            .collect();
+        let mut out = vec![1.0f32; 2 * outline.len() + 4];
+        write_shape_features(&mut out, &outline);
+        let xs: Vec<f32> = out[..2 * outline.len()]
+            .iter()
+            .step_by(2)
+            .copied()
+            .collect();
+        let ys: Vec<f32> = out[1..2 * outline.len()]
+            .iter()
+            .step_by(2)
+            .copied()
+            .collect();
+        let max_abs = |v: &[f32]| v.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+        assert!((max_abs(&xs) - 0.05).abs() < 1e-5, "{xs:?}");
+        assert!((max_abs(&ys) - 0.01).abs() < 1e-5, "{ys:?}");
+        assert!(xs.iter().sum::<f32>().abs() < 1e-5 && ys.iter().sum::<f32>().abs() < 1e-5);
+        assert_eq!(out[2 * outline.len()..], [0.0; 4]);
     }
 }

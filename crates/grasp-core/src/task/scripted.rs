@@ -157,8 +157,10 @@ impl ScriptedPlanner {
         let (tx, ty, tz, yaw) = (o(0), o(1), o(2), o(3));
         let (centre_dx, centre_dy) = (o(7), o(8));
         let object_height = o(13);
+        // The outline in table coordinates (shape features, if any, follow it).
+        let outline_end = (PRIMARY_LEN + 2 * config.observation.perimeter_points).min(obs.len());
         let points: Vec<[f64; 2]> = obs
-            .get(PRIMARY_LEN..)
+            .get(PRIMARY_LEN..outline_end)
             .unwrap_or(&[])
             .chunks_exact(2)
             .map(|p| [f64::from(p[0]), f64::from(p[1])])

@@ -22,47 +22,33 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }))?;
     base.validate()?;
     let p = ScriptedPlanner::default();
-    let mut variants = vec![
-        ("planner", p, GripMode::Basic),
+    let turned = |yaw_offset_deg: f64| ScriptedPlanner {
+        yaw_offset_deg,
+        ..p
+    };
+    let raised = |height_offset: f64| ScriptedPlanner { height_offset, ..p };
+    let moved = |offset_across: f64, offset_along: f64| ScriptedPlanner {
+        offset_across,
+        offset_along,
+        ..p
+    };
+    let basic = GripMode::Basic;
+    let variants = [
+        ("planner", p, basic),
         ("pinch mode", p, GripMode::Pinch),
         ("wide mode", p, GripMode::Wide),
+        ("yaw +90", turned(90.0), basic),
+        ("yaw +45", turned(45.0), basic),
+        ("yaw -45", turned(-45.0), basic),
+        ("yaw +20", turned(20.0), basic),
+        ("trigger -20 mm", raised(-0.02), basic),
+        ("trigger -40 mm", raised(-0.04), basic),
+        ("trigger +20 mm", raised(0.02), basic),
+        ("across +10 mm", moved(0.01, 0.0), basic),
+        ("across -10 mm", moved(-0.01, 0.0), basic),
+        ("along +15 mm", moved(0.0, 0.015), basic),
+        ("along -15 mm", moved(0.0, -0.015), basic),
     ];
-    for (name, yaw) in [
-        ("yaw +90", 90.0),
-        ("yaw +45", 45.0),
-        ("yaw -45", -45.0),
-        ("yaw +20", 20.0),
-    ] {
-        let v = ScriptedPlanner {
-            yaw_offset_deg: yaw,
-            ..p
-        };
-        variants.push((name, v, GripMode::Basic));
-    }
-    for (name, h) in [
-        ("trigger -20 mm", -0.02),
-        ("trigger -40 mm", -0.04),
-        ("trigger +20 mm", 0.02),
-    ] {
-        let v = ScriptedPlanner {
-            height_offset: h,
-            ..p
-        };
-        variants.push((name, v, GripMode::Basic));
-    }
-    for (name, across, along) in [
-        ("across +10 mm", 0.01, 0.0),
-        ("across -10 mm", -0.01, 0.0),
-        ("along +15 mm", 0.0, 0.015),
-        ("along -15 mm", 0.0, -0.015),
-    ] {
-        let v = ScriptedPlanner {
-            offset_across: across,
-            offset_along: along,
-            ..p
-        };
-        variants.push((name, v, GripMode::Basic));
-    }
     let mut some_variant: Vec<bool> = Vec::new();
     let mut names: Vec<String> = Vec::new();
     println!("| variant | lifted | lifted by some variant so far |\n| --- | ---: | ---: |");

@@ -72,7 +72,7 @@ class TD3Run(_ActorLR, TD3):
         actor_losses, critic_losses = [], []
         for _ in range(gradient_steps):
             self._n_updates += 1
-            batch = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            batch = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr, unused-ignore]
             with torch.no_grad():
                 smoothing = torch.randn_like(batch.actions) * self.target_policy_noise
                 smoothing = smoothing.clamp(-self.target_noise_clip, self.target_noise_clip)

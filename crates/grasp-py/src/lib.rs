@@ -44,6 +44,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<policy::PyNativePolicy>()?;
     m.add_function(wrap_pyfunction!(policy::evaluate_policy, m)?)?;
     m.add_function(wrap_pyfunction!(policy::scripted_actions, m)?)?;
+    m.add_function(wrap_pyfunction!(policy::zero_action_is_planner, m)?)?;
     // Validation reports and benchmarks.
     m.add_function(wrap_pyfunction!(validation::validate_arm, m)?)?;
     m.add_function(wrap_pyfunction!(validation::validate_hold, m)?)?;

@@ -130,6 +130,15 @@ pub(crate) fn evaluate_policy<'py>(
     to_python(py, &records)
 }
 
+/// Whether zeros are the scripted planner's action under the task configuration
+/// `config_json` (residual actions, the grasp choice): `TaskConfig::zero_action_is_planner`.
+#[pyfunction]
+#[pyo3(signature = (config_json))]
+pub(crate) fn zero_action_is_planner(config_json: &str) -> PyResult<bool> {
+    let config = TaskConfig::from_json(config_json).map_err(task_err)?;
+    Ok(config.zero_action_is_planner())
+}
+
 /// The scripted planner's actions for observations ([N, D] float32) under `config_json`
 /// (the demonstrations of a behaviour-cloning warm start); returns [N, A] float32.
 #[pyfunction]

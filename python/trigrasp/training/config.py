@@ -318,10 +318,9 @@ def zero_action_is_planner(task: Mapping[str, Any]) -> bool:
     """Whether zeros are the scripted planner's action in the task configuration ``task``.
 
     True under residual actions (``action.residual_scale`` above 0) and under the grasp
-    choice (``action.kind = "grasp"``), as the native ``TaskConfig::zero_action_is_planner``.
+    choice (``action.kind = "grasp"``): the native ``TaskConfig::zero_action_is_planner``.
     """
-    action = task.get("action", {})
-    return float(action.get("residual_scale", 0.0)) > 0.0 or action.get("kind") == "grasp"
+    return _native.zero_action_is_planner(to_json(task))
 
 
 def train_env(config: Mapping[str, Any]) -> dict[str, Any]:

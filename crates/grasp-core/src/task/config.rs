@@ -536,8 +536,13 @@ impl TaskConfig {
     /// (twice that with `observation.shape_features`).
     pub fn observation_dim(&self) -> usize {
         let o = &self.observation;
-        super::observation::PRIMARY_LEN
-            + 2 * o.perimeter_points * (1 + usize::from(o.shape_features))
+        self.table_frame_dim() + 2 * o.perimeter_points * usize::from(o.shape_features)
+    }
+
+    /// Number of observation values up to the end of the table-frame outline (where shape
+    /// features, if any, begin): the 14 of the primary vector and 2 per outline point.
+    pub fn table_frame_dim(&self) -> usize {
+        super::observation::PRIMARY_LEN + 2 * self.observation.perimeter_points
     }
 
     /// Checks every field; the error names the field, the value and the allowed range.

@@ -158,7 +158,7 @@ impl ScriptedPlanner {
         let (centre_dx, centre_dy) = (o(7), o(8));
         let object_height = o(13);
         // The outline in table coordinates (shape features, if any, follow it).
-        let outline_end = (PRIMARY_LEN + 2 * config.observation.perimeter_points).min(obs.len());
+        let outline_end = config.table_frame_dim().min(obs.len());
         let points: Vec<[f64; 2]> = obs
             .get(PRIMARY_LEN..outline_end)
             .unwrap_or(&[])

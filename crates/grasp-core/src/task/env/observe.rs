@@ -16,9 +16,7 @@ use crate::sim::convert::{pose_to_rapier, vector_from_rapier, vector_to_rapier};
 use crate::sim::world::groups;
 use crate::task::config::{TaskConfig, VisionRefresh};
 use crate::task::error::TaskError;
-use crate::task::observation::{
-    write_observation, write_shape_features, ObjectEstimate, PRIMARY_LEN,
-};
+use crate::task::observation::{write_observation, write_shape_features, ObjectEstimate};
 use crate::task::outline::outline;
 
 /// The task's cameras: one that sees only the table and the object (the picture of an
@@ -198,11 +196,10 @@ impl Episode {
         grip.z -= setup.config.scene.table_top_z;
         let mut est = self.estimate.clone();
         est.position.z -= setup.config.scene.table_top_z;
-        let o = &setup.config.observation;
-        let table_len = (PRIMARY_LEN + 2 * o.perimeter_points).min(obs.len());
+        let table_len = setup.config.table_frame_dim().min(obs.len());
         let (table_frame, shape) = obs.split_at_mut(table_len);
         write_observation(table_frame, &grip, self.target[3], &est, &closest);
-        if o.shape_features {
+        if setup.config.observation.shape_features {
             write_shape_features(shape, &est.outline);
         }
         Ok(())
